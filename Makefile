@@ -1,0 +1,81 @@
+# flexarm top-level Makefile.
+#
+#   make          set up a fresh machine: Debian packages (only the missing ones), .venv with
+#                 the hash-pinned Python dependencies, host/ installed editable, Unity 2.6.1
+#   make invert   main job on the default arm: inverse dynamics, tables of u(t), w_b(t), plots
+#   make test     every test: pytest (tests/host) and Unity (tests/firmware)
+#   make bench    every benchmark, printed as tables
+#
+# Every target that needs the tools depends on the set-up stamp, so each command works by
+# itself on a fresh checkout.
+
+SHELL      := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := setup
+
+ROOT       := $(abspath .)
+BUILD      := $(ROOT)/build
+VENV       := $(ROOT)/.venv
+PY         := $(VENV)/bin/python
+FLEXARM    := $(VENV)/bin/flexarm
+CONFIG     ?= host/configs/default.toml
+STAMP      := $(BUILD)/.setup-stamp
+UNITY_DIR   = $(firstword $(wildcard $(VENV)/lib/python3*/site-packages/vyperling/c))
+
+# Debian packages the project uses: cross compiler and newlib (Cortex-M4 image), QEMU for the
+# Cortex-M4 tests and for the throwaway VM that gives SIL a vcan bus, a kernel and busybox for
+# that VM, can-utils, valgrind (instruction counts), iproute2 (ip link for vcan).
+DEBS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm qemu-system-x86 \
+        linux-image-amd64 busybox-static kmod can-utils valgrind iproute2 python3-venv
+
+.PHONY: setup test test-host test-firmware bench invert lock clean distclean
+
+setup: $(STAMP)
+
+$(STAMP): host/requirements.lock host/pyproject.toml Makefile
+	@missing=$$(for p in $(DEBS); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null \
+	    | grep -q 'install ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	    echo "setup: installing Debian packages:" $$missing; \
+	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
+	        --no-install-recommends $$missing; \
+	fi
+	@[ -x $(PY) ] || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --require-hashes --no-deps -r host/requirements.lock
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e host
+	@[ -n "$(UNITY_DIR)" ] && grep -q 'UNITY_VERSION_MINOR    6' $(UNITY_DIR)/unity.h \
+	    || { echo "setup: Unity 2.6 not found in the vyperling wheel"; exit 1; }
+	@mkdir -p $(BUILD) && touch $@
+	@echo "setup: done"
+
+# Both suites run even when the first fails; the exit status is non-zero if either failed.
+test: $(STAMP)
+	@status=0; \
+	$(MAKE) --no-print-directory test-host || status=1; \
+	$(MAKE) --no-print-directory test-firmware || status=1; \
+	exit $$status
+
+test-host: $(STAMP)
+	cd $(ROOT) && $(PY) -m pytest tests/host
+
+test-firmware: $(STAMP)
+	$(MAKE) --no-print-directory -C firmware test UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
+
+bench: $(STAMP)
+	$(PY) -m flexarm.bench
+
+invert: $(STAMP)
+	$(FLEXARM) invert $(CONFIG) --out $(BUILD)/invert
+
+# Re-pin the Python dependencies (needs the network; not part of any build).
+lock:
+	python3 -m venv $(BUILD)/lockenv
+	$(BUILD)/lockenv/bin/pip install -q pip-tools==7.6.2
+	cd host && $(BUILD)/lockenv/bin/pip-compile --generate-hashes --allow-unsafe --strip-extras \
+	    -q -o requirements.lock requirements.in
+
+clean:
+	rm -rf $(BUILD)/firmware $(BUILD)/invert $(BUILD)/figures $(BUILD)/sil
+
+distclean:
+	rm -rf $(BUILD) $(VENV)

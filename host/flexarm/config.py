@@ -1,0 +1,358 @@
+"""TOML configuration: one declarative schema per kind of system, strict validation.
+
+Every config file names its `kind` at the top. The schema of that kind lists every section and
+field with its type, SI unit, constraint and meaning; the README's field tables are generated
+from the same schema (`flexarm config-doc`), so documentation and validation cannot drift.
+
+A bad config raises `ConfigError` naming one field and one problem; the CLI turns it into a
+single line on stderr and exit code 2 before any output is written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
+
+
+class ConfigError(ValueError):
+    """A config that cannot be used. `where` is the dotted field name (or the file)."""
+
+    def __init__(self, where: str, problem: str):
+        super().__init__(f"{where}: {problem}")
+        self.where = where
+        self.problem = problem
+
+
+# ---------------------------------------------------------------------------------------------
+# Constraints: each returns None when the value is fine, else a short phrase.
+
+def positive(v):
+    return None if v > 0 else "must be > 0"
+
+
+def nonnegative(v):
+    return None if v >= 0 else "must be >= 0"
+
+
+def fraction(v):
+    return None if 0.0 <= v <= 1.0 else "must be in [0, 1]"
+
+
+def between(lo, hi):
+    def check(v):
+        return None if lo <= v <= hi else f"must be in [{lo}, {hi}]"
+    check.__doc__ = f"in [{lo}, {hi}]"
+    return check
+
+
+def one_of(*choices):
+    def check(v):
+        return None if v in choices else "must be one of " + ", ".join(map(repr, choices))
+    check.__doc__ = "one of " + ", ".join(choices)
+    return check
+
+
+positive.__doc__ = "> 0"
+nonnegative.__doc__ = ">= 0"
+fraction.__doc__ = "in [0, 1]"
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    type: str                 # "float", "int", "bool", "str", "floats" (list of floats)
+    unit: str                 # SI unit, "-" for dimensionless, "" for non-numeric
+    doc: str
+    check: Callable[[Any], str | None] | None = None
+    default: Any = None       # None: the field is required
+
+
+@dataclass(frozen=True)
+class Section:
+    name: str
+    doc: str
+    fields: tuple[Field, ...]
+    repeated: bool = False    # [[name]] array of tables (e.g. one per joint)
+    optional: bool = False    # the whole section may be left out
+    fields_by_name: Mapping[str, Field] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "fields_by_name", {f.name: f for f in self.fields})
+
+
+@dataclass(frozen=True)
+class Schema:
+    kind: str
+    doc: str
+    sections: tuple[Section, ...]
+
+
+# ---------------------------------------------------------------------------------------------
+# Schemas. Add a kind by adding a Schema to SCHEMAS; keep every field documented with its unit.
+
+F = Field
+RACK_ARM = Schema(
+    "rack_arm",
+    "A uniform flexible beam clamped on a carriage that a DC motor drives along a rack "
+    "(Sasaki & Inooka), with a tip payload and a tip force and moment from the environment.",
+    (
+        Section("beam", "Uniform Euler-Bernoulli beam, clamped at the carriage.", (
+            F("length", "float", "m", "length l of the beam", positive),
+            F("youngs_modulus", "float", "Pa", "Young's modulus E", positive),
+            F("density", "float", "kg/m^3", "mass density rho", positive),
+            F("width", "float", "m", "cross-section width (bending is across the thickness)", positive),
+            F("thickness", "float", "m", "cross-section thickness", positive),
+            F("kelvin_voigt", "float", "s", "internal (Kelvin-Voigt) damping c: stress = E(1 + c d/dt) strain", nonnegative),
+        )),
+        Section("payload", "Rigid payload at the tip.", (
+            F("mass", "float", "kg", "payload mass M_p", nonnegative),
+            F("inertia", "float", "kg m^2", "payload rotary inertia J_p about the tip", nonnegative),
+        )),
+        Section("carriage", "Carriage (arm base) on the rack.", (
+            F("mass", "float", "kg", "carriage mass M_0", positive),
+            F("rack_damping", "float", "N s/m", "viscous damping c_s between carriage and rack", nonnegative),
+            F("pinion_radius", "float", "m", "pinion radius r_1 (rack travel per motor radian)", positive),
+        )),
+        Section("motor", "DC motor driving the pinion, armature-voltage input.", (
+            F("resistance", "float", "ohm", "armature resistance R", positive),
+            F("inductance", "float", "H", "armature inductance L (used by the SIL plant; 0 neglects it)", nonnegative),
+            F("torque_constant", "float", "N m/A", "torque constant K_tau", positive),
+            F("back_emf_constant", "float", "V s/rad", "back-EMF constant K_b", positive),
+            F("rotor_inertia", "float", "kg m^2", "rotor inertia J_m1 (reflected through r_1)", nonnegative),
+            F("shaft_inertia", "float", "kg m^2", "shaft inertia J_m2 (reflected through r_2)", nonnegative),
+            F("shaft_radius", "float", "m", "radius r_2 that reflects the shaft inertia and friction", positive),
+            F("rotor_friction", "float", "N m s", "viscous friction eps_1 of the rotor", nonnegative),
+            F("shaft_friction", "float", "N m s", "viscous friction eps_2 of the shaft", nonnegative),
+            F("supply_voltage", "float", "V", "drive supply: commands saturate at +/- this", positive),
+        )),
+        Section("task", "Desired tip motion (Sasaki's bang-bang move) and the tip load from the environment.", (
+            F("stroke", "float", "m", "tip travel of the bang-bang move (0: hold the tip still)"),
+            F("move_start", "float", "s", "time the tip move starts", nonnegative),
+            F("move_duration", "float", "s", "duration of the move (half accelerating, half braking)", positive),
+            F("end_time", "float", "s", "end of the computed horizon", positive),
+            F("force_amplitude", "float", "N", "final tip force F along the travel (ramped in)"),
+            F("force_onset", "float", "s", "time the tip force starts to rise", nonnegative),
+            F("force_rise", "float", "s", "rise time of the tip force ramp", positive),
+            F("moment_amplitude", "float", "N m", "final tip moment M (ramped in)"),
+            F("moment_onset", "float", "s", "time the tip moment starts to rise", nonnegative),
+            F("moment_rise", "float", "s", "rise time of the tip moment ramp", positive),
+        )),
+        Section("inverse", "Numerical inverse Laplace transform of the inverse dynamics.", (
+            F("sample_period", "float", "s", "output grid step of the computed tables", positive),
+            F("input", "str", "", "input the inverse solves for: voltage (DC motor) or base_motion (prescribed base)",
+              one_of("voltage", "base_motion")),
+            F("contour", "str", "", "Bromwich contour: auto (chosen from the poles), hosono, or line (fixed abscissa)",
+              one_of("auto", "hosono", "line")),
+            F("hosono_a", "float", "-", "Hosono's parameter a (error ~ e^{-2a})", positive),
+            F("terms", "int", "-", "number of series terms (Hosono) or quadrature nodes per unit (line)", positive),
+        )),
+        Section("loop", "Fixed-step closed loop of the firmware (lambda-output inversion).", (
+            F("sample_period", "float", "s", "control step", positive),
+            F("lambda", "float", "-", "output point as a fraction of the beam length (0 base, 1 tip)", fraction),
+            F("modes", "int", "-", "assumed modes in the firmware's model", between(1, 4)),
+            F("allow_unstable", "bool", "", "allow lambda >= lambda0 (unstable zero dynamics; for tests of the fault path)"),
+        )),
+    ),
+)
+
+SCHEMAS: dict[str, Schema] = {s.kind: s for s in (RACK_ARM,)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading.
+
+def _freeze(value):
+    if isinstance(value, dict):
+        return ConfigNode(value)
+    if isinstance(value, list):
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
+class ConfigNode:
+    """Read-only attribute view of a validated section: `cfg.beam.length`."""
+
+    def __init__(self, data: Mapping[str, Any]):
+        object.__setattr__(self, "_data", MappingProxyType({k: _freeze(v) for k, v in data.items()}))
+
+    def __getattr__(self, name):
+        try:
+            return self._data[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __getitem__(self, name):
+        return self._data[name]
+
+    def __setattr__(self, name, value):
+        raise AttributeError("config is read-only")
+
+    def __contains__(self, name):
+        return name in self._data
+
+    def keys(self):
+        return self._data.keys()
+
+    def to_dict(self):
+        def thaw(v):
+            if isinstance(v, ConfigNode):
+                return v.to_dict()
+            if isinstance(v, tuple):
+                return [thaw(x) for x in v]
+            return v
+        return {k: thaw(v) for k, v in self._data.items()}
+
+    def __repr__(self):
+        return f"ConfigNode({self.to_dict()!r})"
+
+
+class Config(ConfigNode):
+    """A validated config. `kind`, `path` and `hash` (SHA-256 of the canonical content)."""
+
+    def __init__(self, data: Mapping[str, Any], path: Path | None):
+        super().__init__(data)
+        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        object.__setattr__(self, "hash", hashlib.sha256(canonical.encode()).hexdigest())
+        object.__setattr__(self, "path", path)
+
+
+def _check_value(where: str, f: Field, value: Any):
+    if f.type == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(where, f"expected true or false, got {value!r}")
+        return value
+    if f.type == "str":
+        if not isinstance(value, str):
+            raise ConfigError(where, f"expected a string, got {value!r}")
+    elif f.type == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(where, f"expected an integer, got {value!r}")
+    elif f.type == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(where, f"expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(where, f"must be finite, got {value!r}")
+    elif f.type == "floats":
+        if not isinstance(value, list) or not value:
+            raise ConfigError(where, f"expected a non-empty list of numbers, got {value!r}")
+        out = []
+        for i, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"{where}[{i}]", f"expected a finite number, got {v!r}")
+            out.append(float(v))
+        value = out
+    else:  # pragma: no cover - schema bug
+        raise AssertionError(f"unknown field type {f.type}")
+    if f.check is not None:
+        if f.type == "floats":
+            for i, v in enumerate(value):
+                problem = f.check(v)
+                if problem:
+                    raise ConfigError(f"{where}[{i}]", f"{problem} (got {v!r})")
+        else:
+            problem = f.check(value)
+            if problem:
+                raise ConfigError(where, f"{problem} (got {value!r})")
+    return value
+
+
+def _check_table(where: str, section: Section, table: Any) -> dict:
+    if not isinstance(table, dict):
+        raise ConfigError(where, "expected a table")
+    for key in table:
+        if key not in section.fields_by_name:
+            raise ConfigError(f"{where}.{key}", "unknown field")
+    out = {}
+    for f in section.fields:
+        name = f"{where}.{f.name}"
+        if f.name not in table:
+            if f.default is None:
+                raise ConfigError(name, "missing field")
+            out[f.name] = f.default
+            continue
+        out[f.name] = _check_value(name, f, table[f.name])
+    return out
+
+
+def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
+    """Validate parsed TOML `data` against the schema of its `kind`; return a `Config`."""
+    kind = data.get("kind")
+    if kind is None:
+        raise ConfigError("kind", "missing field (one of " + ", ".join(sorted(SCHEMAS)) + ")")
+    if kind not in SCHEMAS:
+        raise ConfigError("kind", f"unknown kind {kind!r} (one of " + ", ".join(sorted(SCHEMAS)) + ")")
+    schema = SCHEMAS[kind]
+    known = {s.name: s for s in schema.sections}
+    for key in data:
+        if key != "kind" and key not in known:
+            raise ConfigError(key, "unknown section")
+    out: dict[str, Any] = {"kind": kind}
+    for s in schema.sections:
+        if s.name not in data:
+            if s.optional:
+                continue
+            raise ConfigError(s.name, "missing section")
+        if s.repeated:
+            items = data[s.name]
+            if not isinstance(items, list) or not items:
+                raise ConfigError(s.name, f"expected one or more [[{s.name}]] tables")
+            out[s.name] = [_check_table(f"{s.name}[{i}]", s, t) for i, t in enumerate(items)]
+        else:
+            out[s.name] = _check_table(s.name, s, data[s.name])
+    check = CROSS_CHECKS.get(kind)
+    if check is not None:
+        check(out)
+    return Config(out, path)
+
+
+def _rack_arm_cross_checks(c: dict):
+    task = c["task"]
+    if task["end_time"] <= task["move_start"] + task["move_duration"]:
+        raise ConfigError("task.end_time", "must be after the end of the move "
+                          f"({task['move_start'] + task['move_duration']} s)")
+    for p in ("inverse", "loop"):
+        if c[p]["sample_period"] >= task["end_time"]:
+            raise ConfigError(f"{p}.sample_period", "must be shorter than task.end_time")
+
+
+CROSS_CHECKS: dict[str, Callable[[dict], None]] = {"rack_arm": _rack_arm_cross_checks}
+
+
+def load(path: str | Path) -> Config:
+    """Read and validate a TOML config file."""
+    path = Path(path)
+    try:
+        text = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(str(path), f"cannot read: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(text.decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(str(path), f"not valid TOML: {exc}") from None
+    return validate(data, path)
+
+
+def markdown_reference() -> str:
+    """Field tables of every kind, for the README (`flexarm config-doc`)."""
+    lines = []
+    for schema in SCHEMAS.values():
+        lines += [f"### kind = \"{schema.kind}\"", "", schema.doc, ""]
+        for s in schema.sections:
+            head = f"[[{s.name}]]" if s.repeated else f"[{s.name}]"
+            extra = " (optional section)" if s.optional else ""
+            lines += [f"`{head}`{extra}: {s.doc}", "", "| field | type | unit | constraint | meaning |",
+                      "| --- | --- | --- | --- | --- |"]
+            for f in s.fields:
+                constraint = (f.check.__doc__ or "") if f.check else ""
+                if f.default is not None:
+                    constraint = (constraint + f"; default {f.default!r}").lstrip("; ")
+                lines.append(f"| `{f.name}` | {f.type} | {f.unit or ''} | {constraint} | {f.doc} |")
+            lines.append("")
+    return "\n".join(lines)
