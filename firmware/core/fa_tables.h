@@ -1,0 +1,103 @@
+/* Tables that the host writes (flexarm tables) and the firmware streams or reads.
+ *
+ * This header is the contract between the host's code generator (host/flexarm/codegen.py),
+ * the model the host computes (flexarm.inversion.firmware_model) and the firmware core.
+ * Change it only together with both sides and bump FA_TABLE_SCHEMA.
+ *
+ * Every table is one `const fa_table_t` in the linker section ".fa_tables" (with its data), so
+ * a target can flash the tables apart from the code. At boot the firmware checks magic, schema,
+ * format, shape and CRC-32 of each table and refuses to arm on any mismatch.
+ */
+#ifndef FLEXARM_FA_TABLES_H
+#define FLEXARM_FA_TABLES_H
+
+#include <stdint.h>
+
+#define FA_TABLE_MAGIC  0x42415446u /* "FTAB" little-endian */
+#define FA_TABLE_SCHEMA 1u
+
+#if defined(__GNUC__)
+#define FA_TABLE_SECTION __attribute__((section(".fa_tables"), used))
+#else
+#define FA_TABLE_SECTION
+#endif
+
+typedef enum {
+    FA_FORMAT_F32 = 0, /* data is float[rows * cols] */
+    FA_FORMAT_Q15 = 1  /* data is int16_t[rows * cols]; value = scale * raw / 32768 */
+} fa_format_t;
+
+typedef enum {
+    FA_TABLE_U_FF = 1,       /* 1 col, V: armature-voltage feed-forward (Sasaki inverse)      */
+    FA_TABLE_W_B_REF = 2,    /* 1 col, m: base-displacement reference of the same inverse     */
+    FA_TABLE_Y_REF = 3,      /* 3 cols, m, m/s, m/s^2: lambda-output reference y, y', y''      */
+    FA_TABLE_CORRECTION = 4, /* 1 col, m: base set-point correction (Bicchi-Melchiorri), added
+                                to the lambda-output position reference in the loop modes     */
+    FA_TABLE_MODEL = 5,      /* 1 col, SI: constants of the firmware model, layout below      */
+    FA_TABLE_COUNT = 5
+} fa_table_id_t;
+
+typedef struct {
+    uint32_t magic;          /* FA_TABLE_MAGIC */
+    uint16_t schema;         /* FA_TABLE_SCHEMA */
+    uint16_t format;         /* fa_format_t */
+    uint32_t id;             /* fa_table_id_t */
+    uint32_t rows;           /* samples in time (1 for the MODEL table) */
+    uint32_t cols;           /* values per sample, row-major */
+    float period_s;          /* sample period (0 for MODEL) */
+    float t0_s;              /* time of the first sample */
+    float scale;             /* Q15 full scale; 1 for F32 */
+    char units[16];          /* comma-separated per column, NUL-padded, e.g. "m,m/s,m/s^2" */
+    uint32_t crc32;          /* CRC-32 (fa_crc32) of the rows*cols data values as stored */
+    uint8_t config_hash[8];  /* first 8 bytes of the SHA-256 of the producing config */
+    const void *data;        /* rows*cols values (in the same section) */
+} fa_table_t;
+
+/* Layout of the MODEL table (all float32, SI). The model is the host's N-mode assumed-modes
+ * model of the rack arm, generalized coordinates q = [x_b, q_1 .. q_N] (n = N + 1, N <= 4),
+ * state x = [q; q'] (2n), discretised at the loop period with zero-order hold.
+ *
+ *   x[k+1] = A x[k] + B f[k] + E w[k]       f: electromagnetic force on the carriage (N)
+ *   z[k]   = C x[k]                           w = [F_tip (N), M_tip (N m)] measured at the wrist
+ *   z = [x_b from the encoder (m), root surface strain (-)]
+ *   observer (current-estimator form):  x- = A x^ + B f + E w;  x^ = x- + L (z - C x-)
+ *   output: y = cy . q (position of the point at lambda), y' = cy . q'
+ *   y'' = ay . x + by f + ew . w             (continuous-time, for the inversion law)
+ *
+ * Law, per mode (the control frame picks it):
+ *   FF    volts = u_ff(t)
+ *   LOOP  v = y''_d + Kd (y'_d - y'^) + Kp (y_d + corr - y^);  f = (v - ay.x^ - ew.w) / by
+ *         volts = drive(f)
+ *   BOTH  volts = u_ff(t) + (R r1 / K_tau) (Kd (y'_d - y'^) + Kp (y_d + corr - y^)) / by
+ *   drive(f) = (R r1 / K_tau) f + (K_b / r1) x_b'^, then clamp to +/- supply, then slew limit.
+ * Divergence fault when |y_d - y^| > y_err_max or |x^_i| > state_max[i] (any i).
+ */
+#define FA_MODEL_MAX_N      5   /* n = 1 + N modes, N <= 4 */
+#define FA_MODEL_MAX_STATE  (2 * FA_MODEL_MAX_N)
+#define FA_MODEL_SENSORS    2   /* encoder x_b, root strain */
+#define FA_MODEL_LOADS      2   /* tip force, tip moment */
+
+typedef struct {
+    float n;                                           /* n = 1 + N (stored as float)    */
+    float A[FA_MODEL_MAX_STATE * FA_MODEL_MAX_STATE];  /* row-major 2n x 2n in the top-left */
+    float B[FA_MODEL_MAX_STATE];
+    float E[FA_MODEL_MAX_STATE * FA_MODEL_LOADS];      /* row-major 2n x 2                */
+    float C[FA_MODEL_SENSORS * FA_MODEL_MAX_STATE];    /* row-major 2 x 2n                */
+    float L[FA_MODEL_MAX_STATE * FA_MODEL_SENSORS];    /* row-major 2n x 2                */
+    float ay[FA_MODEL_MAX_STATE];
+    float by;
+    float ew[FA_MODEL_LOADS];
+    float cy[FA_MODEL_MAX_N];
+    float Kp, Kd;                                      /* 1/s^2, 1/s                      */
+    float R, K_tau, K_b, r1;                           /* drive: ohm, N m/A, V s/rad, m   */
+    float supply_V, slew_V_per_s;
+    float y_err_max;                                   /* m                               */
+    float state_max[FA_MODEL_MAX_STATE];
+    float encoder_m_per_count;                         /* carriage travel per count (m)   */
+    float strain_per_unit;                             /* strain = raw * strain_per_unit  */
+    float lambda, lambda0;                             /* for the status report           */
+} fa_model_t;
+
+#define FA_MODEL_FLOATS (sizeof(fa_model_t) / sizeof(float))
+
+#endif
