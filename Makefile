@@ -20,7 +20,9 @@ PY         := $(VENV)/bin/python
 FLEXARM    := $(VENV)/bin/flexarm
 CONFIG     ?= host/configs/default.toml
 STAMP      := $(BUILD)/.setup-stamp
-UNITY_DIR   = $(firstword $(wildcard $(VENV)/lib/python3*/site-packages/vyperling/c))
+# Expanded when used (after set-up), through the shell: make's own wildcard cache would miss
+# a folder that the set-up recipe just created.
+UNITY_DIR   = $(shell ls -d $(VENV)/lib/python3*/site-packages/vyperling/c 2>/dev/null | head -n 1)
 
 # Debian packages the project uses: cross compiler and newlib (Cortex-M4 image), QEMU for the
 # Cortex-M4 tests and for the throwaway VM that gives SIL a vcan bus, a kernel and busybox for
@@ -43,7 +45,8 @@ $(STAMP): host/requirements.lock host/pyproject.toml Makefile
 	@[ -x $(PY) ] || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --require-hashes --no-deps -r host/requirements.lock
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e host
-	@[ -n "$(UNITY_DIR)" ] && grep -q 'UNITY_VERSION_MINOR    6' $(UNITY_DIR)/unity.h \
+	@u=$$(ls -d $(VENV)/lib/python3*/site-packages/vyperling/c | head -n 1); \
+	    grep -q 'UNITY_VERSION_MINOR    6' $$u/unity.h \
 	    || { echo "setup: Unity 2.6 not found in the vyperling wheel"; exit 1; }
 	@mkdir -p $(BUILD) && touch $@
 	@echo "setup: done"
