@@ -158,6 +158,17 @@ RACK_ARM = Schema(
             F("modes", "int", "-", "assumed modes in the firmware's model", between(1, 4)),
             F("allow_unstable", "bool", "", "allow lambda >= lambda0 (unstable zero dynamics; for tests of the fault path)"),
         )),
+        Section("plant", "Finite-element plant (flexarm.plant): verification runs and the SIL plant node.", (
+            F("elements", "int", "-", "Hermite cubic beam elements", between(20, 400)),
+            F("substeps", "int", "-", "exact (matrix-exponential) sub-steps per control step", between(1, 1000)),
+        )),
+        Section("sensors", "Sensor models of the SIL plant node; every noise is Gaussian, zero mean.", (
+            F("encoder_cpr", "int", "-", "pinion encoder counts per revolution after quadrature (e.g. 4096 lines x 4)", positive),
+            F("strain_noise", "float", "-", "standard deviation of the root strain gauge reading", nonnegative),
+            F("force_noise", "float", "N", "standard deviation of the wrist force reading", nonnegative),
+            F("moment_noise", "float", "N m", "standard deviation of the wrist moment reading", nonnegative),
+            F("seed", "int", "-", "seed of the noise generator: equal seeds give equal runs", nonnegative),
+        )),
     ),
 )
 
