@@ -1,0 +1,195 @@
+"""Model 2, the rack arm: carriage position x_b plus N assumed modes of the clamped-free beam.
+
+q = [x_b, q_1 .. q_N] (m), absolute lateral position of the point r: x_b + sum phi_i(r/l) q_i.
+Mode shapes are the exact ones of the clamped-free beam with the tip payload's mass and inertia,
+so the modal block of the inertia matrix is diagonal. Lagrange's equations give the linear model
+
+    [m_x  b^T] [x_b'']   [d_x  0  ] [x_b']   [0  0  ] [x_b]   [1]       [1      0     ]
+    [b    M_q] [q''  ] + [0    D_q] [q'  ] + [0  K_q] [q  ] = [0] f  +  [phi(1) phi'(l)] [F_tip, M_tip]
+
+with m_x = M_0 + J_m1/r_1^2 + J_m2/r_2^2 + rho A l + M_p (reflected rotor and shaft inertia),
+b_i = rho A l int phi_i + M_p phi_i(1), M_q = rho A l I, K_q = EI/l^3 diag(beta_i^4),
+D_q = c K_q (Kelvin-Voigt), d_x = c_s + (eps_1/r_1^2 + eps_2/r_2^2). f is the electromagnetic
+force of the motor on the rack, f = K_tau (u - K_b x_b'/r_1) / (R r_1): the back-EMF is a drive
+term (the firmware compensates it in drive()) and the plant side adds it as damping.
+Output y = x_b + phi(lambda)^T q.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg as sla
+
+from . import _modes
+
+
+def beam_constants(cfg):
+    """EI (N m^2), rho A (kg/m), l (m) of the config's beam."""
+    b = cfg.beam
+    return b.youngs_modulus * b.width * b.thickness**3 / 12, b.density * b.width * b.thickness, b.length
+
+
+@lru_cache(maxsize=32)
+def _modes_cached(n, mu, j):
+    return _modes.Modes(n, mu, j)
+
+
+def clamped_free_modes(cfg, n):
+    """The first n exact modes of the config's beam with its payload (flexarm.modes when present)."""
+    EI, rhoA, l = beam_constants(cfg)
+    mu = cfg.payload.mass / (rhoA * l)
+    j = cfg.payload.inertia / (rhoA * l**3)
+    return _modes_cached(int(n), float(mu), float(j))
+
+
+@dataclass(frozen=True)
+class RackArm:
+    """Matrices of the N-mode model (SI). Coordinates q = [x_b, q_1..q_N]."""
+
+    M: np.ndarray         # inertia (n x n)
+    D: np.ndarray         # damping
+    K: np.ndarray         # stiffness
+    G: np.ndarray         # input of f (n x 1)
+    Gw: np.ndarray        # input of w = [F_tip, M_tip] (n x 2)
+    cy: np.ndarray        # output row for y at lambda (n)
+    strain: np.ndarray    # root surface strain per coordinate (n)
+    back_emf: float       # K_tau K_b / (R r1^2): damping the drive adds on x_b' (N s/m)
+    volts_to_force: float  # K_tau / (R r1)
+    lam: float
+    modes: object
+    length: float
+
+    @property
+    def n(self):
+        return self.M.shape[0]
+
+    # general-form interface (linear model)
+    def inertia(self, q):
+        return self.M
+
+    def bias(self, q, qd):
+        return self.K @ q + self.D @ qd
+
+    def input_matrix(self, q):
+        return self.G
+
+    def output(self, q):
+        return np.array([self.cy @ q])
+
+    def output_jacobian(self, q):
+        return self.cy[None, :]
+
+    def output_curvature(self, q, qd):
+        return np.zeros(1)
+
+    def point(self, lam):
+        """Output row of the point at fraction lam."""
+        return np.r_[1.0, self.modes.phi(lam)]
+
+    def state_space(self, with_drive=False):
+        """Continuous (A, B, E) for x = [q; q']; with_drive: input is volts, back-EMF included."""
+        n = self.n
+        Minv = np.linalg.inv(self.M)
+        D = self.D.copy()
+        G = self.G
+        if with_drive:
+            D[0, 0] += self.back_emf
+            G = self.G * self.volts_to_force
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ self.K, -Minv @ D]])
+        B = np.r_[np.zeros((n, 1)), Minv @ G]
+        E = np.r_[np.zeros((n, 2)), Minv @ self.Gw]
+        return A, B, E
+
+
+def rack_arm(cfg, n_modes=None, lam=None):
+    """Model 2 from a rack_arm config (n_modes defaults to loop.modes, lam to loop.lambda)."""
+    N = int(cfg.loop.modes if n_modes is None else n_modes)
+    lam = float(cfg.loop["lambda"] if lam is None else lam)
+    EI, rhoA, l = beam_constants(cfg)
+    md = clamped_free_modes(cfg, N)
+    c, m, p = cfg.carriage, cfg.motor, cfg.payload
+    mx = c.mass + m.rotor_inertia / c.pinion_radius**2 + m.shaft_inertia / m.shaft_radius**2 + rhoA * l + p.mass
+    dx = c.rack_damping + m.rotor_friction / c.pinion_radius**2 + m.shaft_friction / m.shaft_radius**2
+    tip, tip_slope = md.phi(1.0), md.phi(1.0, 1) / l
+    b = rhoA * l * md.integral() + p.mass * tip
+    Mq = rhoA * l * md.mass_matrix()
+    Kq = EI / l**3 * md.stiffness_matrix()
+    n = N + 1
+    M = np.zeros((n, n))
+    M[0, 0], M[0, 1:], M[1:, 0], M[1:, 1:] = mx, b, b, Mq
+    K = np.zeros((n, n))
+    K[1:, 1:] = Kq
+    D = np.zeros((n, n))
+    D[0, 0], D[1:, 1:] = dx, cfg.beam.kelvin_voigt * Kq
+    G = np.zeros((n, 1))
+    G[0, 0] = 1.0
+    Gw = np.zeros((n, 2))
+    Gw[0, 0], Gw[1:, 0], Gw[1:, 1] = 1.0, tip, tip_slope
+    cy = np.r_[1.0, md.phi(lam)]
+    strain = np.r_[0.0, cfg.beam.thickness / 2 * md.phi(0.0, 2) / l**2]
+    back_emf = m.torque_constant * m.back_emf_constant / (m.resistance * c.pinion_radius**2)
+    return RackArm(M, D, K, G, Gw, cy, strain, back_emf, m.torque_constant / (m.resistance * c.pinion_radius),
+                   lam, md, l)
+
+
+# ---------------------------------------------------------------------------------------------
+# Zero dynamics and lambda0.
+
+def zero_dynamics_matrices(arm, lam):
+    """(M_q - b phi(lam)^T, D_q, K_q): with y = 0, x_b'' = -phi^T q'' in the modal rows gives
+    (M_q - b phi^T) q'' + D_q q' + K_q q = 0."""
+    phi = arm.point(lam)[1:]
+    b = arm.M[1:, 0]
+    return arm.M[1:, 1:] - np.outer(b, phi), arm.D[1:, 1:], arm.K[1:, 1:]
+
+
+def zero_dynamics_stiffness_ratios(arm, lam):
+    """Eigenvalues nu of (M_q - b phi^T)^-1 K_q (s^2 = -nu undamped), via the finite ones of
+    K_q^-1 (M_q - b phi^T) so that a singular M_q - b phi^T is no trouble: returns 1/nu."""
+    Mz, _, Kz = zero_dynamics_matrices(arm, lam)
+    return np.linalg.eigvals(np.linalg.solve(Kz, Mz))
+
+
+def zero_dynamics_eigenvalues(arm, lam):
+    """Eigenvalues s of (M_q - b phi^T) s^2 + D_q s + K_q = 0 (2N values, damping included)."""
+    Mz, Dz, Kz = zero_dynamics_matrices(arm, lam)
+    N = Kz.shape[0]
+    a = np.block([[np.zeros((N, N)), np.eye(N)], [-Kz, -Dz]])
+    bm = np.block([[np.eye(N), np.zeros((N, N))], [np.zeros((N, N)), Mz]])
+    s = sla.eigvals(a, bm)
+    return s[np.isfinite(s)]
+
+
+def zero_dynamics_stable(arm, lam):
+    """True if every 1/nu is real and positive (all zeros on the imaginary axis, moved into the
+    left half plane by any damping)."""
+    r = zero_dynamics_stiffness_ratios(arm, lam)
+    return bool(np.all(np.abs(r.imag) <= 1e-9 * np.abs(r)) and np.all(r.real > 0))
+
+
+def lambda0(arm, lo=0.0, hi=1.0, grid=200, tol=1e-10):
+    """Largest lambda in [0, hi] below which the zero dynamics stays stable (hi if it never fails)."""
+    lams = np.linspace(lo, hi, grid + 1)
+    for a, b in zip(lams[:-1], lams[1:]):
+        if not zero_dynamics_stable(arm, b):
+            while b - a > tol:
+                mid = 0.5 * (a + b)
+                a, b = (mid, b) if zero_dynamics_stable(arm, mid) else (a, mid)
+            return 0.5 * (a + b)
+    return hi
+
+
+def transmission_zeros(arm, lam):
+    """Zeros of y_lam(s)/f(s) of the full state-space model (Rosenbrock pencil), an independent
+    route to the zero dynamics eigenvalues."""
+    A, B, _ = arm.state_space()
+    C = np.r_[arm.point(lam), np.zeros(arm.n)][None, :]
+    nx = A.shape[0]
+    P = np.block([[A, B], [C, np.zeros((1, 1))]])
+    Q = np.zeros_like(P)
+    Q[:nx, :nx] = np.eye(nx)
+    z = sla.eigvals(P, Q)
+    return z[np.isfinite(z)]
