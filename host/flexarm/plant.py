@@ -1,0 +1,534 @@
+"""Finite-element time-domain plant of Sasaki & Inooka's arm (seed 000, eq. 1-6), with sensors.
+
+Model
+-----
+The beam of eq. (1) is cut into N Hermite cubic Euler-Bernoulli elements (consistent mass,
+Kelvin-Voigt damping C = c K because the internal damping acts on the strain), with the payload's
+M_p and J_p lumped at the tip node and the tip force F and moment M applied there (eq. 4, 5).
+Everything is nondimensional inside (length l, mass rho A l, time T0 = sqrt(rho A l^4/EI); see
+`flexarm.modes.scales`); inputs and outputs are SI.
+
+Two drives of the base (`input`):
+
+* ``"voltage"``: eq. (6). The generalized coordinates are the absolute nodal displacements and
+  slopes; the root slope is held at zero by the carriage and the root displacement *is* the
+  carriage, with the reflected mass J_bar = M_0 + J_m1/r_1^2 + J_m2/r_2^2 and the damping
+  c_s + eps_1/r_1^2 + eps_2/r_2^2. The motor pushes the carriage with K_tau i / r_1 and
+  (R + L d/dt) i = u - K_b v_b / r_1; with L = 0 the current is algebraic and the back-EMF is the
+  positive damping K_tau K_b / (R r_1^2) (the seed prints it with the wrong sign). With L > 0 the
+  armature current is a state. The commanded voltage is clipped at +/- the supply.
+* ``"base_motion"``: the base displacement is prescribed. The state is the nodal deflection
+  relative to the base, a "momentum" velocity (below) and the base position; the input is the
+  base *velocity*, held constant over each control step. So a base displacement history given at
+  the control instants is followed by linear interpolation (first-order hold on displacement =
+  zero-order hold on velocity): the base reaches each sample exactly, its acceleration is a train
+  of impulses at the instants. The impulses are handled exactly: with consistent mass the
+  quantity M_ff v_f + M_fb v_b (v_f the absolute nodal velocities) does not jump, so the state
+  uses pi = v_f + M_ff^-1 M_fb v_b, which is continuous.
+
+Both are linear time-invariant, discretised exactly with a zero-order hold on the inputs
+(matrix exponential of the augmented matrix [[A, B], [0, 0]]), composed over `substeps` sub-steps
+per control step.
+
+Outputs (SI), at a sample instant and for the input held from it:
+tip (absolute W_b + W(l)), tip_slope, base, base_velocity, tip_velocity, tip_acceleration,
+point (absolute displacement at the fraction lambda of the length), root_strain
+(thickness/2 * W''(0): the elastic curvature, recovered from the equilibrium of the first
+element), root_force and root_moment (what the beam exerts on the carriage: -EI(1+c d/dt)W'''(0)
+and EI(1+c d/dt)W''(0), equal to F and F l + M in statics), wrist_force and wrist_moment (what
+the payload exerts on the beam tip, F - M_p a_tip and M - J_p (d^2/dt^2) slope_tip: the reading
+of a force/torque sensor between beam and payload), current (NaN with base-motion input).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .modes import BeamScales, scales
+
+INPUTS = ("voltage", "base_motion")
+OUTPUTS = ("tip", "tip_slope", "base", "base_velocity", "tip_velocity", "tip_acceleration", "point",
+           "root_strain", "root_force", "root_moment", "wrist_force", "wrist_moment", "current")
+
+
+# ---------------------------------------------------------------------------------------------
+# Element matrices and assembly (nondimensional: EI = rho A = 1, beam length 1).
+
+def hermite_stiffness(h: float) -> np.ndarray:
+    """Bending stiffness of one Hermite cubic element of length h, DOFs (w1, th1, w2, th2)."""
+    return np.array([[12, 6 * h, -12, 6 * h],
+                     [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                     [-12, -6 * h, 12, -6 * h],
+                     [6 * h, 2 * h * h, -6 * h, 4 * h * h]]) / h**3
+
+
+def hermite_mass(h: float) -> np.ndarray:
+    """Consistent mass of one Hermite cubic element of length h."""
+    return np.array([[156, 22 * h, 54, -13 * h],
+                     [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                     [54, 13 * h, 156, -22 * h],
+                     [-13 * h, -3 * h * h, -22 * h, 4 * h * h]]) * h / 420.0
+
+
+def hermite_shape(xi, h: float) -> np.ndarray:
+    """Hermite shape functions at local coordinate xi in [0, 1]: shape (..., 4)."""
+    xi = np.asarray(xi, dtype=float)
+    return np.stack([1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3),
+                     3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)], axis=-1)
+
+
+def assemble_beam(n: int, mu: float, j: float):
+    """Free-free beam (2n + 2 DOFs w0, th0, ..., wn, thn) with the payload at node n: (M, K)."""
+    h = 1.0 / n
+    dofs = 2 * np.arange(n)[:, None] + np.arange(4)[None, :]          # (n, 4) element DOFs
+    rows = np.repeat(dofs, 4, axis=1).ravel()
+    cols = np.tile(dofs, (1, 4)).ravel()
+    size = 2 * n + 2
+    K = np.zeros((size, size))
+    M = np.zeros((size, size))
+    np.add.at(K, (rows, cols), np.tile(hermite_stiffness(h).ravel(), n))
+    np.add.at(M, (rows, cols), np.tile(hermite_mass(h).ravel(), n))
+    M[2 * n, 2 * n] += mu
+    M[2 * n + 1, 2 * n + 1] += j
+    return M, K
+
+
+def displacement_row(n: int, fraction: float) -> np.ndarray:
+    """Row over the 2n + 2 free-free DOFs that interpolates the displacement at x = fraction."""
+    if not 0.0 <= fraction <= 1.0:
+        raise ValueError(f"fraction must be in [0, 1], got {fraction}")
+    h = 1.0 / n
+    e = min(int(fraction * n), n - 1)
+    row = np.zeros(2 * n + 2)
+    row[2 * e:2 * e + 4] = hermite_shape(fraction * n - e, h)
+    return row
+
+
+# ---------------------------------------------------------------------------------------------
+# State-space model.
+
+@dataclass(frozen=True)
+class Drive:
+    """Carriage and motor groups (SI) that enter eq. (6)."""
+
+    carriage_damping: float   # c_s + eps_1/r_1^2 + eps_2/r_2^2 [N s/m]
+    force_per_amp: float      # K_tau / r_1 [N/A]
+    emf_per_speed: float      # K_b / r_1 [V s/m]
+    resistance: float         # R [ohm]
+    inductance: float         # L [H]
+    supply: float             # [V]
+    pinion_radius: float      # r_1 [m]
+
+
+def drive_from_config(cfg) -> Drive:
+    m, c = cfg.motor, cfg.carriage
+    return Drive(carriage_damping=c.rack_damping + m.rotor_friction / c.pinion_radius**2
+                 + m.shaft_friction / m.shaft_radius**2,
+                 force_per_amp=m.torque_constant / c.pinion_radius,
+                 emf_per_speed=m.back_emf_constant / c.pinion_radius,
+                 resistance=m.resistance, inductance=m.inductance, supply=m.supply_voltage,
+                 pinion_radius=c.pinion_radius)
+
+
+class Plant:
+    """Continuous-time FE model x' = A x + B w (nondimensional), w = [drive, F, M].
+
+    drive is the armature voltage (``input="voltage"``) or the base velocity (``"base_motion"``).
+    Build with `Plant.from_config`; `simulate` runs a whole input history, `stepper` gives the
+    step-by-step object of the SIL plant node.
+    """
+
+    def __init__(self, s: BeamScales, drive: Drive, elements: int, input: str = "voltage",
+                 substeps: int = 1, fraction: float = 1.0, saturate: bool = True):
+        if input not in INPUTS:
+            raise ValueError(f"input must be one of {INPUTS}, not {input!r}")
+        if elements < 1 or substeps < 1:
+            raise ValueError("elements and substeps must be >= 1")
+        self.scales, self.drive, self.input = s, drive, input
+        self.elements, self.substeps, self.fraction, self.saturate = elements, substeps, fraction, saturate
+        n = elements
+        Mf, Kf = assemble_beam(n, s.mu, s.j)
+        self._Mfull, self._Kfull = Mf, Kf
+        tip_w, tip_th = 2 * n, 2 * n + 1
+        F0 = s.force                                  # N per unit force
+        self._vscale = s.length / s.T0                # m/s per unit velocity
+        # current scale: the current whose motor force is one unit of force
+        self._iscale = F0 / drive.force_per_amp
+        self._uscale = drive.resistance * self._iscale
+        if input == "voltage":
+            act = np.r_[0, 2:2 * n + 2]               # root slope held by the carriage
+        else:
+            act = np.arange(2, 2 * n + 2)             # root displacement and slope prescribed
+        self._act = act
+        na = len(act)
+        M = Mf[np.ix_(act, act)].copy()
+        K = Kf[np.ix_(act, act)].copy()
+        Cs = np.zeros((na, na))                       # damping other than Kelvin-Voigt
+        self.has_current = input == "voltage" and drive.inductance > 0
+        if input == "voltage":
+            M[0, 0] += s.m0
+            c = drive.carriage_damping
+            if not self.has_current:
+                c += drive.force_per_amp * drive.emf_per_speed / drive.resistance
+            Cs[0, 0] = c * s.T0 / s.mass
+        self.M, self.K = M, K
+        C = s.eta_c * K + Cs
+        Minv = np.linalg.inv(M)
+        loc = {dof: i for i, dof in enumerate(act)}
+        e_tw = np.zeros(na); e_tw[loc[tip_w]] = 1.0
+        e_tt = np.zeros(na); e_tt[loc[tip_th]] = 1.0
+        # generalized forces per unit input, columns [drive, F, M]
+        Bq = np.zeros((na, 3)); Bq[:, 1] = e_tw; Bq[:, 2] = e_tt
+        nx = 2 * na + (1 if input == "base_motion" or self.has_current else 0)
+        A = np.zeros((nx, nx))
+        B = np.zeros((nx, 3))
+        Q, P = slice(0, na), slice(na, 2 * na)
+        # velocity map: relative coordinate rate = Vz @ x + Vw @ w; acceleration = Az x + Aw w.
+        Vz = np.zeros((na, nx)); Vz[:, P] = np.eye(na)
+        Vw = np.zeros((na, 3))
+        if input == "voltage":
+            if self.has_current:
+                # nondim electrical equation: tau_e i' = u - i - kb v_b  (u, i in scaled units)
+                tau_e = drive.inductance / drive.resistance / s.T0
+                kb = drive.emf_per_speed * self._vscale / self._uscale
+                A[-1, na] = -kb / tau_e
+                A[-1, -1] = -1.0 / tau_e
+                B[-1, 0] = 1.0 / tau_e
+                force = np.zeros((na, nx)); force[0, -1] = 1.0
+                Fz, Fw = force, Bq.copy()
+            else:
+                Bq[0, 0] = 1.0
+                Fz, Fw = np.zeros((na, nx)), Bq
+        else:
+            r = np.zeros(na); r[0::2] = 1.0           # rigid translation of the free DOFs
+            G = Minv @ Mf[np.ix_(act, [0])][:, 0]     # impulse coupling M_ff^-1 M_fb
+            A[-1, :] = 0.0
+            B[-1, 0] = 1.0                             # x_b' = v
+            Vw[:, 0] = -(G + r)                        # q' = pi - (G + r) v
+            Fz, Fw = np.zeros((na, nx)), Bq
+            self._G = G
+        # acceleration (absolute) a = M^-1 (f - K q - C q')
+        Kz = np.zeros((na, nx)); Kz[:, Q] = K
+        Az = Minv @ (Fz - Kz - C @ Vz)
+        Aw = Minv @ (Fw - C @ Vw)
+        A[Q] = Vz; B[Q] = Vw
+        A[P] = Az; B[P] = Aw
+        self.A, self.B = A, B
+        self._nx, self._na = nx, na
+        # elastic acceleration (without the Kelvin-Voigt force): for the curvature recovery
+        Ael_z = Minv @ (Fz - Kz - Cs @ Vz)
+        Ael_w = Minv @ (Fw - Cs @ Vw)
+        self._build_outputs(Vz, Vw, Az, Aw, Ael_z, Ael_w, Kz, loc, tip_w, tip_th)
+
+    @classmethod
+    def from_config(cls, cfg, input: str = "voltage", elements: int | None = None,
+                    substeps: int | None = None, fraction: float | None = None, saturate: bool = True):
+        """Plant of a rack_arm config; `elements`, `substeps`, `fraction` override cfg.plant/cfg.loop."""
+        return cls(scales(cfg), drive_from_config(cfg),
+                   elements=cfg.plant.elements if elements is None else elements, input=input,
+                   substeps=cfg.plant.substeps if substeps is None else substeps,
+                   fraction=cfg.loop["lambda"] if fraction is None else fraction, saturate=saturate)
+
+    # --- outputs ---------------------------------------------------------------------------------
+    def _build_outputs(self, Vz, Vw, Az, Aw, Ael_z, Ael_w, Kz, loc, tip_w, tip_th):
+        s, n, na, nx = self.scales, self.elements, self._na, self._nx
+        act = self._act
+        base_motion = self.input == "base_motion"
+        # absolute displacement of the full DOF vector: q_act (+ x_b for w DOFs in base motion)
+        absq = np.zeros((2 * n + 2, nx))
+        absq[act, :na] = np.eye(na)
+        if base_motion:
+            absq[0::2, -1] += 1.0
+        # absolute velocity of the full DOF vector
+        absv_z = np.zeros((2 * n + 2, nx)); absv_w = np.zeros((2 * n + 2, 3))
+        if base_motion:
+            absv_z[act, na:2 * na] = np.eye(na)          # v_f = pi - G v
+            absv_w[act, 0] = -self._G
+            absv_w[0, 0] = 1.0
+        else:
+            absv_z[act, na:2 * na] = np.eye(na)
+        # absolute acceleration of the full DOF vector (the root's is zero in base motion)
+        acc_z = np.zeros((2 * n + 2, nx)); acc_w = np.zeros((2 * n + 2, 3))
+        acc_z[act] = Az; acc_w[act] = Aw
+        el_z = np.zeros((2 * n + 2, nx)); el_w = np.zeros((2 * n + 2, 3))
+        el_z[act] = Ael_z; el_w[act] = Ael_w
+        # relative coordinates and their rates over the full DOF vector (K and C ignore rigid motion)
+        rel = np.zeros((2 * n + 2, nx)); rel[act, :na] = np.eye(na)
+        relv_z = np.zeros((2 * n + 2, nx)); relv_w = np.zeros((2 * n + 2, 3))
+        relv_z[act] = Vz; relv_w[act] = Vw
+        Mr, Kr = self._Mfull[:2], self._Kfull[:2]        # root rows (w0, th0): first element only
+        eta = s.eta_c
+        # internal forces the carriage applies to the beam at the root (nondimensional)
+        Rz = Mr @ acc_z + eta * Kr @ relv_z + Kr @ rel
+        Rw = Mr @ acc_w + eta * Kr @ relv_w
+        # elastic part of the root moment: equilibrium without the Kelvin-Voigt force
+        Ez = Mr[1] @ el_z + Kr[1] @ rel
+        Ew = Mr[1] @ el_w
+        L, F0, Mo = s.length, s.force, s.force * s.length
+        v0, a0 = self._vscale, s.length / s.T0**2
+        pt = displacement_row(n, self.fraction)
+        C = {}
+        D = {}
+        C["tip"] = absq[tip_w] * L;            D["tip"] = np.zeros(3)
+        C["tip_slope"] = absq[tip_th];         D["tip_slope"] = np.zeros(3)
+        C["base"] = absq[0] * L;               D["base"] = np.zeros(3)
+        C["point"] = pt @ absq * L;            D["point"] = np.zeros(3)
+        C["base_velocity"] = absv_z[0] * v0;   D["base_velocity"] = absv_w[0] * v0
+        C["tip_velocity"] = absv_z[tip_w] * v0; D["tip_velocity"] = absv_w[tip_w] * v0
+        C["tip_acceleration"] = acc_z[tip_w] * a0; D["tip_acceleration"] = acc_w[tip_w] * a0
+        C["root_force"] = -Rz[0] * F0;         D["root_force"] = -Rw[0] * F0
+        C["root_moment"] = -Rz[1] * Mo;        D["root_moment"] = -Rw[1] * Mo
+        C["root_strain"] = -Ez * s.half_thickness / L
+        D["root_strain"] = -Ew * s.half_thickness / L
+        e_F = np.array([0.0, 1.0, 0.0]); e_M = np.array([0.0, 0.0, 1.0])
+        C["wrist_force"] = -s.mu * acc_z[tip_w] * F0
+        D["wrist_force"] = (e_F - s.mu * acc_w[tip_w]) * F0
+        C["wrist_moment"] = -s.j * acc_z[tip_th] * Mo
+        D["wrist_moment"] = (e_M - s.j * acc_w[tip_th]) * Mo
+        if self.input == "voltage":
+            if self.has_current:
+                C["current"] = np.eye(nx)[-1] * self._iscale; D["current"] = np.zeros(3)
+            else:   # i = (u - K_b v_b / r_1) / R, in scaled units i = u - kb v
+                kb = self.drive.emf_per_speed * v0 / self._uscale
+                C["current"] = -kb * absv_z[0] * self._iscale
+                D["current"] = np.array([1.0, 0.0, 0.0]) * self._iscale
+        self._names = tuple(k for k in OUTPUTS if k in C)
+        self.C = np.array([C[k] for k in self._names])
+        self.D = np.array([D[k] for k in self._names])
+        # Feedthrough of the base acceleration (base-motion input only). With the velocity held
+        # over each step the acceleration is zero at the sample instants (impulses between
+        # them), so the time-domain outputs leave it out; the frequency response needs it.
+        # Absolute nodal accelerations per unit base acceleration: 1 at the root, -G elsewhere.
+        self._Dacc = np.zeros(len(self._names))
+        if base_motion:
+            da = np.zeros(2 * n + 2); da[0] = 1.0; da[act] = -self._G
+            extra = {"tip_acceleration": da[tip_w] * a0, "root_force": -(Mr[0] @ da) * F0,
+                     "root_moment": -(Mr[1] @ da) * Mo,
+                     "root_strain": -(Mr[1] @ da) * s.half_thickness / L,
+                     "wrist_force": -s.mu * da[tip_w] * F0, "wrist_moment": -s.j * da[tip_th] * Mo}
+            for k, v in extra.items():
+                self._Dacc[self._names.index(k)] = v
+
+    # --- inputs ----------------------------------------------------------------------------------
+    def _scale_inputs(self, drive, F, M):
+        """SI inputs -> nondimensional w (..., 3); drive is volts or base velocity (m/s)."""
+        s = self.scales
+        drive = np.asarray(drive, dtype=float)
+        if self.input == "voltage":
+            if self.saturate:
+                drive = np.clip(drive, -self.drive.supply, self.drive.supply)
+            d = drive / self._uscale
+        else:
+            d = drive / self._vscale
+        return np.stack(np.broadcast_arrays(d, np.asarray(F, float) / s.force,
+                                            np.asarray(M, float) / (s.force * s.length)), axis=-1)
+
+    # --- analysis ------------------------------------------------------------------------------
+    def natural_frequencies(self) -> np.ndarray:
+        """Undamped natural frequencies [rad/s], ascending; the rigid-body mode is left out."""
+        lam = sla.eigh(self.K, self.M, eigvals_only=True)
+        if self.input == "voltage":
+            lam = lam[1:]
+        return np.sqrt(np.abs(lam)) / self.scales.T0
+
+    def modes(self, count: int):
+        """FE modes: (omega [rad/s], nodal deflection shapes at x = 0, h, ..., 1 [1/sqrt(kg)],
+        root curvature per mode [1/(m^2 sqrt(kg))], recovered from the root equilibrium)."""
+        s, n = self.scales, self.elements
+        lam, vec = sla.eigh(self.K, self.M)
+        first = 1 if self.input == "voltage" else 0
+        lam, vec = lam[first:first + count], vec[:, first:first + count]
+        full = np.zeros((2 * n + 2, count)); full[self._act] = vec
+        # curvature recovery per mode: W''(0) = -(K_th0 - lam M_th0) phi
+        curv = -(self._Kfull[1] @ full - lam * (self._Mfull[1] @ full))
+        sign = np.sign(full[2 * n])
+        norm = np.sqrt(s.mass)
+        return (np.sqrt(lam) / s.T0, (full[0::2] * sign).T / norm, curv * sign / norm / s.length**2)
+
+    def static(self, F: float = 0.0, M: float = 0.0) -> dict:
+        """Static outputs with the base held (base-motion plant): tip, tip_slope, root loads."""
+        if self.input != "base_motion":
+            raise ValueError("statics need a held base: build the plant with input='base_motion'")
+        s, n = self.scales, self.elements
+        f = np.zeros(self._na); f[-2] = F / s.force; f[-1] = M / (s.force * s.length)
+        q = np.linalg.solve(self.K, f)
+        full = np.zeros(2 * n + 2); full[self._act] = q
+        R = self._Kfull[:2] @ full
+        return {"tip": full[2 * n] * s.length, "tip_slope": full[2 * n + 1],
+                "root_force": -R[0] * s.force, "root_moment": -R[1] * s.force * s.length,
+                "root_strain": -R[1] * s.half_thickness / s.length}
+
+    def frequency_response(self, s) -> dict:
+        """Continuous-time transfer functions C (sI - A)^-1 B + D at complex s [1/s], SI.
+
+        Returns {output: array s.shape + (3,)}, columns per volt (or per metre of base
+        displacement for base-motion input), per newton of tip force, per newton-metre of moment.
+        """
+        sc = self.scales
+        s = np.asarray(s, dtype=complex)
+        flat = s.reshape(-1) * sc.T0
+        eye = np.eye(self._nx)
+        X = np.stack([np.linalg.solve(z * eye - self.A, self.B) for z in flat])   # (ns, nx, 3)
+        H = np.einsum("oi,nic->noc", self.C, X) + self.D[None]
+        if self.input == "voltage":
+            per = np.array([1.0 / self._uscale, 1.0 / sc.force, 1.0 / (sc.force * sc.length)])
+            H = H * per
+        else:
+            per = np.array([1.0 / self._vscale, 1.0 / sc.force, 1.0 / (sc.force * sc.length)])
+            H[..., 0] += self._Dacc[None, :] * flat[:, None]   # base acceleration = alpha * v
+            H = H * per
+            H[..., 0] *= s.reshape(-1)[:, None]        # per metre of base displacement
+        return {name: H[:, i].reshape(s.shape + (3,)) for i, name in enumerate(self._names)}
+
+    # --- discretisation --------------------------------------------------------------------------
+    def discretize(self, dt: float):
+        """Exact zero-order-hold matrices (Ad, Bd) for one control step dt [s] made of
+        `substeps` matrix-exponential sub-steps: x_{k+1} = Ad x_k + Bd w_k (nondimensional)."""
+        if not dt > 0:
+            raise ValueError("dt must be > 0")
+        nx = self._nx
+        h = dt / self.substeps / self.scales.T0
+        aug = np.zeros((nx + 3, nx + 3))
+        aug[:nx, :nx] = self.A * h
+        aug[:nx, nx:] = self.B * h
+        E = sla.expm(aug)
+        Phi, Gam = E[:nx, :nx], E[:nx, nx:]
+        Ad, Bd = Phi, Gam
+        for _ in range(self.substeps - 1):
+            Ad, Bd = Phi @ Ad, Phi @ Bd + Gam
+        return Ad, Bd
+
+    def initial_state(self, base: float = 0.0) -> np.ndarray:
+        """At rest, undeformed, with the carriage at `base` [m]."""
+        x = np.zeros(self._nx)
+        if self.input == "voltage":
+            x[:self._na][0::2] = base / self.scales.length   # every absolute w DOF
+        else:
+            x[-1] = base / self.scales.length
+        return x
+
+    def simulate(self, t, u, F=None, M=None, x0=None) -> "Result":
+        """Response on the uniform grid t [s] to the input samples u (volts, or base displacement
+        [m] for base-motion input, followed linearly between samples), tip force F [N] and
+        moment M [N m] held over each step (zero-order hold). Outputs at t[k] with the inputs of
+        step k; returns a `Result`."""
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or len(t) < 2:
+            raise ValueError("t must be a 1-D grid with at least two samples")
+        dt = t[1] - t[0]
+        if not np.allclose(np.diff(t), dt, rtol=1e-9, atol=0):
+            raise ValueError("t must be uniform")
+        u = np.broadcast_to(np.asarray(u, dtype=float), t.shape)
+        F = np.zeros_like(t) if F is None else np.broadcast_to(np.asarray(F, float), t.shape)
+        M = np.zeros_like(t) if M is None else np.broadcast_to(np.asarray(M, float), t.shape)
+        if self.input == "base_motion":
+            drive = np.r_[np.diff(u) / dt, 0.0]
+            x = self.initial_state(u[0]) if x0 is None else np.array(x0, float)
+        else:
+            drive = u
+            x = self.initial_state() if x0 is None else np.array(x0, float)
+        w = self._scale_inputs(drive, F, M)
+        Ad, Bd = self.discretize(dt)
+        forced = w @ Bd.T
+        X = np.empty((len(t), self._nx))
+        for k in range(len(t)):
+            X[k] = x
+            x = Ad @ x + forced[k]
+        Y = X @ self.C.T + w @ self.D.T
+        return Result(t, {name: Y[:, i] for i, name in enumerate(self._names)}, X, x)
+
+    def stepper(self, dt: float, base: float = 0.0) -> "Stepper":
+        """Step-by-step plant for the SIL node, control step dt [s]."""
+        return Stepper(self, dt, base)
+
+
+class Result:
+    """Output histories of `Plant.simulate`: r.tip, r["root_strain"], r.names; r.states (nondim)."""
+
+    def __init__(self, t, outputs: dict, states, final_state):
+        self.t, self.outputs, self.states, self.final_state = t, outputs, states, final_state
+
+    @property
+    def names(self):
+        return tuple(self.outputs)
+
+    def __getitem__(self, name):
+        return self.outputs[name]
+
+    def __getattr__(self, name):
+        try:
+            return self.__dict__["outputs"][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+class Stepper:
+    """The plant advanced one control step at a time, state kept inside.
+
+    `step(u, F, M)` applies the command u (volts, or the base position [m] to reach at the end of
+    the step) and the tip loads for one step and returns the outputs at the end of the step, with
+    that input still held (the values a sensor reads just before the next command).
+    """
+
+    def __init__(self, plant: Plant, dt: float, base: float = 0.0):
+        self.plant, self.dt = plant, dt
+        self.Ad, self.Bd = plant.discretize(dt)
+        self.x = plant.initial_state(base)
+        self.t = 0.0
+        self.steps = 0
+
+    def base(self) -> float:
+        """Current base position [m]."""
+        return float(self.plant.C[self.plant._names.index("base")] @ self.x)
+
+    def step(self, u: float, F: float = 0.0, M: float = 0.0) -> dict:
+        p = self.plant
+        drive = (u - self.base()) / self.dt if p.input == "base_motion" else u
+        w = p._scale_inputs(drive, F, M)
+        self.x = self.Ad @ self.x + self.Bd @ w
+        self.steps += 1
+        self.t = self.steps * self.dt
+        y = p.C @ self.x + p.D @ w
+        out = {name: float(y[i]) for i, name in enumerate(p._names)}
+        if "current" not in out:
+            out["current"] = float("nan")
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Sensors.
+
+class Sensors:
+    """Sensor models of the SIL plant node, seeded so that every run is repeatable.
+
+    * encoder on the pinion: `encoder_cpr` counts per revolution (after quadrature), rounded to
+      the nearest count (the zero sits mid-count); base = counts * 2 pi r_1 / cpr.
+    * root strain gauge: strain + N(0, strain_noise).
+    * wrist force/torque sensor: wrist_force + N(0, force_noise), wrist_moment + N(0, moment_noise).
+    * armature current: passed through without noise (NaN with base-motion input).
+    """
+
+    def __init__(self, cfg):
+        sc = cfg.sensors
+        self.cpr = sc.encoder_cpr
+        self.count_length = 2 * np.pi * cfg.carriage.pinion_radius / sc.encoder_cpr   # m per count
+        self.strain_noise, self.force_noise, self.moment_noise = sc.strain_noise, sc.force_noise, sc.moment_noise
+        self.rng = np.random.default_rng(sc.seed)
+
+    def read(self, out) -> dict:
+        """Sensor readings from plant outputs (scalars from a `Stepper`, or arrays of a `Result`)."""
+        base = np.asarray(out["base"], dtype=float)
+        counts = np.rint(base / self.count_length).astype(np.int64)
+        shape = base.shape
+        g = self.rng.standard_normal((3,) + shape)
+        rd = {"encoder_counts": counts, "base": counts * self.count_length,
+              "root_strain": np.asarray(out["root_strain"]) + self.strain_noise * g[0],
+              "wrist_force": np.asarray(out["wrist_force"]) + self.force_noise * g[1],
+              "wrist_moment": np.asarray(out["wrist_moment"]) + self.moment_noise * g[2],
+              "current": np.asarray(out["current"]) if "current" in out else np.full(shape, np.nan)}
+        if shape == ():
+            rd = {k: (int(v) if k == "encoder_counts" else float(v)) for k, v in rd.items()}
+        return rd
