@@ -157,6 +157,20 @@ RACK_ARM = Schema(
             F("lambda", "float", "-", "output point as a fraction of the beam length (0 base, 1 tip)", fraction),
             F("modes", "int", "-", "assumed modes in the firmware's model", between(1, 4)),
             F("allow_unstable", "bool", "", "allow lambda >= lambda0 (unstable zero dynamics; for tests of the fault path)"),
+            F("pd_natural_frequency", "float", "rad/s", "natural frequency of the closed-loop poles of the PD on y (Kp = w^2)",
+              positive, default=40.0),
+            F("pd_damping_ratio", "float", "-", "damping ratio of those poles (Kd = 2 zeta w)", positive, default=0.8),
+            F("kalman_force_noise", "float", "N", "Kalman process noise: std of the unmodelled force on the carriage per step",
+              positive, default=0.05),
+            F("kalman_modal_noise", "float", "N", "Kalman process noise: std of the unmodelled generalised force on each mode per step",
+              positive, default=0.01),
+            F("strain_per_count", "float", "-", "strain gauge resolution: strain per raw count", positive, default=1e-7),
+            F("slew_rate", "float", "V/s", "slew limit of the armature voltage command", positive, default=2e4),
+            F("y_err_max", "float", "m", "divergence fault when |y_d - y^| exceeds this", positive, default=0.02),
+            F("position_max", "float", "m", "divergence fault when an estimated position-like state (x_b or a modal coordinate) exceeds this",
+              positive, default=1.0),
+            F("velocity_max", "float", "m/s", "divergence fault when an estimated velocity-like state exceeds this", positive, default=5.0),
+            F("plant_modes", "int", "-", "modes of the many-mode plant of the host's closed-loop pre-check", between(2, 40), default=12),
         )),
         Section("plant", "Finite-element plant (flexarm.plant): verification runs and the SIL plant node.", (
             F("elements", "int", "-", "Hermite cubic beam elements", between(20, 400)),
@@ -198,7 +212,44 @@ RACK_ARM = Schema(
     ),
 )
 
-SCHEMAS: dict[str, Schema] = {s.kind: s for s in (RACK_ARM,)}
+SPRING_LINK = Schema(
+    "spring_link",
+    "De Luca, Lucibello & Ulivi's case study: one planar link in two rigid parts joined by a torsional "
+    "spring, driven at the hub by a direct-drive motor (torque input), lambda-output inversion.",
+    (
+        Section("link", "The two rigid parts: part 1 at the hub, part 2 beyond the spring.", (
+            F("l1", "float", "m", "length of part 1 (hub to spring)", positive),
+            F("l2", "float", "m", "length of part 2 (spring to tip)", positive),
+            F("lc1", "float", "m", "centre of mass of part 1, from the hub", nonnegative),
+            F("lc2", "float", "m", "centre of mass of part 2, from the spring", nonnegative),
+            F("m1", "float", "kg", "mass of part 1", positive),
+            F("m2", "float", "kg", "mass of part 2 (payload included)", positive),
+            F("I1", "float", "kg m^2", "inertia of part 1 about its centre of mass", nonnegative),
+            F("I2", "float", "kg m^2", "inertia of part 2 about its centre of mass", nonnegative),
+        )),
+        Section("joint", "Hub friction and the spring.", (
+            F("motor_friction", "float", "N m s/rad", "viscous friction f1 at the motor axis", nonnegative),
+            F("spring_stiffness", "float", "N m/rad", "torsional spring constant K", positive),
+            F("spring_damping", "float", "N m s/rad", "viscous damping f2 in the spring", nonnegative),
+        )),
+        Section("task", "Bang-bang acceleration move of the output angle y.", (
+            F("accel", "float", "rad/s^2", "acceleration of the first half (the second half brakes with -accel)"),
+            F("start", "float", "s", "time the move starts", nonnegative),
+            F("duration", "float", "s", "duration of the move", positive),
+            F("end_time", "float", "s", "end of the simulated horizon", positive),
+        )),
+        Section("loop", "Output choice, integration and the closed loop.", (
+            F("lambda", "float", "-", "output point as a fraction of part 2 (0 the spring, 1 the tip)", fraction),
+            F("sample_period", "float", "s", "integration step (the seed's RK2 at 1 ms)", positive),
+            F("pd_natural_frequency", "float", "rad/s", "natural frequency of the PD poles on y", positive),
+            F("pd_damping_ratio", "float", "-", "damping ratio of the PD poles", positive),
+            F("allow_unstable", "bool", "", "allow lambda >= lambda0 (the run then diverges; for the seed's instability figure)"),
+            F("divergence_bound", "float", "-", "stop when |u| (N m) or a state exceeds this", positive, default=1e3),
+        )),
+    ),
+)
+
+SCHEMAS: dict[str, Schema] = {s.kind: s for s in (RACK_ARM, SPRING_LINK)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -359,7 +410,20 @@ def _rack_arm_cross_checks(c: dict):
             raise ConfigError(f"{p}.sample_period", "must be shorter than task.end_time")
 
 
-CROSS_CHECKS: dict[str, Callable[[dict], None]] = {"rack_arm": _rack_arm_cross_checks}
+def _spring_link_cross_checks(c: dict):
+    task, link = c["task"], c["link"]
+    if task["end_time"] <= task["start"] + task["duration"]:
+        raise ConfigError("task.end_time", "must be after the end of the move "
+                          f"({task['start'] + task['duration']} s)")
+    if c["loop"]["sample_period"] >= task["end_time"]:
+        raise ConfigError("loop.sample_period", "must be shorter than task.end_time")
+    for i in ("1", "2"):
+        if link["lc" + i] > link["l" + i]:
+            raise ConfigError("link.lc" + i, f"must lie on the part (<= l{i} = {link['l' + i]})")
+
+
+CROSS_CHECKS: dict[str, Callable[[dict], None]] = {"rack_arm": _rack_arm_cross_checks,
+                                                   "spring_link": _spring_link_cross_checks}
 
 
 def load(path: str | Path) -> Config:
