@@ -513,3 +513,272 @@ def _locate(logf, box, count, out, tol, depth):
     first = _winding(logf, *parts[0])
     _locate(logf, parts[0], first, out, tol, depth + 1)
     _locate(logf, parts[1], count - first, out, tol, depth + 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# The task: desired tip move and tip loads (seed Fig. 2, 3), as transforms and in time
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One delay-split term coef * exp(-delay s) / s**power of a task transform (SI)."""
+
+    delay: float
+    coef: float
+    power: int
+
+    def __call__(self, s):
+        """The term without its delay factor: coef / s**power."""
+        return self.coef / np.asarray(s, dtype=complex) ** self.power
+
+
+def tip_move_pieces(task) -> list[Piece]:
+    """Bang-bang tip move stroke e^{-t0 s}(1 - e^{-T s})^2 / (T^2 s^3), T = duration/2, split
+    into its three delayed 1/s^3 terms."""
+    T = task.move_duration / 2.0
+    k = task.stroke / T**2
+    t0 = task.move_start
+    return [Piece(t0, k, 3), Piece(t0 + T, -2.0 * k, 3), Piece(t0 + 2 * T, k, 3)]
+
+
+def ramp_pieces(amplitude: float, onset: float, rise: float) -> list[Piece]:
+    """Load ramp amplitude e^{-onset s}(1 - e^{-rise s}) / (rise s^2), split into two terms."""
+    k = amplitude / rise
+    return [Piece(onset, k, 2), Piece(onset + rise, -k, 2)]
+
+
+def tip_move_transform(task, s):
+    """Laplace transform of the desired tip position, m s (whole, delays kept)."""
+    s = np.asarray(s, dtype=complex)
+    T = task.move_duration / 2.0
+    return task.stroke * np.exp(-task.move_start * s) * np.expm1(-T * s) ** 2 / (T**2 * s**3)
+
+
+def ramp_transform(amplitude: float, onset: float, rise: float, s):
+    """Laplace transform of a load ramped from 0 at `onset` to `amplitude` at onset + rise."""
+    s = np.asarray(s, dtype=complex)
+    return -amplitude * np.exp(-onset * s) * np.expm1(-rise * s) / (rise * s**2)
+
+
+def tip_move(task, t):
+    """Desired tip position, velocity and acceleration at times t (m, m/s, m/s^2)."""
+    t = np.asarray(t, dtype=float)
+    x = np.zeros_like(t)
+    xd = np.zeros_like(t)
+    xdd = np.zeros_like(t)
+    for p in tip_move_pieces(task):
+        tau = np.maximum(t - p.delay, 0.0)
+        x += p.coef * tau**2 / 2
+        xd += p.coef * tau
+        xdd += p.coef * (t >= p.delay)
+    return x, xd, xdd
+
+
+def ramp(amplitude: float, onset: float, rise: float, t):
+    """Load ramp at times t (its own unit)."""
+    return amplitude * np.clip((np.asarray(t, dtype=float) - onset) / rise, 0.0, 1.0)
+
+
+def task_transforms(task, s):
+    """(tip position m s, tip force N s, tip moment N m s) transforms of `cfg.task` at s."""
+    return (tip_move_transform(task, s),
+            ramp_transform(task.force_amplitude, task.force_onset, task.force_rise, s),
+            ramp_transform(task.moment_amplitude, task.moment_onset, task.moment_rise, s))
+
+
+# ---------------------------------------------------------------------------------------------
+# Time-domain inverse dynamics
+
+
+@dataclass
+class InverseDynamics:
+    """Result of `inverse_dynamics` (SI). `lambdas[k]` -> (y, y', y'') at r = lambda l."""
+
+    t: np.ndarray                      # s
+    u: np.ndarray                      # V, armature voltage
+    w_b: np.ndarray                    # m, base (carriage) displacement
+    w_tip: np.ndarray                  # m, desired tip position (analytic)
+    outputs: dict                      # lambda -> (y m, y' m/s, y'' m/s^2), absolute
+    contour: dict                      # how the Bromwich integral was evaluated
+    poles: np.ndarray                  # RHP poles of u(s), W_b(s) (1/s), sorted by real part
+    residues: np.ndarray               # residue of U(s) (V) at each pole
+    peak_voltage_V: float
+    preactuation_start_s: float | None  # first time |u| >= threshold before the task starts
+    error_estimate: dict
+    input: str = "voltage"
+
+    def summary(self) -> dict:
+        """JSON-ready summary (poles as [re, im] pairs)."""
+        return {
+            "input": self.input,
+            "contour": self.contour,
+            "poles_per_s": [[float(p.real), float(p.imag)] for p in self.poles],
+            "pole_residues_V": [[float(r.real), float(r.imag)] for r in self.residues],
+            "peak_voltage_V": self.peak_voltage_V,
+            "peak_base_displacement_m": float(np.max(np.abs(self.w_b))),
+            "preactuation_start_s": self.preactuation_start_s,
+            "error_estimate": self.error_estimate,
+            "samples": int(self.t.size),
+            "sample_period_s": float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0,
+        }
+
+
+class _Memo:
+    """Evaluate the inverse solution once per s array and serve each output from it: the
+    inversion routine calls one transform at a time on the same nodes."""
+
+    def __init__(self, arm: RackArm, task, fractions, chunk: int = 40000):
+        self.arm, self.task, self.fractions, self.chunk = arm, task, tuple(fractions), chunk
+        self.key = None
+        self.value = None
+
+    def _evaluate(self, s):
+        flat = s.reshape(-1)
+        n = len(self.fractions)
+        out = np.empty((flat.size, 3 + n), dtype=complex)
+        for i in range(0, flat.size, self.chunk):
+            z = flat[i:i + self.chunk]
+            tip, force, moment = task_transforms(self.task, z)
+            with np.errstate(over="ignore", invalid="ignore"):
+                sol = self.arm.inverse(z, tip, force, moment, self.fractions)
+            out[i:i + self.chunk, 0] = sol.u
+            out[i:i + self.chunk, 1] = sol.w_b
+            out[i:i + self.chunk, 2] = tip
+            out[i:i + self.chunk, 3:] = sol.w_at
+        return out.reshape(s.shape + (3 + n,))
+
+    def get(self, s, column: int, power: int = 0):
+        s = np.asarray(s, dtype=complex)
+        if self.key is None or self.key.shape != s.shape or not np.array_equal(self.key, s):
+            self.key = s.copy()
+            self.value = self._evaluate(s)
+        v = self.value[..., column]
+        return v * s**power if power else v
+
+    def function(self, column: int, power: int = 0) -> Callable:
+        return lambda s: self.get(s, column, power)
+
+
+def _residues(fun: Callable, poles, radius_rel: float = 1e-4, n: int = 32):
+    """Residues of fun at simple poles, by the trapezoidal rule on a small circle."""
+    poles = np.asarray(poles, dtype=complex)
+    if poles.size == 0:
+        return np.zeros(0, dtype=complex)
+    theta = 2 * np.pi * (np.arange(n) + 0.5) / n
+    r = radius_rel * np.abs(poles)[:, None] * np.exp(1j * theta)[None, :]
+    return np.mean(fun(poles[:, None] + r) * r, axis=1)
+
+
+def time_grid(cfg) -> np.ndarray:
+    """Sample times 0, dt, ..., end_time of `cfg.inverse`."""
+    dt = cfg.inverse.sample_period
+    return np.arange(int(round(cfg.task.end_time / dt)) + 1) * dt
+
+
+def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
+    """Pick how to evaluate the Bromwich integral from the RHP poles (DESIGN.md):
+
+    Hosono's line sits at Re s = a/t. At times t < a / Re(s_k) it passes right of the pole s_k
+    and adds a causal term of size up to |Res_k| e^a, absent from the bounded (two-sided)
+    inverse. "hosono" is kept when that bound is below tol_V (default 1e-5 of the supply);
+    otherwise a fixed line in the strip 0 < Re s < Re s_1 is used ("line")."""
+    a = cfg.inverse.hosono_a
+    tol_V = 1e-5 * cfg.motor.supply_voltage if tol_V is None else tol_V
+    bounds = np.abs(residues) * math.exp(a)
+    bound = float(bounds.max()) if bounds.size else 0.0
+    s1 = float(np.min(poles.real)) if len(poles) else math.inf
+    sigma = min(0.25 * s1, 2.0 / cfg.task.end_time)
+    choice = cfg.inverse.contour
+    if choice == "auto":
+        choice = "hosono" if bound <= tol_V else "line"
+    out = {"kind": choice, "requested": cfg.inverse.contour, "hosono_a": a,
+           "terms": cfg.inverse.terms, "pole_crossing_bound_V": bound, "tolerance_V": tol_V,
+           "first_rhp_pole_per_s": s1 if math.isfinite(s1) else None}
+    if choice == "line":
+        out["sigma_per_s"] = sigma
+    return out
+
+
+def _invert_hosono(laplace, fun, t, a, l, m):
+    """Hosono/Euler inverse for t > 0. Hosono's nodes at t = 0 are at infinity, so a sample at
+    t = 0 takes the value of the first positive sample (zero-order hold of the limit t -> 0+)."""
+    out = np.empty(t.shape)
+    pos = t > 0
+    if pos.any():
+        out[pos] = laplace.invert(fun, t[pos], a=a, l=l, m=m)
+        if (~pos).any():
+            out[~pos] = out[pos][np.argmin(t[pos])]
+    else:
+        out[:] = 0.0
+    return out
+
+
+def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) -> InverseDynamics:
+    """Inverse dynamics of the config's arm and task in the time domain (SI).
+
+    On the grid 0, dt, ..., end_time (dt = cfg.inverse.sample_period) or on `t`: armature
+    voltage u, base displacement w_b and the desired tip w_tip, and for each lambda in
+    `lambdas` the absolute displacement y, y', y'' at r = lambda l (inverting Y, s Y, s^2 Y of
+    the same solution). The contour follows `cfg.inverse.contour` ("auto" picks it from the
+    RHP poles, see `choose_contour`). Stable signature: used by the tables and inversion code.
+    """
+    from . import laplace
+
+    arm = RackArm.from_config(cfg)
+    task = cfg.task
+    t = time_grid(cfg) if t is None else np.asarray(t, dtype=float)
+    a, terms = cfg.inverse.hosono_a, cfg.inverse.terms
+    lambdas = tuple(float(x) for x in lambdas)
+    memo = _Memo(arm, task, lambdas)
+
+    tpos = t[t > 0]
+    sig_max = a / (tpos.min() if tpos.size else cfg.inverse.sample_period)
+    report = arm.rhp_poles(sig_max, sig_max)
+    poles = report.poles
+
+    def u_of_s(s):
+        tip, force, moment = task_transforms(task, s)
+        return arm.inverse(s, tip, force, moment).u
+
+    residues = _residues(u_of_s, poles)
+    contour = choose_contour(cfg, poles, residues)
+    contour["poles_counted"] = report.count
+    contour["pole_box_per_s"] = list(report.box)
+
+    if contour["kind"] == "hosono":
+        m = min(20, terms // 2)
+        contour["euler_l_m"] = [terms - m, m]
+
+        def inv(fun):
+            return _invert_hosono(laplace, fun, t, a, terms - m, m)
+    else:
+        sigma = contour["sigma_per_s"]
+
+        def inv(fun):
+            return laplace.invert_line(fun, t, sigma)
+
+    jobs = [(0, 0), (1, 0), (2, 0)] + [(3 + k, p) for k in range(len(lambdas)) for p in (0, 1, 2)]
+    results = []
+    for i, (col, power) in enumerate(jobs):
+        results.append(np.real(inv(memo.function(col, power))))
+        if progress is not None:
+            progress(i + 1, len(jobs))
+    u, w_b, tip_inv = results[:3]
+    outputs = {lam: tuple(results[3 + 3 * k: 6 + 3 * k]) for k, lam in enumerate(lambdas)}
+    w_tip = tip_move(task, t)[0]
+
+    peak = float(np.max(np.abs(u))) if u.size else 0.0
+    start = min(task.move_start, task.force_onset if task.force_amplitude else math.inf,
+                task.moment_onset if task.moment_amplitude else math.inf)
+    threshold = 1e-3 * peak
+    early = np.nonzero((np.abs(u) >= threshold) & (t < start))[0] if peak > 0 else []
+    pre = float(t[early[0]]) if len(early) else None
+    error = {
+        "tip_inversion_max_m": float(np.max(np.abs(tip_inv - w_tip))) if t.size else 0.0,
+        "pole_crossing_bound_V": contour["pole_crossing_bound_V"],
+        "hosono_alias_V": math.exp(-2 * a) * peak if contour["kind"] == "hosono" else None,
+        "preactuation_threshold_V": threshold,
+    }
+    return InverseDynamics(t=t, u=u, w_b=w_b, w_tip=w_tip, outputs=outputs, contour=contour,
+                           poles=poles, residues=residues, peak_voltage_V=peak,
+                           preactuation_start_s=pre, error_estimate=error, input=arm.input)
