@@ -140,7 +140,7 @@ def frequency_determinant(beta, mu, j, m0=None):
     return float(np.linalg.det(_boundary_matrix(float(beta), mu, j, m0)))
 
 
-def _roots(fun, n, start=0.05, step=0.02):
+def _roots(fun, n, start=0.01, step=0.02):
     """First n positive roots of fun by a sign scan and Brent's method."""
     roots = []
     b0, f0 = start, fun(start)
