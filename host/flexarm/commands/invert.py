@@ -1,0 +1,178 @@
+"""`flexarm invert CONFIG [--out DIR] [--figures]`: inverse dynamics of the rack arm (Sasaki).
+
+Writes DIR/inverse.csv (t, u, w_b, w_tip, then y, y', y'' at r = lambda l of cfg.loop), DIR/
+summary.json (contour, RHP poles, peak voltage, pre-actuation start, error estimate) and
+DIR/inverse.png. `--figures` also recomputes the seed's Fig. 4-10 from host/configs/sasaki_*.toml
+into build/figures/ (one PNG each and an overview).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import beam, config
+from ..outputs import staged
+from ..progress import Progress
+
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+
+# figure number -> (config file, what the seed plots, signal)
+FIGURES = {
+    4: ("sasaki_fig4_voltage.toml", "input voltage, with payload", "u"),
+    5: ("sasaki_fig5_base_motion.toml", "base displacement input", "w_b"),
+    6: ("sasaki_fig6_no_load.toml", "input voltage, F = M = 0", "u"),
+    7: ("sasaki_fig7_hold_tip.toml", "input voltage, W_s(l) = 0", "u"),
+    8: ("sasaki_fig8_no_payload.toml", "input voltage, no payload", "u"),
+    9: ("sasaki_fig9_load_at_1s.toml", "input voltage, F and M from t = 1.0 s", "u"),
+    10: ("sasaki_fig10_load_at_1_5s.toml", "input voltage, F and M from t = 1.5 s", "u"),
+}
+
+
+def add_parser(sub):
+    p = sub.add_parser("invert", help="inverse dynamics: armature voltage and base motion for the task")
+    p.add_argument("config", help="rack_arm TOML config")
+    p.add_argument("--out", default="build/invert", help="output directory (default build/invert)")
+    p.add_argument("--figures", action="store_true",
+                   help="also reproduce the seed's Fig. 4-10 into --figures-dir")
+    p.add_argument("--figures-dir", default="build/figures", help="default build/figures")
+    p.set_defaults(run=run)
+    return p
+
+
+def _solve(cfg, label: str):
+    lam = float(cfg.loop["lambda"]) if "loop" in cfg else None
+    lambdas = (lam,) if lam is not None else ()
+    with Progress(label, 3 + 3 * len(lambdas)) as prog:
+        res = beam.inverse_dynamics(cfg, lambdas=lambdas, progress=lambda i, n: prog.step(i))
+    return res, lam
+
+
+def csv_text(res: beam.InverseDynamics, lam) -> str:
+    """inverse.csv: header row, SI columns t, u, w_b, w_tip, then y, y', y'' at lambda."""
+    cols = {"t": res.t, "u": res.u, "w_b": res.w_b, "w_tip": res.w_tip}
+    if lam is not None:
+        y, yd, ydd = res.outputs[lam]
+        cols.update({"y": y, "y_dot": yd, "y_ddot": ydd})
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    data = np.column_stack(list(cols.values()))
+    for row in data:
+        w.writerow([f"{v:.10g}" for v in row])
+    return buf.getvalue()
+
+
+def summary_dict(cfg, res, lam) -> dict:
+    out = res.summary()
+    out["config"] = str(cfg.path) if cfg.path else None
+    out["config_hash"] = cfg.hash
+    out["lambda"] = lam
+    out["units"] = {"t": "s", "u": "V", "w_b": "m", "w_tip": "m", "y": "m", "y_dot": "m/s",
+                    "y_ddot": "m/s^2"}
+    return out
+
+
+def _plot_main(path: Path, cfg, res, lam):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    ax = axes[0]
+    ax.plot(res.t, res.u, lw=1)
+    ax.set_ylabel("armature voltage u [V]")
+    ax.set_title(f"inverse dynamics ({res.contour['kind']} contour), peak {res.peak_voltage_V:.3g} V")
+    if res.preactuation_start_s is not None:
+        ax.axvline(res.preactuation_start_s, color="0.6", ls=":", lw=1)
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    ax.plot(res.t, 1e3 * res.w_b, label="base w_b")
+    ax.plot(res.t, 1e3 * res.w_tip, "--", label="desired tip")
+    if lam is not None:
+        ax.plot(res.t, 1e3 * res.outputs[lam][0], ":", label=f"y at lambda = {lam:g}")
+    ax.set_ylabel("displacement [mm]")
+    ax.legend(loc="lower right")
+    ax.grid(alpha=0.3)
+    ax = axes[2]
+    ax.semilogy(res.t, np.maximum(np.abs(res.u), 1e-12), lw=1)
+    ax.axvline(cfg.task.move_start, color="k", lw=0.8)
+    ax.set_ylabel("|u| [V] (pre-actuation)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylim(1e-9, None)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_figure(path: Path, number: int, title: str, signal: str, res):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    if signal == "u":
+        ax.plot(res.t, res.u, lw=1)
+        ax.set_ylabel("u [V]")
+    else:
+        ax.plot(res.t, 1e3 * res.w_b, lw=1)
+        ax.set_ylabel("w_b [mm]")
+    ax.set_xlabel("t [s]")
+    ax.set_title(f"Fig. {number}: {title}")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    cfg = config.load(args.config)
+    if cfg.kind != "rack_arm":
+        from ..cli import UserError
+        raise UserError(f"invert needs a rack_arm config, got kind {cfg.kind!r}")
+    figure_cfgs = {}
+    if args.figures:        # validate every figure config before any work or output
+        for number, (name, _, _) in FIGURES.items():
+            figure_cfgs[number] = config.load(CONFIG_DIR / name)
+
+    res, lam = _solve(cfg, "invert")
+    with staged(args.out) as stage:
+        (stage / "inverse.csv").write_text(csv_text(res, lam))
+        (stage / "summary.json").write_text(json.dumps(summary_dict(cfg, res, lam), indent=2) + "\n")
+        _plot_main(stage / "inverse.png", cfg, res, lam)
+    _report(res, args.out)
+
+    if args.figures:
+        rows = []
+        with staged(args.figures_dir) as stage:
+            for number, (name, title, signal) in FIGURES.items():
+                fres, _ = _solve(figure_cfgs[number], f"Fig. {number}")
+                _plot_figure(stage / f"fig{number:02d}.png", number, title, signal, fres)
+                rows.append((number, fres))
+                (stage / f"fig{number:02d}.json").write_text(
+                    json.dumps(summary_dict(figure_cfgs[number], fres, None), indent=2) + "\n")
+        for number, fres in rows:
+            print(f"Fig. {number:2d}: peak {fres.peak_voltage_V:7.3f} V, base peak "
+                  f"{1e3 * np.max(np.abs(fres.w_b)):7.3f} mm, contour {fres.contour['kind']}")
+        print(f"figures: {args.figures_dir}/fig04.png .. fig10.png")
+    return 0
+
+
+def _report(res, out):
+    poles = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in res.poles) or "none"
+    c = res.contour
+    print(f"contour: {c['kind']} (requested {c['requested']}; a = {c['hosono_a']:g}, "
+          f"{c['terms']} terms{', sigma = %.4g /s' % c['sigma_per_s'] if 'sigma_per_s' in c else ''})")
+    print(f"RHP poles of u(s), W_b(s) [1/s]: {poles}")
+    print(f"peak voltage {res.peak_voltage_V:.4g} V; pre-actuation from "
+          f"{'%.3f s' % res.preactuation_start_s if res.preactuation_start_s is not None else 'none'}"
+          f" (|u| >= {res.error_estimate['preactuation_threshold_V']:.2g} V before the task starts)")
+    print(f"error estimate: tip re-inversion {res.error_estimate['tip_inversion_max_m']:.2g} m, "
+          f"pole-crossing bound {res.error_estimate['pole_crossing_bound_V']:.2g} V")
+    print(f"wrote {out}/inverse.csv, summary.json, inverse.png", file=sys.stdout)
