@@ -63,11 +63,13 @@ $(M4_BUILD)/qemu/%.o: $(M4_PORT)/%.c $(wildcard $(M4_PORT)/*.h) | $(M4_BUILD)/qe
 	$(M4_CC) $(M4_CFLAGS) -c -o $@ $<
 $(M4_BUILD)/tests/%.elf: $(TEST_DIR)/%.c $(M4_CORE_OBJ) $(M4_TEST_OBJ) $(wildcard $(M4_PORT)/*.ld) \
                          | $(M4_BUILD)/tests
-	$(M4_CC) $(M4_CFLAGS) -I$(UNITY_DIR) --specs=rdimon.specs -T$(M4_PORT)/mps2-an386.ld \
-	    $(M4_LDFLAGS) -o $@ $< $(M4_CORE_OBJ) $(M4_TEST_OBJ) -lm
+	$(M4_CC) $(M4_CFLAGS) -I$(UNITY_DIR) --specs=rdimon.specs \
+	    -T$(M4_PORT)/mps2-an386.ld $(M4_LDFLAGS) -o $@ $< $(M4_CORE_OBJ) $(M4_TEST_OBJ) -lm
 
-# Keep the objects between runs (make would delete them as intermediates of the pattern chain).
-.SECONDARY: $(M4_CORE_OBJ) $(M4_TEST_OBJ)
+# test_m4_tables #includes the committed tables (tables/*.c): rebuild it, in every variant, when
+# they change.
+$(M4_BUILD)/tests/test_m4_tables.elf $(foreach v,$(VARIANTS),$(BUILD)/$(v)/tests/test_m4_tables): \
+    $(TABLES_SRC) $(wildcard $(TABLES_DIR)/*.h)
 
 $(M4_BUILD)/core $(M4_BUILD)/qemu $(M4_BUILD)/tests:
 	mkdir -p $@

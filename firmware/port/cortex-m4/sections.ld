@@ -3,8 +3,8 @@
  *
  * .fa_tables holds every fa_table_t and its data (tables/ *.c, section attribute
  * FA_TABLE_SECTION) in its own region, so it can be flashed apart from the code. The table
- * directory (tables/fa_tables_index.c, the array fa_tables[] of pointers indexed by id - 1)
- * comes first, at the region's origin: a firmware that reads it there finds tables that were
+ * directory (tables/fa_tables_index.c, the array fa_tables[] of pointers indexed by id - 1,
+ * input section .fa_tables.index) comes first, at the region's origin: a firmware that reads it there finds tables that were
  * re-flashed without relinking the code. */
 ENTRY(Reset_Handler)
 
@@ -41,7 +41,7 @@ SECTIONS
     .fa_tables : ALIGN(4)
     {
         __fa_tables_start = .;
-        KEEP(*fa_tables_index.o(.fa_tables))
+        KEEP(*(.fa_tables.index))
         KEEP(*(.fa_tables))
         . = ALIGN(4);
         __fa_tables_end = .;

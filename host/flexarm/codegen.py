@@ -1,0 +1,437 @@
+"""C code generation for the firmware tables (contract: firmware/core/fa_tables.h).
+
+Every table becomes one `.c`/`.h` pair: a `const` data array and a `const fa_table_t` header
+(magic, schema, format, id, shape, period, scale, units, CRC-32 of the stored data, config hash),
+both in the linker section `.fa_tables`. `fa_tables_index.c` adds the directory `fa_tables[]`
+(pointers indexed by id - 1) in the input section `.fa_tables.index`, which the Cortex-M4
+linker scripts put first in the output section `.fa_tables`.
+
+Values are written as the shortest decimal that rounds back to the same float32, so the C
+compiler stores exactly the bytes whose CRC the header carries (a Unity test recomputes every
+CRC with fa_crc32). Output is a pure function of the arrays and the config hash: no dates, no
+paths, no dictionary-order effects.
+
+Intel HEX of the section: `link_hex` links the generated tables with arm-none-eabi-gcc at a
+given address (the `data` pointers are link-time addresses, so the bytes exist only after a
+link) and extracts the section with objcopy; `parse_ihex` reads such a file back and checks
+every record's checksum.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import tempfile
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+# --- the contract (fa_tables.h) -------------------------------------------------------------
+
+MAGIC = 0x42415446            # "FTAB" little-endian
+SCHEMA = 1
+FORMAT_F32, FORMAT_Q15 = 0, 1
+FORMATS = {"f32": FORMAT_F32, "q15": FORMAT_Q15}
+UNITS_LEN = 16                # char units[16], NUL-padded (so at most 15 characters)
+Q15_ONE = 32768
+
+#: table name -> (id, C enum constant); the names are also the file stems and C symbols.
+TABLE_IDS = {
+    "u_ff": (1, "FA_TABLE_U_FF"),
+    "w_b_ref": (2, "FA_TABLE_W_B_REF"),
+    "y_ref": (3, "FA_TABLE_Y_REF"),
+    "correction": (4, "FA_TABLE_CORRECTION"),
+    "model": (5, "FA_TABLE_MODEL"),
+}
+
+MODEL_MAX_N = 5
+MODEL_MAX_STATE = 2 * MODEL_MAX_N
+MODEL_SENSORS = 2
+MODEL_LOADS = 2
+
+#: fa_model_t, in declaration order: (field, natural shape for n = MAX, padded length).
+#: Matrices are row-major and sit in the top-left of their MAX-sized block.
+MODEL_FIELDS: tuple[tuple[str, tuple[int, ...]], ...] = (
+    ("n", ()),
+    ("A", (MODEL_MAX_STATE, MODEL_MAX_STATE)),
+    ("B", (MODEL_MAX_STATE,)),
+    ("E", (MODEL_MAX_STATE, MODEL_LOADS)),
+    ("C", (MODEL_SENSORS, MODEL_MAX_STATE)),
+    ("L", (MODEL_MAX_STATE, MODEL_SENSORS)),
+    ("ay", (MODEL_MAX_STATE,)),
+    ("by", ()),
+    ("ew", (MODEL_LOADS,)),
+    ("cy", (MODEL_MAX_N,)),
+    ("Kp", ()), ("Kd", ()),
+    ("R", ()), ("K_tau", ()), ("K_b", ()), ("r1", ()),
+    ("supply_V", ()), ("slew_V_per_s", ()),
+    ("y_err_max", ()),
+    ("state_max", (MODEL_MAX_STATE,)),
+    ("encoder_m_per_count", ()),
+    ("strain_per_unit", ()),
+    ("lambda", ()), ("lambda0", ()),
+)
+MODEL_FLOATS = sum(int(np.prod(s)) for _, s in MODEL_FIELDS)
+
+
+class CodegenError(ValueError):
+    """Arrays that cannot become a valid table (shape, NaN, units too long, ...)."""
+
+
+@dataclass(frozen=True)
+class Table:
+    """One table in SI units before encoding. `data` is (rows, cols); `source` names the
+    producing function, or starts with "stand-in" when a placeholder stands for it."""
+
+    name: str
+    data: np.ndarray
+    units: tuple[str, ...]
+    period_s: float
+    t0_s: float
+    source: str
+    doc: str
+    notes: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Encoded:
+    """A table as the firmware stores it: raw values, header fields and the quantisation error."""
+
+    table: Table
+    format: int
+    scale: float              # as stored (float32)
+    raw: np.ndarray           # flat float32 or int16, row-major
+    crc32: int
+    max_error: np.ndarray     # per column, SI: worst |value - stored value|
+
+    @property
+    def rows(self) -> int:
+        return int(self.table.data.shape[0])
+
+    @property
+    def cols(self) -> int:
+        return int(self.table.data.shape[1])
+
+    @property
+    def id(self) -> int:
+        return TABLE_IDS[self.table.name][0]
+
+
+# --- MODEL table layout ---------------------------------------------------------------------
+
+def pack_model(model: dict) -> np.ndarray:
+    """Flatten a firmware-model dict (fa_model_t field names) into the fa_model_t float order.
+
+    A matrix may come in its natural size (2n x 2n, 2n x 2, 2 x 2n, vectors of n or 2n): it is
+    placed in the top-left of its MAX-sized block and the rest is zero. Unknown or missing
+    fields are errors, so the host and the firmware cannot silently disagree on the layout."""
+    names = [f for f, _ in MODEL_FIELDS]
+    extra = sorted(set(model) - set(names))
+    missing = [f for f in names if f not in model]
+    if extra or missing:
+        raise CodegenError(f"model fields: missing {missing}, unknown {extra}")
+    n = float(np.asarray(model["n"]))
+    if n != int(n) or not 1 <= n <= MODEL_MAX_N:
+        raise CodegenError(f"model.n must be an integer in [1, {MODEL_MAX_N}], got {n}")
+    parts = []
+    for name, shape in MODEL_FIELDS:
+        value = np.asarray(model[name], dtype=float)
+        block = np.zeros(shape)
+        if value.ndim != len(shape) or any(v > s for v, s in zip(value.shape, shape)):
+            raise CodegenError(f"model.{name}: shape {value.shape} does not fit {shape}")
+        block[tuple(slice(0, v) for v in value.shape)] = value
+        parts.append(block.ravel())
+    return np.concatenate(parts)
+
+
+def unpack_model(flat: np.ndarray) -> dict:
+    """Inverse of pack_model (padded blocks), for tests and the manifest."""
+    out, k = {}, 0
+    for name, shape in MODEL_FIELDS:
+        size = int(np.prod(shape))
+        out[name] = np.asarray(flat[k:k + size]).reshape(shape) if shape else float(flat[k])
+        k += size
+    return out
+
+
+# --- encoding -------------------------------------------------------------------------------
+
+def quantise_q15(values: np.ndarray) -> tuple[np.ndarray, float]:
+    """int16 raw values and the float32 full scale with value = scale * raw / 32768.
+
+    The scale is max|x| * 32768/32767, so the largest magnitude maps to +-32767 and both signs
+    use the same range; raw values are rounded to nearest and clipped."""
+    peak = float(np.max(np.abs(values))) if values.size else 0.0
+    scale = np.float32(peak * Q15_ONE / (Q15_ONE - 1)) if peak > 0 else np.float32(1.0)
+    raw = np.clip(np.rint(values * Q15_ONE / float(scale)), -(Q15_ONE - 1), Q15_ONE - 1)
+    return raw.astype("<i2"), float(scale)
+
+
+def encode(table: Table, fmt: str = "f32") -> Encoded:
+    """Check a table against the contract and convert it to its stored form."""
+    data = np.asarray(table.data, dtype=float)
+    if table.name not in TABLE_IDS:
+        raise CodegenError(f"unknown table {table.name!r}")
+    if data.ndim != 2 or data.shape[0] < 1 or data.shape[1] < 1:
+        raise CodegenError(f"{table.name}: data must be (rows, cols), got shape {data.shape}")
+    if not np.all(np.isfinite(data)):
+        bad = int(np.argmax(~np.isfinite(data).all(axis=1)))
+        raise CodegenError(f"{table.name}: non-finite value in row {bad}")
+    units = ",".join(table.units)
+    if len(table.units) not in (1, data.shape[1]) or len(units.encode()) >= UNITS_LEN:
+        raise CodegenError(f"{table.name}: units {units!r} do not fit {data.shape[1]} columns "
+                           f"in {UNITS_LEN - 1} characters")
+    if table.name == "model" and fmt != "f32":
+        fmt = "f32"           # the firmware reads the MODEL table as fa_model_t (floats)
+    if fmt == "f32":
+        raw32 = data.astype("<f4")
+        if not np.all(np.isfinite(raw32)):
+            raise CodegenError(f"{table.name}: value beyond float32 range")
+        raw, scale, stored = raw32.ravel(), 1.0, raw32.astype(float)
+    elif fmt == "q15":
+        raw, scale = quantise_q15(data.ravel())
+        stored = (np.float32(scale) * raw.astype(np.float32) / np.float32(Q15_ONE)).astype(float)
+        stored = stored.reshape(data.shape)
+    else:
+        raise CodegenError(f"unknown format {fmt!r} (one of {', '.join(FORMATS)})")
+    err = np.max(np.abs(data - stored), axis=0)
+    return Encoded(table, FORMATS[fmt], scale, raw, zlib.crc32(raw.tobytes()) & 0xFFFFFFFF, err)
+
+
+# --- C text ---------------------------------------------------------------------------------
+
+def c_float(x) -> str:
+    """Shortest decimal literal that a correctly rounding C compiler maps to this float32."""
+    s = np.format_float_scientific(np.float32(x), unique=True, trim="0", exp_digits=2)
+    return s + "f"
+
+
+def _c_values(enc: Encoded, indent: str = "    ") -> str:
+    if enc.format == FORMAT_F32:
+        items = [c_float(v) for v in enc.raw]
+    else:
+        items = [str(int(v)) for v in enc.raw]
+    per_line = enc.cols if enc.cols > 1 else 8
+    lines = [indent + ", ".join(items[i:i + per_line]) + "," for i in range(0, len(items), per_line)]
+    return "\n".join(lines)
+
+
+def _c_string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _banner(what: str, config_hash: str) -> str:
+    return (f"/* Generated by flexarm tables (host/flexarm/codegen.py) from the config with SHA-256\n"
+            f" * {config_hash}. Do not edit: regenerate with `make tables`.\n"
+            f" * {what} */\n")
+
+
+def table_header(enc: Encoded, config_hash: str) -> str:
+    """The `.h` of one table: the extern header struct and its shape as macros."""
+    name, t = enc.table.name, enc.table
+    guard = f"FLEXARM_TABLE_{name.upper()}_H"
+    return (_banner(t.doc, config_hash)
+            + f"#ifndef {guard}\n#define {guard}\n\n#include \"fa_tables.h\"\n\n"
+            f"#define FA_TABLE_{name.upper()}_ROWS {enc.rows}u\n"
+            f"#define FA_TABLE_{name.upper()}_COLS {enc.cols}u\n\n"
+            f"extern const fa_table_t fa_table_{name};\n\n#endif\n")
+
+
+def table_source(enc: Encoded, config_hash: str) -> str:
+    """The `.c` of one table: data array and header struct, both in section .fa_tables."""
+    name, t = enc.table.name, enc.table
+    hash_bytes = bytes.fromhex(config_hash[:16])
+    units = ",".join(t.units)
+    if name == "model":
+        fields = unpack_model(np.asarray(enc.raw, dtype=float))
+        body = []
+        for fname, shape in MODEL_FIELDS:
+            v = fields[fname]
+            if shape:
+                flat = np.asarray(v).ravel()
+                per = shape[-1] if len(shape) == 2 else len(flat)
+                rows = [", ".join(c_float(x) for x in flat[i:i + per]) for i in range(0, len(flat), per)]
+                inner = ",\n        ".join(rows)
+                body.append(f"    .{fname} = {{\n        {inner}}},")
+            else:
+                body.append(f"    .{fname} = {c_float(v)},")
+        data_decl = ("FA_TABLE_SECTION static const fa_model_t fa_table_model_data = {\n"
+                     + "\n".join(body) + "\n};\n")
+        data_ref = "&fa_table_model_data"
+        check = (f"typedef char fa_table_model_size_check[(sizeof(fa_model_t) == {enc.rows}u * sizeof(float)) ? 1 : -1];\n\n")
+    else:
+        ctype = "float" if enc.format == FORMAT_F32 else "int16_t"
+        data_decl = (f"FA_TABLE_SECTION static const {ctype} fa_table_{name}_data[{enc.rows}u * {enc.cols}u] = {{\n"
+                     + _c_values(enc) + "\n};\n")
+        data_ref = f"fa_table_{name}_data"
+        check = ""
+    return (_banner(t.doc, config_hash)
+            + f"#include \"fa_table_{name}.h\"\n\n"
+            + check
+            + data_decl + "\n"
+            f"FA_TABLE_SECTION const fa_table_t fa_table_{name} = {{\n"
+            f"    .magic = FA_TABLE_MAGIC,\n"
+            f"    .schema = FA_TABLE_SCHEMA,\n"
+            f"    .format = {'FA_FORMAT_F32' if enc.format == FORMAT_F32 else 'FA_FORMAT_Q15'},\n"
+            f"    .id = {TABLE_IDS[name][1]},\n"
+            f"    .rows = FA_TABLE_{name.upper()}_ROWS,\n"
+            f"    .cols = FA_TABLE_{name.upper()}_COLS,\n"
+            f"    .period_s = {c_float(t.period_s)},\n"
+            f"    .t0_s = {c_float(t.t0_s)},\n"
+            f"    .scale = {c_float(enc.scale)},\n"
+            f"    .units = {_c_string(units)},\n"
+            f"    .crc32 = 0x{enc.crc32:08X}u,\n"
+            f"    .config_hash = {{{', '.join(f'0x{b:02X}u' for b in hash_bytes)}}},\n"
+            f"    .data = {data_ref},\n"
+            f"}};\n")
+
+
+def index_header(encs: list[Encoded], config_hash: str) -> str:
+    names = sorted((e.id, e.table.name) for e in encs)
+    incl = "".join(f"#include \"fa_table_{n}.h\"\n" for _, n in names)
+    return (_banner("Directory of all tables, indexed by id - 1.", config_hash)
+            + "#ifndef FLEXARM_TABLES_INDEX_H\n#define FLEXARM_TABLES_INDEX_H\n\n"
+            "#include \"fa_tables.h\"\n" + incl + "\n"
+            "/* fa_tables[id - 1] is the table with that id (first in section .fa_tables). */\n"
+            "extern const fa_table_t *const fa_tables[FA_TABLE_COUNT];\n\n#endif\n")
+
+
+def index_source(encs: list[Encoded], config_hash: str) -> str:
+    by_id = {e.id: e.table.name for e in encs}
+    missing = sorted(set(i for i, _ in TABLE_IDS.values()) - set(by_id))
+    if missing:
+        raise CodegenError(f"no table for id(s) {missing}")
+    entries = "".join(f"    &fa_table_{by_id[i]},\n" for i in sorted(by_id))
+    return (_banner("Directory of all tables, indexed by id - 1.", config_hash)
+            + "#include \"fa_tables_index.h\"\n\n"
+            f"typedef char fa_tables_count_check[(FA_TABLE_COUNT == {len(by_id)}) ? 1 : -1];\n\n"
+            "/* Its own input section, which the linker scripts place first in .fa_tables. */\n"
+            "#if defined(__GNUC__)\n"
+            "__attribute__((section(\".fa_tables.index\"), used))\n"
+            "#endif\n"
+            "const fa_table_t *const fa_tables[FA_TABLE_COUNT] = {\n"
+            + entries + "};\n")
+
+
+def manifest(encs: list[Encoded], config_hash: str, config_name: str) -> dict:
+    """Machine-readable summary: per table the header fields, source and quantisation error."""
+    tables = []
+    for e in sorted(encs, key=lambda e: e.id):
+        t = e.table
+        tables.append({
+            "name": t.name, "id": e.id, "files": [f"fa_table_{t.name}.c", f"fa_table_{t.name}.h"],
+            "format": "f32" if e.format == FORMAT_F32 else "q15",
+            "rows": e.rows, "cols": e.cols, "period_s": float(np.float32(t.period_s)),
+            "t0_s": float(np.float32(t.t0_s)), "scale": e.scale, "units": list(t.units),
+            "crc32": f"0x{e.crc32:08X}", "bytes": int(e.raw.nbytes),
+            "max_abs": [float(x) for x in np.max(np.abs(t.data), axis=0)],
+            "max_quantisation_error": [float(x) for x in e.max_error],
+            "source": "stand-in" if t.source.startswith("stand-in") else t.source,
+            "source_detail": t.source, "doc": t.doc, "notes": t.notes,
+        })
+    return {"schema": SCHEMA, "magic": f"0x{MAGIC:08X}", "config": config_name,
+            "config_hash": config_hash, "section": ".fa_tables", "tables": tables}
+
+
+def render(encs: list[Encoded], config_hash: str, config_name: str) -> dict[str, str]:
+    """Every file of a tables directory, name -> text."""
+    files = {}
+    for e in encs:
+        files[f"fa_table_{e.table.name}.h"] = table_header(e, config_hash)
+        files[f"fa_table_{e.table.name}.c"] = table_source(e, config_hash)
+    files["fa_tables_index.h"] = index_header(encs, config_hash)
+    files["fa_tables_index.c"] = index_source(encs, config_hash)
+    files["manifest.json"] = json.dumps(manifest(encs, config_hash, config_name), indent=2,
+                                        sort_keys=True) + "\n"
+    return files
+
+
+# --- Intel HEX ------------------------------------------------------------------------------
+
+def parse_ihex(text: str) -> dict[int, int]:
+    """Bytes of an Intel HEX file as {address: byte}; raises ValueError on any bad record
+    (syntax, length, checksum) or a missing end-of-file record."""
+    mem: dict[int, int] = {}
+    base, ended = 0, False
+    for lineno, line in enumerate(text.splitlines(), 1):
+        line = line.strip()
+        if not line:
+            continue
+        if ended:
+            raise ValueError(f"line {lineno}: data after the end-of-file record")
+        if not line.startswith(":") or len(line) < 11 or len(line) % 2 == 0:
+            raise ValueError(f"line {lineno}: not an Intel HEX record")
+        rec = bytes.fromhex(line[1:])
+        count, addr, kind, payload = rec[0], int.from_bytes(rec[1:3], "big"), rec[3], rec[4:-1]
+        if len(payload) != count:
+            raise ValueError(f"line {lineno}: byte count {count} but {len(payload)} data bytes")
+        if sum(rec) & 0xFF:
+            raise ValueError(f"line {lineno}: bad checksum")
+        if kind == 0:
+            for i, b in enumerate(payload):
+                mem[base + addr + i] = b
+        elif kind == 1:
+            ended = True
+        elif kind == 2:
+            base = int.from_bytes(payload, "big") << 4
+        elif kind == 4:
+            base = int.from_bytes(payload, "big") << 16
+        elif kind in (3, 5):
+            pass              # start address records: no data
+        else:
+            raise ValueError(f"line {lineno}: unknown record type {kind}")
+    if not ended:
+        raise ValueError("no end-of-file record")
+    return mem
+
+
+def ihex_image(mem: dict[int, int]) -> tuple[int, bytes]:
+    """(start address, contiguous bytes) of a parsed HEX; raises ValueError on gaps."""
+    if not mem:
+        raise ValueError("empty HEX file")
+    lo, hi = min(mem), max(mem)
+    if len(mem) != hi - lo + 1:
+        raise ValueError("HEX data is not contiguous")
+    return lo, bytes(mem[a] for a in range(lo, hi + 1))
+
+
+M4_ARCH = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard")
+
+
+def link_hex(tables_dir: Path, include_dir: Path, address: int, out: Path,
+             toolchain: str = "arm-none-eabi-") -> None:
+    """Compile the tables in `tables_dir` for the Cortex-M4, link them with section .fa_tables
+    at `address` (directory first, as in the firmware's linker script) and write that section
+    alone as Intel HEX to `out`."""
+    gcc, objcopy = toolchain + "gcc", toolchain + "objcopy"
+    for tool in (gcc, objcopy):
+        if shutil.which(tool) is None:
+            raise CodegenError(f"{tool} not found (Debian package gcc-arm-none-eabi)")
+    sources = sorted(Path(tables_dir).glob("fa_table*.c"))
+    with tempfile.TemporaryDirectory(prefix="flexarm-hex-") as tmp:
+        tmp = Path(tmp)
+        objs = []
+        for src in sources:
+            obj = tmp / (src.stem + ".o")
+            _run([gcc, "-std=c99", "-O2", *M4_ARCH, "-I", str(include_dir), "-I", str(tables_dir),
+                  "-c", "-o", str(obj), str(src)])
+            objs.append(str(obj))
+        script = tmp / "tables.ld"
+        script.write_text(
+            "SECTIONS\n{\n"
+            f"    .fa_tables 0x{address:08X} : ALIGN(4)\n"
+            "    {\n        KEEP(*(.fa_tables.index))\n        KEEP(*(.fa_tables))\n"
+            "    }\n    /DISCARD/ : { *(.comment) *(.note*) }\n}\n")
+        elf = tmp / "tables.elf"
+        _run([gcc, *M4_ARCH, "-nostdlib", "-nostartfiles", "-Wl,--no-warn-rwx-segments",
+              "-Wl,-e,0", "-T", str(script), "-o", str(elf), *objs])
+        _run([objcopy, "-O", "ihex", "--only-section=.fa_tables", str(elf), str(out)])
+
+
+def _run(cmd: list[str]) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CodegenError(f"{Path(cmd[0]).name} failed: {proc.stderr.strip()[:2000]}")

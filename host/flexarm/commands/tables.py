@@ -1,0 +1,82 @@
+"""`flexarm tables CONFIG --out DIR`: write the firmware's tables as C arrays (+ manifest.json).
+
+With `--format q15` the time series are stored as int16 with one full scale per table (the
+MODEL table stays float32); the worst quantisation error of every column is printed and kept in
+the manifest. With `--hex ADDR` the tables are also linked for the Cortex-M4 with section
+.fa_tables at ADDR and that section is written as `fa_tables.hex` (needs arm-none-eabi-gcc).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .. import codegen, config, pipeline
+from ..cli import UserError
+from ..outputs import staged
+from ..progress import Progress
+
+FIRMWARE_INCLUDE = Path(__file__).resolve().parents[3] / "firmware" / "core"
+
+
+def add_parser(sub):
+    p = sub.add_parser("tables", help="write the firmware tables as C arrays")
+    p.add_argument("config", help="TOML config file")
+    p.add_argument("--out", default="tables", help="output directory (default: tables)")
+    p.add_argument("--format", choices=sorted(codegen.FORMATS), default="f32",
+                   help="storage of the time-series tables (default f32)")
+    p.add_argument("--hex", metavar="ADDR", type=_address,
+                   help="also write fa_tables.hex: section .fa_tables linked at ADDR (e.g. 0x08020000)")
+    p.set_defaults(run=run)
+    return p
+
+
+def _address(text: str) -> int:
+    """--hex ADDR: a 4-byte aligned 32-bit address (argparse turns errors into exit 2)."""
+    try:
+        value = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an address: {text!r}") from None
+    if not 0 <= value <= 0xFFFFFFFC or value % 4:
+        raise argparse.ArgumentTypeError(f"must be a 4-byte aligned 32-bit address, got {text}")
+    return value
+
+
+def generate(cfg, fmt: str = "f32") -> tuple[list[codegen.Encoded], dict[str, str]]:
+    """Tables of a loaded config, encoded, and the text of every output file."""
+    tables = pipeline.collect(cfg)
+    with Progress("tables: encoding", len(tables)) as prog:
+        encs = []
+        for k, t in enumerate(tables):
+            encs.append(codegen.encode(t, fmt))
+            prog.step(k + 1)
+    name = Path(cfg.path).name if cfg.path is not None else "<memory>"
+    return encs, codegen.render(encs, cfg.hash, name)
+
+
+def run(args) -> int:
+    cfg = config.load(args.config)
+    try:
+        encs, files = generate(cfg, args.format)
+    except codegen.CodegenError as exc:
+        raise UserError(f"tables: {exc}") from None
+    include = FIRMWARE_INCLUDE
+    with staged(args.out) as stage:
+        for name, text in files.items():
+            (stage / name).write_text(text, encoding="utf-8", newline="\n")
+        if args.hex is not None:
+            try:
+                codegen.link_hex(stage, include, args.hex, stage / "fa_tables.hex")
+            except codegen.CodegenError as exc:
+                raise UserError(f"tables: --hex: {exc}") from None
+    for e in encs:
+        err = ", ".join(f"{x:.3g}" for x in e.max_error)
+        src = "stand-in" if e.table.source.startswith("stand-in") else e.table.source
+        fmt = "f32" if e.format == codegen.FORMAT_F32 else "q15"
+        print(f"{e.table.name:<11} {fmt} {e.rows:>6} x {e.cols}  crc 0x{e.crc32:08X}  "
+              f"max error [{err}] {','.join(e.table.units)}  ({src})")
+    print(f"tables: {len(encs)} tables in {args.out}"
+          + (f", fa_tables.hex at 0x{args.hex:08X}" if args.hex is not None else ""),
+          file=sys.stderr)
+    return 0

@@ -1,0 +1,176 @@
+"""`flexarm tables`: committed tables/ = make tables, determinism, all-or-nothing output,
+Q15 reporting, and the physics of the stand-ins that are still in use."""
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from flexarm import cli, codegen, config, pipeline
+from flexarm.commands import tables as tables_cmd
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT = ROOT / "host" / "configs" / "default.toml"
+COMMITTED = ROOT / "tables"
+
+
+def _toml(data: dict) -> str:
+    """Minimal TOML writer for the flat configs (kind + sections of scalars)."""
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return json.dumps(v)
+        return repr(v)
+    lines = [f"kind = {val(data['kind'])}"]
+    for sec, fields in data.items():
+        if sec == "kind":
+            continue
+        lines.append(f"\n[{sec}]")
+        lines += [f"{k} = {val(v)}" for k, v in fields.items()]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.fixture(scope="module")
+def small_config(tmp_path_factory):
+    """The default arm on a coarse grid (10 ms, 2 s): same code paths, a fraction of the cost."""
+    data = tomllib.loads(DEFAULT.read_text())
+    data["task"]["end_time"] = 2.0
+    data["inverse"]["sample_period"] = 1e-2
+    data["inverse"]["terms"] = 100
+    data["loop"]["sample_period"] = 1e-2
+    path = tmp_path_factory.mktemp("cfg") / "small.toml"
+    path.write_text(_toml(data))
+    return path
+
+
+def _files(d: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(d.iterdir()) if p.is_file()}
+
+
+def test_committed_tables_are_what_make_tables_writes(tmp_path):
+    """Fails when tables/ drifts from the default config or the code: run `make tables`."""
+    out = tmp_path / "tables"
+    assert cli.main(["tables", str(DEFAULT), "--out", str(out)]) == 0
+    fresh, committed = _files(out), _files(COMMITTED)
+    assert sorted(fresh) == sorted(committed)
+    stale = [name for name in fresh if fresh[name] != committed[name]]
+    assert not stale, f"tables/ is stale ({', '.join(stale)}): run `make tables` and commit"
+
+
+def test_same_config_gives_byte_identical_files(tmp_path, small_config):
+    for k in (1, 2):
+        assert cli.main(["tables", str(small_config), "--out", str(tmp_path / f"t{k}")]) == 0
+    first, second = _files(tmp_path / "t1"), _files(tmp_path / "t2")
+    assert first == second and len(first) == 2 * len(codegen.TABLE_IDS) + 3
+
+
+def test_manifest_matches_the_c_headers(tmp_path, small_config):
+    out = tmp_path / "t"
+    assert cli.main(["tables", str(small_config), "--out", str(out)]) == 0
+    man = json.loads((out / "manifest.json").read_text())
+    cfg = config.load(small_config)
+    assert man["config_hash"] == cfg.hash
+    assert [t["id"] for t in man["tables"]] == [1, 2, 3, 4, 5]
+    for t in man["tables"]:
+        src = (out / f"fa_table_{t['name']}.c").read_text()
+        assert f".crc32 = {t['crc32']}u" in src
+        assert t["source"] == "stand-in" or not t["source_detail"].startswith("stand-in")
+        assert t["source"] == t["source_detail"] or t["source"] == "stand-in"
+    rows = {t["name"]: t["rows"] for t in man["tables"]}
+    assert rows["u_ff"] == rows["y_ref"] == round(2.0 / 1e-2) + 1
+    assert rows["model"] == codegen.MODEL_FLOATS
+
+
+def test_bad_config_exits_2_and_writes_nothing(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(DEFAULT.read_text().replace("length = 0.5", "length = -0.5"))
+    out = tmp_path / "out"
+    assert cli.main(["tables", str(bad), "--out", str(out)]) == 2
+    assert "beam.length" in capsys.readouterr().err
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.toml"]
+
+
+def test_bad_hex_address_is_a_usage_error(tmp_path, small_config, capsys):
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["tables", str(small_config), "--out", str(out), "--hex", "0x08020001"])
+    assert exc.value.code == 2 and not out.exists()
+
+
+def test_q15_reports_worst_error_per_column(tmp_path, small_config, capsys):
+    out = tmp_path / "q"
+    assert cli.main(["tables", str(small_config), "--out", str(out), "--format", "q15"]) == 0
+    man = json.loads((out / "manifest.json").read_text())
+    printed = capsys.readouterr().out
+    for t in man["tables"]:
+        if t["name"] == "model":
+            assert t["format"] == "f32"
+            continue
+        assert t["format"] == "q15"
+        for err, peak in zip(t["max_quantisation_error"], t["max_abs"]):
+            # half a step of a full scale that covers the whole table
+            assert err <= 0.5 * t["scale"] / 32768 * 1.001 + 1e-12
+            assert peak <= t["scale"]
+        assert "int16_t fa_table_" + t["name"] in (out / f"fa_table_{t['name']}.c").read_text()
+        assert f"{t['name']:<11} q15" in printed
+
+
+# --- stand-ins (physics checked independently) ----------------------------------------------
+
+@pytest.fixture(scope="module")
+def cfg():
+    return config.load(DEFAULT)
+
+
+def test_standin_rigid_inverse_drives_a_rigid_arm_along_the_move(cfg):
+    """Forward-simulate the rigid arm with the stand-in voltage: it follows the move."""
+    t = pipeline.time_grid(cfg.task.end_time, 1e-3)
+    volts, x_ref, y = pipeline.standin_rigid_inverse(cfg, t)
+    mass, damping = pipeline.rigid_mass_damping(cfg)
+    m, r1, task = cfg.motor, cfg.carriage.pinion_radius, cfg.task
+
+    def rhs(tt, s):
+        v = np.interp(tt, t, volts)
+        current = (v - m.back_emf_constant * s[1] / r1) / m.resistance
+        force = m.torque_constant * current / r1
+        load = pipeline.ramp(tt, task.force_amplitude, task.force_onset, task.force_rise)
+        return [s[1], (force - damping * s[1] - load) / mass]
+
+    sol = solve_ivp(rhs, (0, t[-1]), [0.0, 0.0], t_eval=t, max_step=1e-3, rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(sol.y[0] - x_ref)) < 1e-4 * task.stroke
+    assert np.allclose(y[:, 0], x_ref) and abs(x_ref[-1] - task.stroke) < 1e-12
+
+
+def test_standin_model_is_the_exact_zoh_of_the_rigid_arm(cfg):
+    model = pipeline.standin_rigid_model(cfg)
+    mass, damping = pipeline.rigid_mass_damping(cfg)
+    T = cfg.loop.sample_period
+    Ac = np.array([[0.0, 1.0], [0.0, -damping / mass]])
+    Bc = np.array([[0.0], [1.0 / mass]])
+    big = expm(np.block([[Ac, Bc], [np.zeros((1, 3))]]) * T)
+    assert np.allclose(model["A"], big[:2, :2], rtol=1e-12, atol=1e-15)
+    assert np.allclose(model["B"], big[:2, 2], rtol=1e-9, atol=1e-15)
+    assert np.allclose(model["E"][:, 0], -big[:2, 2], rtol=1e-9, atol=1e-15)
+    # observer error dynamics (I - L C) A: both poles where the gain put them
+    err = (np.eye(2) - model["L"] @ model["C"]) @ model["A"]
+    pole = math.exp(-2 * math.pi * 20.0 * T)
+    assert np.allclose(np.linalg.eigvals(err), pole, atol=1e-6)
+    codegen.pack_model(model)  # and it fits the contract
+
+
+def test_sources_say_stand_in_only_for_stand_ins(tmp_path, small_config):
+    """Every table whose producing module exists must come from it, never from a stand-in."""
+    cfg_small = config.load(small_config)
+    real = {"u_ff": ("flexarm.beam", "inverse_dynamics"),
+            "correction": ("flexarm.statics", "rack_base_correction"),
+            "model": ("flexarm.inversion", "firmware_model")}
+    for t in pipeline.collect(cfg_small):
+        if t.name in real:
+            exists = pipeline._find(*real[t.name]) is not None
+            assert exists == (not t.source.startswith("stand-in")), t.name
