@@ -43,15 +43,17 @@ def _rows(beta, xi, order):
 def _zero_matrix(zeta, lam, mu, j):
     """Boundary matrix of W'(0) = 0, tip moment and shear (no loads), W(lam) = 0, at beta^4 = zeta
     (zeta = -rho A l^4 s^2 / EI: > 0 on the imaginary axis, < 0 on the real axis). In rows scaled
-    by |beta|^-k: W''(1) - j zeta W'(1) = 0 and W'''(1) + mu zeta W(1) = 0."""
-    beta = np.sqrt(np.sqrt(complex(zeta)))
-    ab = abs(beta)
+    by |beta|^-k: W''(1) - j zeta W'(1) = 0 and W'''(1) + mu zeta W(1) = 0. Vectorised in zeta."""
+    zeta = np.asarray(zeta, dtype=complex)
+    beta = np.sqrt(np.sqrt(zeta))
+    ab = np.abs(beta)[..., None]
+    z = zeta[..., None]
     return np.stack([
         _rows(beta, 0.0, 1),
-        _rows(beta, 1.0, 2) - j * zeta / ab * _rows(beta, 1.0, 1),
-        _rows(beta, 1.0, 3) + mu * zeta / ab**3 * _rows(beta, 1.0, 0),
+        _rows(beta, 1.0, 2) - j * z / ab * _rows(beta, 1.0, 1),
+        _rows(beta, 1.0, 3) + mu * z / ab**3 * _rows(beta, 1.0, 0),
         _rows(beta, lam, 0),
-    ])
+    ], axis=-2)
 
 
 def _zero_function(zeta, lam, mu, j):
@@ -63,12 +65,13 @@ def _zero_function(zeta, lam, mu, j):
     diag(e^{-kappa_i rho_i}): dividing by the phase of both leaves the Krylov determinant times a
     positive number. Returns (real part, imaginary part); the latter is rounding only.
     """
-    beta = np.sqrt(np.sqrt(complex(zeta)))
+    zeta = np.asarray(zeta, dtype=complex)
+    beta = np.sqrt(np.sqrt(zeta))
     k, rho = _kappas(beta)
     d = np.linalg.det(_zero_matrix(zeta, lam, mu, j))
-    phase = np.exp(-1j * np.imag(np.sum(k * rho)))
-    vandermonde = np.prod([k[b] - k[a] for a in range(4) for b in range(a + 1, 4)])
-    val = d / phase / (vandermonde / abs(vandermonde))
+    phase = np.exp(-1j * np.imag(np.sum(k * rho, axis=-1)))
+    vandermonde = np.prod([k[..., b] - k[..., a] for a in range(4) for b in range(a + 1, 4)], axis=0)
+    val = d / phase / (vandermonde / np.abs(vandermonde))
     return val.real, val.imag
 
 
@@ -84,10 +87,10 @@ def point_zeros(cfg, lam, kind="real", beta_max=40.0, step=0.01):
     sign = -1.0 if kind == "real" else 1.0
 
     def f(x):
-        return _zero_function(sign * x**4, lam, mu, j)[0]
+        return float(_zero_function(sign * x**4, lam, mu, j)[0])
 
     xs = np.arange(step, beta_max, step)
-    vals = np.array([f(x) for x in xs])
+    vals = _zero_function(sign * xs**4, lam, mu, j)[0]
     roots = [brentq(f, a, b, xtol=1e-13) for a, b, fa, fb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:])
              if np.sign(fa) != np.sign(fb)]
     T0 = np.sqrt(rhoA * l**4 / EI)
@@ -183,6 +186,9 @@ def lambda_reference(cfg, lams, t, oversample=8, pad=2.0):
     H0 = _static_point(lams[:, None], EI, l).T if False else np.stack([_static_point(x, EI, l) for x in lams])
     K = (H - H0[None]) / (s[:, None, None] ** 2)
     Y = K[..., 0] * tip_dd[:, None] + K[..., 1] * F_dd[:, None] + K[..., 2] * M_dd[:, None]   # (S, L)
+    # the second derivatives of step-like signals integrate to zero: no DC (and the basis is
+    # degenerate at s = 0, so K there would be rounding noise)
+    Y[0] = 0.0
     tf = t_lo + dt * np.arange(N)
     idx = np.rint((t - t_lo) / dt).astype(int)
     out = []

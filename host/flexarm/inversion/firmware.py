@@ -1,0 +1,280 @@
+"""The firmware's model of the rack arm (layout fixed by firmware/core/fa_tables.h), its
+references, and a closed-loop pre-check of exactly that law against a many-mode plant.
+
+firmware_model(cfg) -> dict with the fa_model_t field names as keys, numpy arrays of their true
+shape (2n x 2n etc.; the code generator pads to the MAX sizes):
+  ZOH discretisation of the N-mode model at loop.sample_period, input f (electromagnetic force on
+  the carriage), loads w = [F_tip, M_tip]; sensors z = [x_b, root surface strain]; steady-state
+  Kalman gain L (current-estimator form); y'' = ay . x + by f + ew . w; PD gains from the
+  configured poles; drive constants; divergence bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from . import exact, profiles, rack
+
+
+class UnstableZeroDynamics(ValueError):
+    """The configured lambda is at or above lambda0 of the firmware's model."""
+
+
+def zoh(A, B, dt):
+    """Exact zero-order-hold discretisation: (Ad, Bd) with expm of the augmented matrix."""
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = sla.expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
+def encoder_m_per_count(cfg):
+    """Carriage travel per encoder count: 2 pi r1 / counts per revolution."""
+    return 2 * np.pi * cfg.carriage.pinion_radius / cfg.sensors.encoder_cpr
+
+
+def measurement_noise(cfg):
+    """Covariance of z = [x_b, strain]: encoder quantisation and gauge noise plus its quantisation."""
+    q = encoder_m_per_count(cfg)
+    spc = cfg.loop.strain_per_count
+    return np.diag([q**2 / 12, cfg.sensors.strain_noise**2 + spc**2 / 12])
+
+
+def kalman_gain(Ad, Qd, C, Rm):
+    """Steady-state Kalman gain of the current-estimator form (x^ = x- + L (z - C x-)) from the
+    discrete Riccati equation for the a-priori covariance."""
+    P = sla.solve_discrete_are(Ad.T, C.T, Qd, Rm)
+    return P @ C.T @ np.linalg.inv(C @ P @ C.T + Rm), P
+
+
+def pd_gains(cfg):
+    """Kp = w^2, Kd = 2 zeta w of the configured closed-loop poles of e'' + Kd e' + Kp e = 0."""
+    w, z = cfg.loop.pd_natural_frequency, cfg.loop.pd_damping_ratio
+    return w**2, 2 * z * w
+
+
+def check_lambda(cfg, arm=None):
+    """lambda0 of the firmware's N-mode model; raises UnstableZeroDynamics when lambda >= lambda0
+    unless loop.allow_unstable."""
+    arm = arm or rack.rack_arm(cfg)
+    lam0 = rack.lambda0(arm)
+    lam = cfg.loop["lambda"]
+    if lam >= lam0 and not cfg.loop.allow_unstable:
+        raise UnstableZeroDynamics(
+            f"loop.lambda = {lam:g} is not below lambda0 = {lam0:.4f} of the {cfg.loop.modes}-mode model "
+            "(unstable zero dynamics); choose a smaller lambda or set loop.allow_unstable = true")
+    return lam0
+
+
+def firmware_model(cfg):
+    """The MODEL table's content (see module doc). SI units."""
+    arm = rack.rack_arm(cfg)
+    lam0 = check_lambda(cfg, arm)
+    n = arm.n
+    dt = cfg.loop.sample_period
+    A, B, E = arm.state_space()
+    BE = np.c_[B, E]
+    # process noise enters as a force on the carriage and generalised forces on the modes
+    Minv = np.linalg.inv(arm.M)
+    Bn = np.r_[np.zeros((n, n)), Minv]
+    Ad, BEd = zoh(A, np.c_[BE, Bn], dt)
+    Bd, Ed, Bnd = BEd[:, :1], BEd[:, 1:3], BEd[:, 3:]
+    sig = np.r_[cfg.loop.kalman_force_noise, np.full(n - 1, cfg.loop.kalman_modal_noise)]
+    Qd = Bnd @ np.diag(sig**2) @ Bnd.T
+    C = np.zeros((2, 2 * n))
+    C[0, 0] = 1.0
+    C[1, :n] = arm.strain
+    Rm = measurement_noise(cfg)
+    L, _ = kalman_gain(Ad, Qd, C, Rm)
+    # continuous-time y'' = cy M^-1 (G f + Gw w - K q - D q')
+    cyM = arm.cy @ Minv
+    ay = np.r_[-cyM @ arm.K, -cyM @ arm.D]
+    by = float(cyM @ arm.G[:, 0])
+    ew = cyM @ arm.Gw
+    Kp, Kd = pd_gains(cfg)
+    m, c = cfg.motor, cfg.carriage
+    lp = cfg.loop
+    return {
+        "n": n,
+        "A": Ad, "B": Bd[:, 0], "E": Ed, "C": C, "L": L,
+        "ay": ay, "by": by, "ew": ew, "cy": arm.cy.copy(),
+        "Kp": Kp, "Kd": Kd,
+        "R": m.resistance, "K_tau": m.torque_constant, "K_b": m.back_emf_constant, "r1": c.pinion_radius,
+        "supply_V": m.supply_voltage, "slew_V_per_s": lp.slew_rate,
+        "y_err_max": lp.y_err_max,
+        "state_max": np.r_[np.full(n, lp.position_max), np.full(n, lp.velocity_max)],
+        "encoder_m_per_count": encoder_m_per_count(cfg),
+        "strain_per_unit": lp.strain_per_count,
+        "lambda": float(lp["lambda"]), "lambda0": float(lam0),
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# References.
+
+def loop_grid(cfg):
+    dt = cfg.loop.sample_period
+    return dt * np.arange(int(round(cfg.task.end_time / dt)) + 1)
+
+
+def _exact_reference(cfg, lam, t, source="beam"):
+    """y, y', y'' at r = lam l of the exact inverse: beam.inverse_dynamics when it exists, else the
+    FFT solution of flexarm.inversion.exact."""
+    inv = None
+    if source == "beam":
+        try:
+            from .. import beam
+            inv = getattr(beam, "inverse_dynamics", None)
+        except ImportError:  # beam is another issue's module; fall back to our own solution
+            inv = None
+    if inv is not None:
+        res = inv(cfg, lambdas=(lam,))
+        y, yd, ydd = (np.interp(t, res.t, v) for v in res.outputs[lam])
+        return y, yd, ydd, "beam.inverse_dynamics"
+    y, yd, ydd = exact.lambda_reference(cfg, [lam], t)
+    return y[0], yd[0], ydd[0], "inversion.exact.lambda_reference"
+
+
+def reduced_order_generator(cfg, y, yd, ydd, t, n_modes=None):
+    """Eq. 5 on the N-mode model: integrate the modal coordinates with x_b = y - phi^T q under the
+    task's tip loads; returns q (T x n), q' and the force f that the inversion needs.
+
+    The model is linear, so eq. 5 reads (M_q - b phi^T) q'' + D_q q' + K_q q = -b y'' + Gw_q w;
+    it is stepped exactly (ZOH on y'' and w, which are piecewise constant at the loop rate).
+    """
+    arm = rack.rack_arm(cfg, n_modes)
+    Mz, Dz, Kz = rack.zero_dynamics_matrices(arm, arm.lam)
+    N = Kz.shape[0]
+    Mzi = np.linalg.inv(Mz)
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-Mzi @ Kz, -Mzi @ Dz]])
+    b = arm.M[1:, 0]
+    Bin = np.r_[np.zeros((N, 3)), Mzi @ np.c_[-b, arm.Gw[1:]]]
+    dt = t[1] - t[0]
+    Ad, Bd = zoh(A, Bin, dt)
+    w = task_loads(cfg, t)
+    x = np.zeros(2 * N)
+    X = np.empty((t.size, 2 * N))
+    for k in range(t.size):
+        X[k] = x
+        x = Ad @ x + Bd @ np.r_[ydd[k], w[k]]
+    qm, qmd = X[:, :N], X[:, N:]
+    phi = arm.cy[1:]
+    q = np.c_[y - qm @ phi, qm]
+    qd = np.c_[yd - qmd @ phi, qmd]
+    qdd_m = (-(Kz @ qm.T) - Dz @ qmd.T + np.c_[-b, arm.Gw[1:]] @ np.c_[ydd, w].T).T @ Mzi.T
+    qdd = np.c_[ydd - qdd_m @ phi, qdd_m]
+    f = (arm.M @ qdd.T + arm.D @ qd.T + arm.K @ q.T - arm.Gw @ w.T)[0]
+    return q, qd, f
+
+
+def task_loads(cfg, t):
+    """w(t) = [F_tip, M_tip]: the task's ramps."""
+    k = cfg.task
+    F = k.force_amplitude * np.clip((t - k.force_onset) / k.force_rise, 0, 1)
+    M = k.moment_amplitude * np.clip((t - k.moment_onset) / k.moment_rise, 0, 1)
+    return np.c_[F, M]
+
+
+def tip_profile(cfg, t):
+    k = cfg.task
+    return profiles.bang_bang(t, k.move_start, k.move_duration, 4 * k.stroke / k.move_duration**2)
+
+
+def firmware_references(cfg, source="beam"):
+    """The lambda-output reference on the loop grid, for the tip move of the task.
+
+    t, y, yd, ydd: the exact inverse's absolute displacement at r = lambda l (the same solution
+    that gives the feed-forward voltage); y_reduced, yd_reduced, ydd_reduced: the seed's way, the
+    task's tip profile imposed on the lambda-point, with tip_reduced, the tip motion the N-mode
+    reduced-order generator (eq. 5) then predicts; rms_difference = RMS(y - y_reduced).
+    """
+    t = loop_grid(cfg)
+    lam = float(cfg.loop["lambda"])
+    y, yd, ydd, source = _exact_reference(cfg, lam, t, source)
+    yr, ydr, yddr = tip_profile(cfg, t)
+    q, _, _ = reduced_order_generator(cfg, yr, ydr, yddr, t)
+    arm = rack.rack_arm(cfg)
+    tip_r = q @ arm.point(1.0)
+    return {"t": t, "y": y, "yd": yd, "ydd": ydd, "y_reduced": yr, "yd_reduced": ydr, "ydd_reduced": yddr,
+            "tip_reduced": tip_r, "rms_difference": float(np.sqrt(np.mean((y - yr) ** 2))),
+            "source": source, "lambda": lam}
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed-loop pre-check of the firmware's law.
+
+def closed_loop_check(cfg, refs=None, plant_modes=None, seed=None, noise=True):
+    """Run the firmware's LOOP law (fa_tables.h) at the loop rate against a many-mode plant.
+
+    Plant: rack_arm with `plant_modes` (default loop.plant_modes) exact modes, the drive's
+    back-EMF as damping, armature volts held over each step (exact ZOH), the task's tip loads.
+    Sensors: encoder counts, strain gauge counts with Gaussian noise, wrist F/T with noise (seeded
+    from [sensors]). Firmware: Kalman observer of the N-mode model, the lambda-output law,
+    drive() with back-EMF compensation, supply clamp and slew limit, the divergence fault (0 V
+    after it). Returns the time histories and summary numbers.
+    """
+    m = firmware_model(cfg)
+    refs = refs if refs is not None else firmware_references(cfg)
+    t = refs["t"]
+    dt = t[1] - t[0]
+    n = int(m["n"])
+    plant = rack.rack_arm(cfg, plant_modes or cfg.loop.plant_modes)
+    Ap, Bp, Ep = plant.state_space(with_drive=True)
+    Apd, BEd = zoh(Ap, np.c_[Bp, Ep], dt)
+    Bpd, Epd = BEd[:, 0], BEd[:, 1:]
+    npl = plant.n
+    rng = np.random.default_rng(cfg.sensors.seed if seed is None else seed)
+    s = cfg.sensors
+    enc, spc = m["encoder_m_per_count"], m["strain_per_unit"]
+    w_true = task_loads(cfg, t)
+    A, B, E, C, L = m["A"], m["B"], m["E"], m["C"], m["L"]
+    ay, by, ew, cy = m["ay"], m["by"], m["ew"], m["cy"]
+    gain = m["R"] * m["r1"] / m["K_tau"]
+    emf = m["K_b"] / m["r1"]
+    x = np.zeros(2 * npl)
+    xh = np.zeros(2 * n)
+    f_prev, w_prev, volts_prev = 0.0, np.zeros(2), 0.0
+    T = t.size
+    out = {k: np.zeros(T) for k in ("volts", "y_hat", "y_true", "tip", "x_b", "x_b_hat")}
+    fault_at = None
+    tip_row = np.r_[plant.point(1.0), np.zeros(npl)]
+    lam_row = np.r_[plant.point(m["lambda"]), np.zeros(npl)]
+    strain_row = np.r_[plant.strain, np.zeros(npl)]
+    for k in range(T):
+        # sensors
+        zn = np.array([np.round(x[0] / enc) * enc,
+                       np.round((strain_row @ x + (rng.normal(0, s.strain_noise) if noise else 0.0)) / spc) * spc])
+        wm = w_true[k] + (rng.normal(0, [s.force_noise, s.moment_noise]) if noise else 0.0)
+        # observer (current-estimator form)
+        xm = A @ xh + B * f_prev + E @ w_prev
+        xh = xm + L @ (zn - C @ xm)
+        yh, ydh = cy @ xh[:n], cy @ xh[n:]
+        if fault_at is None and (abs(refs["y"][k] - yh) > m["y_err_max"] or np.any(np.abs(xh) > m["state_max"])):
+            fault_at = float(t[k])
+        if fault_at is None:
+            v = refs["ydd"][k] + m["Kd"] * (refs["yd"][k] - ydh) + m["Kp"] * (refs["y"][k] - yh)
+            f = (v - ay @ xh - ew @ wm) / by
+            volts = gain * f + emf * xh[n]
+            volts = np.clip(volts, -m["supply_V"], m["supply_V"])
+            step = m["slew_V_per_s"] * dt
+            volts = float(np.clip(volts, volts_prev - step, volts_prev + step))
+        else:
+            volts = 0.0
+        f_prev = (volts - emf * xh[n]) / gain
+        w_prev, volts_prev = wm, volts
+        out["volts"][k], out["y_hat"][k], out["x_b_hat"][k] = volts, yh, xh[0]
+        out["y_true"][k], out["tip"][k], out["x_b"][k] = lam_row @ x, tip_row @ x, x[0]
+        x = Apd @ x + Bpd * volts + Epd @ w_true[k]
+    tip_des = tip_profile(cfg, t)[0]
+    stroke = abs(cfg.task.stroke) or 1.0
+    out.update(
+        t=t, y_des=refs["y"], tip_des=tip_des, fault_at=fault_at,
+        tip_rms=float(np.sqrt(np.mean((out["tip"] - tip_des) ** 2))),
+        tip_rms_fraction=float(np.sqrt(np.mean((out["tip"] - tip_des) ** 2)) / stroke),
+        y_rms=float(np.sqrt(np.mean((out["y_true"] - refs["y"]) ** 2))),
+        tip_final_error=float(out["tip"][-1] - tip_des[-1]),
+        peak_volts=float(np.max(np.abs(out["volts"]))),
+        plant_modes=int(npl - 1), model_modes=int(n - 1))
+    return out

@@ -1,0 +1,63 @@
+"""lambda0 and zero-dynamics reports for both models (what `flexarm lambda` prints)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import exact, rack, spring_link
+
+
+def _pairs(z):
+    z = np.asarray(z, dtype=complex)
+    z = z[np.lexsort((z.imag, z.real))]
+    return [[float(v.real), float(v.imag)] for v in z]
+
+
+def spring_link_report(cfg, lam=None):
+    arm = spring_link.SpringLink.from_config(cfg, lam)
+    lam0 = spring_link.lambda0(arm)
+    eig = spring_link.zero_dynamics_eigenvalues(arm)
+    return {
+        "model": "spring_link",
+        "lambda": arm.lam,
+        "lambda0": lam0,
+        "p_lambda": arm.p,
+        "zero_dynamics_eigenvalues": _pairs(eig),
+        "stable": bool(arm.lam < lam0 and np.all(eig.real < 0)),
+        "formula": "lambda0 = (I2 + m2 lc2^2) / (m2 l2 lc2)",
+    }
+
+
+def rack_report(cfg, lam=None, exact_lams=None):
+    """lambda0 of the firmware's N-mode model (N = loop.modes), of N = 1..4 and of the plant's
+    mode count; zero-dynamics eigenvalues at lambda; the exact beam's first real zero versus
+    lambda (it exists for every lambda > 0 on the bare beam: the exact lambda0 is 0)."""
+    lam = float(cfg.loop["lambda"] if lam is None else lam)
+    arm = rack.rack_arm(cfg, lam=lam)
+    by_n = {}
+    for N in sorted({1, 2, 3, 4, int(cfg.loop.modes), int(cfg.loop.plant_modes)}):
+        by_n[str(N)] = rack.lambda0(rack.rack_arm(cfg, N, lam))
+    lam0 = by_n[str(int(cfg.loop.modes))]
+    eig = rack.zero_dynamics_eigenvalues(arm, lam)
+    lams = np.linspace(0.1, 1.0, 19) if exact_lams is None else np.asarray(exact_lams)
+    loc = exact.zero_locus(cfg, lams, beta_max=40.0)
+    first_real = [None if not np.isfinite(r) else float(r) for r in loc[:, 0]]
+    return {
+        "model": f"rack_arm, {arm.n - 1} assumed modes",
+        "lambda": lam,
+        "lambda0": lam0,
+        "lambda0_by_modes": by_n,
+        "zero_dynamics_eigenvalues": _pairs(eig),
+        "stable": bool(lam < lam0),
+        "exact": {
+            "lambda": [float(x) for x in lams],
+            "first_real_zero_per_s": first_real,
+            "note": "the distributed beam has a real right-half-plane zero at every lambda > 0 "
+                    "(beyond |beta| = 40 for small lambda): exact lambda0 = 0; a truncated model only "
+                    "moves the loss of stability to a finite lambda0 that falls as modes are added",
+        },
+    }
+
+
+def report(cfg, lam=None):
+    return spring_link_report(cfg, lam) if cfg.kind == "spring_link" else rack_report(cfg, lam)
