@@ -11,8 +11,14 @@ from pathlib import Path
 import can
 
 
+VIRTUAL = "virtual:"           # iface prefix of python-can's in-process bus (tests, no kernel CAN)
+
+
 def open_bus(iface: str, receive_own: bool = False) -> can.BusABC:
-    """A raw SocketCAN socket on `iface` (classic CAN frames)."""
+    """A raw SocketCAN socket on `iface` (classic CAN frames); "virtual:NAME" is python-can's
+    in-process virtual bus, for tests of the node logic where the kernel has no CAN."""
+    if iface.startswith(VIRTUAL):
+        return can.Bus(interface="virtual", channel=iface[len(VIRTUAL):], receive_own_messages=receive_own)
     return can.Bus(interface="socketcan", channel=iface, receive_own_messages=receive_own)
 
 
@@ -37,6 +43,26 @@ def roundtrip(iface: str, count: int = 200) -> dict:
         b.shutdown()
     return {"iface": iface, "frames": count, "median_s": statistics.median(lat),
             "max_s": max(lat)}
+
+
+class PythonLogger:
+    """Every frame on the bus in candump log format, from a python-can listener (virtual bus)."""
+
+    def __init__(self, iface: str, path: Path):
+        self.bus = open_bus(iface)
+        self.writer = can.CanutilsLogWriter(str(path), channel=iface.split(":")[-1])
+        self.notifier = can.Notifier(self.bus, [self.writer], timeout=0.01)
+
+    def stop(self) -> None:
+        time.sleep(0.02)
+        self.notifier.stop()
+        self.writer.stop()
+        self.bus.shutdown()
+
+
+def logger(iface: str, path: Path):
+    """candump on a SocketCAN interface, a python-can listener on the virtual bus."""
+    return PythonLogger(iface, path) if iface.startswith(VIRTUAL) else CandumpLogger(iface, path)
 
 
 class CandumpLogger:

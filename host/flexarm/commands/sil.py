@@ -1,0 +1,77 @@
+"""`flexarm sil [CONFIG]`: firmware + finite-element plant on a (virtual) CAN bus, with checks.
+
+Without --scenarios: one run of the task as the options say (mode, lambda, timing). With
+--scenarios: named runs of the acceptance list (`main` = both, ff, loop; `all` = every one) on
+one bus; in a VM all of them share one boot. Writes OUT/report.json (and one folder per run)
+and exits 0 only when every check of every run holds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .. import config
+from ..cli import UserError
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "default.toml"
+
+
+def add_parser(sub):
+    p = sub.add_parser("sil", help="software in the loop: firmware + plant on vcan, report and checks")
+    p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="TOML config (default: the default arm)")
+    p.add_argument("--bus", metavar="IFACE", help="CAN interface to use (default: vcan0/can0 if up, else a VM)")
+    p.add_argument("--mode", choices=("ff", "loop", "both"), help="law mode (default: [sil] mode)")
+    p.add_argument("--lambda", dest="lam", type=float, metavar="L", help="lambda-output point (default: loop.lambda)")
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument("--lockstep", dest="timing", action="store_const", const="lockstep",
+                        help="plant sends SYNC and waits for each command (default)")
+    timing.add_argument("--realtime", dest="timing", action="store_const", const="realtime",
+                        help="plant and firmware on the wall clock")
+    p.add_argument("--duration", type=float, metavar="S", help="run only the first S seconds of the task")
+    p.add_argument("--scenarios", metavar="LIST",
+                   help="comma-separated runs of the acceptance list, or main (both,ff,loop) or all")
+    p.add_argument("--firmware", metavar="PATH", help="firmware binary (default: build/firmware/flexarm-linux)")
+    p.add_argument("--out", default="build/sil", help="output directory (default: build/sil)")
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args) -> int:
+    from ..sil import harness, runner
+
+    cfg = config.load(args.config)
+    s = harness.sil_settings(cfg)
+    known = list(harness.scenarios(cfg))
+    custom = None
+    names: list[str] = []
+    if args.scenarios:
+        if args.mode or args.lam is not None or args.timing:
+            raise UserError("--scenarios fixes mode, lambda and timing per run: leave out --mode/--lambda/--lockstep/--realtime")
+        for item in args.scenarios.split(","):
+            item = item.strip()
+            if item == "all":
+                names += known
+            elif item == "main":
+                names += list(harness.MAIN_SCENARIOS)
+            elif item in known:
+                names.append(item)
+            else:
+                raise UserError(f"--scenarios: unknown run {item!r} (have: main, all, {', '.join(known)})")
+        names = list(dict.fromkeys(names))
+    else:
+        lam = cfg.loop["lambda"] if args.lam is None else args.lam
+        if not 0.0 <= lam <= 1.0:
+            raise UserError(f"--lambda: must be in [0, 1], got {lam}")
+        custom = {"mode": args.mode or s["mode"], "timing": args.timing or s["timing"], "lam": lam}
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration: must be > 0, got {args.duration}")
+    if args.firmware and not Path(args.firmware).exists():
+        raise UserError(f"--firmware: no such file {args.firmware}")
+    try:
+        return runner.run(Path(args.config), names, Path(args.out), bus=args.bus, custom=custom,
+                          firmware=Path(args.firmware).resolve() if args.firmware else None,
+                          duration=args.duration)
+    except config.ConfigError:
+        raise
+    except (ValueError, RuntimeError, FileNotFoundError) as exc:
+        raise UserError(str(exc), code=1) from None

@@ -1,0 +1,187 @@
+"""Judge one SIL run: its signals, the report's numbers and the checks of its scenario.
+
+Every number is taken from the plant's side of the bus: the true tip and lambda-output of the
+finite-element plant, the volts the plant received, the frames the plant node saw. The
+firmware's own STATUS counters are used only for what only it can know (its deadline misses and
+the frames it rejected), and those are cross-checked against what the harness injected.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import report as rep
+from .arm import desired_tip
+from .harness import FAULT, Run, sil_settings
+
+
+def signals(run: Run, cfg, y_ref: np.ndarray) -> rep.Signals:
+    """The per-step log of a run (SI); y_ref is the firmware's lambda-output reference table."""
+    T = cfg.loop.sample_period
+    rows = []
+    nan = float("nan")
+    for r in run.records:
+        t = r.k * T
+        yd = float(y_ref[min(r.k, len(y_ref) - 1), 0])
+        s = r.sensors or {}
+        rows.append((t, nan, r.truth["tip"], yd, r.truth["y"], nan, r.volts, r.truth["base"],
+                     s.get("encoder_counts", nan), s.get("root_strain", nan), s.get("tip_force", nan),
+                     s.get("tip_moment", nan), float(r.status["state"]) if r.status else nan))
+    sig = rep.Signals.from_rows(rows)
+    if len(sig):
+        sig.columns["tip_desired"] = desired_tip(cfg, sig["t"])
+    return sig
+
+
+def _check(name, value, bound, passed) -> rep.Check:
+    return rep.Check(name, value, bound, bool(passed))
+
+
+def zero_after_fault(run: Run, within: int) -> tuple[bool, float]:
+    """True when the plant got exactly 0 V from `within` steps after the fault to the end."""
+    if run.fault_step is None:
+        return False, float("nan")
+    after = [r.volts for r in run.records if r.k >= run.fault_step + within]
+    worst = max((abs(v) for v in after), default=float("nan"))
+    return bool(after) and worst == 0.0, worst
+
+
+def counters(run: Run) -> dict:
+    node = run.node
+    c = node.counters
+    st = node.status
+    fw_rejected = {k: st.totals[k] - (int(st.first[k]) if st.first else 0) for k in st.totals} \
+        if st.first else {k: 0 for k in st.totals}
+    first_dm = int(st.first["deadline_misses"]) if st.first else 0
+    return {
+        "firmware_deadline_misses": st.deadline_misses - first_dm,
+        "node_deadline_misses": c.node_deadline_misses,
+        "frames_lost": c.commands_missing + c.commands_lost + c.status_missing,
+        "commands_late": c.commands_late,
+        "rejected_frames": fw_rejected["rejected_dlc"] + fw_rejected["rejected_id"] + fw_rejected["rejected_stale"],
+        "rejected_by_firmware": fw_rejected,
+        "rejected_by_plant_node": c.garbage_seen,
+        "garbage_injected": c.garbage_sent,
+        "sensors_dropped": c.sensors_dropped,
+        "status_frames": st.frames,
+    }
+
+
+def evaluate(run: Run, cfg, sig: rep.Signals, ctx: dict, nominal: dict | None = None,
+             n_steps: int | None = None) -> dict:
+    """The report of one run. ctx: bus, vm (bool), lambda, lambda0, consistency (name ->
+    (value, bound, pass)). nominal: the report of the clean run with the same mode (drop and
+    garbage compare with it). n_steps: the steps the task asked for."""
+    report = _evaluate(run, cfg, sig, ctx, nominal, n_steps)
+    report["checks"] = [c.to_dict() for c in report["checks"]]
+    return report
+
+
+def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
+    s = sil_settings(cfg)
+    sc = run.scenario
+    T = cfg.loop.sample_period
+    supply = cfg.motor.supply_voltage
+    stroke = abs(cfg.task.stroke)
+    metrics = rep.error_metrics(sig) if len(sig) else {k: None for k in (
+        "rms_tip_error_m", "max_tip_error_m", "rms_lambda_output_error_m", "peak_voltage_V")}
+    cnt = counters(run)
+    deadline = cnt["firmware_deadline_misses"] + cnt["node_deadline_misses"]
+    steps = len(run.records)
+    if n_steps is None:
+        n_steps = int(round(cfg.task.end_time / T))
+    report = {
+        "scenario": sc.name, "doc": sc.doc, "bus": ctx["bus"], "timing": sc.timing, "mode": sc.mode,
+        "lambda": ctx["lambda"], "lambda0": ctx["lambda0"], "steps": steps, **metrics,
+        "deadline_misses": deadline, "frames_lost": cnt["frames_lost"],
+        "rejected_frames": cnt["rejected_frames"], "fault": run.fault,
+        "fault_step": run.fault_step, "final_state": run.final_state,
+        "real_time_factor": (steps * T / run.wall_s) if run.wall_s > 0 else None,
+        "wall_s": run.wall_s, "counters": cnt, "firmware_exit_status": run.firmware_rc,
+        "error": run.error, "tables": ctx.get("tables"), "checks": [],
+    }
+    checks = report["checks"]
+    checks.append(_check("runs (hand-shake, firmware alive)", run.error or "ok", "ok", run.error is None))
+    for name, (value, bound, ok) in ctx.get("consistency", {}).items():
+        checks.append(_check(name, value, bound, ok))
+    if run.error is not None or steps == 0:
+        return report
+    rms_tip = metrics["rms_tip_error_m"]
+    peak = metrics["peak_voltage_V"]
+    bound_tip = s["tip_rms_bound"] * stroke
+    clean = [
+        _check("no fault", run.fault, None, run.fault is None),
+        _check("no missed deadline", deadline, 0, deadline == 0),
+        _check("no frame lost", cnt["frames_lost"], 0, cnt["frames_lost"] == 0),
+        _check("peak voltage within the supply (V)", peak, supply, peak <= supply),
+        _check("task completed (steps)", steps, n_steps, steps >= n_steps),
+    ]
+    if sc.expect == "nominal":
+        checks += clean
+        if sc.mode == s["mode"]:
+            checks.append(_check("RMS tip error (m)", rms_tip, bound_tip, rms_tip <= bound_tip))
+    elif sc.expect == "divergence":
+        zero, worst = zero_after_fault(run, s["fault_zero_steps"])
+        before = [abs(r.volts) for r in run.records if run.fault_step is None or r.k < run.fault_step]
+        peak_before = max(before, default=0.0)
+        checks += [
+            _check("divergence fault", run.fault, "DIVERGENCE", run.fault == "DIVERGENCE"),
+            _check("fault within steps", run.fault_step, s["divergence_steps_max"],
+                   run.fault_step is not None and run.fault_step <= s["divergence_steps_max"]),
+            _check("0 V after the fault (max |V|)", worst, 0.0, zero),
+            _check("not saturated before the fault (max |V|)", peak_before, supply, peak_before < supply),
+        ]
+    elif sc.expect == "drop":
+        if nominal is None or nominal.get("rms_tip_error_m") is None:
+            checks.append(_check("nominal run for comparison", None, "present", False))
+        elif run.fault is None:
+            bound = s["drop_error_factor"] * nominal["rms_tip_error_m"]
+            checks += [c for c in clean if c.name != "no frame lost"]
+            checks.append(_check("RMS tip error within factor x nominal (m)", rms_tip, bound, rms_tip <= bound))
+        else:
+            zero, worst = zero_after_fault(run, s["fault_zero_steps"])
+            checks += [_check("clean sensor-timeout fault", run.fault, "SENSOR_TIMEOUT", run.fault == "SENSOR_TIMEOUT"),
+                       _check("0 V after the fault (max |V|)", worst, 0.0, zero)]
+    elif sc.expect == "stop":
+        zero, worst = zero_after_fault(run, s["fault_zero_steps"])
+        stop = sc.faults.stop_at_step
+        late = (run.fault_step - stop) * T if run.fault_step is not None else None
+        checks += [
+            _check("sensor-timeout fault", run.fault, "SENSOR_TIMEOUT", run.fault == "SENSOR_TIMEOUT"),
+            _check("fault after the stop within (s)", late, s["stop_fault_time"],
+                   late is not None and 0 <= late <= s["stop_fault_time"]),
+            _check("0 V after the fault (max |V|)", worst, 0.0, zero),
+        ]
+    elif sc.expect == "garbage":
+        checks += clean
+        inj = cnt["garbage_injected"]
+        fw = cnt["rejected_by_firmware"]
+        checks += [
+            _check("garbage injected", inj, "> 0", inj > 0),
+            _check("firmware rejected every garbage frame", fw["rejected_dlc"] + fw["rejected_id"], inj,
+                   fw["rejected_dlc"] + fw["rejected_id"] == inj),
+            _check("plant node rejected every garbage frame", cnt["rejected_by_plant_node"], inj,
+                   cnt["rejected_by_plant_node"] == inj),
+        ]
+        if nominal is not None and nominal.get("_volts") is not None:
+            ref = np.asarray(nominal["_volts"])
+            mine = sig["volts"]
+            n = min(len(ref), len(mine))
+            diff = float(np.max(np.abs(ref[:n] - mine[:n]))) if n else float("nan")
+            checks.append(_check("output unchanged vs the clean run (max |dV|)", diff, 0.0,
+                                 n == len(ref) == len(mine) and diff == 0.0))
+        else:
+            checks.append(_check("clean run for comparison", None, "present", False))
+    elif sc.expect == "realtime":
+        frac = deadline / max(steps, 1)
+        judged = not ctx.get("vm", False)
+        c = _check("deadline misses per step" + ("" if judged else " (VM: reported, not judged)"),
+                   frac, s["realtime_miss_fraction"], frac <= s["realtime_miss_fraction"] or not judged)
+        checks.append(c)
+        checks.append(_check("no fault" + ("" if judged else " (VM: reported, not judged)"), run.fault, None,
+                             run.fault is None or not judged))
+    return report
+
+
+def passed(report: dict) -> bool:
+    return all(c["pass"] for c in report["checks"])

@@ -1,0 +1,277 @@
+"""SIL harness: firmware + plant node + logger on one bus, scenario by scenario.
+
+A scenario is one run of the default task with one law mode, one lambda, one timing and one
+kind of injected fault. `run_scenario` starts the firmware's Linux build on the bus, a candump
+logger and the plant node; hands the firmware through the supervisor (set mode, arm, start) with
+CONTROL frames; runs the task to its end (or to a fault); and returns what it saw. The checks
+(`checks.py`) are computed from the plant's side (true tip, true lambda-output, the volts the
+plant received), never from what the firmware says about itself.
+
+All scenarios share one bus, so in a VM the whole acceptance list runs in one boot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import bus as sbus
+from .codec import Codec
+from .plant_node import Faults, PlantNode, StepRecord, open_node
+
+MODE_NAMES = {"ff": "FEEDFORWARD", "loop": "LOOP", "both": "BOTH"}
+MODE_IDS = {"ff": 1, "loop": 2, "both": 3}
+STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ARMED", 3: "RUNNING", 4: "DONE", 5: "FAULT"}
+FAULT_NAMES = {0: None, 1: "TABLE_CRC", 2: "TABLE_SCHEMA", 3: "SENSOR_TIMEOUT", 4: "SENSOR_RANGE",
+               5: "DIVERGENCE", 6: "DEADLINE", 7: "NONFINITE"}
+RUNNING, DONE, FAULT = 3, 4, 5
+HANDSHAKE_STEPS_MAX = 300     # steps allowed for each of boot -> idle, set mode, arm, start
+REPEAT_EVERY = 25             # a request the firmware has not acted on is sent again
+AFTER_FAULT_STEPS = 20        # steps still run after a fault, to see that 0 V holds
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One SIL run. `expect` names the set of checks the run is judged by."""
+    name: str
+    mode: str = "both"                 # ff | loop | both
+    timing: str = "lockstep"           # lockstep | realtime
+    lam: float | None = None           # None: the config's loop.lambda
+    faults: Faults = Faults()
+    expect: str = "nominal"            # nominal | divergence | drop | stop | garbage | realtime
+    doc: str = ""
+
+
+MAIN_SCENARIOS = ("both", "ff", "loop")
+
+
+def sil_settings(cfg) -> dict:
+    """The [sil] section with its defaults filled in (the section is optional)."""
+    from ..config import RACK_ARM, _check_table
+    section = next(s for s in RACK_ARM.sections if s.name == "sil")
+    given = cfg.sil.to_dict() if "sil" in cfg else {}
+    return _check_table("sil", section, given)
+
+
+def scenarios(cfg) -> dict[str, Scenario]:
+    """The acceptance scenarios, parametrised by the config's [sil] section."""
+    s = sil_settings(cfg)
+    seed = cfg.sensors.seed
+    main = s["mode"]
+    stop_step = int(round(s["stop_time"] / cfg.loop.sample_period))
+    out = [
+        Scenario("both", "both", doc="default task, feed-forward plus lambda-loop"),
+        Scenario("ff", "ff", doc="default task, feed-forward only"),
+        Scenario("loop", "loop", doc="default task, lambda-loop only"),
+        Scenario("unstable", main, lam=s["unstable_lambda"], expect="divergence",
+                 doc="lambda above lambda0 (allow_unstable): divergence fault and 0 V, not saturation"),
+        Scenario("drop", main, faults=Faults(drop_sensor_fraction=s["drop_fraction"], seed=seed + 101),
+                 expect="drop", doc="a fraction of the SENSORS frames dropped"),
+        Scenario("stop", main, faults=Faults(stop_at_step=stop_step, seed=seed), expect="stop",
+                 doc="the plant stops mid-run (no sensors, SYNC goes on): sensor-timeout fault and 0 V"),
+        Scenario("garbage", main, faults=Faults(garbage_per_step=s["garbage_per_step"], seed=seed + 202),
+                 expect="garbage", doc="invalid frames on the bus: rejected and counted, output unchanged"),
+        Scenario("realtime", main, timing="realtime", expect="realtime",
+                 doc="the default task on the wall clock at the loop rate"),
+    ]
+    return {sc.name: sc for sc in out}
+
+
+# ---------------------------------------------------------------------------------------------
+# The firmware process.
+
+@dataclass(frozen=True)
+class Firmware:
+    """How to start one firmware build: argv before the bus and timing options.
+
+    `start(iface, timing, log_path)` returns a handle with `stop() -> exit status`; a test
+    double with the same two methods can stand in for the binary.
+    """
+    argv: tuple[str, ...]
+
+    def command(self, iface: str, timing: str) -> list[str]:
+        return [*self.argv, "--iface", iface, "--" + timing]
+
+    def start(self, iface: str, timing: str, log_path: Path) -> "FirmwareProcess":
+        return FirmwareProcess(self.command(iface, timing), log_path)
+
+
+class FirmwareProcess:
+    def __init__(self, argv: list[str], log_path: Path):
+        self._log = open(log_path, "wb")
+        self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=self._log,
+                                     stderr=subprocess.STDOUT)
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+
+# ---------------------------------------------------------------------------------------------
+# One run.
+
+@dataclass
+class Run:
+    """What the harness collected in one scenario."""
+    scenario: Scenario
+    records: list = dataclasses.field(default_factory=list)     # StepRecord per running step
+    fault: str | None = None
+    fault_step: int | None = None
+    final_state: str | None = None
+    wall_s: float = 0.0
+    error: str | None = None              # hand-shake or process failure, None when clean
+    firmware_rc: int | None = None
+    node: PlantNode | None = None
+    heartbeat: dict | None = None
+
+
+def _state(st) -> int | None:
+    return int(st["state"]) if st is not None else None
+
+
+def _handshake(node: PlantNode, mode: str, step) -> str | None:
+    """Boot -> idle, set mode, arm. Returns an error text, or None when armed."""
+    def until(want, request=None, mode_name="UNCHANGED"):
+        for i in range(HANDSHAKE_STEPS_MAX):
+            if request is not None and i % REPEAT_EVERY == 0:
+                node.send_control(request, mode_name)
+            step()
+            st = node.status.last
+            if _state(st) == FAULT:
+                return f"{request or 'boot'}: firmware in FAULT ({FAULT_NAMES.get(int(st['fault']))})"
+            if want(st):
+                return None
+        last = STATE_NAMES.get(_state(node.status.last), "no STATUS")
+        return f"{request or 'boot'}: not done after {HANDSHAKE_STEPS_MAX} steps (firmware state {last})"
+
+    return (until(lambda st: _state(st) == 1)
+            or until(lambda st: _state(st) == 1 and int(st["mode"]) == MODE_IDS[mode], "SET_MODE", MODE_NAMES[mode])
+            or until(lambda st: _state(st) == 2, "ARM"))
+
+
+def task_steps(cfg, duration: float | None = None) -> int:
+    """Control steps of the task (or of its first `duration` seconds)."""
+    end = cfg.task.end_time if duration is None else min(duration, cfg.task.end_time)
+    return int(round(end / cfg.loop.sample_period))
+
+
+def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
+                 duration: float | None = None, progress=None) -> Run:
+    """Run one scenario on `iface` with `plant`; frames to out_dir/frames.log, firmware output
+    to out_dir/firmware.log. `fw.start(iface, timing, log_path)` starts the firmware."""
+    s = sil_settings(cfg)
+    period = cfg.loop.sample_period
+    n_steps = task_steps(cfg, duration)
+    lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
+    codec = Codec(strain_per_unit=plant.strain_per_unit)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    run = Run(sc)
+    drop = np.random.default_rng(sc.faults.seed).random(n_steps) < sc.faults.drop_sensor_fraction
+    logger = sbus.logger(iface, out_dir / "frames.log")
+    node = open_node(iface, plant, codec, period, lam, sc.faults, s["command_timeout"])
+    run.node = node
+    firmware = fw.start(iface, sc.timing, out_dir / "firmware.log")
+    try:
+        if sc.timing == "lockstep":
+            run.error = _handshake(node, sc.mode, lambda: node.lockstep(-1, advance=False))
+            if run.error is None:
+                _run_lockstep(node, run, n_steps, drop, progress)
+        else:
+            run.error = _handshake(node, sc.mode, lambda: _rt_idle(node, period))
+            if run.error is None:
+                _run_realtime(node, run, n_steps, drop, progress)
+        node.send_control("STOP")
+        if sc.timing == "lockstep":
+            node.lockstep(-1, advance=False)
+        else:
+            _rt_idle(node, period)
+    finally:
+        run.firmware_rc = firmware.stop()
+        node.close()
+        logger.stop()
+    run.heartbeat = node.heartbeat
+    run.final_state = STATE_NAMES.get(_state(node.status.last))
+    return run
+
+
+def _rt_idle(node: PlantNode, period: float) -> None:
+    """A real-time hand-shake tick: the plant at rest sends sensors; wait one period."""
+    node.send_sensors(node.plant.sensors())
+    time.sleep(period)
+    node.drain()
+
+
+def _observe(run: Run, rec: StepRecord, n_steps: int) -> bool:
+    """Keep the record; note a fault; True when the run is over."""
+    run.records.append(rec)
+    st = rec.status
+    if _state(st) == FAULT and run.fault_step is None:
+        run.fault = FAULT_NAMES.get(int(st["fault"]), f"code {int(st['fault'])}")
+        run.fault_step = rec.k
+    if run.fault_step is not None:
+        return rec.k - run.fault_step >= AFTER_FAULT_STEPS
+    return rec.k >= n_steps - 1
+
+
+def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> None:
+    # START, then still steps until the firmware reports RUNNING: that step's command is the
+    # first of the task, applied from t = 0.
+    node.send_control("START")
+    for _ in range(HANDSHAKE_STEPS_MAX):
+        truth = node.truth()
+        reading = node.plant.sensors()
+        node.send_sensors(reading)
+        node.send_sync()
+        command, status = node.wait_reply()
+        if command is not None:
+            node.volts = float(command["armature_voltage"])
+        if _state(status) in (RUNNING, FAULT):
+            node.plant.step(node.volts)
+            rec = StepRecord(0, truth, reading, True, node.volts, command, status)
+            break
+    else:
+        run.error = f"START: not running after {HANDSHAKE_STEPS_MAX} steps"
+        return
+    t0 = time.monotonic()
+    over = _observe(run, rec, n_steps)
+    k = 1
+    while not over:
+        rec = node.lockstep(k, drop=bool(drop[k]) if k < len(drop) else False)
+        over = _observe(run, rec, n_steps)
+        if progress:
+            progress(k)
+        k += 1
+    run.wall_s = time.monotonic() - t0
+
+
+def _run_realtime(node: PlantNode, run: Run, n_steps: int, drop, progress) -> None:
+    node.send_control("START")
+    for _ in range(HANDSHAKE_STEPS_MAX):
+        _rt_idle(node, node.period)
+        if _state(node.status.last) in (RUNNING, FAULT):
+            break
+    else:
+        run.error = f"START: not running after {HANDSHAKE_STEPS_MAX} ticks"
+        return
+    t0 = time.monotonic()
+
+    def on_step(rec: StepRecord) -> bool:
+        if progress:
+            progress(rec.k)
+        return _observe(run, rec, n_steps)
+
+    node.realtime(n_steps + AFTER_FAULT_STEPS, on_step, drop)
+    run.wall_s = time.monotonic() - t0

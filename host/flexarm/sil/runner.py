@@ -1,0 +1,254 @@
+"""`flexarm sil` end to end: prepare the builds on the host, run the scenarios on a bus, report.
+
+Two halves, so that one VM boot runs everything:
+
+* `prepare` (host): for every lambda the scenarios need, a config, its tables and a firmware
+  build (the config's own lambda uses `tables/` and the firmware of `make sil` when they match
+  the config; other lambdas get `flexarm tables` + `make -C firmware linux` into the output's
+  `prep/` folder). Writes `plan.json`.
+* `execute` (on the bus, natively or inside the VM): runs each scenario of the plan, writes
+  one folder per scenario (report.json, signals.csv, frames.log, firmware.log, plot.png) and
+  the top-level report.json and summary.txt.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .. import config
+from . import checks
+from . import report as rep
+from . import tables as tbl
+from . import vm
+from .arm import SilArm
+from .harness import MAIN_SCENARIOS, Firmware, Scenario, run_scenario, scenarios, sil_settings, task_steps
+
+ROOT = Path(__file__).resolve().parents[3]
+DEFAULT_TABLES = ROOT / "tables"
+DEFAULT_FIRMWARE = ROOT / "build" / "firmware" / "flexarm-linux"
+
+
+# ---------------------------------------------------------------------------------------------
+# Configs for other lambdas.
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def dump_toml(data: dict) -> str:
+    """A validated config (kind + flat sections, or arrays of sections) back as TOML."""
+    lines = [f"kind = {_toml_value(data['kind'])}"]
+    for name, body in data.items():
+        if name == "kind":
+            continue
+        tables = body if isinstance(body, list) else [body]
+        for t in tables:
+            lines += ["", f"[[{name}]]" if isinstance(body, list) else f"[{name}]"]
+            lines += [f"{k} = {_toml_value(v)}" for k, v in t.items()]
+    return "\n".join(lines) + "\n"
+
+
+def config_for_lambda(cfg, lam: float) -> dict:
+    """The config with the loop's lambda set to `lam` (allow_unstable when it differs)."""
+    d = cfg.to_dict()
+    if abs(lam - d["loop"]["lambda"]) > 0:
+        d["loop"]["lambda"] = float(lam)
+        d["loop"]["allow_unstable"] = True
+    return d
+
+
+def lam_tag(lam: float) -> str:
+    return f"lambda_{lam:.4f}".replace(".", "p")
+
+
+# ---------------------------------------------------------------------------------------------
+# Host side.
+
+def _run(cmd: list[str], what: str) -> None:
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if res.returncode != 0:
+        tail = (res.stdout + res.stderr).strip().splitlines()[-15:]
+        raise RuntimeError(f"{what} failed ({shlex.join(cmd)}):\n" + "\n".join(tail))
+
+
+def build_firmware(tables_dir: Path, build_dir: Path) -> Path:
+    """The Linux firmware linked with `tables_dir` (make -C firmware linux)."""
+    _run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux",
+          f"TABLES_DIR={tables_dir}", f"BUILD={build_dir}"], "firmware build")
+    exe = build_dir / "flexarm-linux"
+    if not exe.exists():
+        raise RuntimeError(f"firmware build wrote no {exe}")
+    return exe
+
+
+def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = None,
+            firmware: Path | None = None, duration: float | None = None) -> Path:
+    """Configs, tables and firmware builds for the scenarios; returns the plan's path."""
+    cfg = config.load(cfg_path)
+    all_sc = scenarios(cfg)
+    chosen = [all_sc[n] for n in names]
+    if custom is not None:
+        chosen = [Scenario("run", custom["mode"], custom["timing"], custom.get("lam"),
+                           doc="one run as asked on the command line")]
+    prep = out / "prep"
+    prep.mkdir(parents=True, exist_ok=True)
+    builds = {}
+    for sc in chosen:
+        lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
+        tag = lam_tag(lam)
+        if tag in builds:
+            continue
+        own = abs(lam - cfg.loop["lambda"]) == 0
+        tables_ok = own and (DEFAULT_TABLES / "manifest.json").exists() and \
+            tbl.manifest(DEFAULT_TABLES)["config_hash"] == cfg.hash
+        if own and tables_ok and (firmware or DEFAULT_FIRMWARE).exists():
+            builds[tag] = {"lambda": lam, "config": str(Path(cfg_path).resolve()),
+                           "tables": str(DEFAULT_TABLES), "firmware": [str(firmware or DEFAULT_FIRMWARE)]}
+            continue
+        d = prep / tag
+        d.mkdir(parents=True, exist_ok=True)
+        cfile = d / "config.toml"
+        cfile.write_text(dump_toml(config_for_lambda(cfg, lam)))
+        config.load(cfile)                       # the derived config must validate
+        _run([sys.executable, "-m", "flexarm.cli", "tables", str(cfile), "--out", str(d / "tables")],
+             f"tables for lambda = {lam}")
+        exe = build_firmware(d / "tables", d / "firmware")
+        builds[tag] = {"lambda": lam, "config": str(cfile), "tables": str(d / "tables"), "firmware": [str(exe)]}
+    plan = {"config": str(Path(cfg_path).resolve()), "scenarios": [sc.name for sc in chosen],
+            "custom": custom, "duration": duration, "builds": builds}
+    path = prep / "plan.json"
+    path.write_text(json.dumps(plan, indent=2) + "\n")
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# On the bus.
+
+def _consistency(cfg, build: dict, plant: SilArm, model: dict, heartbeat: dict | None) -> dict:
+    """Facts that must hold for the run to mean anything: name -> (value, bound, pass)."""
+    h = tbl.manifest(build["tables"])["config_hash"]
+    hb_want = bytes.fromhex(h)[0] | bytes.fromhex(h)[1] << 8
+    hb = int(heartbeat["hb_config_hash"]) if heartbeat else None
+    rel = lambda a, b: abs(a - b) <= 1e-6 * max(abs(a), abs(b))  # noqa: E731 (float32 tables)
+    enc, strain = float(model["encoder_m_per_count"]), float(model["strain_per_unit"])
+    return {
+        "tables made from this config (hash)": (h[:16], cfg.hash[:16], h == cfg.hash),
+        "firmware runs these tables (heartbeat hash)": (hb, hb_want, hb == hb_want),
+        "encoder scale firmware = plant (m/count)": (enc, plant.encoder_m_per_count,
+                                                      rel(enc, plant.encoder_m_per_count)),
+        "strain scale firmware = plant (per count)": (strain, plant.strain_per_unit,
+                                                       rel(strain, plant.strain_per_unit)),
+        "supply firmware = plant (V)": (float(model["supply_V"]), cfg.motor.supply_voltage,
+                                        rel(float(model["supply_V"]), cfg.motor.supply_voltage)),
+    }
+
+
+def _scenario_list(plan: dict, cfg) -> list[Scenario]:
+    if plan.get("custom"):
+        c = plan["custom"]
+        return [Scenario("run", c["mode"], c["timing"], c.get("lam"), doc="one run as asked on the command line")]
+    all_sc = scenarios(cfg)
+    return [all_sc[n] for n in plan["scenarios"]]
+
+
+def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> int:
+    """Run the plan's scenarios on `iface`; write every report; 0 when every check holds."""
+    plan = json.loads(Path(plan_path).read_text())
+    cfg = config.load(plan["config"])
+    bus = f"{iface} (VM, virtme-ng + vcan, TCG)" if in_vm else f"{iface} (native)"
+    if iface.startswith("virtual:"):
+        bus = f"{iface} (python-can in-process virtual bus)"
+    main_mode = sil_settings(cfg)["mode"]
+    reports, nominal = [], {}
+    out.mkdir(parents=True, exist_ok=True)
+    for sc in _scenario_list(plan, cfg):
+        lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
+        build = plan["builds"][lam_tag(lam)]
+        cfg_s = config.load(build["config"])
+        model = tbl.read_model(build["tables"])
+        y_ref = tbl.read_table(build["tables"], "y_ref")
+        plant = SilArm(cfg_s, lam)
+        if plan.get("custom") and lam > model["lambda0"] > 0:
+            sc = replace(sc, expect="divergence")
+        d = out / sc.name
+        t0 = time.monotonic()
+        run = run_scenario(sc, cfg_s, Firmware(tuple(build["firmware"])), iface, plant, d,
+                           duration=plan.get("duration"))
+        sig = checks.signals(run, cfg_s, y_ref)
+        ctx = {"bus": bus, "vm": in_vm, "lambda": lam, "lambda0": float(model["lambda0"]),
+               "consistency": _consistency(cfg_s, build, plant, model, run.heartbeat)}
+        nom = nominal.get(sc.mode) if sc.expect in ("drop", "garbage") else None
+        r = checks.evaluate(run, cfg_s, sig, ctx, nom, task_steps(cfg_s, plan.get("duration")))
+        r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log",
+                      "plot": "plot.png"}
+        (d / "signals.csv").write_text(sig.to_csv())
+        if len(sig):
+            rep.plot(d / "plot.png", sig, f"SIL {sc.name}: mode {sc.mode}, lambda {lam:g}, {sc.timing}, {bus}")
+        rep.write_json(d / "report.json", r)
+        if sc.expect == "nominal" and sc.timing == "lockstep" and sc.mode not in nominal:
+            nominal[sc.mode] = {**r, "_volts": sig["volts"].copy() if len(sig) else None}
+        reports.append(r)
+        ok = checks.passed(r)
+        echo(f"sil: {sc.name}: {'pass' if ok else 'FAIL'} ({len(run.records)} steps, "
+             f"{time.monotonic() - t0:.1f} s)" + ("" if ok else "; failed: " + ", ".join(
+                 c["name"] for c in r["checks"] if not c["pass"])))
+    primary = next((r for r in reports if r["scenario"] == main_mode), reports[0])
+    top = {**primary, "runs": [{k: r.get(k) for k, _ in rep.TABLE_COLUMNS if k != "pass"}
+                               | {"pass": checks.passed(r)} for r in reports],
+           "all_pass": all(checks.passed(r) for r in reports)}
+    top["scenario_reports"] = {r["scenario"]: f"{r['scenario']}/report.json" for r in reports}
+    rep.write_json(out / "report.json", top)
+    table = rep.summary_table(reports)
+    (out / "summary.txt").write_text(table + "\n")
+    echo(table)
+    return 0 if top["all_pass"] else 1
+
+
+# ---------------------------------------------------------------------------------------------
+# Where the bus comes from.
+
+def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, custom: dict | None = None,
+        firmware: Path | None = None, duration: float | None = None, echo=print) -> int:
+    """Prepare on the host, then execute natively or in a throwaway VM. Exit status."""
+    cfg = config.load(cfg_path)
+    s = sil_settings(cfg)
+    out = Path(out).resolve()
+    if bus is not None and not bus.startswith("virtual:") and vm.native_interface(bus) is None:
+        raise ValueError(f"--bus {bus}: no such CAN interface up on this kernel "
+                         f"(have: {', '.join(vm.can_interfaces()) or 'none'})")
+    iface = bus or vm.native_interface()
+    for stale in (out / "report.json", out / "summary.txt"):
+        stale.unlink(missing_ok=True)
+    plan = prepare(Path(cfg_path), names, out, custom, firmware, duration)
+    if iface is not None:
+        return execute(plan, iface, out, in_vm=False, echo=echo)
+    echo(f"sil: no CAN on this kernel: booting a throwaway VM (virtme-ng, TCG, {s['vm_cpus']} CPU, "
+         f"{s['vm_memory']} MiB) with vcan0")
+    cmd = [sys.executable, "-m", "flexarm.sil.inside", str(plan), str(out)]
+    res = vm.run_in_vm(cmd, rwdir=out.parent, cwd=ROOT, cpus=s["vm_cpus"], memory=f"{s['vm_memory']}M",
+                       echo=lambda line: echo(line) if line.startswith("sil:") else None)
+    (out / "vm-console.log").write_text(res.output)
+    if not (out / "report.json").exists():
+        raise RuntimeError(f"the VM run wrote no report (exit {res.returncode}); see {out / 'vm-console.log'}")
+    echo(f"sil: VM boot and run {res.boot_and_run_s:.0f} s")
+    echo((out / "summary.txt").read_text().rstrip())
+    return res.returncode
