@@ -1,0 +1,698 @@
+"""Quasi-static compliance of serial arms and force-error correction (Bicchi & Melchiorri 1990).
+
+The arm is a chain of joints with lumped compliance and slender links with distributed
+compliance, described by standard Denavit-Hartenberg parameters (frame i sits at the distal end
+of link i):  T_{i-1,i} = Rz(theta_i + q_i + delta_i) Tz(d_i) Tx(a_i) Rx(alpha_i) F_i  for a
+revolute joint (d_i + q_i + delta_i for a prismatic one). q_i is the encoder set-point, delta_i
+the joint deflection (the encoders sit before the joint spring), F_i the elastic displacement of
+the link end. The flexible part of link i is the beam of length a_i along x_i, clamped after the
+joint and the rigid offset d_i; its compliance is the seed's eq. 11 in frame i.
+
+The seed's eq. 22-23 mix two DH conventions (R of eq. 22 is Craig's Rx(alpha) Rz(q), P of
+eq. 23 is the standard convention's link vector); here both follow the standard convention.
+
+Starting from the wrench ^E w measured in the end-effector frame (= frame n), the recursion
+w_{i-1} = K_i w_i (eq. 19) gives the wrench at every joint, the joint torques, the deflections,
+the deformed pose and ^B w = ^B K_E ^E w (eq. 12, 18, 20). The Jacobian G = d(^B w)/dq is
+propagated analytically (forward mode) through the same recursion, including the dependence of
+every deflection on q (the seed's sec. 4.2 keeps only dK_kin/dq; that approximation is off by
+the compliance-times-load terms and does not match finite differences).
+
+Units: SI everywhere (m, rad, N, N m); wrenches are 6-vectors (f, m) about the frame origin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+REVOLUTE = "revolute"
+PRISMATIC = "prismatic"
+
+
+class StuckError(RuntimeError):
+    """The solver stopped without a solution: P e in Null(G^T) with e != 0, or no progress."""
+
+    def __init__(self, message: str, q: np.ndarray, V: float, iterations: int):
+        super().__init__(message)
+        self.q = q
+        self.V = V
+        self.iterations = iterations
+
+
+# ---------------------------------------------------------------------------------------------
+# Small rigid-body helpers; all work on stacks (..., 3) / (..., 3, 3).
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrix: skew(v) @ x == v x x."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def _cross(a, b):
+    """a x b with broadcasting (cheaper than np.cross on small stacks)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def _ez_cross(v):
+    """e_z x v."""
+    out = np.zeros(v.shape)
+    out[..., 0] = -v[..., 1]
+    out[..., 1] = v[..., 0]
+    return out
+
+
+def _mv(R, v):
+    """R @ v for stacks of matrices and vectors."""
+    return (R @ v[..., None])[..., 0]
+
+
+def _T(R):
+    return np.swapaxes(R, -1, -2)
+
+
+def rot_z(angle) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros(np.shape(c) + (3, 3))
+    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
+    return R
+
+
+def rot_x(angle) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros(np.shape(c) + (3, 3))
+    R[..., 0, 0], R[..., 1, 1], R[..., 1, 2], R[..., 2, 1], R[..., 2, 2] = 1.0, c, -s, s, c
+    return R
+
+
+def _rodrigues_coefficients(t2):
+    """sin t / t, (1 - cos t)/t^2, (t - sin t)/t^3 as functions of t^2, with series near 0."""
+    small = t2 < 1e-6
+    if not small.any():
+        t = np.sqrt(t2)
+        st = np.sin(t)
+        return st / t, (1 - np.cos(t)) / t2, (t - st) / (t2 * t)
+    t2s = np.where(small, 1.0, t2)
+    t = np.sqrt(t2s)
+    a = np.where(small, 1 - t2 / 6 + t2**2 / 120, np.sin(t) / t)
+    b = np.where(small, 0.5 - t2 / 24 + t2**2 / 720, (1 - np.cos(t)) / t2s)
+    c = np.where(small, 1 / 6 - t2 / 120 + t2**2 / 5040, (t - np.sin(t)) / (t2s * t))
+    return a, b, c
+
+
+def rotation_flex(dtheta: np.ndarray) -> np.ndarray:
+    """R_flex: rotation about the axis of dtheta by |dtheta| (seed sec. 4.1, Rodrigues)."""
+    dtheta = np.asarray(dtheta, dtype=float)
+    a, b, _ = _rodrigues_coefficients(np.sum(dtheta * dtheta, -1))
+    K = skew(dtheta)
+    return np.eye(3) + a[..., None, None] * K + b[..., None, None] * (K @ K)
+
+
+def _left_jacobian(dtheta: np.ndarray) -> np.ndarray:
+    """J with d R_flex(theta) = skew(J dtheta) R_flex(theta) (tangent of the rotation vector)."""
+    _, b, c = _rodrigues_coefficients(np.sum(dtheta * dtheta, -1))
+    K = skew(dtheta)
+    return np.eye(3) + b[..., None, None] * K + c[..., None, None] * (K @ K)
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Inverse of rotation_flex for one matrix (angles below pi)."""
+    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    t = math.acos(c)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return v * (0.5 if t < 1e-8 else t / (2.0 * math.sin(t)))
+
+
+def wrench_transform_eq12(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """^B K_E of eq. 12/18: [[R, 0], [skew(p) R, R]] maps (f, m) about E's origin to B."""
+    K = np.zeros((6, 6))
+    K[:3, :3] = R
+    K[3:, 3:] = R
+    K[3:, :3] = skew(p) @ R
+    return K
+
+
+# ---------------------------------------------------------------------------------------------
+# Eq. 11: link compliance.
+
+def link_compliance_eq11(length: float, EA: float, EJy: float, EJz: float, GJo: float) -> np.ndarray:
+    """6x6 compliance of a cantilever of `length` along x: (dd, dtheta) = C (f, m) at its free end.
+
+    EJz governs bending in the x-y plane (deflection along y), EJy bending in x-z. The seed's
+    first entry 1/EA lacks the length (OCR); it is L/EA. Infinite stiffness means rigid.
+    """
+    L = length
+    C = np.zeros((6, 6))
+    C[0, 0] = L / EA
+    C[1, 1], C[1, 5], C[5, 1], C[5, 5] = L**3 / (3 * EJz), L**2 / (2 * EJz), L**2 / (2 * EJz), L / EJz
+    C[2, 2], C[2, 4], C[4, 2], C[4, 4] = L**3 / (3 * EJy), -L**2 / (2 * EJy), -L**2 / (2 * EJy), L / EJy
+    C[3, 3] = L / GJo
+    return C
+
+
+# ---------------------------------------------------------------------------------------------
+# The arm.
+
+@dataclass(frozen=True)
+class Joint:
+    """Joint i and the link i that follows it (standard DH), with their compliances.
+
+    `compliance` is rad/(N m) for a revolute joint, m/N for a prismatic one (0: rigid). The link
+    stiffnesses are EA [N], EJ_y and EJ_z [N m^2] (bending about y_i and z_i), GJ_o [N m^2].
+    """
+    type: str
+    a: float
+    alpha: float
+    d: float
+    theta: float
+    compliance: float = 0.0
+    EA: float = math.inf
+    EJy: float = math.inf
+    EJz: float = math.inf
+    GJo: float = math.inf
+
+
+@dataclass
+class Arm:
+    joints: tuple
+    n: int = field(init=False)
+
+    def __post_init__(self):
+        self.joints = tuple(self.joints)
+        self.n = len(self.joints)
+        if self.n == 0:
+            raise ValueError("an arm needs at least one joint")
+        for j in self.joints:
+            if j.type not in (REVOLUTE, PRISMATIC):
+                raise ValueError(f"joint type {j.type!r}")
+        self.revolute = np.array([j.type == REVOLUTE for j in self.joints])
+        self.C = np.stack([link_compliance_eq11(j.a, j.EA, j.EJy, j.EJz, j.GJo) for j in self.joints])
+        self.RM = np.stack([rot_x(j.alpha) for j in self.joints])            # Tx(a) Rx(alpha)
+        self.pM = np.array([[j.a, 0.0, 0.0] for j in self.joints])
+        # joint axis z_{i-1} seen in the undeformed frame i
+        self.axis = np.array([[0.0, math.sin(j.alpha), math.cos(j.alpha)] for j in self.joints])
+        self.cj = np.array([j.compliance for j in self.joints])
+
+    @classmethod
+    def from_config(cls, cfg) -> "Arm":
+        """Arm of a `dh_arm` config."""
+        return cls(tuple(Joint(j.type, j.a, j.alpha, j.d, j.theta, j.compliance, j.axial_stiffness,
+                               j.bending_stiffness_y, j.bending_stiffness_z, j.torsional_stiffness)
+                         for j in cfg.joint))
+
+    def rigid_pose(self, q) -> np.ndarray:
+        """Forward kinematics without any compliance (what the encoders report)."""
+        T = np.eye(4)
+        for j, qi in zip(self.joints, q):
+            th, d = (j.theta + qi, j.d) if j.type == REVOLUTE else (j.theta, j.d + qi)
+            A = np.eye(4)
+            A[:3, :3] = rot_z(th) @ rot_x(j.alpha)
+            A[:3, 3] = rot_z(th) @ np.array([j.a, 0.0, 0.0]) + np.array([0.0, 0.0, d])
+            T = T @ A
+        return T
+
+
+@dataclass
+class Statics:
+    """Everything the recursion of eq. 19 yields at set-points q under ^E w.
+
+    Arrays carry a leading batch axis when the recursion ran on a stack of problems.
+    """
+    q: np.ndarray              # (n,) set-points [rad or m]
+    wrench: np.ndarray         # (n+1, 6) w_i in frame i about its origin; [0] = ^B w, [n] = ^E w
+    torque: np.ndarray         # (n,) joint torque [N m] (force [N] for prismatic joints)
+    joint_deflection: np.ndarray   # (n,) delta_i [rad or m]
+    link_deflection: np.ndarray    # (n, 6) (dd, dtheta) of link i's end, frame i [m, rad]
+    equivalent_rotation: np.ndarray  # (n,) delta_i + link end rotation about the joint axis
+    transforms: np.ndarray     # (n, 4, 4) deformed T_{i-1,i}
+    pose: np.ndarray           # (4, 4) deformed ^B T_E
+    G: np.ndarray | None = None    # (6, n) d(^B w)/dq
+
+    @property
+    def K_BE(self) -> np.ndarray:
+        """Eq. 20: ^B K_E = K_1 K_2 ... K_n, each K_i the eq. 12 transform of T_{i-1,i}."""
+        K = np.eye(6)
+        for T in self.transforms:
+            K = K @ wrench_transform_eq12(T[:3, :3], T[:3, 3])
+        return K
+
+    def __getitem__(self, b) -> "Statics":
+        """One problem of a batch."""
+        return Statics(*(getattr(self, f)[b] if getattr(self, f) is not None else None
+                         for f in ("q", "wrench", "torque", "joint_deflection", "link_deflection",
+                                   "equivalent_rotation", "transforms", "pose", "G")))
+
+
+def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
+    """Eq. 19 on a stack of B problems: Q (B, n) set-points, W_E (B, 6) or (6,) tip wrenches.
+
+    Runs w_{i-1} = K_kin(q_i) K_joint(tau_i) K_flex(w_i) w_i from the tip (w_n = ^E w) to the base.
+    With `jacobian`, also propagates the tangents d w_i/dq_j for all n joints (forward mode) and
+    returns G = d ^B w / dq, exact for this model (deflections included, ^E w held constant).
+    """
+    n = arm.n
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    B = Q.shape[0]
+    W = np.zeros((B, n + 1, 6))
+    W[:, n] = W_E
+    torque, delta = np.zeros((B, n)), np.zeros((B, n))
+    U = np.zeros((B, n, 6))
+    Tr = np.zeros((B, n, 4, 4))
+    Tr[..., 3, 3] = 1.0
+    dW = np.zeros((B, n, 6)) if jacobian else None
+    for i in range(n - 1, -1, -1):                    # link i + 1 in the seed's 1-based count
+        jt, rev, c = arm.joints[i], arm.revolute[i], arm.cj[i]
+        wk = W[:, i + 1]
+        u = wk @ arm.C[i].T                           # eq. 11: (dd, dtheta) of the link end
+        Rf = rotation_flex(u[:, 3:])
+        RB = arm.RM[i] @ Rf                           # Tx(a) Rx(alpha) F_flex
+        pB = arm.pM[i] + u[:, :3] @ arm.RM[i].T
+        fJ = _mv(RB, wk[:, :3])
+        mB = _mv(RB, wk[:, 3:])
+        mJ = _cross(pB, fJ) + mB                      # wrench just after the joint spring
+        tau = mJ[:, 2] if rev else fJ[:, 2]
+        dl = c * tau                                  # joint deflection (encoder before spring)
+        if rev:
+            RJ = rot_z(jt.theta + Q[:, i] + dl)
+            pJ = np.broadcast_to(np.array([0.0, 0.0, jt.d]), (B, 3))
+        else:
+            RJ = np.broadcast_to(rot_z(jt.theta), (B, 3, 3))
+            pJ = np.zeros((B, 3))
+            pJ[:, 2] = jt.d + Q[:, i] + dl
+        f0 = _mv(RJ, fJ)
+        RmJ = _mv(RJ, mJ)
+        W[:, i, :3] = f0
+        W[:, i, 3:] = _cross(pJ, f0) + RmJ
+        Tr[:, i, :3, :3] = RJ @ RB
+        Tr[:, i, :3, 3] = pJ + _mv(RJ, pB)
+        torque[:, i], delta[:, i], U[:, i] = tau, dl, u
+        if jacobian:
+            # Tangents (B, n, .) over the n directions q_j; rotations as spatial rates omega with
+            # dR = skew(omega) R, so every product rule is a cross product.
+            dw = dW
+            du = dw @ arm.C[i].T                      # eq. 11 is linear in w
+            omB = du[..., 3:] @ _T(arm.RM[i] @ _left_jacobian(u[:, 3:]))
+            dpB = du[..., :3] @ arm.RM[i].T
+            RBt = _T(RB)
+            dfJ = _cross(omB, fJ[:, None]) + dw[..., :3] @ RBt
+            dmJ = (_cross(dpB, fJ[:, None]) + _cross(pB[:, None], dfJ)
+                   + _cross(omB, mB[:, None]) + dw[..., 3:] @ RBt)
+            dphi = c * (dmJ[..., 2] if rev else dfJ[..., 2])
+            dphi[:, i] += 1.0                         # d q_i / d q_i
+            RJt = _T(RJ)
+            df = dfJ @ RJt
+            dm = dmJ @ RJt
+            if rev:                                   # omega_J = dphi e_z, p_J fixed
+                df = df + dphi[..., None] * _ez_cross(f0)[:, None]
+                dm = dm + dphi[..., None] * _ez_cross(RmJ)[:, None]
+                dm = dm + _cross(pJ[:, None], df)
+            else:                                     # dp_J = dphi e_z, R_J fixed
+                dm = dm + _cross(pJ[:, None], df) + dphi[..., None] * _ez_cross(f0)[:, None]
+            dW = np.concatenate((df, dm), axis=-1)
+    pose = Tr[:, 0]
+    for i in range(1, n):
+        pose = pose @ Tr[:, i]
+    along = np.where(arm.revolute, np.sum(U[..., 3:] * arm.axis, -1), np.sum(U[..., :3] * arm.axis, -1))
+    return Statics(q=Q, wrench=W, torque=torque, joint_deflection=delta, link_deflection=U,
+                   equivalent_rotation=delta + along, transforms=Tr, pose=pose,
+                   G=_T(dW) if jacobian else None)
+
+
+def wrench_recursion_eq19(arm: Arm, q, w_E, jacobian: bool = False) -> Statics:
+    """Eq. 19 for one set-point q (n,) and one measured tip wrench ^E w (6,)."""
+    return wrench_recursion_batch(arm, np.asarray(q, dtype=float)[None], np.asarray(w_E, dtype=float),
+                                  jacobian)[0]
+
+
+def jacobian_G(arm: Arm, q, w_E) -> np.ndarray:
+    """G = d(^B K_E ^E w)/dq (sec. 4.2), analytic, with ^E w held constant."""
+    return wrench_recursion_eq19(arm, q, w_E, jacobian=True).G
+
+
+def base_wrench_eq13(arm: Arm, q, w_E) -> np.ndarray:
+    """^B w = ^B K_E ^E w."""
+    return wrench_recursion_eq19(arm, q, w_E).wrench[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# Sec. 3: the correction problem. e = ^B w_d - ^B w(q), V = e^T P e / 2 (eq. 14).
+
+def weighting_P(force_scale: float, moment_scale: float) -> np.ndarray:
+    """P = diag(1/F^2 (x3), 1/M^2 (x3)): makes V dimensionless. The seed's "identity with proper
+    units" is force_scale = 1 N, moment_scale = 1 N m."""
+    return np.diag([force_scale**-2] * 3 + [moment_scale**-2] * 3)
+
+
+def lyapunov_V_eq14(e: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """V = e^T P e / 2 (works on stacks of e)."""
+    return 0.5 * np.einsum("...i,ij,...j->...", e, P, e)
+
+
+OK, STUCK_NULL, STUCK_DESCENT, NOT_CONVERGED = 0, 1, 2, 3
+STATUS_TEXT = {
+    OK: "converged",
+    STUCK_NULL: "stuck: P e in Null(G^T) with e != 0 (the wrench error cannot be reduced)",
+    STUCK_DESCENT: "stuck: no step lowers V (a minimum with e != 0, P e in Null(G^T))",
+    NOT_CONVERGED: "not converged within the iteration limit",
+}
+
+
+@dataclass
+class Correction:
+    """Result of one set-point correction (SI: rad or m, N, N m)."""
+    method: str
+    q_initial: np.ndarray
+    q_final: np.ndarray
+    initial: Statics
+    final: Statics
+    e_initial: np.ndarray
+    e_final: np.ndarray
+    V_initial: float
+    V_final: float
+    iterations: int
+    family_dimension: int      # n - rank(G) at the solution: set-points the task leaves free
+    choice: str                # which member of the solution family the solver returned
+
+
+def _joint_scale(arm: Arm, length_scale: float) -> np.ndarray:
+    """Joint-space unit of a step: 1 rad for revolute, `length_scale` m for prismatic joints."""
+    return np.where(arm.revolute, 1.0, length_scale)
+
+
+def _null_gradient(G, P, E, tol=1e-12):
+    """P e in Null(G^T): |G^T P e| <= tol |G| |P e| (stacks)."""
+    Pe = E @ P
+    g = np.einsum("bij,bi->bj", G, Pe)
+    return np.linalg.norm(g, axis=-1) <= tol * np.linalg.norm(G, axis=(-2, -1)) * np.linalg.norm(Pe, axis=-1)
+
+
+def family_dimension(arm: Arm, G: np.ndarray, P: np.ndarray, length_scale: float = 1.0) -> int:
+    """n - rank of the weighted G: how many set-point combinations the task leaves free."""
+    A = np.sqrt(np.diag(P))[:, None] * G * _joint_scale(arm, length_scale)[None, :]
+    s = np.linalg.svd(A, compute_uv=False)
+    return arm.n - (int(np.sum(s > s[0] * 1e-9)) if s[0] > 0 else 0)
+
+
+def _choice_text(secondary: str, length_scale: float) -> str:
+    if secondary == "nearest":
+        return ("the solution nearest to the encoder set-points in joint space (|q - q_enc| in rad, "
+                f"prismatic joints in units of {length_scale:g} m)")
+    return ("where minimum-norm Gauss-Newton steps from the encoder set-points end (each step is "
+            "the smallest change that cancels the linearised error; not the nearest solution)")
+
+
+def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_iterations=20,
+                        length_scale=1.0, secondary="none", Q_ref=None, q_tolerance=1e-10):
+    """Gauss-Newton on V for a stack of B problems with the analytic G.
+
+    A step solves P^(1/2) G dq = P^(1/2) e in least squares with the smallest |dq| (joint units:
+    rad, prismatic joints in `length_scale` m), so redundant arms and planar tasks (rank G < 6)
+    are handled; steps that do not lower V are halved. With secondary = "none" the answer is
+    where these steps from Q0 end (quadratic convergence). With secondary = "nearest", once
+    V < tolerance the iteration moves along the null space of G toward Q_ref (default Q0) and
+    restores V < tolerance with Gauss-Newton again, until the null-space part of (q_ref - q) is
+    below `q_tolerance`: the result is the solution nearest to Q_ref (first-order optimality of
+    |q - q_ref| on ^B w(q) = ^B w_d; linear convergence, so it needs more iterations).
+    Returns (Q, E, V, G, iterations, status); status OK, STUCK_NULL, STUCK_DESCENT or
+    NOT_CONVERGED per problem.
+    """
+    Q = np.array(np.atleast_2d(Q0), dtype=float)
+    B = Q.shape[0]
+    Q_ref = Q.copy() if Q_ref is None else np.broadcast_to(np.asarray(Q_ref, dtype=float), Q.shape)
+    W_E = np.broadcast_to(np.asarray(W_E, dtype=float), (B, 6))
+    W_d = np.broadcast_to(np.asarray(W_d, dtype=float), (B, 6))
+    scale = _joint_scale(arm, length_scale)
+    sp = np.sqrt(np.diag(P))
+    st = wrench_recursion_batch(arm, Q, W_E, jacobian=True)
+    E = W_d - st.wrench[:, 0]
+    V = lyapunov_V_eq14(E, P)
+    G = st.G
+    iterations = np.zeros(B, dtype=int)
+    status = np.full(B, OK)
+    done = np.zeros(B, dtype=bool)
+    for _ in range(max_iterations + 1):
+        act = np.nonzero(~done & (status == OK))[0]
+        if act.size == 0:
+            break
+        A = sp[:, None] * G[act] * scale
+        Uu, s, Vt = np.linalg.svd(A, full_matrices=False)
+        keep = s > s[:, :1] * 1e-9
+        feasible = V[act] < tolerance
+        if secondary == "nearest":
+            r = (Q_ref[act] - Q[act]) / scale
+            Nr = r - np.einsum("bkj,bk->bj", Vt, keep * np.einsum("bkj,bj->bk", Vt, r))
+            fin = feasible & (np.linalg.norm(Nr, axis=-1) <= q_tolerance)
+        else:
+            fin = feasible
+        done[act[fin]] = True
+        feasible = feasible[~fin]
+        if secondary == "nearest":
+            Nr = Nr[~fin]
+        act, Uu, s, Vt, keep = act[~fin], Uu[~fin], s[~fin], Vt[~fin], keep[~fin]
+        if act.size == 0:
+            break
+        if _ == max_iterations:
+            status[act] = NOT_CONVERGED
+            break
+        # restoration (Gauss-Newton) where V >= tolerance, null-space moves elsewhere
+        rest = ~feasible
+        null = rest & _null_gradient(G[act], P, E[act])
+        status[act[null]] = STUCK_NULL
+        coef = np.where(keep, np.einsum("bik,bi->bk", Uu, sp * E[act]) / np.where(keep, s, 1.0), 0.0)
+        dx = np.einsum("bkj,bk->bj", Vt, coef)
+        if secondary == "nearest":
+            dx[feasible] = Nr[feasible]
+        sel = ~null
+        act, dx, rest = act[sel], dx[sel], rest[sel]
+        step = np.ones(act.size)
+        todo = np.arange(act.size)
+        while todo.size:
+            idx = act[todo]
+            Qn = Q[idx] + (step[todo, None] * dx[todo]) * scale
+            stn = wrench_recursion_batch(arm, Qn, W_E[idx], jacobian=True)
+            En = W_d[idx] - stn.wrench[:, 0]
+            Vn = lyapunov_V_eq14(En, P)
+            ok = (Vn < V[idx]) | (Vn < tolerance) | ~rest[todo]
+            good = idx[ok]
+            Q[good], E[good], V[good], G[good] = Qn[ok], En[ok], Vn[ok], stn.G[ok]
+            iterations[good] += 1
+            todo = todo[~ok]
+            step[todo] *= 0.5
+            dead = step[todo] < 1e-8
+            status[act[todo[dead]]] = STUCK_DESCENT
+            todo = todo[~dead]
+    return Q, E, V, G, iterations, status
+
+
+def solve_default(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=20,
+                  length_scale=1.0, secondary="none", q_ref=None) -> Correction:
+    """The default solver (Gauss-Newton, see solve_default_batch) for one problem.
+
+    Raises StuckError instead of returning a point that is not a solution.
+    """
+    q0 = np.asarray(q0, dtype=float)
+    Q, E, V, G, it, status = solve_default_batch(
+        arm, q0[None], w_E, w_d, P, tolerance=tolerance, max_iterations=max_iterations,
+        length_scale=length_scale, secondary=secondary, Q_ref=None if q_ref is None else q_ref)
+    if status[0] != OK:
+        raise StuckError(f"default method {STATUS_TEXT[status[0]]}; V = {V[0]:.3g} after "
+                         f"{it[0]} iterations", Q[0], float(V[0]), int(it[0]))
+    return _finish("default", arm, q0, Q[0], w_E, w_d, P, int(it[0]), length_scale,
+                   _choice_text(secondary, length_scale))
+
+
+def solve_seed(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=100000,
+               max_step=math.radians(1.0), length_scale=1.0) -> Correction:
+    """The seed's discrete algorithm: q_{n+1} = q_n + T lambda_n S_n G_n^T P e_n.
+
+    T lambda_n = (g^T S g) / ((G S g)^T P (G S g)), g = G^T P e, is the exact minimiser of the
+    linearised V along S_n g (Das, Slotine & Sheridan). S_n = sigma_n I (joint units as in
+    solve_default) with sigma_n <= 1 chosen so that no joint moves more than `max_step` rad
+    (prismatic: max_step * length_scale m) in one iteration. Stops at V < tolerance; raises
+    StuckError when q' = 0 with e != 0 (P e in Null(G^T)) or after `max_iterations`.
+    """
+    q0 = np.asarray(q0, dtype=float)
+    w_d = np.asarray(w_d, dtype=float)
+    scale = _joint_scale(arm, length_scale)
+    q = q0.copy()
+    for it in range(max_iterations + 1):
+        st = wrench_recursion_eq19(arm, q, w_E, jacobian=True)
+        e = w_d - st.wrench[0]
+        V = float(lyapunov_V_eq14(e, P))
+        if V < tolerance:
+            return _finish("seed", arm, q0, q, w_E, w_d, P, it, length_scale,
+                           "where the seed's steepest descent from the encoder set-points ends")
+        if it == max_iterations:
+            raise StuckError(f"seed method {STATUS_TEXT[NOT_CONVERGED]}; V = {V:.3g} after {it} "
+                             "iterations", q, V, it)
+        if _null_gradient(st.G[None], P, e[None])[0]:
+            raise StuckError(f"seed method {STATUS_TEXT[STUCK_NULL]}; V = {V:.3g}", q, V, it)
+        g = st.G.T @ (P @ e)
+        Sg = g * scale**2
+        GSg = st.G @ Sg
+        dq = (float(g @ Sg) / float(GSg @ P @ GSg)) * Sg
+        big = float(np.max(np.abs(dq) / scale))
+        if big > max_step:
+            dq *= max_step / big
+        q = q + dq
+    raise AssertionError("unreachable")
+
+
+def _finish(method, arm, q0, q, w_E, w_d, P, iterations, length_scale, choice) -> Correction:
+    ini = wrench_recursion_eq19(arm, q0, w_E, jacobian=True)
+    fin = wrench_recursion_eq19(arm, q, w_E, jacobian=True)
+    e0, e1 = w_d - ini.wrench[0], w_d - fin.wrench[0]
+    return Correction(method=method, q_initial=q0, q_final=q, initial=ini, final=fin,
+                      e_initial=e0, e_final=e1, V_initial=float(lyapunov_V_eq14(e0, P)),
+                      V_final=float(lyapunov_V_eq14(e1, P)), iterations=iterations,
+                      family_dimension=family_dimension(arm, fin.G, P, length_scale), choice=choice)
+
+
+def correct(arm: Arm, q0, w_E, w_d, P, method="default", **kw) -> Correction:
+    """Corrected set-points for ^B w_d under ^E w, by `method` ("default" or "seed")."""
+    if method == "default":
+        return solve_default(arm, q0, w_E, w_d, P, **kw)
+    if method == "seed":
+        return solve_seed(arm, q0, w_E, w_d, P, **kw)
+    raise ValueError(f"unknown method {method!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Arms from configs and correction tables.
+
+def solver_options(cfg, method: str | None = None) -> tuple[str, dict]:
+    """(method, keyword arguments of correct()) from a dh_arm config's [solver] section."""
+    s = cfg.solver
+    method = method or s.method
+    if method == "seed":
+        return method, dict(tolerance=s.seed_tolerance, max_iterations=s.seed_max_iterations,
+                            max_step=s.seed_max_step, length_scale=s.length_scale)
+    return method, dict(tolerance=s.tolerance, max_iterations=s.max_iterations,
+                        length_scale=s.length_scale, secondary=s.secondary)
+
+
+def correct_config(cfg, method: str | None = None, q0=None) -> Correction:
+    """Correct the set-points of a dh_arm config (q0 overrides the configured set-points)."""
+    arm = Arm.from_config(cfg)
+    q0 = np.array([j.setpoint for j in cfg.joint]) if q0 is None else np.asarray(q0, dtype=float)
+    method, kw = solver_options(cfg, method)
+    P = weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
+    return correct(arm, q0, np.array(cfg.load.wrench), np.array(cfg.task.wrench), P, method, **kw)
+
+
+@dataclass
+class ScheduleCorrection:
+    """Corrected set-points along a schedule: t [s], q_nominal and q_corrected (N, n) in the joint
+    units (rad for revolute, m for prismatic joints, see `units`)."""
+    t: np.ndarray
+    q_nominal: np.ndarray
+    q_corrected: np.ndarray
+    V: np.ndarray
+    iterations: np.ndarray
+    units: tuple
+
+
+def dh_joint_corrections(cfg) -> ScheduleCorrection:
+    """Default-method corrections at every sample of the config's [schedule] / [[waypoint]]s.
+
+    Set-points and wrenches are interpolated linearly between waypoints on the schedule's
+    sample grid; all samples are solved at once (batched Gauss-Newton). Raises StuckError naming
+    the first sample without a solution.
+    """
+    if "schedule" not in cfg:
+        raise ValueError("the config has no [schedule]")
+    arm = Arm.from_config(cfg)
+    wps = cfg.waypoint
+    tw = np.array([w.time for w in wps])
+    dt = cfg.schedule.sample_period
+    t = tw[0] + dt * np.arange(int(math.floor((tw[-1] - tw[0]) / dt + 1e-9)) + 1)
+
+    def interp(key):
+        vals = np.array([w[key] for w in wps])
+        return np.stack([np.interp(t, tw, vals[:, j]) for j in range(vals.shape[1])], axis=1)
+
+    Qn, WE, WD = interp("setpoint"), interp("wrench"), interp("wrench_desired")
+    _, kw = solver_options(cfg, "default")
+    P = weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
+    Q, E, V, G, it, status = solve_default_batch(arm, Qn, WE, WD, P, **kw)
+    bad = np.nonzero(status != OK)[0]
+    if bad.size:
+        k = bad[0]
+        raise StuckError(f"schedule sample t = {t[k]:g} s: {STATUS_TEXT[status[k]]}; V = {V[k]:.3g}",
+                         Q[k], float(V[k]), int(it[k]))
+    units = tuple("rad" if r else "m" for r in arm.revolute)
+    return ScheduleCorrection(t=t, q_nominal=Qn, q_corrected=Q, V=V, iterations=it, units=units)
+
+
+def load_ramp(t, amplitude: float, onset: float, rise: float):
+    """amplitude * ramp: 0 before `onset`, linear over `rise`, then constant (cfg.task profiles)."""
+    return amplitude * np.clip((np.asarray(t, dtype=float) - onset) / rise, 0.0, 1.0)
+
+
+def rack_arm_as_dh(cfg, length: float | None = None, drive: bool = True) -> Arm:
+    """The rack arm of a rack_arm config as a DH chain: a prismatic joint along the rack (z_0 is
+    the travel), then the beam along x_1, bending in the travel direction (EJ_y = E w t^3/12).
+
+    The joint compliance is the drive's ([drive] compliance, 0 if absent). Out-of-plane
+    bending and torsion are taken rigid: the tip load lies in the travel plane.
+    """
+    b = cfg.beam
+    EI = b.youngs_modulus * b.width * b.thickness**3 / 12.0
+    EA = b.youngs_modulus * b.width * b.thickness
+    c = cfg.drive.compliance if (drive and "drive" in cfg) else 0.0
+    L = b.length if length is None else length
+    return Arm((Joint(PRISMATIC, a=L, alpha=0.0, d=0.0, theta=0.0, compliance=c, EA=EA, EJy=EI,
+                      EJz=math.inf, GJo=math.inf),))
+
+
+def rack_tip_wrench(F, M) -> np.ndarray:
+    """^E w (N, 6) of a tip force F along the travel and a tip moment M that bends the tip the
+    same way as a positive F (so the deflection is F l^3/3EI + M l^2/2EI)."""
+    F = np.atleast_1d(np.asarray(F, dtype=float))
+    W = np.zeros(F.shape + (6,))
+    W[..., 2] = F
+    W[..., 4] = -np.asarray(M, dtype=float)
+    return W
+
+
+def rack_base_correction(cfg):
+    """Static correction of the lambda-output position reference of a rack_arm config.
+
+    Returns (t [s], dx_b [m]) on the cfg.loop.sample_period grid from 0 to cfg.task.end_time.
+    The loop holds the estimated output y^ = x_b(encoder) + w(lambda l) at its reference; the
+    tip then sits at that reference + c_d F + w(l) - w(lambda l), where w is the static beam
+    deflection under the task's tip force and moment ramps and c_d the drive compliance between
+    encoder and carriage. dx_b cancels that: dx_b = -(c_d F + w(l) - w(lambda l)). Under static
+    conditions a shift of the reference moves the base by the same amount, so dx_b is the base
+    set-point correction. Computed with the recursive compliance model (eq. 11, 19).
+    """
+    dt, T = cfg.loop.sample_period, cfg.task.end_time
+    t = dt * np.arange(int(math.floor(T / dt + 1e-9)) + 1)
+    task = cfg.task
+    F = load_ramp(t, task.force_amplitude, task.force_onset, task.force_rise)
+    M = load_ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise)
+    W = rack_tip_wrench(F, M)
+    tip = wrench_recursion_batch(rack_arm_as_dh(cfg), np.zeros((t.size, 1)), W).pose[:, 2, 3]
+    lam = cfg.loop["lambda"]
+    L = cfg.beam.length
+    if lam > 0:
+        # the wrench at the section lambda l, carried there along the undeformed beam
+        Wc = W.copy()
+        Wc[:, 3:] += np.cross(np.array([(1.0 - lam) * L, 0.0, 0.0]), W[:, :3])
+        out = wrench_recursion_batch(rack_arm_as_dh(cfg, lam * L, drive=False), np.zeros((t.size, 1)),
+                                     Wc).pose[:, 2, 3]
+    else:
+        out = np.zeros_like(t)
+    return t, -(tip - out)
