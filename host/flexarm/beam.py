@@ -696,7 +696,25 @@ def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
            "first_rhp_pole_per_s": s1 if math.isfinite(s1) else None}
     if choice == "line":
         out["sigma_per_s"] = sigma
+        out["bandwidth_rad_per_s"] = 0.5 * math.pi / cfg.inverse.sample_period
     return out
+
+
+def line_window(s, sigma: float, bandwidth: float):
+    """Gaussian band limit exp(((s - sigma)/w_c)^2) = exp(-(omega/w_c)^2) on the line Re s =
+    sigma. The exact inverse of the damped beam grows like exp(c |omega|^(1/4)) and a task with
+    jumps in acceleration decays only like 1/omega^3, so the two-sided Bromwich integral does not
+    converge without it; the window makes the result the exact inverse for the task smoothed by
+    a Gaussian of width 1/w_c in time (the same window applies to every output, so the plant
+    driven by the windowed u follows the windowed tip)."""
+    return np.exp(((np.asarray(s, dtype=complex) - sigma) / bandwidth) ** 2)
+
+
+def _task_delays(task) -> tuple:
+    """All delays of the task's transforms (for the line method's asymptote fit)."""
+    pieces = tip_move_pieces(task) + ramp_pieces(task.force_amplitude, task.force_onset, task.force_rise) \
+        + ramp_pieces(task.moment_amplitude, task.moment_onset, task.moment_rise)
+    return tuple(sorted({p.delay for p in pieces}))
 
 
 def _invert_hosono(laplace, fun, t, a, l, m):
@@ -753,9 +771,11 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
             return _invert_hosono(laplace, fun, t, a, terms - m, m)
     else:
         sigma = contour["sigma_per_s"]
+        wc = contour["bandwidth_rad_per_s"]
 
         def inv(fun):
-            return laplace.invert_line(fun, t, sigma)
+            return laplace.invert_line(lambda z: fun(z) * line_window(z, sigma, wc), t, sigma,
+                                       delays=_task_delays(task))
 
     jobs = [(0, 0), (1, 0), (2, 0)] + [(3 + k, p) for k in range(len(lambdas)) for p in (0, 1, 2)]
     results = []
@@ -778,7 +798,10 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
         "pole_crossing_bound_V": contour["pole_crossing_bound_V"],
         "hosono_alias_V": math.exp(-2 * a) * peak if contour["kind"] == "hosono" else None,
         "preactuation_threshold_V": threshold,
+        "u_at_first_sample_V": float(u[0]) if u.size else 0.0,
     }
+    if contour["kind"] == "line":
+        error["bandwidth_rad_per_s"] = contour["bandwidth_rad_per_s"]
     return InverseDynamics(t=t, u=u, w_b=w_b, w_tip=w_tip, outputs=outputs, contour=contour,
                            poles=poles, residues=residues, peak_voltage_V=peak,
                            preactuation_start_s=pre, error_estimate=error, input=arm.input)
