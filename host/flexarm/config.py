@@ -173,7 +173,7 @@ RACK_ARM = Schema(
             F("plant_modes", "int", "-", "modes of the many-mode plant of the host's closed-loop pre-check", between(2, 40), default=12),
         )),
         Section("plant", "Finite-element plant (flexarm.plant): verification runs and the SIL plant node.", (
-            F("elements", "int", "-", "Hermite cubic beam elements", between(20, 400)),
+            F("elements", "int", "-", "Hermite cubic beam elements (above 100 the stiff top modes cost double-precision accuracy)", between(20, 100)),
             F("substeps", "int", "-", "exact (matrix-exponential) sub-steps per control step", between(1, 1000)),
         )),
         Section("sensors", "Sensor models of the SIL plant node; every noise is Gaussian, zero mean.", (

@@ -153,75 +153,85 @@ class Plant:
         Mf, Kf = assemble_beam(n, s.mu, s.j)
         self._Mfull, self._Kfull = Mf, Kf
         tip_w, tip_th = 2 * n, 2 * n + 1
-        F0 = s.force                                  # N per unit force
         self._vscale = s.length / s.T0                # m/s per unit velocity
-        # current scale: the current whose motor force is one unit of force
-        self._iscale = F0 / drive.force_per_amp
+        self._iscale = s.force / drive.force_per_amp  # the current whose motor force is one unit
         self._uscale = drive.resistance * self._iscale
-        if input == "voltage":
-            act = np.r_[0, 2:2 * n + 2]               # root slope held by the carriage
-        else:
-            act = np.arange(2, 2 * n + 2)             # root displacement and slope prescribed
+        base_motion = input == "base_motion"
+        # root slope held by the carriage; with base motion the root displacement is prescribed too
+        act = np.arange(2, 2 * n + 2) if base_motion else np.r_[0, 2:2 * n + 2]
         self._act = act
         na = len(act)
         M = Mf[np.ix_(act, act)].copy()
         K = Kf[np.ix_(act, act)].copy()
-        Cs = np.zeros((na, na))                       # damping other than Kelvin-Voigt
         self.has_current = input == "voltage" and drive.inductance > 0
-        if input == "voltage":
+        c_carriage = 0.0                              # damping on the carriage DOF (nondim)
+        if not base_motion:
             M[0, 0] += s.m0
             c = drive.carriage_damping
             if not self.has_current:
                 c += drive.force_per_amp * drive.emf_per_speed / drive.resistance
-            Cs[0, 0] = c * s.T0 / s.mass
+            c_carriage = c * s.T0 / s.mass
         self.M, self.K = M, K
-        C = s.eta_c * K + Cs
-        Minv = np.linalg.inv(M)
+        # Undamped modes of the FE model, M-orthonormal. The state is modal: the Kelvin-Voigt
+        # damping c K is diagonal there, and a matrix exponential of the modal system stays
+        # accurate where the nodal one (entries ~ c K / M ~ 1/h^4) loses the slow motion.
+        lam, Phi = sla.eigh(K, M)
+        lam = np.clip(lam, 0.0, None)
+        if not base_motion:
+            lam[0] = 0.0                               # rigid-body mode of the free carriage
+        self._lam, self._Phi = lam, Phi
+        om = np.sqrt(lam)
+        S = np.maximum(om, 1.0)                        # modal position state xi = S eta
+        self._S = S
         loc = {dof: i for i, dof in enumerate(act)}
-        e_tw = np.zeros(na); e_tw[loc[tip_w]] = 1.0
-        e_tt = np.zeros(na); e_tt[loc[tip_th]] = 1.0
-        # generalized forces per unit input, columns [drive, F, M]
-        Bq = np.zeros((na, 3)); Bq[:, 1] = e_tw; Bq[:, 2] = e_tt
-        nx = 2 * na + (1 if input == "base_motion" or self.has_current else 0)
-        A = np.zeros((nx, nx))
-        B = np.zeros((nx, 3))
-        Q, P = slice(0, na), slice(na, 2 * na)
-        # velocity map: relative coordinate rate = Vz @ x + Vw @ w; acceleration = Az x + Aw w.
-        Vz = np.zeros((na, nx)); Vz[:, P] = np.eye(na)
-        Vw = np.zeros((na, 3))
-        if input == "voltage":
-            if self.has_current:
-                # nondim electrical equation: tau_e i' = u - i - kb v_b  (u, i in scaled units)
-                tau_e = drive.inductance / drive.resistance / s.T0
-                kb = drive.emf_per_speed * self._vscale / self._uscale
-                A[-1, na] = -kb / tau_e
-                A[-1, -1] = -1.0 / tau_e
-                B[-1, 0] = 1.0 / tau_e
-                force = np.zeros((na, nx)); force[0, -1] = 1.0
-                Fz, Fw = force, Bq.copy()
-            else:
-                Bq[0, 0] = 1.0
-                Fz, Fw = np.zeros((na, nx)), Bq
-        else:
-            r = np.zeros(na); r[0::2] = 1.0           # rigid translation of the free DOFs
-            G = Minv @ Mf[np.ix_(act, [0])][:, 0]     # impulse coupling M_ff^-1 M_fb
-            A[-1, :] = 0.0
+        Bq = np.zeros((na, 3)); Bq[loc[tip_w], 1] = 1.0; Bq[loc[tip_th], 2] = 1.0
+        nx = 2 * na + (1 if base_motion or self.has_current else 0)
+        X, P = slice(0, na), slice(na, 2 * na)
+        phi0 = Phi[0]                                  # carriage row (voltage) of the modal matrix
+        # modal rates: eta' = Ez z + Ew w; modal forces g = Gz z + Gw w (Phi^T f)
+        Ez = np.zeros((na, nx)); Ez[:, P] = np.eye(na)
+        Ew = np.zeros((na, 3))
+        Gz = np.zeros((na, nx))
+        Gw = Phi.T @ Bq
+        A = np.zeros((nx, nx)); B = np.zeros((nx, 3))
+        if base_motion:
+            r = np.zeros(na); r[0::2] = 1.0            # rigid translation of the free DOFs
+            gamma = Phi.T @ (M @ r + Mf[act, 0])       # Phi^T M_ff (r + G): modal participation
+            Ew[:, 0] = -gamma                          # eta' = psi - gamma v
+            self._G = Phi @ (Phi.T @ Mf[act, 0])       # M_ff^-1 M_fb
             B[-1, 0] = 1.0                             # x_b' = v
-            Vw[:, 0] = -(G + r)                        # q' = pi - (G + r) v
-            Fz, Fw = np.zeros((na, nx)), Bq
-            self._G = G
-        # acceleration (absolute) a = M^-1 (f - K q - C q')
-        Kz = np.zeros((na, nx)); Kz[:, Q] = K
-        Az = Minv @ (Fz - Kz - C @ Vz)
-        Aw = Minv @ (Fw - C @ Vw)
-        A[Q] = Vz; B[Q] = Vw
-        A[P] = Az; B[P] = Aw
+        elif self.has_current:
+            tau_e = drive.inductance / drive.resistance / s.T0
+            kb = drive.emf_per_speed * self._vscale / self._uscale
+            Gz[:, -1] = phi0                           # motor force on the carriage DOF
+            A[-1, P] = -kb / tau_e * phi0              # tau_e i' = u - i - kb v_carriage
+            A[-1, -1] = -1.0 / tau_e
+            B[-1, 0] = 1.0 / tau_e
+        else:
+            Gw[:, 0] = phi0                            # algebraic current: force = u (scaled)
+        eta_z = np.zeros((na, nx)); eta_z[:, X] = np.diag(1.0 / S)
+        Dcs = c_carriage * np.outer(phi0, phi0) if not base_motion else np.zeros((na, na))
+        D = s.eta_c * np.diag(lam) + Dcs
+        # psi' = g - Lambda eta - D eta'
+        Pz = Gz - lam[:, None] * eta_z - D @ Ez
+        Pw = Gw - D @ Ew
+        A[X] = S[:, None] * Ez; B[X] = S[:, None] * Ew
+        A[P] = Pz; B[P] = Pw
         self.A, self.B = A, B
         self._nx, self._na = nx, na
-        # elastic acceleration (without the Kelvin-Voigt force): for the curvature recovery
-        Ael_z = Minv @ (Fz - Kz - Cs @ Vz)
-        Ael_w = Minv @ (Fw - Cs @ Vw)
-        self._build_outputs(Vz, Vw, Az, Aw, Ael_z, Ael_w, Kz, loc, tip_w, tip_th)
+        # maps to nodal quantities over the active DOFs (nondimensional)
+        maps = {
+            "q": (Phi @ eta_z, np.zeros((na, 3))),           # displacement (relative in base motion)
+            "qdot": (Phi @ Ez, Phi @ Ew),                     # its rate
+            "acc": (Phi @ Pz, Phi @ Pw),                      # absolute acceleration
+            # acceleration without the Kelvin-Voigt force, for the elastic curvature recovery
+            "acc_el": (Phi @ (Gz - lam[:, None] * eta_z - Dcs @ Ez), Phi @ (Gw - Dcs @ Ew)),
+            "vel": (Phi @ Ez[:, :], np.zeros((na, 3))),       # absolute velocity (voltage)
+        }
+        if base_motion:
+            vz = np.zeros((na, nx)); vz[:, P] = Phi      # v_f = pi - G v
+            maps["vel"] = (vz, -self._G[:, None] * np.array([1.0, 0.0, 0.0]))
+        self._build_outputs(maps, tip_w, tip_th)
 
     @classmethod
     def from_config(cls, cfg, input: str = "voltage", elements: int | None = None,
@@ -233,35 +243,31 @@ class Plant:
                    fraction=cfg.loop["lambda"] if fraction is None else fraction, saturate=saturate)
 
     # --- outputs ---------------------------------------------------------------------------------
-    def _build_outputs(self, Vz, Vw, Az, Aw, Ael_z, Ael_w, Kz, loc, tip_w, tip_th):
-        s, n, na, nx = self.scales, self.elements, self._na, self._nx
+    def _build_outputs(self, maps, tip_w, tip_th):
+        s, n, nx = self.scales, self.elements, self._nx
         act = self._act
         base_motion = self.input == "base_motion"
-        # absolute displacement of the full DOF vector: q_act (+ x_b for w DOFs in base motion)
-        absq = np.zeros((2 * n + 2, nx))
-        absq[act, :na] = np.eye(na)
+
+        def full(name):
+            """Map of `name` over the full free-free DOF vector (inactive DOFs at zero)."""
+            z, w = maps[name]
+            fz = np.zeros((2 * n + 2, nx)); fw = np.zeros((2 * n + 2, 3))
+            fz[act] = z; fw[act] = w
+            return fz, fw
+
+        rel, _ = full("q")                  # relative (base motion) or absolute (voltage) coords
+        relv_z, relv_w = full("qdot")
+        absv_z, absv_w = full("vel")
+        acc_z, acc_w = full("acc")          # the root's acceleration is zero in base motion
+        el_z, el_w = full("acc_el")
+        absq = rel.copy()
         if base_motion:
-            absq[0::2, -1] += 1.0
-        # absolute velocity of the full DOF vector
-        absv_z = np.zeros((2 * n + 2, nx)); absv_w = np.zeros((2 * n + 2, 3))
-        if base_motion:
-            absv_z[act, na:2 * na] = np.eye(na)          # v_f = pi - G v
-            absv_w[act, 0] = -self._G
-            absv_w[0, 0] = 1.0
-        else:
-            absv_z[act, na:2 * na] = np.eye(na)
-        # absolute acceleration of the full DOF vector (the root's is zero in base motion)
-        acc_z = np.zeros((2 * n + 2, nx)); acc_w = np.zeros((2 * n + 2, 3))
-        acc_z[act] = Az; acc_w[act] = Aw
-        el_z = np.zeros((2 * n + 2, nx)); el_w = np.zeros((2 * n + 2, 3))
-        el_z[act] = Ael_z; el_w[act] = Ael_w
-        # relative coordinates and their rates over the full DOF vector (K and C ignore rigid motion)
-        rel = np.zeros((2 * n + 2, nx)); rel[act, :na] = np.eye(na)
-        relv_z = np.zeros((2 * n + 2, nx)); relv_w = np.zeros((2 * n + 2, 3))
-        relv_z[act] = Vz; relv_w[act] = Vw
+            absq[0::2, -1] += 1.0           # + x_b on every displacement DOF
+            absv_w[0, 0] = 1.0              # the root moves at the commanded velocity
         Mr, Kr = self._Mfull[:2], self._Kfull[:2]        # root rows (w0, th0): first element only
         eta = s.eta_c
-        # internal forces the carriage applies to the beam at the root (nondimensional)
+        # internal forces the carriage applies to the beam at the root (nondimensional);
+        # K and C see only deformation, so relative coordinates serve for them
         Rz = Mr @ acc_z + eta * Kr @ relv_z + Kr @ rel
         Rw = Mr @ acc_w + eta * Kr @ relv_w
         # elastic part of the root moment: equilibrium without the Kelvin-Voigt force
@@ -329,16 +335,14 @@ class Plant:
     # --- analysis ------------------------------------------------------------------------------
     def natural_frequencies(self) -> np.ndarray:
         """Undamped natural frequencies [rad/s], ascending; the rigid-body mode is left out."""
-        lam = sla.eigh(self.K, self.M, eigvals_only=True)
-        if self.input == "voltage":
-            lam = lam[1:]
-        return np.sqrt(np.abs(lam)) / self.scales.T0
+        lam = self._lam[1:] if self.input == "voltage" else self._lam
+        return np.sqrt(lam) / self.scales.T0
 
     def modes(self, count: int):
         """FE modes: (omega [rad/s], nodal deflection shapes at x = 0, h, ..., 1 [1/sqrt(kg)],
         root curvature per mode [1/(m^2 sqrt(kg))], recovered from the root equilibrium)."""
         s, n = self.scales, self.elements
-        lam, vec = sla.eigh(self.K, self.M)
+        lam, vec = self._lam, self._Phi
         first = 1 if self.input == "voltage" else 0
         lam, vec = lam[first:first + count], vec[:, first:first + count]
         full = np.zeros((2 * n + 2, count)); full[self._act] = vec
@@ -405,7 +409,8 @@ class Plant:
         """At rest, undeformed, with the carriage at `base` [m]."""
         x = np.zeros(self._nx)
         if self.input == "voltage":
-            x[:self._na][0::2] = base / self.scales.length   # every absolute w DOF
+            q = np.zeros(self._na); q[0::2] = base / self.scales.length   # every absolute w DOF
+            x[:self._na] = self._S * (self._Phi.T @ (self.M @ q))
         else:
             x[-1] = base / self.scales.length
         return x
