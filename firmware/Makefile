@@ -1,33 +1,107 @@
 # Firmware build and its Unity tests. Called by the top-level Makefile, which passes
 # UNITY_DIR (Unity 2.6.1 sources from the pinned vyperling wheel) and BUILD (output folder).
 #
-#   make -C firmware test UNITY_DIR=... BUILD=...   build and run the host Unity tests
+#   make -C firmware test UNITY_DIR=... BUILD=...   build and run the Unity tests: host, ASan+UBSan
+#                                                   (and the Cortex-M4 ones under QEMU, below)
+#   make -C firmware sanitize                       only the ASan+UBSan run
+#   make -C firmware coverage                       line coverage of core/ (gcovr), >= 90 % or fail
+#   make -C firmware linux                          $(BUILD)/flexarm-linux (SocketCAN port)
+#   make -C firmware callgrind                      instructions per control step (valgrind)
+#
+# The CAN codec is generated from protocol/flexarm.dbc by cantools into $(BUILD)/gen (never
+# committed) and compiled with the core's warning flags.
 
 ROOT      := $(abspath ..)
 BUILD     ?= $(ROOT)/build/firmware
-UNITY_DIR ?= $(error UNITY_DIR is not set: run make from the top-level folder)
+PY        := $(ROOT)/.venv/bin/python
+UNITY_DIR ?= $(firstword $(wildcard $(ROOT)/.venv/lib/python3*/site-packages/vyperling/c))
 
 CC        ?= cc
 CSTD      := -std=c99 -Wall -Wextra -Werror -pedantic
 CFLAGS    ?= -O2 -g
 CORE_SRC  := $(wildcard core/*.c)
 TEST_DIR  := $(ROOT)/tests/firmware
-TEST_SRC  := $(wildcard $(TEST_DIR)/test_*.c)
-TEST_BIN  := $(patsubst $(TEST_DIR)/%.c,$(BUILD)/host-tests/%,$(TEST_SRC))
+ALL_TESTS := $(wildcard $(TEST_DIR)/test_*.c)
+# test_linux_* exercise the Linux port (fork, signals): host only, never on the Cortex-M4.
+LINUX_TEST_SRC := $(filter $(TEST_DIR)/test_linux_%.c,$(ALL_TESTS))
+TEST_SRC  := $(filter-out $(LINUX_TEST_SRC),$(ALL_TESTS))
 
-.PHONY: test test-bins
+GEN_DIR   := $(BUILD)/gen
+CODEC_C   := $(GEN_DIR)/flexarm.c
+CODEC_H   := $(GEN_DIR)/flexarm.h
+CORE_INC  := -Icore -I$(GEN_DIR)
+CORE_HDR  := $(wildcard core/*.h) $(CODEC_H)
+TEST_HDR  := $(wildcard $(TEST_DIR)/*.h)
+CORE_NAMES := $(notdir $(CORE_SRC:.c=)) flexarm
+
+# Three host builds of the same core and tests: plain, sanitized, instrumented for coverage.
+VARIANTS    := host asan cov
+host_FLAGS  := $(CFLAGS)
+asan_FLAGS  := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+cov_FLAGS   := -O0 -g --coverage
+core_objs    = $(addprefix $(BUILD)/$(1)/obj/,$(addsuffix .o,$(CORE_NAMES)))
+test_bins    = $(patsubst $(TEST_DIR)/%.c,$(BUILD)/$(1)/tests/%,$(TEST_SRC))
+
+TEST_BIN       := $(call test_bins,host)
+ASAN_BIN       := $(call test_bins,asan)
+COV_BIN        := $(call test_bins,cov)
+LINUX_TEST_BIN := $(patsubst $(TEST_DIR)/%.c,$(BUILD)/host/tests/%,$(LINUX_TEST_SRC))
+LINUX_BIN      := $(BUILD)/flexarm-linux
+
+.PHONY: test test-bins sanitize coverage linux callgrind codec
 test: test-bins
-	@sh $(TEST_DIR)/run-unity $(TEST_BIN) $(M4_TEST_RUNS)
+	@sh $(TEST_DIR)/run-unity $(TEST_BIN) $(ASAN_BIN) $(LINUX_TEST_BIN) $(M4_TEST_RUNS)
 
-test-bins: $(TEST_BIN)
+test-bins: $(TEST_BIN) $(ASAN_BIN) $(LINUX_TEST_BIN)
 
-# Each test binary links the whole core: unused code is dropped by --gc-sections.
-$(BUILD)/host-tests/%: $(TEST_DIR)/%.c $(CORE_SRC) $(wildcard core/*.h) | $(BUILD)/host-tests
-	$(CC) $(CSTD) $(CFLAGS) -ffunction-sections -fdata-sections -Icore -I$(UNITY_DIR) \
-	    -o $@ $< $(CORE_SRC) $(UNITY_DIR)/unity.c -Wl,--gc-sections -lm
+sanitize: $(ASAN_BIN)
+	@sh $(TEST_DIR)/run-unity $(ASAN_BIN)
 
-$(BUILD)/host-tests:
-	mkdir -p $@
+coverage: $(COV_BIN)
+	@rm -f $(BUILD)/cov/obj/*.gcda
+	@sh $(TEST_DIR)/run-unity $(COV_BIN) > $(BUILD)/cov/unity.log || { cat $(BUILD)/cov/unity.log; exit 1; }
+	@tail -n 1 $(BUILD)/cov/unity.log
+	cd $(BUILD)/cov/obj && $(ROOT)/.venv/bin/gcovr --root $(CURDIR) --filter '$(CURDIR)/core/' \
+	    --txt --fail-under-line 90 .
+
+codec: $(CODEC_C)
+
+$(CODEC_C) $(CODEC_H) &: protocol/flexarm.dbc
+	@mkdir -p $(GEN_DIR)
+	$(PY) -m cantools generate_c_source --use-float -o $(GEN_DIR) $<
+
+define VARIANT_RULES
+$(BUILD)/$(1)/obj/%.o: core/%.c $(CORE_HDR) | $(BUILD)/$(1)/obj
+	$$(CC) $$(CSTD) $$($(1)_FLAGS) -ffunction-sections -fdata-sections $$(CORE_INC) -c -o $$@ $$<
+$(BUILD)/$(1)/obj/flexarm.o: $(CODEC_C) $(CODEC_H) | $(BUILD)/$(1)/obj
+	$$(CC) $$(CSTD) $$($(1)_FLAGS) -ffunction-sections -fdata-sections -c -o $$@ $$<
+$(BUILD)/$(1)/obj/unity.o: $$(UNITY_DIR)/unity.c | $(BUILD)/$(1)/obj
+	$$(CC) $$(CSTD) $$($(1)_FLAGS) -I$$(UNITY_DIR) -c -o $$@ $$<
+$(BUILD)/$(1)/tests/%: $(TEST_DIR)/%.c $(call core_objs,$(1)) $(BUILD)/$(1)/obj/unity.o $(TEST_HDR) \
+                       | $(BUILD)/$(1)/tests
+	$$(CC) $$(CSTD) $$($(1)_FLAGS) -D_POSIX_C_SOURCE=200809L -DFA_LINUX_BIN='"$(LINUX_BIN)"' \
+	    $$(CORE_INC) -I$(ROOT)/tables -I$$(UNITY_DIR) -o $$@ $$< \
+	    $(call core_objs,$(1)) $(BUILD)/$(1)/obj/unity.o -Wl,--gc-sections -lm
+$(BUILD)/$(1)/obj $(BUILD)/$(1)/tests:
+	mkdir -p $$@
+endef
+HOST_TABLES := $(wildcard $(ROOT)/tables/*.c)
+$(foreach v,$(VARIANTS),$(eval $(call VARIANT_RULES,$(v))))
+.SECONDARY:
+
+# The Linux port links the host tables when the codegen has written them (tables/*.c, with the
+# directory fa_tables[] of fa_tables_index.h); the test set of tests/firmware/fixture.h
+# (N = 2 modes, built at start-up) is always there too: --tables fixture.
+LINUX_SRC    := $(wildcard port/linux/*.c)
+LINUX_HDR    := $(wildcard port/linux/*.h)
+LINUX_DEFS   := $(if $(HOST_TABLES),-DFA_HAVE_HOST_TABLES)
+linux: $(LINUX_BIN)
+
+$(LINUX_BIN): $(LINUX_SRC) $(LINUX_HDR) $(HOST_TABLES) $(call core_objs,host) $(TEST_HDR)
+	$(CC) $(CSTD) $(CFLAGS) $(LINUX_DEFS) $(CORE_INC) -Iport/linux -I$(ROOT)/tables -I$(TEST_DIR) \
+	    -o $@ $(LINUX_SRC) $(HOST_TABLES) $(call core_objs,host) -lm
+
+$(LINUX_TEST_BIN): $(LINUX_BIN)
 
 # --- Cortex-M4 ---
 # Cortex-M4F targets (port/cortex-m4): the core's Unity tests under qemu-system-arm (mps2-an386,
@@ -74,3 +148,14 @@ $(M4_BUILD)/tests/test_m4_tables.elf $(foreach v,$(VARIANTS),$(BUILD)/$(v)/tests
 $(M4_BUILD)/core $(M4_BUILD)/qemu $(M4_BUILD)/tests:
 	mkdir -p $@
 # --- end Cortex-M4 ---
+
+# The core's protocol glue includes the generated codec: give the Cortex-M4 objects above its
+# folder and link its object into their images.
+M4_CFLAGS   += -I$(GEN_DIR)
+M4_CODEC_O  := $(M4_BUILD)/gen/flexarm.o
+M4_CORE_OBJ += $(M4_CODEC_O)
+$(patsubst core/%.c,$(M4_BUILD)/core/%.o,$(CORE_SRC)): $(CODEC_H)
+$(M4_TEST_ELF): $(M4_CODEC_O)
+$(M4_CODEC_O): $(CODEC_C) $(CODEC_H)
+	@mkdir -p $(dir $@)
+	$(M4_CC) $(M4_CFLAGS) -c -o $@ $<

@@ -1,0 +1,60 @@
+/* Protocol glue between CAN frames and the core, over the codec that cantools generates from
+ * firmware/protocol/flexarm.dbc at build time (flexarm.h/.c in the build folder). Decoding
+ * classifies every frame first: unknown, extended, remote or error frames and frames with a
+ * DLC other than the DBC's are rejected without touching their payload. */
+#ifndef FLEXARM_PROTOCOL_H
+#define FLEXARM_PROTOCOL_H
+
+#include "port.h"
+#include "supervisor.h"
+
+typedef enum {
+    FA_RX_BAD_ID = 0,  /* not a frame the firmware receives */
+    FA_RX_BAD_DLC = 1, /* known id, wrong length           */
+    FA_RX_SYNC = 2,
+    FA_RX_SENSORS = 3,
+    FA_RX_CONTROL = 4
+} fa_rx_kind_t;
+
+/* A decoded sensor sample: raw codes as sent, loads in SI. */
+typedef struct {
+    int32_t encoder_counts;
+    int32_t strain_raw;
+    float tip_force;   /* N   */
+    float tip_moment;  /* N m */
+    uint8_t seq;
+    uint8_t codes_valid; /* 0 when a signal holds the invalid code or lies outside its range */
+} fa_sensors_t;
+
+typedef struct {
+    fa_rx_kind_t kind;
+    uint32_t sync_step;    /* SYNC    */
+    fa_sensors_t sensors;  /* SENSORS */
+    uint8_t request;       /* CONTROL */
+    uint8_t mode;
+    uint8_t control_seq;
+} fa_rx_t;
+
+/* Fields of a STATUS frame. Counters are sent modulo their signal range. */
+typedef struct {
+    fa_state_t state;
+    fa_mode_t mode;
+    fa_fault_t fault;
+    uint32_t step;
+    uint32_t deadline_misses;
+    uint32_t rejected_dlc, rejected_id, rejected_stale, rejected_state;
+} fa_status_t;
+
+/* Classify and decode one received frame. */
+void fa_proto_decode(const fa_frame_t *frame, fa_rx_t *rx);
+
+/* An 8-bit sequence counter is fresh when it is 1..127 ahead of the last accepted one. */
+int fa_seq_is_fresh(uint8_t last, uint8_t now);
+
+void fa_proto_command(fa_frame_t *frame, float volts, uint8_t seq, uint8_t sensor_seq,
+                      uint32_t step);
+void fa_proto_status(fa_frame_t *frame, const fa_status_t *s);
+void fa_proto_heartbeat(fa_frame_t *frame, fa_state_t state, uint8_t counter, float lambda,
+                        float lambda0, const uint8_t config_hash[2]);
+
+#endif

@@ -1,0 +1,235 @@
+/* flexarm-linux: the firmware core on Linux, over SocketCAN or the in-process loopback double.
+ *
+ *   flexarm-linux (--iface NAME | --loopback) [--lockstep] [--mode ff|loop|both]
+ *                 [--steps N] [--tables host|fixture] [--quiet]
+ *
+ * Clock mode steps on clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) at the tables' period;
+ * lockstep mode runs one step per fresh SYNC frame. SIGINT/SIGTERM end the run cleanly: a
+ * 0 V COMMAND goes out, the summary line is printed and the exit status is 0. */
+#define _POSIX_C_SOURCE 200809L
+#include <errno.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "controller.h"
+#include "loopback.h"
+#include "socketcan.h"
+#include "tables.h"
+
+static volatile sig_atomic_t stop_signal = 0;
+
+static void on_signal(int sig)
+{
+    stop_signal = sig;
+}
+
+static uint64_t now_us(void *user)
+{
+    struct timespec ts;
+    (void)user;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+typedef struct {
+    const char *iface;
+    int loopback, lockstep, fixture, quiet;
+    fa_mode_t mode;
+    unsigned long steps; /* 0: no limit */
+} options_t;
+
+static int usage(const char *msg)
+{
+    fprintf(stderr, "flexarm-linux: %s\n"
+            "usage: flexarm-linux (--iface NAME | --loopback) [--lockstep] [--mode ff|loop|both]\n"
+            "                     [--steps N] [--tables host|fixture] [--quiet]\n", msg);
+    return 2;
+}
+
+static int parse(int argc, char **argv, options_t *o)
+{
+    memset(o, 0, sizeof *o);
+    o->mode = FA_MODE_BOTH;
+    o->fixture = !fa_linux_have_host_tables();
+    for (int i = 1; i < argc; ++i) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (strcmp(a, "--loopback") == 0) { o->loopback = 1; continue; }
+        if (strcmp(a, "--lockstep") == 0) { o->lockstep = 1; continue; }
+        if (strcmp(a, "--quiet") == 0) { o->quiet = 1; continue; }
+        if (v == NULL) return usage("option needs a value or is unknown");
+        if (strcmp(a, "--iface") == 0) {
+            o->iface = v;
+        } else if (strcmp(a, "--mode") == 0) {
+            if (strcmp(v, "ff") == 0) o->mode = FA_MODE_FEEDFORWARD;
+            else if (strcmp(v, "loop") == 0) o->mode = FA_MODE_LOOP;
+            else if (strcmp(v, "both") == 0) o->mode = FA_MODE_BOTH;
+            else return usage("--mode is ff, loop or both");
+        } else if (strcmp(a, "--steps") == 0) {
+            char *end;
+            errno = 0;
+            o->steps = strtoul(v, &end, 10);
+            if (errno != 0 || *end != '\0' || v[0] == '-') return usage("--steps needs a count");
+        } else if (strcmp(a, "--tables") == 0) {
+            if (strcmp(v, "fixture") == 0) o->fixture = 1;
+            else if (strcmp(v, "host") == 0 && fa_linux_have_host_tables()) o->fixture = 0;
+            else return usage("--tables is host (when tables/ was linked) or fixture");
+        } else {
+            return usage("unknown option");
+        }
+        ++i;
+    }
+    if ((o->iface == NULL) == !o->loopback) return usage("give exactly one of --iface, --loopback");
+    return 0;
+}
+
+static const char *const state_names[] = {"boot", "idle", "armed", "running", "done", "fault"};
+static const char *const fault_names[] = {"none", "table_crc", "table_schema", "sensor_timeout",
+                                          "sensor_range", "divergence", "deadline", "nonfinite"};
+
+typedef struct {
+    fa_ctrl_t ctrl;
+    fa_loopback_t lb;
+    fa_socketcan_t can;
+    options_t opt;
+    unsigned long steps;
+    float max_err; /* loopback: max |y - y_d - corr| of the plant double while driving */
+} app_t;
+
+static app_t app;
+
+/* One control step, and its bookkeeping. */
+static void step(app_t *a, uint64_t release)
+{
+    fa_step(&a->ctrl, release);
+    a->steps++;
+    if (a->opt.loopback && fa_sup_driving(&a->ctrl.sup)) {
+        float e = fa_loopback_output(&a->lb) - a->ctrl.ref.y - a->ctrl.ref.corr;
+        e = e < 0.0f ? -e : e;
+        if (e > a->max_err) a->max_err = e;
+    }
+}
+
+static int done(const app_t *a)
+{
+    return stop_signal != 0 || (a->opt.steps != 0u && a->steps >= a->opt.steps);
+}
+
+static int run_lockstep(app_t *a)
+{
+    fa_frame_t f;
+    while (!done(a)) {
+        if (a->opt.loopback) {
+            fa_loopback_host_tick(&a->lb, 1);
+        } else if (!fa_socketcan_wait(&a->can, 100)) {
+            continue; /* timeout or signal: check the stop conditions */
+        }
+        for (;;) {
+            int got = a->ctrl.port.recv(a->ctrl.port.user, &f);
+            if (got < 0) return 1;
+            if (got == 0) break;
+            if (fa_on_frame(&a->ctrl, &f)) {
+                step(a, now_us(NULL));
+                if (done(a)) break;
+            }
+        }
+    }
+    return 0;
+}
+
+static int run_clock(app_t *a)
+{
+    uint64_t period_ns = (uint64_t)a->ctrl.period_us * 1000u;
+    struct timespec next;
+    if (period_ns == 0u) period_ns = 1000000u; /* tables failed: keep reporting at 1 kHz */
+    clock_gettime(CLOCK_MONOTONIC, &next);
+    while (!done(a)) {
+        uint64_t release;
+        next.tv_nsec += (long)period_ns;
+        while (next.tv_nsec >= 1000000000L) { next.tv_nsec -= 1000000000L; next.tv_sec++; }
+        while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL) == EINTR) {
+            if (stop_signal) return 0;
+        }
+        release = (uint64_t)next.tv_sec * 1000000u + (uint64_t)next.tv_nsec / 1000u;
+        if (now_us(NULL) > release + 10u * (period_ns / 1000u)) {
+            clock_gettime(CLOCK_MONOTONIC, &next); /* far behind (suspended): re-anchor */
+        }
+        if (a->opt.loopback) fa_loopback_host_tick(&a->lb, 0);
+        (void)fa_poll(&a->ctrl, 64u);
+        step(a, release);
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    app_t *a = &app;
+    const fa_table_t *const *tables;
+    uint32_t count;
+    fa_port_t port;
+    struct sigaction sa;
+    uint64_t t0;
+    double wall;
+    fa_supervisor_t final;
+    int rc;
+
+    if (parse(argc, argv, &a->opt) != 0) return 2;
+    tables = fa_linux_tables(a->opt.fixture, &count);
+
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal; /* no SA_RESTART: blocking calls return EINTR */
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+
+    port.now_us = now_us;
+    if (a->opt.loopback) {
+        port.user = &a->lb;
+        port.send = fa_loopback_send;
+        port.recv = fa_loopback_recv;
+    } else {
+        if (fa_socketcan_open(&a->can, a->opt.iface) != 0) {
+            fprintf(stderr, "flexarm-linux: cannot open CAN interface %s: %s\n", a->opt.iface,
+                    strerror(errno));
+            return 1;
+        }
+        port.user = &a->can;
+        port.send = fa_socketcan_send;
+        port.recv = fa_socketcan_recv;
+    }
+    fa_init(&a->ctrl, &port, tables, count, a->opt.lockstep);
+    (void)fa_set_mode(&a->ctrl, a->opt.mode);
+    if (a->ctrl.sup.state == FA_STATE_FAULT) {
+        fprintf(stderr, "flexarm-linux: table check failed (%s): refusing to arm\n",
+                fault_names[a->ctrl.sup.fault]);
+    }
+    if (a->opt.loopback) {
+        if (a->ctrl.model == NULL) {
+            fprintf(stderr, "flexarm-linux: the loopback double needs valid tables\n");
+            return 1;
+        }
+        fa_loopback_init(&a->lb, &a->ctrl.tables, a->opt.mode);
+    }
+
+    t0 = now_us(NULL);
+    rc = a->opt.lockstep ? run_lockstep(a) : run_clock(a);
+    wall = (double)(now_us(NULL) - t0) * 1e-6;
+    final = a->ctrl.sup;
+    fa_halt(&a->ctrl);
+    if (!a->opt.loopback) fa_socketcan_close(&a->can);
+    if (!a->opt.quiet || rc != 0) {
+        printf("flexarm-linux: steps=%lu wall_s=%.3f steps_per_s=%.0f state=%s fault=%s "
+               "deadline_misses=%lu rejected=%lu,%lu,%lu,%lu max_track_err_m=%.3e signal=%d "
+               "tables=%s\n",
+               a->steps, wall, wall > 0.0 ? (double)a->steps / wall : 0.0,
+               state_names[final.state], fault_names[final.fault],
+               (unsigned long)a->ctrl.deadline_misses, (unsigned long)a->ctrl.rejected_dlc,
+               (unsigned long)a->ctrl.rejected_id, (unsigned long)a->ctrl.rejected_stale,
+               (unsigned long)a->ctrl.rejected_state, (double)a->max_err, (int)stop_signal,
+               a->opt.fixture ? "fixture" : "host");
+    }
+    return rc;
+}
