@@ -14,9 +14,9 @@ Two methods, for two kinds of transform:
   Choice of a: eq. 22 says f_ec = f(t) - e^{-2a} f(3t) + ..., so the bias is e^{-2a} f(3t)
   (`hosono_error_estimate`), while the terms of the series are of size e^a |F| / t and cancel
   to f, so round-off grows like e^a * eps. The default a = 13 puts the bias at 5e-12 f(3t) and
-  the round-off near 1e-10 of the largest term; with (l, m) = (20, 20) the Euler sum's
-  truncation is below that for smooth transforms (measured: <= 5e-10 of max|f| on the test
-  pairs, t in [0.01, 3]).
+  the round-off near 1e-10 of the largest term; with (l, m) = (16, 16), 32 evaluations of F per
+  time, the Euler sum's truncation is below that for smooth transforms (measured: <= 5e-10 of
+  max|f| on the test pairs, t in [0.01, 3]; (12, 16) gives 6e-9, a = 12.5 gives 1e-9).
 
 * **Bromwich line** (`invert_line`, or `method="line"`). For transforms analytic only in a strip
   alpha1 < Re s < alpha2, e.g. the bounded (non-causal) inverse of a non-minimum-phase system
@@ -56,8 +56,8 @@ __all__ = [
 
 #: Default Hosono parameters (see the module docstring for the trade-off of a).
 DEFAULT_A = 13.0
-DEFAULT_L = 20
-DEFAULT_M = 20
+DEFAULT_L = 16
+DEFAULT_M = 16
 
 _AT_DELAY = {"left": 0.0, "mid": 0.5, "right": 1.0}
 
@@ -104,8 +104,9 @@ def _check_at_delay(at_delay: str) -> float:
         raise ValueError(f"at_delay must be one of {sorted(_AT_DELAY)}, got {at_delay!r}") from None
 
 
-def _evaluate(F: Callable, s: np.ndarray) -> np.ndarray:
-    """F on the array s, checked: same shape (scalars broadcast), finite."""
+def _evaluate(F: Callable, s: np.ndarray, *, check: bool = True) -> np.ndarray:
+    """F on the array s, checked: same shape (scalars broadcast), finite (unless check=False,
+    for callers that check their reduced result with `_check_finite`)."""
     val = np.asarray(F(s))
     if val.shape != s.shape:
         try:
@@ -113,12 +114,18 @@ def _evaluate(F: Callable, s: np.ndarray) -> np.ndarray:
         except ValueError:
             raise ValueError(f"F returned shape {val.shape} for nodes of shape {s.shape}") from None
     val = val.astype(complex, copy=False)
-    bad = ~np.isfinite(val)
-    if bad.any():
-        first = s[bad].flat[0]
-        raise ValueError(f"F is not finite at {int(bad.sum())} node(s), first at s = {first:.6g} "
-                         "(overflow? use a bounded formulation of F)")
+    if check:
+        _check_finite(val, val, s)
     return val
+
+
+def _check_finite(result: np.ndarray, val: np.ndarray, s: np.ndarray) -> None:
+    """Raise if `result` (val itself or a sum over it) is not finite, naming the bad nodes."""
+    if not np.all(np.isfinite(result)):
+        bad = ~np.isfinite(val)
+        where = f", first at s = {s[bad].flat[0]:.6g}" if bad.any() else ""
+        raise ValueError(f"F is not finite at {int(bad.sum())} node(s){where} "
+                         "(overflow? use a bounded formulation of F)")
 
 
 # --------------------------------------------------------------------------- Hosono, eq. 20-28
@@ -144,14 +151,16 @@ def euler_weights(l: int, m: int) -> np.ndarray:
 def hosono_nodes(t: np.ndarray, a: float, count: int) -> np.ndarray:
     """Nodes s_n = (a + j(n - 1/2) pi) / t for n = 1..count, shape t.shape + (count,) (eq. 24)."""
     n = np.arange(1, count + 1)
-    return (a + 1j * (n - 0.5) * np.pi) / np.asarray(t, dtype=float)[..., None]
+    return (a + 1j * (n - 0.5) * np.pi) * (1.0 / np.asarray(t, dtype=float))[..., None]
+
+
+def _alternating_sign(count: int) -> np.ndarray:
+    return np.where(np.arange(1, count + 1) % 2 == 0, 1.0, -1.0)
 
 
 def hosono_terms(F: Callable, t: np.ndarray, a: float, count: int) -> np.ndarray:
     """F_n = (-1)^n Im F(s_n) of eq. 24, n = 1..count; F is called once on all (t, n) nodes."""
-    s = hosono_nodes(t, a, count)
-    sign = np.where(np.arange(1, count + 1) % 2 == 0, 1.0, -1.0)
-    return sign * _evaluate(F, s).imag
+    return _alternating_sign(count) * _evaluate(F, hosono_nodes(t, a, count)).imag
 
 
 def euler_sum(terms: np.ndarray, l: int, m: int) -> np.ndarray:
@@ -160,9 +169,18 @@ def euler_sum(terms: np.ndarray, l: int, m: int) -> np.ndarray:
 
 
 def hosono_approximation(F: Callable, t: np.ndarray, a: float, l: int, m: int) -> np.ndarray:
-    """f_ec^{lm}(t, a) of eq. 28 for t > 0."""
+    """f_ec^{lm}(t, a) of eq. 28 for t > 0.
+
+    Same as e^a/t * euler_sum(hosono_terms(...)), with the signs (-1)^n of eq. 24 folded into
+    the Euler weights and the finiteness check done once on the result (2x faster).
+    """
     t = np.asarray(t, dtype=float)
-    return np.exp(a) / t * euler_sum(hosono_terms(F, t, a, l + m), l, m)
+    s = hosono_nodes(t, a, l + m)
+    val = _evaluate(F, s, check=False)
+    with np.errstate(invalid="ignore", over="ignore"):    # non-finite F is reported below
+        out = val.imag @ (_alternating_sign(l + m) * euler_weights(l, m))
+    _check_finite(out, val, s)
+    return np.exp(a) / t * out
 
 
 def invert(F: Callable, t, *, a: float = DEFAULT_A, l: int = DEFAULT_L, m: int = DEFAULT_M,
