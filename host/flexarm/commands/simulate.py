@@ -1,0 +1,156 @@
+"""`flexarm simulate CONFIG --lambda L [--open-loop|--closed-loop]`: run a lambda-output inversion.
+
+spring_link (model 1): the closed loop (eq. 6-7, PD on y) or an open-loop generator (eq. 2-3 full
+order, eq. 5 reduced order) on the seed's task; RK2 at loop.sample_period or the DOP853 reference.
+rack_arm (model 2): closed loop = the firmware's law (Kalman observer of the N-mode model, drive,
+saturation, divergence fault) against a loop.plant_modes-mode plant, with the exact reference;
+open loop = the reduced-order generator (eq. 5) on the N-mode model driven by that reference,
+its feed-forward voltage applied to the same many-mode plant.
+Writes simulate.csv, simulate.json and simulate.png into --out (all or nothing).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import config
+from ..outputs import staged
+
+
+def add_parser(sub):
+    p = sub.add_parser("simulate", help="simulate lambda-output inversion (open or closed loop)")
+    p.add_argument("config", help="TOML config (kind rack_arm or spring_link)")
+    p.add_argument("--lambda", dest="lam", type=float, default=None, help="output point (default: the config's)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--closed-loop", dest="loop", action="store_const", const="closed", default="closed",
+                   help="state feedback u* with PD on y (default)")
+    g.add_argument("--open-loop", dest="loop", action="store_const", const="open", help="open-loop torque generator")
+    p.add_argument("--generator", choices=("full", "reduced"), default="reduced",
+                   help="open-loop generator of model 1: full order (eq. 2-3) or reduced order (eq. 5)")
+    p.add_argument("--method", choices=("rk2", "reference"), default="rk2",
+                   help="model 1 integrator: the seed's RK2 or a DOP853 reference")
+    p.add_argument("--out", default="build/simulate", help="output directory (default build/simulate)")
+    p.set_defaults(run=run)
+    return p
+
+
+def _with_lambda(cfg, lam):
+    if lam is None:
+        return cfg
+    d = cfg.to_dict()
+    d["loop"]["lambda"] = lam
+    return config.validate(d, cfg.path)
+
+
+def _write_csv(path, columns):
+    names = list(columns)
+    rows = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        for r in rows:
+            w.writerow([f"{v:.9g}" for v in r])
+
+
+def _spring_link(cfg, args, stage):
+    from ..cli import UserError
+    from ..inversion import plots, seed, spring_link
+
+    arm = spring_link.SpringLink.from_config(cfg)
+    lam0 = spring_link.lambda0(arm)
+    if arm.lam >= lam0 and not cfg.loop.allow_unstable:
+        raise UserError(f"lambda = {arm.lam:g} is not below lambda0 = {lam0:.4f}: the zero dynamics is unstable "
+                        "(set loop.allow_unstable = true to watch it diverge)")
+    mode = "closed" if args.loop == "closed" else args.generator
+    arm, run = seed.run_case(cfg, arm.lam, method=args.method, mode=mode)
+    y_lam, y_tip = run.output(arm, arm.lam), run.output(arm, 1.0)
+    _write_csv(stage / "simulate.csv", {"t_s": run.t, "y_des_rad": run.y_des, "y_lambda_rad": y_lam,
+                                         "y_tip_rad": y_tip, "d_rad": y_lam - y_tip, "u_Nm": run.u,
+                                         "q1_rad": run.q[:, 0], "q2_rad": run.q[:, 1]})
+    plots.seed_figure(arm, run, stage / "simulate.png", f"{mode}, {args.method}: lambda = {arm.lam:g}, "
+                      f"lambda0 = {lam0:.3g}")
+    summary = seed.key_numbers(cfg, arm, run)
+    summary.update(model="spring_link", mode=mode, method=args.method)
+    return summary
+
+
+def _rack(cfg, args, stage):
+    from ..cli import UserError
+    from ..inversion import firmware as fw
+    from ..inversion import plots, rack
+
+    try:
+        fw.check_lambda(cfg)
+    except fw.UnstableZeroDynamics as exc:
+        raise UserError(str(exc)) from None
+    refs = fw.firmware_references(cfg)
+    if args.loop == "closed":
+        res = fw.closed_loop_check(cfg, refs=refs)
+    else:
+        res = open_loop_rack(cfg, refs)
+    t = res["t"]
+    _write_csv(stage / "simulate.csv", {"t_s": t, "y_des_m": res["y_des"], "y_lambda_m": res["y_true"],
+                                         "tip_des_m": res["tip_des"], "tip_m": res["tip"], "x_b_m": res["x_b"],
+                                         "volts_V": res["volts"]})
+    plots.closed_loop_figure(res, stage / "simulate.png")
+    plots.references_figure(refs, stage / "references.png")
+    keys = ("tip_rms", "tip_rms_fraction", "y_rms", "tip_final_error", "peak_volts", "fault_at",
+            "plant_modes", "model_modes")
+    summary = {k: res[k] for k in keys}
+    summary.update(model="rack_arm", mode=args.loop, reference=refs["source"],
+                   reference_rms_vs_task_profile_m=refs["rms_difference"], **{"lambda": float(cfg.loop["lambda"])},
+                   lambda0=rack.lambda0(rack.rack_arm(cfg)))
+    return summary
+
+
+def open_loop_rack(cfg, refs):
+    """Reduced-order generator (eq. 5) on the N-mode model -> feed-forward volts -> many-mode plant."""
+    from ..inversion import firmware as fw
+    from ..inversion import rack
+
+    t = refs["t"]
+    q, qd, f = fw.reduced_order_generator(cfg, refs["y"], refs["yd"], refs["ydd"], t)
+    m, c = cfg.motor, cfg.carriage
+    volts = m.resistance * c.pinion_radius / m.torque_constant * f + m.back_emf_constant / c.pinion_radius * qd[:, 0]
+    volts = np.clip(volts, -m.supply_voltage, m.supply_voltage)
+    plant = rack.rack_arm(cfg, cfg.loop.plant_modes)
+    A, B, E = plant.state_space(with_drive=True)
+    Ad, BEd = fw.zoh(A, np.c_[B, E], t[1] - t[0])
+    w = fw.task_loads(cfg, t)
+    x = np.zeros(A.shape[0])
+    X = np.empty((t.size, x.size))
+    for k in range(t.size):
+        X[k] = x
+        x = Ad @ x + BEd[:, 0] * volts[k] + BEd[:, 1:] @ w[k]
+    npl = plant.n
+    tip = X[:, :npl] @ plant.point(1.0)
+    ylam = X[:, :npl] @ plant.point(cfg.loop["lambda"])
+    tip_des = fw.tip_profile(cfg, t)[0]
+    stroke = abs(cfg.task.stroke) or 1.0
+    err = tip - tip_des
+    return dict(t=t, y_des=refs["y"], y_true=ylam, tip=tip, tip_des=tip_des, x_b=X[:, 0], volts=volts,
+                fault_at=None, tip_rms=float(np.sqrt(np.mean(err**2))),
+                tip_rms_fraction=float(np.sqrt(np.mean(err**2)) / stroke),
+                y_rms=float(np.sqrt(np.mean((ylam - refs["y"]) ** 2))), tip_final_error=float(err[-1]),
+                peak_volts=float(np.max(np.abs(volts))), plant_modes=int(npl - 1), model_modes=int(cfg.loop.modes))
+
+
+def run(args) -> int:
+    from ..cli import UserError
+
+    cfg = config.load(args.config)
+    if args.lam is not None and not 0.0 <= args.lam <= 1.0:
+        raise UserError(f"--lambda must be in [0, 1], got {args.lam}")
+    cfg = _with_lambda(cfg, args.lam)
+    with staged(args.out) as stage:
+        stage = Path(stage)
+        summary = _spring_link(cfg, args, stage) if cfg.kind == "spring_link" else _rack(cfg, args, stage)
+        (stage / "simulate.json").write_text(json.dumps(summary, indent=1) + "\n")
+    for k, v in summary.items():
+        print(f"{k}: {v}")
+    print(f"written: {args.out}/simulate.csv, simulate.json, simulate.png")
+    return 0
