@@ -5,6 +5,8 @@
 #   make invert   main job on the default arm: inverse dynamics, tables of u(t), w_b(t), plots
 #   make test     every test: pytest (tests/host) and Unity (tests/firmware)
 #   make bench    every benchmark, printed as tables
+#   make tables   firmware tables (C arrays, manifest) from the default config into tables/
+#   make cross    Cortex-M4 (STM32F4) image with the tables in flash, flash/RAM use printed
 #
 # Every target that needs the tools depends on the set-up stamp, so each command works by
 # itself on a fresh checkout.
@@ -69,6 +71,15 @@ bench: $(STAMP)
 
 invert: $(STAMP)
 	$(FLEXARM) invert $(CONFIG) --out $(BUILD)/invert
+
+# Firmware tables from the default config into tables/ (committed; a test checks they match).
+.PHONY: tables cross
+tables: $(STAMP)
+	$(FLEXARM) tables host/configs/default.toml --out $(ROOT)/tables
+
+# Cortex-M4 (STM32F4) image with the tables in flash; prints flash/RAM, fails over budget.
+cross: $(STAMP)
+	$(MAKE) --no-print-directory -C firmware cross UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
 
 # Re-pin the Python dependencies (needs the network; not part of any build).
 lock:

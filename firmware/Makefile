@@ -145,7 +145,43 @@ $(M4_BUILD)/tests/%.elf: $(TEST_DIR)/%.c $(M4_CORE_OBJ) $(M4_TEST_OBJ) $(wildcar
 $(M4_BUILD)/tests/test_m4_tables.elf $(foreach v,$(VARIANTS),$(BUILD)/$(v)/tests/test_m4_tables): \
     $(TABLES_SRC) $(wildcard $(TABLES_DIR)/*.h)
 
-$(M4_BUILD)/core $(M4_BUILD)/qemu $(M4_BUILD)/tests:
+# The STM32F4 image: start-up, bxCAN driver and main loop, the core, the tables in their own
+# flash sector (stm32f4.ld). Fails above the budget of 256 KiB flash or 32 KiB RAM.
+M4_FLASH_MAX := 262144
+M4_RAM_MAX   := 32768
+M4_ELF       := $(M4_BUILD)/flexarm-m4.elf
+M4_APP_OBJ   := $(patsubst %,$(M4_BUILD)/app/%.o,startup bxcan main)
+M4_TABLE_OBJ := $(patsubst $(TABLES_DIR)/%.c,$(M4_BUILD)/tables/%.o,$(TABLES_SRC))
+M4_SIZE      ?= arm-none-eabi-size
+M4_OBJCOPY   ?= arm-none-eabi-objcopy
+
+.PHONY: cross
+cross: $(M4_ELF) $(M4_BUILD)/flexarm-m4.hex $(M4_BUILD)/fa_tables.hex
+	@$(M4_SIZE) -A $(M4_ELF) | awk '$$1 ~ /^\./ && $$2 > 0 && $$3 > 0 { printf "  %-12s %7d B at 0x%08x\n", $$1, $$2, $$3 }'
+	@$(M4_SIZE) -B $(M4_ELF) | awk 'NR == 2 { flash = $$1 + $$2; ram = $$2 + $$3; \
+	    printf "cross: flash %d B (%.1f KiB of %d KiB), RAM %d B (%.1f KiB of %d KiB)\n", \
+	        flash, flash / 1024, $(M4_FLASH_MAX) / 1024, ram, ram / 1024, $(M4_RAM_MAX) / 1024; \
+	    if (flash > $(M4_FLASH_MAX) || ram > $(M4_RAM_MAX)) { print "cross: over budget"; exit 1 } }'
+
+# The generated codec's object ($(M4_BUILD)/gen/flexarm.o, rule below this block) is in
+# $(M4_CORE_OBJ) by the time the recipe runs.
+$(M4_ELF): $(M4_APP_OBJ) $(M4_CORE_OBJ) $(M4_BUILD)/gen/flexarm.o $(M4_TABLE_OBJ) \
+           $(M4_PORT)/stm32f4.ld $(M4_PORT)/sections.ld
+	$(M4_CC) $(M4_LDFLAGS) --specs=nano.specs -T$(M4_PORT)/stm32f4.ld -Wl,-Map=$(@:.elf=.map) \
+	    -o $@ $(M4_APP_OBJ) $(M4_CORE_OBJ) $(M4_TABLE_OBJ) -lm
+$(M4_BUILD)/flexarm-m4.hex: $(M4_ELF)
+	$(M4_OBJCOPY) -O ihex $< $@
+# The table sector alone, for flashing it apart from the code (same bytes as the image's).
+$(M4_BUILD)/fa_tables.hex: $(M4_ELF)
+	$(M4_OBJCOPY) -O ihex --only-section=.fa_tables $< $@
+$(M4_BUILD)/app/%.o: $(M4_PORT)/%.c $(wildcard $(M4_PORT)/*.h) $(wildcard core/*.h) $(CODEC_H) \
+                     | $(M4_BUILD)/app
+	$(M4_CC) $(M4_CFLAGS) -c -o $@ $<
+$(M4_BUILD)/tables/%.o: $(TABLES_DIR)/%.c $(wildcard $(TABLES_DIR)/*.h) core/fa_tables.h \
+                        | $(M4_BUILD)/tables
+	$(M4_CC) $(M4_CFLAGS) -I$(TABLES_DIR) -c -o $@ $<
+
+$(M4_BUILD)/core $(M4_BUILD)/qemu $(M4_BUILD)/tests $(M4_BUILD)/app $(M4_BUILD)/tables:
 	mkdir -p $@
 # --- end Cortex-M4 ---
 

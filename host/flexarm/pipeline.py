@@ -200,9 +200,13 @@ def collect(cfg) -> list[Table]:
 
     corr = _find("flexarm.statics", "rack_base_correction")
     if corr is not None:
-        raise NotImplementedError("flexarm.statics.rack_base_correction appeared: wire it in")
-    tables.append(Table("correction", np.zeros((t_loop.size, 1)), ("m",), dt_loop, 0.0,
-                        f"{STANDIN}: zero correction",
+        t_corr, dx_b = corr(cfg)
+        if t_corr.shape != t_loop.shape or np.max(np.abs(t_corr - t_loop)) > 1e-9 * dt_loop:
+            raise codegen.CodegenError("statics.rack_base_correction: not on the loop grid")
+        dx_b, csrc = np.asarray(dx_b, dtype=float), "flexarm.statics.rack_base_correction"
+    else:
+        dx_b, csrc = np.zeros(t_loop.size), f"{STANDIN}: zero correction"
+    tables.append(Table("correction", dx_b[:, None], ("m",), dt_loop, 0.0, csrc,
                         "Base set-point correction (Bicchi-Melchiorri), added to y_d in the loop."))
 
     fw_model = _find("flexarm.inversion", "firmware_model")
