@@ -1,0 +1,234 @@
+"""flexarm.plant: the finite-element plant against independent references.
+
+References: the exact frequency equations (flexarm.modes), beam statics, the rigid-body
+DC-motor/rack model derived here, the exact Laplace-domain transfer functions (flexarm.beam),
+and the plant's own two drive formulations against each other.
+"""
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.signal import lsim
+
+from flexarm import beam, config, modes, plant
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT = ROOT / "host" / "configs" / "default.toml"
+
+
+def variant(**changes):
+    """Default config with 'section__field=value' changes."""
+    data = tomllib.loads(DEFAULT.read_text())
+    for key, value in changes.items():
+        section, name = key.split("__")
+        data[section][name] = value
+    return config.validate(data)
+
+
+UNDAMPED = dict(beam__kelvin_voigt=0.0, carriage__rack_damping=0.0, motor__rotor_friction=0.0,
+                motor__shaft_friction=0.0)
+PAYLOADS = [dict(), dict(payload__mass=0.0, payload__inertia=0.0), dict(payload__mass=0.2, payload__inertia=1e-3)]
+
+
+@pytest.mark.parametrize("payload", PAYLOADS)
+def test_clamped_frequencies_match_the_exact_equation(payload):
+    cfg = variant(**payload)
+    fe = plant.Plant.from_config(cfg, input="base_motion").natural_frequencies()[:3]
+    exact = modes.clamped_free_modes(cfg, 3).omega
+    assert np.all(np.abs(fe / exact - 1) < 5e-3)
+    assert np.all(fe >= exact * (1 - 1e-12))          # consistent mass: FE frequencies from above
+
+
+@pytest.mark.parametrize("payload", PAYLOADS)
+def test_rack_frequencies_match_the_exact_equation(payload):
+    cfg = variant(**payload, **UNDAMPED)
+    p = plant.Plant.from_config(cfg, input="voltage")
+    exact = modes.rack_natural_frequencies(cfg, 3)
+    assert np.all(np.abs(p.natural_frequencies()[:3] / exact - 1) < 5e-3)
+    # the state matrix itself, undamped but for the back-EMF, oscillates at those frequencies
+    cfg = variant(**payload, **UNDAMPED, motor__back_emf_constant=1e-9)
+    ev = np.linalg.eigvals(plant.Plant.from_config(cfg, input="voltage").A) / modes.scales(cfg).T0
+    osc = np.sort(ev.imag[ev.imag > 1e-3])[:3]
+    assert np.all(np.abs(osc / exact - 1) < 5e-3)
+    assert np.all(np.abs(ev.real) < 1e-6 * np.abs(ev).max() + 1e-6)
+
+
+def test_frequency_error_falls_with_elements():
+    cfg = variant()
+    exact = modes.clamped_free_modes(cfg, 3).omega
+    errors = np.array([plant.Plant.from_config(cfg, input="base_motion", elements=n).natural_frequencies()[:3]
+                       / exact - 1 for n in (2, 4, 8, 16)])
+    assert np.all(errors[1:] < errors[:-1])
+    # Hermite cubics: eigenvalue error O(h^4), so halving h divides the error by about 16
+    assert np.all(errors[-2] / errors[-1] > 10)
+
+
+def test_static_tip_deflection_and_slope():
+    cfg = variant()
+    s = modes.scales(cfg)
+    l, EI = s.length, s.EI
+    F, M = 0.3, -0.02
+    st = plant.Plant.from_config(cfg, input="base_motion").static(F, M)
+    assert st["tip"] == pytest.approx(F * l**3 / (3 * EI) + M * l**2 / (2 * EI), rel=1e-6)
+    assert st["tip_slope"] == pytest.approx(F * l**2 / (2 * EI) + M * l / EI, rel=1e-6)
+    assert st["root_force"] == pytest.approx(F, rel=1e-6)
+    assert st["root_moment"] == pytest.approx(F * l + M, rel=1e-6)
+    assert st["root_strain"] == pytest.approx(cfg.beam.thickness / 2 * (F * l + M) / EI, rel=1e-6)
+
+
+def test_dynamic_response_settles_on_the_static_deflection():
+    cfg = variant(beam__kelvin_voigt=0.05)       # heavy internal damping: settles within 3 s
+    s = modes.scales(cfg)
+    l, EI = s.length, s.EI
+    F, M = 0.3, -0.02
+    t = np.arange(4000) * 1e-3
+    r = plant.Plant.from_config(cfg, input="base_motion").simulate(t, np.zeros_like(t), F, M)
+    assert r.tip[-1] == pytest.approx(F * l**3 / (3 * EI) + M * l**2 / (2 * EI), rel=1e-6)
+    assert r.tip_slope[-1] == pytest.approx(F * l**2 / (2 * EI) + M * l / EI, rel=1e-6)
+    assert r.root_moment[-1] == pytest.approx(F * l + M, rel=1e-6)
+    assert r.root_force[-1] == pytest.approx(F, rel=1e-6)
+    assert r.root_strain[-1] == pytest.approx(cfg.beam.thickness / 2 * (F * l + M) / EI, rel=1e-6)
+    assert r.wrist_force[-1] == pytest.approx(F, rel=1e-6)
+    assert r.wrist_moment[-1] == pytest.approx(M, rel=1e-6)
+    frac = 0.3
+    x = frac * l
+    w = F * x**2 * (3 * l - x) / (6 * EI) + M * x**2 / (2 * EI)
+    assert r.point[-1] == pytest.approx(w, rel=1e-6)
+
+
+def _rigid_response(cfg, u, t):
+    """Rigid beam on the rack, derived from eq. (6) with W = 0 and the motor circuit:
+    m x'' + c_e x' = (K_tau/r_1) i,  L i' = u - R i - (K_b/r_1) x',  m = J_bar + rho A l + M_p.
+    With L = 0 the current is algebraic and the back-EMF adds K_tau K_b/(R r_1^2) of damping.
+    Returns x, v, i under a zero-order hold on u (scipy.signal.lsim)."""
+    s = modes.scales(cfg)
+    d = plant.drive_from_config(cfg)
+    m = modes.reflected_carriage_mass(cfg) + s.rhoA * s.length + cfg.payload.mass
+    L = d.inductance
+    if L > 0:
+        A = [[0, 1, 0], [0, -d.carriage_damping / m, d.force_per_amp / m],
+             [0, -d.emf_per_speed / L, -d.resistance / L]]
+        B = [[0], [0], [1 / L]]
+        _, y, _ = lsim((A, B, np.eye(3), np.zeros((3, 1))), u, t, interp=False)
+        return y[:, 0], y[:, 1], y[:, 2]
+    c = d.carriage_damping + d.force_per_amp * d.emf_per_speed / d.resistance
+    A = [[0, 1], [0, -c / m]]
+    B = [[0], [d.force_per_amp / (d.resistance * m)]]
+    _, y, _ = lsim((A, B, np.eye(2), np.zeros((2, 1))), u, t, interp=False)
+    return y[:, 0], y[:, 1], (u - d.emf_per_speed * y[:, 1]) / d.resistance
+
+
+@pytest.mark.parametrize("inductance", [0.0, 5e-3])
+def test_stiff_beam_follows_the_rigid_rack_model(inductance):
+    t = np.arange(2000) * 1e-3
+    u = 3.0 * np.sin(2 * np.pi * 2 * t)
+    errors = []
+    for stiffer in (1e3, 1e4):
+        cfg = variant(beam__youngs_modulus=70e9 * stiffer, motor__inductance=inductance)
+        x, v, i = _rigid_response(cfg, u, t)
+        r = plant.Plant.from_config(cfg, input="voltage").simulate(t, u)
+        errors.append([np.abs(r.base - x).max() / np.abs(x).max(),
+                       np.abs(r.base_velocity - v).max() / np.abs(v).max(),
+                       np.abs(r.current - i).max() / np.abs(i).max()])
+    errors = np.array(errors)
+    # what is left is the beam's compliance: it falls in proportion to the stiffness
+    assert np.all(errors[1] < [3e-6, 3e-5, 3e-5])
+    assert np.all(errors[0] / errors[1] > 5)
+
+
+def _voltage_profile(t):
+    return 3.0 * np.sin(2 * np.pi * 1.3 * t) * np.exp(-t) + 0.5 * (t > 1.0)
+
+
+@pytest.mark.parametrize("input", ["voltage", "base_motion"])
+def test_result_does_not_depend_on_substeps(input):
+    cfg = variant(motor__inductance=2e-3)
+    t = np.arange(1500) * 1e-3
+    rng = np.random.default_rng(3)
+    u = _voltage_profile(t) if input == "voltage" else 0.01 * np.sin(2 * np.pi * 2 * t)
+    F, M = 0.1 * rng.standard_normal(t.size), 0.002 * rng.standard_normal(t.size)
+    one = plant.Plant.from_config(cfg, input=input, substeps=1).simulate(t, u, F, M)
+    many = plant.Plant.from_config(cfg, input=input, substeps=7).simulate(t, u, F, M)
+    for name in one.names:
+        a, b = one[name], many[name]
+        assert np.abs(a - b).max() <= 1e-8 * np.abs(a).max(), name
+
+
+def test_base_motion_plant_replays_a_voltage_run():
+    # drive with voltage, then prescribe the carriage path it produced: the beam must respond the
+    # same, up to the linear interpolation of the base between samples (O(dt^2) in position)
+    cfg = variant()
+    t = np.arange(3000) * 1e-3
+    F = 0.1 * np.minimum(t / 0.5, 1.0)
+    M = 0.005 * np.minimum(t / 0.5, 1.0)
+    rv = plant.Plant.from_config(cfg, input="voltage").simulate(t, _voltage_profile(t), F, M)
+    rb = plant.Plant.from_config(cfg, input="base_motion").simulate(t, rv.base, F, M)
+    assert np.array_equal(rb.base, rv.base) or np.abs(rb.base - rv.base).max() < 1e-15
+    for name, tol in (("tip", 1e-5), ("point", 1e-5), ("tip_slope", 1e-4), ("root_strain", 5e-3),
+                      ("wrist_force", 5e-3)):
+        assert np.abs(rb[name] - rv[name]).max() < tol * np.abs(rv[name]).max(), name
+
+
+def test_stepper_matches_simulate():
+    cfg = variant(motor__inductance=1e-3)
+    t = np.arange(400) * 1e-3
+    u = _voltage_profile(t)
+    F = 0.05 * np.ones_like(t)
+    for input, drive in (("voltage", u), ("base_motion", 0.02 * np.sin(2 * np.pi * 3 * t))):
+        p = plant.Plant.from_config(cfg, input=input)
+        r = p.simulate(t, drive, F)
+        st = p.stepper(1e-3, base=drive[0] if input == "base_motion" else 0.0)
+        cmd = drive if input == "voltage" else np.r_[drive[1:], drive[-1]]
+        outs = [st.step(c, 0.05) for c in cmd[:-1]]
+        for name in ("tip", "base", "point", "root_strain", "tip_velocity"):
+            got = np.array([o[name] for o in outs])
+            assert np.abs(got - r[name][1:]).max() <= 1e-12 * np.abs(r[name]).max() + 1e-18, (input, name)
+        assert st.t == pytest.approx(0.399)
+
+
+def test_supply_saturates_the_command():
+    cfg = variant()
+    t = np.arange(300) * 1e-3
+    p = plant.Plant.from_config(cfg, input="voltage")
+    a = p.simulate(t, np.full_like(t, 100.0))
+    b = p.simulate(t, np.full_like(t, cfg.motor.supply_voltage))
+    assert np.array_equal(a.base, b.base)
+    free = plant.Plant.from_config(cfg, input="voltage", saturate=False).simulate(t, np.full_like(t, 100.0))
+    assert free.base[-1] > 3 * b.base[-1]
+
+
+def test_fe_modes_match_exact_shapes_curvature_and_participation():
+    cfg = variant()
+    p = plant.Plant.from_config(cfg, input="base_motion")
+    omega, shapes, curv = p.modes(3)
+    ex = modes.clamped_free_modes(cfg, 3)
+    r = np.linspace(0.0, cfg.beam.length, p.elements + 1)
+    assert np.abs(shapes - ex.phi(r)).max() < 1e-3 * np.abs(ex.phi(r)).max()
+    # the root-curvature recovery gives the inversion's phi''(0) to better than 0.5 %
+    assert np.all(np.abs(curv / ex.ddphi([0.0])[:, 0] - 1) < 5e-3)
+    # FE participation r^T M phi with the same shapes
+    s = modes.scales(cfg)
+    full = np.zeros((2 * p.elements + 2, 3)); full[p._act] = p._Phi[:, :3] * np.sign(p._Phi[-2, :3])
+    rigid = np.zeros(2 * p.elements + 2); rigid[0::2] = 1.0
+    gamma = rigid @ p._Mfull @ full * np.sqrt(s.mass)
+    assert gamma == pytest.approx(ex.participation, rel=1e-4)
+
+
+def test_frequency_response_matches_the_exact_transfer_functions():
+    """FE vs the exact Laplace-domain model of flexarm.beam, within 1 % up to past the third mode."""
+    cfg = variant()
+    for input in ("voltage", "base_motion"):
+        p = plant.Plant.from_config(cfg, input=input)
+        w3 = p.natural_frequencies()[2]
+        f = np.r_[np.linspace(0.1, 1.2 * w3 / (2 * np.pi), 300), p.natural_frequencies()[:3] / (2 * np.pi)]
+        s = 2j * np.pi * f
+        fe = p.frequency_response(s)
+        ex = beam.RackArm.from_config(cfg, input=input).forward_tf(s, fractions=(p.fraction,))
+        pairs = [("tip", ex.tip), ("point", ex.w_at[:, 0]), ("root_strain", ex.root_strain)]
+        if input == "voltage":
+            pairs.append(("base", ex.w_b))
+        for name, exact in pairs:
+            err = np.abs(fe[name] - exact) / np.abs(exact)
+            assert np.all(err < 1e-2), (input, name, err.max(axis=0))
