@@ -119,6 +119,11 @@ RACK_ARM = Schema(
             F("rack_damping", "float", "N s/m", "viscous damping c_s between carriage and rack", nonnegative),
             F("pinion_radius", "float", "m", "pinion radius r_1 (rack travel per motor radian)", positive),
         )),
+        Section("drive", "Static compliance of the drive between the motor encoder and the carriage "
+                "(pinion teeth, rack, shaft torsion reflected through r_1); leave the section out for a "
+                "stiff drive. Used by the static correction table (flexarm correct).", (
+            F("compliance", "float", "m/N", "carriage travel per newton of load at a fixed motor angle", nonnegative),
+        ), optional=True),
         Section("motor", "DC motor driving the pinion, armature-voltage input.", (
             F("resistance", "float", "ohm", "armature resistance R", positive),
             F("inductance", "float", "H", "armature inductance L (used by the SIL plant; 0 neglects it)", nonnegative),
@@ -249,7 +254,65 @@ SPRING_LINK = Schema(
     ),
 )
 
-SCHEMAS: dict[str, Schema] = {s.kind: s for s in (RACK_ARM, SPRING_LINK)}
+DH_ARM = Schema(
+    "dh_arm",
+    "A serial arm with compliant joints and flexible links in quasi-static contact (Bicchi & "
+    "Melchiorri): standard Denavit-Hartenberg chain, frame i at the distal end of link i, the "
+    "end-effector frame E = frame n; `flexarm correct` finds joint set-points that cancel the "
+    "base wrench error.",
+    (
+        Section("joint", "Joint i and the link i after it, base to tip, one [[joint]] table each. "
+                "The flexible part of link i is the beam of length a along x_i; the offset d is rigid.", (
+            F("type", "str", "", "joint type", one_of("revolute", "prismatic")),
+            F("a", "float", "m", "DH link length a_i (the flexible beam)", nonnegative),
+            F("alpha", "float", "rad", "DH twist alpha_i about x_i"),
+            F("d", "float", "m", "DH offset d_i along z_{i-1} (fixed part for a prismatic joint)"),
+            F("theta", "float", "rad", "DH angle offset theta_i about z_{i-1} (fixed part for a revolute joint)"),
+            F("setpoint", "float", "rad or m", "encoder set-point q_i before correction (added to theta_i or d_i)",
+              default=0.0),
+            F("compliance", "float", "rad/(N m) or m/N", "joint compliance k_c: deflection per joint torque (force); 0 is rigid",
+              nonnegative),
+            F("axial_stiffness", "float", "N", "link EA", positive),
+            F("bending_stiffness_y", "float", "N m^2", "link EJ_y, bending about y_i (deflection along z_i)", positive),
+            F("bending_stiffness_z", "float", "N m^2", "link EJ_z, bending about z_i (deflection along y_i)", positive),
+            F("torsional_stiffness", "float", "N m^2", "link GJ_o, twist about x_i", positive),
+        ), repeated=True),
+        Section("load", "Wrench the environment applies at the end effector.", (
+            F("wrench", "floats", "N, N m", "^E w = (f_x, f_y, f_z, m_x, m_y, m_z) measured in frame E, about its origin"),
+        )),
+        Section("task", "Wanted base wrench.", (
+            F("wrench", "floats", "N, N m", "^B w_d = (f, m) in the base frame, about the base origin"),
+        )),
+        Section("solver", "Set-point correction: V = e^T P e / 2 with P = diag(1/F^2 (3x), 1/M^2 (3x)).", (
+            F("method", "str", "", "default (Gauss-Newton) or seed (steepest descent with adaptive gain)",
+              one_of("default", "seed"), default="default"),
+            F("force_scale", "float", "N", "force F that counts as one unit of error in P", positive, default=1.0),
+            F("moment_scale", "float", "N m", "moment M that counts as one unit of error in P", positive, default=1.0),
+            F("length_scale", "float", "m", "prismatic travel that counts like one radian in joint-space steps",
+              positive, default=1.0),
+            F("tolerance", "float", "-", "default method: stop when V < this", positive, default=1e-12),
+            F("max_iterations", "int", "-", "default method: iteration limit", positive, default=20),
+            F("secondary", "str", "", "default method: which solution of a redundant task: none (end of "
+              "minimum-norm steps) or nearest (nearest to the encoder set-points)",
+              one_of("none", "nearest"), default="none"),
+            F("seed_tolerance", "float", "-", "seed method: stop when V < this (the seed's 1e-6)", positive, default=1e-6),
+            F("seed_max_iterations", "int", "-", "seed method: iteration limit", positive, default=100000),
+            F("seed_max_step", "float", "rad", "seed method: S_n limits every joint step to this", positive,
+              default=0.017453292519943295),
+        )),
+        Section("schedule", "Correction table along a sampled schedule (flexarm.statics.dh_joint_corrections).", (
+            F("sample_period", "float", "s", "time step of the table; waypoints are interpolated linearly", positive),
+        ), optional=True),
+        Section("waypoint", "Schedule points, in time order: nominal set-points and wrenches.", (
+            F("time", "float", "s", "time of the waypoint", nonnegative),
+            F("setpoint", "floats", "rad or m", "nominal encoder set-points, one per joint"),
+            F("wrench", "floats", "N, N m", "^E w at this time"),
+            F("wrench_desired", "floats", "N, N m", "^B w_d at this time"),
+        ), repeated=True, optional=True),
+    ),
+)
+
+SCHEMAS: dict[str, Schema] = {s.kind: s for s in (RACK_ARM, SPRING_LINK, DH_ARM)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -422,8 +485,29 @@ def _spring_link_cross_checks(c: dict):
             raise ConfigError("link.lc" + i, f"must lie on the part (<= l{i} = {link['l' + i]})")
 
 
+def _dh_arm_cross_checks(c: dict):
+    n = len(c["joint"])
+    for where, w in (("load.wrench", c["load"]["wrench"]), ("task.wrench", c["task"]["wrench"])):
+        if len(w) != 6:
+            raise ConfigError(where, f"expected 6 values (f, m), got {len(w)}")
+    if ("schedule" in c) != ("waypoint" in c):
+        raise ConfigError("schedule" if "waypoint" in c else "waypoint",
+                          "[schedule] and [[waypoint]] go together")
+    last = None
+    for i, wp in enumerate(c.get("waypoint", ())):
+        if len(wp["setpoint"]) != n:
+            raise ConfigError(f"waypoint[{i}].setpoint", f"expected {n} values (one per joint), got {len(wp['setpoint'])}")
+        for key in ("wrench", "wrench_desired"):
+            if len(wp[key]) != 6:
+                raise ConfigError(f"waypoint[{i}].{key}", f"expected 6 values (f, m), got {len(wp[key])}")
+        if last is not None and wp["time"] <= last:
+            raise ConfigError(f"waypoint[{i}].time", f"must be after the previous waypoint ({last} s)")
+        last = wp["time"]
+
+
 CROSS_CHECKS: dict[str, Callable[[dict], None]] = {"rack_arm": _rack_arm_cross_checks,
-                                                   "spring_link": _spring_link_cross_checks}
+                                                   "spring_link": _spring_link_cross_checks,
+                                                   "dh_arm": _dh_arm_cross_checks}
 
 
 def load(path: str | Path) -> Config:
