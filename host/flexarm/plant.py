@@ -264,6 +264,7 @@ class Plant:
         if base_motion:
             absq[0::2, -1] += 1.0           # + x_b on every displacement DOF
             absv_w[0, 0] = 1.0              # the root moves at the commanded velocity
+        self._absq = absq
         Mr, Kr = self._Mfull[:2], self._Kfull[:2]        # root rows (w0, th0): first element only
         eta = s.eta_c
         # internal forces the carriage applies to the beam at the root (nondimensional);
@@ -317,6 +318,12 @@ class Plant:
                      "wrist_force": -s.mu * da[tip_w] * F0, "wrist_moment": -s.j * da[tip_th] * Mo}
             for k, v in extra.items():
                 self._Dacc[self._names.index(k)] = v
+
+    def displacement_at(self, states, fraction: float):
+        """Absolute displacement [m] at `fraction` of the length (0 base, 1 tip) from states
+        (one state, or the rows of `Result.states`)."""
+        row = displacement_row(self.elements, fraction) @ self._absq * self.scales.length
+        return np.asarray(states) @ row
 
     # --- inputs ----------------------------------------------------------------------------------
     def _scale_inputs(self, drive, F, M):

@@ -232,3 +232,17 @@ def test_frequency_response_matches_the_exact_transfer_functions():
         for name, exact in pairs:
             err = np.abs(fe[name] - exact) / np.abs(exact)
             assert np.all(err < 1e-2), (input, name, err.max(axis=0))
+
+
+def test_displacement_at_any_fraction_interpolates_the_beam():
+    cfg = variant(beam__kelvin_voigt=0.05)
+    s = modes.scales(cfg)
+    l, EI, F = s.length, s.EI, 0.2
+    p = plant.Plant.from_config(cfg, input="base_motion")
+    t = np.arange(4000) * 1e-3
+    r = p.simulate(t, np.full_like(t, 0.01), F)          # base held at 1 cm, static tip force
+    for frac in (0.0, 0.137, 0.5, 0.81, 1.0):
+        x = frac * l
+        w = 0.01 + F * x**2 * (3 * l - x) / (6 * EI)     # cubic: Hermite elements reproduce it
+        assert p.displacement_at(r.final_state, frac) == pytest.approx(w, rel=1e-6)
+    assert p.displacement_at(r.states, 1.0) == pytest.approx(r.tip, rel=1e-12, abs=1e-15)
