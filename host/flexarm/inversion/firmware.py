@@ -155,9 +155,11 @@ def reduced_order_generator(cfg, y, yd, ydd, t, n_modes=None):
     Ad, Bd = zoh(A, Bin, dt)
     w = task_loads(cfg, t)
     x = np.zeros(2 * N)
-    X = np.empty((t.size, 2 * N))
+    X = np.full((t.size, 2 * N), np.nan)
     for k in range(t.size):
         X[k] = x
+        if not np.all(np.abs(x) < 1e6):   # unstable zero dynamics (lambda >= lambda0): stop, NaN after
+            break
         x = Ad @ x + Bd @ np.r_[ydd[k], w[k]]
     qm, qmd = X[:, :N], X[:, N:]
     phi = arm.cy[1:]

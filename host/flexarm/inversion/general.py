@@ -36,10 +36,16 @@ def inversion_input(model, q, qd, v):
     """u* = A^-1 [v + J D n - J' q'] (eq. 1 and 6): the input that makes y'' = v."""
     B = model.inertia(q)
     J = model.output_jacobian(q)
-    A = J @ np.linalg.solve(B, model.input_matrix(q))
-    if np.linalg.cond(A) > 1e12:
-        raise DecouplingSingular(f"decoupling matrix A(q) is singular (cond {np.linalg.cond(A):.3g})")
-    rhs = np.atleast_1d(v) + J @ np.linalg.solve(B, model.bias(q, qd)) - model.output_curvature(q, qd)
+    DG, Dn = np.hsplit(np.linalg.solve(B, np.c_[model.input_matrix(q), model.bias(q, qd)]), [-1])
+    A = J @ DG
+    scale = np.linalg.norm(J) * np.linalg.norm(DG)
+    if A.size == 1:
+        singular = not abs(A[0, 0]) > 1e-12 * scale
+    else:
+        singular = np.linalg.cond(A) > 1e12
+    if singular:
+        raise DecouplingSingular("decoupling matrix A(q) = J D G is singular: y'' does not depend on u")
+    rhs = np.atleast_1d(v) + J @ Dn[:, 0] - model.output_curvature(q, qd)
     return np.linalg.solve(A, rhs)
 
 
