@@ -521,12 +521,14 @@ def solve_seed(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=1000
     linearised V along S_n g (Das, Slotine & Sheridan). S_n = sigma_n I (joint units as in
     solve_default) with sigma_n <= 1 chosen so that no joint moves more than `max_step` rad
     (prismatic: max_step * length_scale m) in one iteration. Stops at V < tolerance; raises
-    StuckError when q' = 0 with e != 0 (P e in Null(G^T)) or after `max_iterations`.
+    StuckError when q' = 0 with e != 0 (P e in Null(G^T)), when V stops decreasing (relative
+    decrease below 1e-9 per step: a minimum with e != 0), or after `max_iterations`.
     """
     q0 = np.asarray(q0, dtype=float)
     w_d = np.asarray(w_d, dtype=float)
     scale = _joint_scale(arm, length_scale)
     q = q0.copy()
+    V_prev = math.inf
     for it in range(max_iterations + 1):
         st = wrench_recursion_eq19(arm, q, w_E, jacobian=True)
         e = w_d - st.wrench[0]
@@ -539,6 +541,10 @@ def solve_seed(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=1000
                              "iterations", q, V, it)
         if _null_gradient(st.G[None], P, e[None])[0]:
             raise StuckError(f"seed method {STATUS_TEXT[STUCK_NULL]}; V = {V:.3g}", q, V, it)
+        if it > 0 and V_prev - V <= 1e-9 * V_prev:
+            raise StuckError(f"seed method {STATUS_TEXT[STUCK_DESCENT]}; V = {V:.3g} after {it} "
+                             "iterations", q, V, it)
+        V_prev = V
         g = st.G.T @ (P @ e)
         Sg = g * scale**2
         GSg = st.G @ Sg
