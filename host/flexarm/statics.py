@@ -55,17 +55,6 @@ def skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def _cross(a, b):
-    """a x b with broadcasting (cheaper than np.cross on small stacks)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
-
-
 def _ez_cross(v):
     """e_z x v."""
     out = np.zeros(v.shape)
@@ -281,7 +270,8 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
         pB = arm.pM[i] + u[:, :3] @ arm.RM[i].T
         fJ = _mv(RB, wk[:, :3])
         mB = _mv(RB, wk[:, 3:])
-        mJ = _cross(pB, fJ) + mB                      # wrench just after the joint spring
+        SpB = skew(pB)
+        mJ = _mv(SpB, fJ) + mB                        # wrench just after the joint spring
         tau = mJ[:, 2] if rev else fJ[:, 2]
         dl = c * tau                                  # joint deflection (encoder before spring)
         if rev:
@@ -293,8 +283,9 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
             pJ[:, 2] = jt.d + Q[:, i] + dl
         f0 = _mv(RJ, fJ)
         RmJ = _mv(RJ, mJ)
+        SpJ = skew(pJ)
         W[:, i, :3] = f0
-        W[:, i, 3:] = _cross(pJ, f0) + RmJ
+        W[:, i, 3:] = _mv(SpJ, f0) + RmJ
         Tr[:, i, :3, :3] = RJ @ RB
         Tr[:, i, :3, 3] = pJ + _mv(RJ, pB)
         torque[:, i], delta[:, i], U[:, i] = tau, dl, u
@@ -305,10 +296,11 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
             du = dw @ arm.C[i].T                      # eq. 11 is linear in w
             omB = du[..., 3:] @ _T(arm.RM[i] @ _left_jacobian(u[:, 3:]))
             dpB = du[..., :3] @ arm.RM[i].T
+            # a x b for a stack a (B, n, 3) and one b (B, 3) per problem is a @ skew(b)
             RBt = _T(RB)
-            dfJ = _cross(omB, fJ[:, None]) + dw[..., :3] @ RBt
-            dmJ = (_cross(dpB, fJ[:, None]) + _cross(pB[:, None], dfJ)
-                   + _cross(omB, mB[:, None]) + dw[..., 3:] @ RBt)
+            SfJ = skew(fJ)
+            dfJ = omB @ SfJ + dw[..., :3] @ RBt
+            dmJ = dpB @ SfJ - dfJ @ SpB + omB @ skew(mB) + dw[..., 3:] @ RBt
             dphi = c * (dmJ[..., 2] if rev else dfJ[..., 2])
             dphi[:, i] += 1.0                         # d q_i / d q_i
             RJt = _T(RJ)
@@ -316,10 +308,9 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
             dm = dmJ @ RJt
             if rev:                                   # omega_J = dphi e_z, p_J fixed
                 df = df + dphi[..., None] * _ez_cross(f0)[:, None]
-                dm = dm + dphi[..., None] * _ez_cross(RmJ)[:, None]
-                dm = dm + _cross(pJ[:, None], df)
+                dm = dm + dphi[..., None] * _ez_cross(RmJ)[:, None] - df @ SpJ
             else:                                     # dp_J = dphi e_z, R_J fixed
-                dm = dm + _cross(pJ[:, None], df) + dphi[..., None] * _ez_cross(f0)[:, None]
+                dm = dm - df @ SpJ + dphi[..., None] * _ez_cross(f0)[:, None]
             dW = np.concatenate((df, dm), axis=-1)
     pose = Tr[:, 0]
     for i in range(1, n):
