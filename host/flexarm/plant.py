@@ -319,6 +319,24 @@ class Plant:
             for k, v in extra.items():
                 self._Dacc[self._names.index(k)] = v
 
+    @property
+    def output_names(self) -> tuple:
+        """Names of the outputs, in the order of the rows of C and D."""
+        return self._names
+
+    def energy(self, states):
+        """Mechanical energy [J] of states (kinetic of beam, payload and carriage + strain).
+
+        Not defined with base-motion input (the base's kinetic energy is prescribed there)."""
+        if self.input != "voltage":
+            raise ValueError("energy is defined for the voltage-driven plant")
+        z = np.asarray(states)
+        na = self._na
+        eta = z[..., :na] / self._S
+        psi = z[..., na:2 * na]
+        e = 0.5 * np.sum(psi**2, axis=-1) + 0.5 * np.sum(self._lam * eta**2, axis=-1)
+        return e * self.scales.force * self.scales.length
+
     def displacement_at(self, states, fraction: float):
         """Absolute displacement [m] at `fraction` of the length (0 base, 1 tip) from states
         (one state, or the rows of `Result.states`)."""

@@ -246,3 +246,36 @@ def test_displacement_at_any_fraction_interpolates_the_beam():
         w = 0.01 + F * x**2 * (3 * l - x) / (6 * EI)     # cubic: Hermite elements reproduce it
         assert p.displacement_at(r.final_state, frac) == pytest.approx(w, rel=1e-6)
     assert p.displacement_at(r.states, 1.0) == pytest.approx(r.tip, rel=1e-12, abs=1e-15)
+
+
+def _energy_balance(cfg, dt):
+    """Mechanical energy of the voltage plant minus the work done on it, over 1 s.
+
+    Work of zero-order-held forces is exact from the sampled displacements (force x increment);
+    the back-EMF dissipation K_tau K_b/(R r_1^2) v^2 is integrated by the trapezoid rule (O(dt^2)).
+    """
+    d = plant.drive_from_config(cfg)
+    t = np.arange(int(round(1.0 / dt)) + 1) * dt
+    u = 3 * np.sin(2 * np.pi * 1.5 * t)
+    F, M = 0.2 * np.sin(2 * np.pi * 4 * t), 0.01 * np.cos(2 * np.pi * 3 * t)
+    p = plant.Plant.from_config(cfg, input="voltage")
+    r = p.simulate(t, u, F, M)
+    E = p.energy(r.states)
+    work = (d.force_per_amp * u / d.resistance)[:-1] * np.diff(r.base) + F[:-1] * np.diff(r.tip) \
+        + M[:-1] * np.diff(r.tip_slope)
+    v2 = r.base_velocity**2
+    emf = d.force_per_amp * d.emf_per_speed / d.resistance * 0.5 * (v2[1:] + v2[:-1]) * dt
+    return E, E - np.r_[0.0, np.cumsum(work - emf)]
+
+
+def test_energy_balance_of_the_voltage_drive():
+    # no friction, no internal damping: the only loss is the back-EMF, positive damping
+    lossless = variant(beam__kelvin_voigt=0.0, carriage__rack_damping=0.0,
+                       motor__rotor_friction=0.0, motor__shaft_friction=0.0)
+    E, gap2 = _energy_balance(lossless, 2e-4)
+    _, gap1 = _energy_balance(lossless, 1e-4)
+    assert np.abs(gap1).max() < 1e-5 * E.max()
+    assert np.abs(gap2).max() / np.abs(gap1).max() > 3          # the gap is the trapezoid's O(dt^2)
+    # with internal and rack damping the arm keeps less energy than the work done on it
+    E, gap = _energy_balance(variant(), 1e-4)
+    assert gap[-1] < -1e-3 * E.max() and np.all(gap < 1e-5 * E.max())
