@@ -243,7 +243,7 @@ static inline void fx_build_model(fx_set_t *s)
         double L[FX_NS * 2] = {0};
         for (int i = 0; i < ns; ++i) P[i * ns + i] = 1e-6;
         for (int it = 0; it < 3000; ++it) {
-            double S[4], PCt[FX_NS * 2];
+            double S[4], PCt[FX_NS * 2], change = 0.0, size = 0.0;
             /* Pm = Phi P Phi^T + Q, Q = Gam Gam^T sigma_f^2 + small diagonal on the modes */
             for (int i = 0; i < ns; ++i) for (int j = 0; j < ns; ++j) {
                 double acc = 0.0;
@@ -269,9 +269,14 @@ static inline void fx_build_model(fx_set_t *s)
             {
                 double det = S[0] * S[3] - S[1] * S[2];
                 double Si[4] = {S[3] / det, -S[1] / det, -S[2] / det, S[0] / det};
-                for (int i = 0; i < ns; ++i) for (int q = 0; q < 2; ++q)
-                    L[i * 2 + q] = PCt[i * 2] * Si[q] + PCt[i * 2 + 1] * Si[2 + q];
+                for (int i = 0; i < ns; ++i) for (int q = 0; q < 2; ++q) {
+                    double g = PCt[i * 2] * Si[q] + PCt[i * 2 + 1] * Si[2 + q];
+                    change += fabs(g - L[i * 2 + q]);
+                    size += fabs(g);
+                    L[i * 2 + q] = g;
+                }
             }
+            if (it > 10 && change <= 1e-10 * size) break; /* converged */
             /* P = (I - L C) Pm */
             for (int i = 0; i < ns; ++i) for (int j = 0; j < ns; ++j) {
                 double acc = Pm[i * ns + j];
@@ -403,6 +408,17 @@ static inline void fx_build(fx_set_t *s, const fx_params_t *p)
     }
 }
 
+/* After copying a set with memcpy: point its tables and list at its own arrays. */
+static inline void fx_relink(fx_set_t *s)
+{
+    s->t[0].data = s->t[0].format == FA_FORMAT_Q15 ? (const void *)s->uff_q15 : (const void *)s->uff;
+    s->t[1].data = s->wb;
+    s->t[2].data = s->yref;
+    s->t[3].data = s->corr;
+    s->t[4].data = &s->model;
+    for (int i = 0; i < FA_TABLE_COUNT; ++i) s->list[i] = &s->t[i];
+}
+
 /* ---- plant double: the same discrete model, driven by the COMMAND frames ---- */
 
 typedef struct {
@@ -462,7 +478,7 @@ static inline void fx_plant_step(fx_plant_t *pl, double volts)
         for (uint32_t j = 0; j < s->ns; ++j) acc += s->Phi[i * FX_NS + j] * pl->x[j];
         xn[i] = acc;
     }
-    memcpy(pl->x, xn, sizeof xn);
+    memcpy(pl->x, xn, sizeof(double) * s->ns);
     pl->t += s->p.T;
 }
 
