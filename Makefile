@@ -66,6 +66,11 @@ test-host: $(STAMP)
 test-firmware: $(STAMP)
 	$(MAKE) --no-print-directory -C firmware test UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
 
+# Line coverage of firmware/core/ by the Unity tests (gcovr), fails below 90 %.
+.PHONY: coverage
+coverage: $(STAMP)
+	$(MAKE) --no-print-directory -C firmware coverage UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
+
 bench: $(STAMP)
 	$(PY) -m flexarm.bench
 
