@@ -3,7 +3,7 @@
 Writes DIR/inverse.csv (t, u, w_b, w_tip, then y, y', y'' at r = lambda l of cfg.loop), DIR/
 summary.json (contour, RHP poles, peak voltage, pre-actuation start, error estimate) and
 DIR/inverse.png. `--figures` also recomputes the seed's Fig. 4-10 from host/configs/sasaki_*.toml
-into build/figures/ (one PNG each and an overview).
+into build/figures/ (one PNG and JSON summary each, and overview.png).
 """
 
 from __future__ import annotations
@@ -131,6 +131,30 @@ def _plot_figure(path: Path, number: int, title: str, signal: str, res):
     plt.close(fig)
 
 
+def _plot_overview(path: Path, rows):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 4, figsize=(16, 6.5))
+    for ax, (number, res) in zip(axes.flat, rows):
+        _, title, signal = FIGURES[number]
+        if signal == "u":
+            ax.plot(res.t, res.u, lw=0.8)
+            ax.set_ylabel("u [V]")
+        else:
+            ax.plot(res.t, 1e3 * res.w_b, lw=0.8)
+            ax.set_ylabel("w_b [mm]")
+        ax.set_title(f"Fig. {number}: {title}", fontsize=9)
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[len(rows):]:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def run(args) -> int:
     cfg = config.load(args.config)
     if cfg.kind != "rack_arm":
@@ -157,6 +181,7 @@ def run(args) -> int:
                 rows.append((number, fres))
                 (stage / f"fig{number:02d}.json").write_text(
                     json.dumps(summary_dict(figure_cfgs[number], fres, None), indent=2) + "\n")
+            _plot_overview(stage / "overview.png", rows)
         for number, fres in rows:
             print(f"Fig. {number:2d}: peak {fres.peak_voltage_V:7.3f} V, base peak "
                   f"{1e3 * np.max(np.abs(fres.w_b)):7.3f} mm, contour {fres.contour['kind']}")
@@ -175,4 +200,8 @@ def _report(res, out):
           f" (|u| >= {res.error_estimate['preactuation_threshold_V']:.2g} V before the task starts)")
     print(f"error estimate: tip re-inversion {res.error_estimate['tip_inversion_max_m']:.2g} m, "
           f"pole-crossing bound {res.error_estimate['pole_crossing_bound_V']:.2g} V")
+    first = res.error_estimate["u_at_first_sample_V"]
+    if abs(first) >= res.error_estimate["preactuation_threshold_V"] > 0:
+        print(f"warning: u = {first:.3g} V at the first sample: the bounded inverse pre-actuates "
+              "before t = 0 and the table misses that part (start the task later)")
     print(f"wrote {out}/inverse.csv, summary.json, inverse.png", file=sys.stdout)
