@@ -154,20 +154,23 @@ def _task_signals(cfg):
     return k, accel
 
 
-def lambda_reference(cfg, lams, t, oversample=8, pad=2.0):
+def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     """Exact y, y', y'' (arrays (len(lams), len(t))) of the points at lams when the tip follows the
     task's bang-bang move under the task's tip force and moment ramps.
 
     y = quasi-static part (static beam shape under the instantaneous tip position and loads) +
     dynamic part IFFT[(H(i w) - H(0)) / (i w)^2 * spectrum of the second derivatives], on a
     periodic grid `pad` seconds longer than the horizon on each side (the two-sided kernel
-    decays with the tip's real zeros, tens of ms). Only the dynamic part's y'' carries Gibbs
-    ripple at the bang-bang switches.
+    decays with the tip's real zeros, tens of ms). With Kelvin-Voigt damping |H(i w)| grows
+    without bound (the damped inverse of a jump in acceleration does not exist), so the
+    dynamic part and y'' carry a Gaussian band limit exp(-(w/w_c)^2), w_c = `bandwidth`
+    (default pi/2 / inverse.sample_period, the same window as beam.inverse_dynamics).
     """
     from .profiles import bang_bang
     EI, rhoA, l = beam_constants(cfg)
     lams = np.atleast_1d(np.asarray(lams, dtype=float))
     k, accel = _task_signals(cfg)
+    wc = 0.5 * np.pi / cfg.inverse.sample_period if bandwidth is None else bandwidth
     dt = (t[1] - t[0]) / oversample
     t_lo = t[0] - pad
     N = int(np.ceil((t[-1] - t[0] + 2 * pad) / dt))
@@ -175,35 +178,43 @@ def lambda_reference(cfg, lams, t, oversample=8, pad=2.0):
     w = 2 * np.pi * np.fft.rfftfreq(N, dt)
     w[0] = 1e-6 * w[1]
     s = 1j * w
-    # spectra (continuous Fourier transforms, time origin at t_lo) of tip'', F'', M''
-    def ft_box_edges(times, weights):
+
+    def edges(times, weights):
+        """Spectrum of a sum of weighted unit impulses (time origin t_lo)."""
         return sum(wt * np.exp(-1j * w * (tt - t_lo)) for tt, wt in zip(times, weights))
+
     t0, T = k.move_start, k.move_duration
-    tip_dd = accel * ft_box_edges((t0, t0 + T / 2, t0 + T), (1, -2, 1)) / (1j * w)
-    F_dd = k.force_amplitude / k.force_rise * ft_box_edges((k.force_onset, k.force_onset + k.force_rise), (1, -1))
-    M_dd = k.moment_amplitude / k.moment_rise * ft_box_edges((k.moment_onset, k.moment_onset + k.moment_rise), (1, -1))
+    # spectra of tip'', F'', M'': bang-bang boxes and the ramps' impulse pairs
+    spectra = np.stack([
+        accel * edges((t0, t0 + T / 2, t0 + T), (1, -2, 1)) / (1j * w),
+        k.force_amplitude / k.force_rise * edges((k.force_onset, k.force_onset + k.force_rise), (1, -1)),
+        k.moment_amplitude / k.moment_rise * edges((k.moment_onset, k.moment_onset + k.moment_rise), (1, -1)),
+    ], axis=-1)                                                        # (S, 3)
+    window = np.exp(-(w / wc) ** 2)
     H = _dynamic_point(s, lams, cfg)                                   # (S, L, 3)
-    H0 = _static_point(lams[:, None], EI, l).T if False else np.stack([_static_point(x, EI, l) for x in lams])
-    K = (H - H0[None]) / (s[:, None, None] ** 2)
-    Y = K[..., 0] * tip_dd[:, None] + K[..., 1] * F_dd[:, None] + K[..., 2] * M_dd[:, None]   # (S, L)
-    # the second derivatives of step-like signals integrate to zero: no DC (and the basis is
-    # degenerate at s = 0, so K there would be rounding noise)
-    Y[0] = 0.0
-    tf = t_lo + dt * np.arange(N)
+    H0 = np.stack([_static_point(x, EI, l) for x in lams])             # (L, 3)
+    # s -> 0 (the basis is degenerate there, so use the limit): the loads' kernels are the static
+    # compliance over EI (1 + c s), so (H - H0)/s^2 ~ -c H0/s, while F'', M'' ~ i w x amplitude:
+    # the DC of the dynamic part is the Kelvin-Voigt creep lag -c (H0_F F + H0_M M).
+    spectra[0] = 0.0
+    dyn = np.einsum("slk,sk->sl", (H - H0[None]) / (s[:, None, None] ** 2), spectra) * window[:, None]
+    dyn[0] = -cfg.beam.kelvin_voigt * (H0[:, 1] * k.force_amplitude + H0[:, 2] * k.moment_amplitude)
+    full_dd = np.einsum("slk,sk->sl", H, spectra) * window[:, None]
     idx = np.rint((t - t_lo) / dt).astype(int)
-    out = []
-    for order in range(3):
-        spec = Y * (s[:, None] ** order)
-        yd = np.fft.irfft(spec / dt, n=N, axis=0)[idx].T               # (L, len(t))
-        out.append(yd)
+
+    def back(spec):
+        return np.fft.irfft(spec / dt, n=N, axis=0)[idx].T             # (L, len(t))
+
     tip = bang_bang(t, t0, T, accel)
-    ramp = lambda on, rise: (np.clip((t - on) / rise, 0, 1), ((t >= on) & (t < on + rise)) / rise, 0 * t)
-    Fr = ramp(k.force_onset, k.force_rise)
-    Mr = ramp(k.moment_onset, k.moment_rise)
+
+    def ramp(on, rise):
+        return np.clip((t - on) / rise, 0, 1), ((t >= on) & (t < on + rise)) / rise
+
+    Fr, Mr = ramp(k.force_onset, k.force_rise), ramp(k.moment_onset, k.moment_rise)
     res = []
-    for order in range(3):
+    for order in range(2):
         qs = (H0[:, 0:1] * tip[order] + H0[:, 1:2] * k.force_amplitude * Fr[order]
               + H0[:, 2:3] * k.moment_amplitude * Mr[order])
-        res.append(qs + out[order])
-    del tf
+        res.append(qs + back(dyn * s[:, None] ** order))
+    res.append(back(full_dd))
     return res[0], res[1], res[2]
