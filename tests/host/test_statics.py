@@ -381,3 +381,17 @@ def test_rack_correction_with_drive_compliance_and_base_output(tmp_path):
     expect = -(2e-5 * F_drive + F * b.length**3 / (3 * EI) + M * b.length**2 / (2 * EI))
     assert dx[-1] == pytest.approx(expect, rel=1e-9)
     assert dx[-1] == pytest.approx(closed_form(cfg, F, M, drive=2e-5), rel=tip_rotation**2)
+
+
+def test_default_solver_on_the_spatial_arm_with_a_prismatic_joint():
+    """A reachable 6-D task (the wrench at other set-points) is recovered to machine precision."""
+    arm = spatial_arm()
+    P = S.weighting_P(5.0, 2.0)
+    w_E = 20 * W_SPATIAL
+    q_goal = Q_SPATIAL + np.array([0.05, -0.02, 0.04, -0.03])
+    w_d = S.base_wrench_eq13(arm, q_goal, w_E)
+    c = S.solve_default(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
+    assert c.V_final < 1e-12 and c.iterations <= 8
+    # 4 joints, rank 4: locally unique, so the goal itself is found
+    assert c.family_dimension == 0
+    assert np.allclose(c.q_final, q_goal, atol=1e-7)
