@@ -227,8 +227,20 @@ def test_frequency_response_matches_the_exact_transfer_functions():
         fe = p.frequency_response(s)
         ex = beam.RackArm.from_config(cfg, input=input).forward_tf(s, fractions=(p.fraction,))
         pairs = [("tip", ex.tip), ("point", ex.w_at[:, 0]), ("root_strain", ex.root_strain)]
+        # loads from the exact displacements: root moment EI (1 + c s) W''(0); the wrist force
+        # F - M_p s^2 W_tip; with voltage input the carriage equation (6) gives the root force
+        sc = modes.scales(cfg)
+        col = np.eye(3)
+        ss = s[:, None]
+        pairs.append(("root_moment", 2 * sc.EI / cfg.beam.thickness * (1 + cfg.beam.kelvin_voigt * ss)
+                      * ex.root_strain))
+        pairs.append(("wrist_force", col[1] - cfg.payload.mass * ss**2 * ex.tip))
         if input == "voltage":
             pairs.append(("base", ex.w_b))
+            d = plant.drive_from_config(cfg)
+            current = (col[0] - d.emf_per_speed * ss * ex.w_b) / (d.resistance + d.inductance * ss)
+            pairs.append(("root_force", (modes.reflected_carriage_mass(cfg) * ss**2 + d.carriage_damping * ss)
+                          * ex.w_b - d.force_per_amp * current))
         for name, exact in pairs:
             err = np.abs(fe[name] - exact) / np.abs(exact)
             assert np.all(err < 1e-2), (input, name, err.max(axis=0))
