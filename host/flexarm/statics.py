@@ -101,19 +101,21 @@ def _rodrigues_coefficients(t2):
     return a, b, c
 
 
+_I3 = np.eye(3)
+
+
 def rotation_flex(dtheta: np.ndarray) -> np.ndarray:
     """R_flex: rotation about the axis of dtheta by |dtheta| (seed sec. 4.1, Rodrigues)."""
-    dtheta = np.asarray(dtheta, dtype=float)
-    a, b, _ = _rodrigues_coefficients(np.sum(dtheta * dtheta, -1))
-    K = skew(dtheta)
-    return np.eye(3) + a[..., None, None] * K + b[..., None, None] * (K @ K)
+    return _rotation_and_jacobian(np.asarray(dtheta, dtype=float))[0]
 
 
-def _left_jacobian(dtheta: np.ndarray) -> np.ndarray:
-    """J with d R_flex(theta) = skew(J dtheta) R_flex(theta) (tangent of the rotation vector)."""
-    _, b, c = _rodrigues_coefficients(np.sum(dtheta * dtheta, -1))
+def _rotation_and_jacobian(dtheta: np.ndarray):
+    """R_flex(theta) and its tangent J, d R_flex = skew(J dtheta) R_flex (left Jacobian of SO(3))."""
+    a, b, c = _rodrigues_coefficients((dtheta * dtheta).sum(-1))
     K = skew(dtheta)
-    return np.eye(3) + b[..., None, None] * K + c[..., None, None] * (K @ K)
+    K2 = K @ K
+    a, b, c = a[..., None, None], b[..., None, None], c[..., None, None]
+    return _I3 + a * K + b * K2, _I3 + b * K + c * K2
 
 
 def rotation_vector(R: np.ndarray) -> np.ndarray:
@@ -265,7 +267,7 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
         jt, rev, c = arm.joints[i], arm.revolute[i], arm.cj[i]
         wk = W[:, i + 1]
         u = wk @ arm.C[i].T                           # eq. 11: (dd, dtheta) of the link end
-        Rf = rotation_flex(u[:, 3:])
+        Rf, Jf = _rotation_and_jacobian(u[:, 3:])
         RB = arm.RM[i] @ Rf                           # Tx(a) Rx(alpha) F_flex
         pB = arm.pM[i] + u[:, :3] @ arm.RM[i].T
         fJ = _mv(RB, wk[:, :3])
@@ -294,7 +296,7 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
             # dR = skew(omega) R, so every product rule is a cross product.
             dw = dW
             du = dw @ arm.C[i].T                      # eq. 11 is linear in w
-            omB = du[..., 3:] @ _T(arm.RM[i] @ _left_jacobian(u[:, 3:]))
+            omB = du[..., 3:] @ _T(arm.RM[i] @ Jf)
             dpB = du[..., :3] @ arm.RM[i].T
             # a x b for a stack a (B, n, 3) and one b (B, 3) per problem is a @ skew(b)
             RBt = _T(RB)
