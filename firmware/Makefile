@@ -103,6 +103,19 @@ $(LINUX_BIN): $(LINUX_SRC) $(LINUX_HDR) $(HOST_TABLES) $(call core_objs,host) $(
 
 $(LINUX_TEST_BIN): $(LINUX_BIN)
 
+# Instructions per control step (fa_on_frame + fa_step, inclusive) on the fixture's N = 2 model.
+BENCH_STEP  := $(BUILD)/host/bench_step
+BENCH_STEPS ?= 3000
+$(BENCH_STEP): $(TEST_DIR)/bench_step.c $(call core_objs,host) $(TEST_HDR)
+	$(CC) $(CSTD) $(CFLAGS) $(CORE_INC) -I$(TEST_DIR) -o $@ $< $(call core_objs,host) -lm
+
+callgrind: $(BENCH_STEP)
+	@valgrind --tool=callgrind --callgrind-out-file=$(BUILD)/host/callgrind.out \
+	    --toggle-collect=fa_step --toggle-collect=fa_on_frame $(BENCH_STEP) $(BENCH_STEPS) 2 \
+	    2> $(BUILD)/host/callgrind.log
+	@ir=$$(sed -n 's/^summary: *\([0-9]*\).*/\1/p' $(BUILD)/host/callgrind.out); \
+	echo "callgrind: steps=$(BENCH_STEPS) modes=2 instructions=$$ir per_step=$$((ir / $(BENCH_STEPS)))"
+
 # --- Cortex-M4 ---
 # Cortex-M4F targets (port/cortex-m4): the core's Unity tests under qemu-system-arm (mps2-an386,
 # semihosting), counted in the closing line of `make test`, and the STM32F4 image with the tables

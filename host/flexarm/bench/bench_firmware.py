@@ -1,0 +1,60 @@
+"""Benchmark of the firmware core on x86-64.
+
+- Instructions per control step: valgrind --tool=callgrind, counting only fa_on_frame (the
+  SENSORS frame) and fa_step (observer, law, drive, COMMAND/STATUS out), on the test table set
+  with N = 2 modes in LOOP mode (`make -C firmware callgrind`). Goal <= 2,000.
+- Steps per second in lockstep with the in-process loopback double (no CAN): the Linux binary
+  `flexarm-linux --loopback --lockstep`, SENSORS + SYNC in, COMMAND + STATUS out per step.
+  Goal >= 100,000.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[3]
+FIRMWARE = ROOT / "firmware"
+BUILD = ROOT / "build" / "firmware"
+LINUX_BIN = BUILD / "flexarm-linux"
+INSTR_GOAL = 2000
+RATE_GOAL = 100_000
+LOCKSTEP_STEPS = 300_000
+
+
+def _make(*targets: str) -> str:
+    out = subprocess.run(["make", "--no-print-directory", "-C", str(FIRMWARE), f"BUILD={BUILD}", *targets],
+                         check=True, capture_output=True, text=True)
+    return out.stdout
+
+
+def _lockstep_rate(tables: str) -> tuple[float, str]:
+    out = subprocess.run([str(LINUX_BIN), "--loopback", "--lockstep", "--mode", "loop", "--tables", tables,
+                          "--steps", str(LOCKSTEP_STEPS)], check=True, capture_output=True, text=True).stdout
+    rate = float(re.search(r"steps_per_s=(\d+)", out).group(1))
+    state = re.search(r"state=(\w+) fault=(\w+)", out).group(0)
+    return rate, state
+
+
+def main() -> int:
+    text = _make("callgrind")
+    m = re.search(r"callgrind: steps=(\d+) modes=(\d+) instructions=(\d+) per_step=(\d+)", text)
+    per_step = int(m.group(4))
+    _make("linux")
+    rows = [("instructions per step (callgrind, N=2)", f"{per_step:d}", f"<= {INSTR_GOAL}",
+             per_step <= INSTR_GOAL)]
+    tables = ["fixture"]
+    probe = subprocess.run([str(LINUX_BIN), "--loopback", "--lockstep", "--tables", "host", "--steps", "1"],
+                           capture_output=True, text=True)
+    if probe.returncode == 0:
+        tables.append("host")
+    for t in tables:
+        rate, state = _lockstep_rate(t)
+        rows.append((f"lockstep steps/s, loopback, {t} tables", f"{rate:,.0f}", f">= {RATE_GOAL:,}",
+                     rate >= RATE_GOAL))
+        rows.append((f"  ... final {state}", "", "", True))
+    print(f"{'what':<44} {'value':>12} {'goal':>10}  ok")
+    for what, value, goal, ok in rows:
+        print(f"{what:<44} {value:>12} {goal:>10}  {'' if not goal else ('yes' if ok else 'MISSED')}")
+    return 0 if all(ok for *_, ok in rows) else 1
