@@ -177,11 +177,14 @@ class Modes:
     `participation` [sqrt(kg)]: int rho A phi dr + M_p phi(l) (+ J_bar phi(0)): the modal force per
     unit base acceleration of the clamped system. The payload inertia J_p does not appear: a
     translation of the base does not rotate the tip.
+    `moment_participation` [m sqrt(kg)]: int rho A r phi dr + M_p l phi(l) + J_p phi'(l), the moment
+    of the mode's inertia about the root; in free vibration EI phi''(0) = omega^2 times it.
     """
 
     beta: np.ndarray
     omega: np.ndarray          # rad/s
     participation: np.ndarray  # sqrt(kg)
+    moment_participation: np.ndarray  # m sqrt(kg)
     scales: BeamScales
     _coef: np.ndarray          # (n, 4) bounded-basis coefficients of phi_bar
 
@@ -216,6 +219,7 @@ class Modes:
 def _modes(beta, s: BeamScales, m0):
     coef = []
     part = []
+    mpart = []
     for b in beta:
         a = _null_vector(b, s.mu, s.j, m0)
         val = _basis(b, _GL_X, 0) @ a
@@ -227,8 +231,11 @@ def _modes(beta, s: BeamScales, m0):
         coef.append(a)
         gamma = (_GL_W @ val + s.mu * tip + (0.0 if m0 is None else m0 * root)) / np.sqrt(mass)
         part.append(gamma * np.sqrt(s.mass))
+        first = (_GL_W @ (_GL_X * val) + s.mu * tip + s.j * slope) / np.sqrt(mass)
+        mpart.append(first * np.sqrt(s.mass) * s.length)
     return Modes(beta=np.asarray(beta), omega=np.asarray(beta) ** 2 / s.T0,
-                 participation=np.array(part), scales=s, _coef=np.array(coef))
+                 participation=np.array(part), moment_participation=np.array(mpart), scales=s,
+                 _coef=np.array(coef))
 
 
 def clamped_free_modes(cfg, n: int) -> Modes:

@@ -140,3 +140,16 @@ def test_participation_factors():
     assert total - partial[-1] < 0.5 * (total - partial[4])
     # flexible modes of the free rack system carry no momentum (orthogonal to the rigid mode)
     assert np.abs(modes.rack_modes(cfg, 6).participation).max() < 1e-9
+
+
+def test_moment_participation_balances_the_root_moment():
+    cfg = variant(payload__mass=0.05, payload__inertia=2e-4)
+    s = modes.scales(cfg)
+    m = modes.clamped_free_modes(cfg, 8)
+    r = np.linspace(0, s.length, 20001)
+    phi = m.phi(r)
+    first = (s.rhoA * np.trapezoid(r * phi, r, axis=1) + cfg.payload.mass * s.length * phi[:, -1]
+             + cfg.payload.inertia * m.dphi([s.length])[:, 0])
+    assert m.moment_participation == pytest.approx(first, rel=1e-6, abs=1e-9)
+    # free vibration: the root bending moment is the moment of the inertia loads about the root
+    assert s.EI * m.ddphi([0.0])[:, 0] == pytest.approx(m.omega**2 * m.moment_participation, rel=1e-8)
