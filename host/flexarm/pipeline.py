@@ -174,12 +174,24 @@ def _jsonable(x):
     return x
 
 
+def _find_inversion(name: str):
+    """flexarm.inversion.NAME, or the same function in its submodule `firmware`."""
+    return _find("flexarm.inversion", name) or _find("flexarm.inversion.firmware", name)
+
+
+def _check_grid(what: str, t, t_loop, dt):
+    t = np.asarray(t, dtype=float)
+    if t.shape != t_loop.shape or np.max(np.abs(t - t_loop)) > 1e-9 * dt:
+        raise codegen.CodegenError(f"{what}: not on the loop grid (0, {dt}, ..., end_time)")
+
+
 def collect(cfg) -> list[Table]:
     """Every table of the firmware for config `cfg`, in SI units."""
     lam = cfg.loop["lambda"]
     dt_inv, dt_loop = cfg.inverse.sample_period, cfg.loop.sample_period
     t_loop = time_grid(cfg.task.end_time, dt_loop)
     tables = []
+    model_table = _model_table(cfg)  # first: it refuses lambda >= lambda0 before the slow parts
 
     volts, w_b, y_inv, src, notes = _inverse_tables(cfg, lam)
     tables.append(Table("u_ff", volts[:, None], ("V",), dt_inv, 0.0, src,
@@ -187,34 +199,51 @@ def collect(cfg) -> list[Table]:
     tables.append(Table("w_b_ref", w_b[:, None], ("m",), dt_inv, 0.0, src,
                         "Base-displacement reference w_b(t) of the same inverse."))
 
-    refs = _find("flexarm.inversion", "firmware_references")
-    if refs is not None:
-        raise NotImplementedError("flexarm.inversion.firmware_references appeared: wire it in")
-    if dt_inv == dt_loop:
-        y, ysrc = y_inv, f"{src} (y, y', y'' at lambda = {lam})"
+    # On a common grid the exact inverse's y at lambda is the reference itself (what
+    # firmware_references returns there too, at the cost of a second inversion); otherwise
+    # firmware_references puts it on the loop grid.
+    refs = _find_inversion("firmware_references")
+    if dt_inv == dt_loop and not src.startswith(STANDIN):
+        y, ysrc, ynotes = y_inv, f"{src} (y, y', y'' at lambda = {lam})", {}
+    elif refs is not None:
+        r = refs(cfg)
+        _check_grid("firmware_references", r["t"], t_loop, dt_loop)
+        y = np.stack([r["y"], r["yd"], r["ydd"]], axis=1)
+        ysrc = f"flexarm.inversion.firmware_references ({r.get('source', '?')})"
+        ynotes = _jsonable({k: r[k] for k in ("rms_difference", "lambda") if k in r})
     else:
         _, _, y = standin_rigid_inverse(cfg, t_loop)
         ysrc = f"{STANDIN}: rigid arm, y = tip move (inverse and loop grids differ)"
+        ynotes = {}
     tables.append(Table("y_ref", y, ("m", "m/s", "m/s^2"), dt_loop, 0.0, ysrc,
-                        "Lambda-output reference y, y', y'' on the loop grid."))
+                        "Lambda-output reference y, y', y'' on the loop grid.", ynotes))
 
     corr = _find("flexarm.statics", "rack_base_correction")
     if corr is not None:
         t_corr, dx_b = corr(cfg)
-        if t_corr.shape != t_loop.shape or np.max(np.abs(t_corr - t_loop)) > 1e-9 * dt_loop:
-            raise codegen.CodegenError("statics.rack_base_correction: not on the loop grid")
+        _check_grid("statics.rack_base_correction", t_corr, t_loop, dt_loop)
         dx_b, csrc = np.asarray(dx_b, dtype=float), "flexarm.statics.rack_base_correction"
     else:
         dx_b, csrc = np.zeros(t_loop.size), f"{STANDIN}: zero correction"
     tables.append(Table("correction", dx_b[:, None], ("m",), dt_loop, 0.0, csrc,
                         "Base set-point correction (Bicchi-Melchiorri), added to y_d in the loop."))
 
-    fw_model = _find("flexarm.inversion", "firmware_model")
+    tables.append(model_table)
+    return tables
+
+
+def _model_table(cfg) -> Table:
+    """The MODEL table; a lambda the model refuses (lambda >= lambda0) is a CodegenError."""
+    fw_model = _find_inversion("firmware_model")
     if fw_model is not None:
-        model, msrc = fw_model(cfg), "flexarm.inversion.firmware_model"
+        refused = _find("flexarm.inversion.firmware", "UnstableZeroDynamics") or ()
+        try:
+            model = fw_model(cfg)
+        except refused as exc:
+            raise codegen.CodegenError(str(exc)) from None
+        msrc = "flexarm.inversion.firmware_model"
     else:
         model = standin_rigid_model(cfg)
         msrc = f"{STANDIN}: rigid one-coordinate model (pipeline.standin_rigid_model)"
-    tables.append(Table("model", codegen.pack_model(model)[:, None], ("SI",), 0.0, 0.0, msrc,
-                        "Constants of the firmware model, gains and observer (fa_model_t)."))
-    return tables
+    return Table("model", codegen.pack_model(model)[:, None], ("SI",), 0.0, 0.0, msrc,
+                 "Constants of the firmware model, gains and observer (fa_model_t).")

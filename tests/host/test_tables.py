@@ -167,10 +167,40 @@ def test_standin_model_is_the_exact_zoh_of_the_rigid_arm(cfg):
 def test_sources_say_stand_in_only_for_stand_ins(tmp_path, small_config):
     """Every table whose producing module exists must come from it, never from a stand-in."""
     cfg_small = config.load(small_config)
-    real = {"u_ff": ("flexarm.beam", "inverse_dynamics"),
-            "correction": ("flexarm.statics", "rack_base_correction"),
-            "model": ("flexarm.inversion", "firmware_model")}
-    for t in pipeline.collect(cfg_small):
-        if t.name in real:
-            exists = pipeline._find(*real[t.name]) is not None
-            assert exists == (not t.source.startswith("stand-in")), t.name
+    real = {"u_ff": pipeline._find("flexarm.beam", "inverse_dynamics"),
+            "w_b_ref": pipeline._find("flexarm.beam", "inverse_dynamics"),
+            "y_ref": pipeline._find("flexarm.beam", "inverse_dynamics"),
+            "correction": pipeline._find("flexarm.statics", "rack_base_correction"),
+            "model": pipeline._find_inversion("firmware_model")}
+    tables = pipeline.collect(cfg_small)
+    assert sorted(t.name for t in tables) == sorted(real)
+    for t in tables:
+        assert (real[t.name] is not None) == (not t.source.startswith("stand-in")), t.name
+
+
+def test_lambda_above_lambda0_exits_2_and_writes_nothing(tmp_path, small_config, capsys):
+    if pipeline._find_inversion("firmware_model") is None:
+        pytest.skip("flexarm.inversion.firmware_model is not there: the stand-in has no lambda0")
+    cfg_text = small_config.read_text().replace('lambda = 0.3', 'lambda = 0.95')
+    assert "lambda = 0.95" in cfg_text
+    bad = tmp_path / "unstable.toml"
+    bad.write_text(cfg_text)
+    out = tmp_path / "out"
+    assert cli.main(["tables", str(bad), "--out", str(out)]) == 2
+    assert "lambda0" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_y_ref_is_what_firmware_references_gives(small_config):
+    """Two sources of the lambda-output reference agree: the exact inverse's y at lambda (the
+    table, on the common grid) and inversion.firmware_references (its own call)."""
+    refs = pipeline._find_inversion("firmware_references")
+    if refs is None:
+        pytest.skip("flexarm.inversion.firmware_references is not there yet")
+    cfg_small = config.load(small_config)
+    table = {t.name: t for t in pipeline.collect(cfg_small)}["y_ref"]
+    r = refs(cfg_small)
+    theirs = np.stack([r["y"], r["yd"], r["ydd"]], axis=1)
+    assert table.data.shape == theirs.shape
+    scale = np.max(np.abs(theirs), axis=0)
+    assert np.all(np.max(np.abs(table.data - theirs), axis=0) <= 1e-12 * scale)
