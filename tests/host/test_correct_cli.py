@@ -107,3 +107,14 @@ def test_entry_point_runs_as_a_process():
                         "--json"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["tip_pose_final"][0][3] == pytest.approx(5.0, abs=5e-5)
+
+
+def test_schedule_table(capsys):
+    code, out, err = run(capsys, CONFIGS / "bicchi_5dof.toml", "--schedule", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    q = np.array(d["q_corrected"])
+    assert q.shape == (len(d["t_s"]), 5) and np.allclose(q[0], 0.0)
+    assert max(d["V"]) < 1e-6
+    code, out, err = run(capsys, CONFIGS / "bicchi_3dof.toml", "--schedule")
+    assert code == 2 and "no [schedule]" in err

@@ -28,6 +28,8 @@ def add_parser(sub):
                    help="evaluate the model at these set-points (deg; m for prismatic joints), no solve; "
                         "write --at-deg=-1,2,3 when the first value is negative")
     p.add_argument("--method", choices=("default", "seed"), help="override [solver] method")
+    p.add_argument("--schedule", action="store_true",
+                   help="dh_arm: corrected set-points at every sample of [schedule] / [[waypoint]]")
     p.set_defaults(run=run)
     return p
 
@@ -127,14 +129,40 @@ def run_rack(cfg, args) -> int:
     return 0
 
 
+def run_schedule(cfg, args) -> int:
+    if "schedule" not in cfg:
+        raise UserError(f"--schedule: {cfg.path} has no [schedule] section", EXIT_USAGE)
+    if args.at_deg is not None or args.method == "seed":
+        raise UserError("--schedule uses the default method and no --at-deg", EXIT_USAGE)
+    try:
+        sc = statics.dh_joint_corrections(cfg)
+    except statics.StuckError as exc:
+        raise UserError(f"correct: {exc}", EXIT_STUCK) from None
+    arm = statics.Arm.from_config(cfg)
+    dq = sc.q_corrected - sc.q_nominal
+    if args.json:
+        print(json.dumps({"config": str(cfg.path), "config_hash": cfg.hash, "t_s": sc.t.tolist(),
+                          "joint_units": list(sc.units), "q_nominal": sc.q_nominal.tolist(),
+                          "q_corrected": sc.q_corrected.tolist(), "V": sc.V.tolist(),
+                          "iterations": sc.iterations.tolist()}))
+    else:
+        k = int(np.argmax(np.abs(dq).max(axis=1)))
+        print(f"{cfg.path}: {sc.t.size} samples from {sc.t[0]:g} to {sc.t[-1]:g} s, "
+              f"at most {int(sc.iterations.max())} iterations, max V {sc.V.max():.2e}")
+        print(f"  largest correction at t = {sc.t[k]:g} s (deg / m): {_fmt(_deg(arm, dq[k]))}")
+    return 0
+
+
 def run(args) -> int:
     cfg = config.load(args.config)
     if cfg.kind == "rack_arm":
-        if args.at_deg is not None or args.method is not None:
-            raise UserError("--at-deg and --method apply to dh_arm configs only", EXIT_USAGE)
+        if args.at_deg is not None or args.method is not None or args.schedule:
+            raise UserError("--at-deg, --method and --schedule apply to dh_arm configs only", EXIT_USAGE)
         return run_rack(cfg, args)
     if cfg.kind != "dh_arm":
         raise UserError(f"correct: needs a dh_arm or rack_arm config, got kind {cfg.kind!r}", EXIT_USAGE)
+    if args.schedule:
+        return run_schedule(cfg, args)
     arm = statics.Arm.from_config(cfg)
     P = statics.weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
     w_E, w_d = np.array(cfg.load.wrench), np.array(cfg.task.wrench)
