@@ -2,8 +2,9 @@
 the default solver (one at a time, and batched as for a schedule table), and the iterations of
 the default and the seed solver side by side on both seed examples.
 
-A correction is a full solve from the encoder set-points to V < tolerance. The loads are the
-seed's, scaled by a random factor in [0.2, 1] per problem so no two problems are the same.
+A correction is a full solve from the encoder set-points to V < tolerance (without the report
+that `flexarm correct` adds). The loads are the seed's, scaled by a random factor in [0.2, 1]
+per problem so no two problems are the same.
 Goal: >= 500 corrections/s on one core (met by the batched solver; reported for both).
 """
 
@@ -29,8 +30,11 @@ def _problems(cfg, count, seed=7):
 def rate_single(cfg, arm, P, kw, min_time=1.5):
     W_E, W_d = _problems(cfg, 100000)
     n, t0 = 0, time.perf_counter()
+    q0 = np.zeros((1, arm.n))
     while time.perf_counter() - t0 < min_time:
-        statics.solve_default(arm, np.zeros(arm.n), W_E[n], W_d[n], P, **kw)
+        status = statics.solve_default_batch(arm, q0, W_E[n], W_d[n], P, **kw)[-1]
+        if status[0] != statics.OK:
+            raise RuntimeError("single solve failed")
         n += 1
     return n / (time.perf_counter() - t0)
 
