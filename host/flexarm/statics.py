@@ -45,14 +45,21 @@ class StuckError(RuntimeError):
 # ---------------------------------------------------------------------------------------------
 # Small rigid-body helpers; all work on stacks (..., 3) / (..., 3, 3).
 
+def _skew_basis() -> np.ndarray:
+    L = np.zeros((3, 3, 3))
+    L[0, 1, 2], L[0, 2, 1] = -1.0, 1.0
+    L[1, 0, 2], L[1, 2, 0] = 1.0, -1.0
+    L[2, 0, 1], L[2, 1, 0] = -1.0, 1.0
+    return L.reshape(3, 9)
+
+
+_SKEW = _skew_basis()      # skew(v) = (v @ _SKEW).reshape(3, 3): one product instead of six stores
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix: skew(v) @ x == v x x."""
     v = np.asarray(v, dtype=float)
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
+    return (v @ _SKEW).reshape(v.shape[:-1] + (3, 3))
 
 
 def _ez_cross(v):
@@ -72,11 +79,14 @@ def _T(R):
     return np.swapaxes(R, -1, -2)
 
 
+_RZ_C = np.diag([1.0, 1.0, 0.0])
+_RZ_S = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+_RZ_1 = np.diag([0.0, 0.0, 1.0])
+
+
 def rot_z(angle) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    R = np.zeros(np.shape(c) + (3, 3))
-    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1], R[..., 2, 2] = c, -s, s, c, 1.0
-    return R
+    a = np.asarray(angle, dtype=float)[..., None, None]
+    return np.cos(a) * _RZ_C + np.sin(a) * _RZ_S + _RZ_1
 
 
 def rot_x(angle) -> np.ndarray:
