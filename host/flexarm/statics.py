@@ -417,13 +417,16 @@ def _choice_text(secondary: str, length_scale: float) -> str:
 
 
 def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_iterations=20,
-                        length_scale=1.0, secondary="none", Q_ref=None, q_tolerance=1e-10):
+                        length_scale=1.0, secondary="none", Q_ref=None, q_tolerance=1e-10,
+                        max_step=0.5):
     """Gauss-Newton on V for a stack of B problems with the analytic G.
 
     A step solves P^(1/2) G dq = P^(1/2) e in least squares with the smallest |dq| (joint units:
     rad, prismatic joints in `length_scale` m), so redundant arms and planar tasks (rank G < 6)
-    are handled; steps that do not lower V are halved. With secondary = "none" the answer is
-    where these steps from Q0 end (quadratic convergence). With secondary = "nearest", once
+    are handled; a step is shortened to at most `max_step` (rad, or length_scale units) per joint,
+    and steps that do not lower V are halved. With secondary = "none" the answer is where these
+    steps from Q0 end (quadratic convergence where G keeps its rank, linear near a workspace
+    boundary such as the seed's stretched arms). With secondary = "nearest", once
     V < tolerance the iteration moves along the null space of G toward Q_ref (default Q0) and
     restores V < tolerance with Gauss-Newton again, until the null-space part of (q_ref - q) is
     below `q_tolerance`: the result is the solution nearest to Q_ref (first-order optimality of
@@ -445,7 +448,7 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
     iterations = np.zeros(B, dtype=int)
     status = np.full(B, OK)
     done = np.zeros(B, dtype=bool)
-    for _ in range(max_iterations + 1):
+    for k in range(max_iterations + 1):
         act = np.nonzero(~done & (status == OK))[0]
         if act.size == 0:
             break
@@ -466,7 +469,7 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
         act, Uu, s, Vt, keep = act[~fin], Uu[~fin], s[~fin], Vt[~fin], keep[~fin]
         if act.size == 0:
             break
-        if _ == max_iterations:
+        if k == max_iterations:
             status[act] = NOT_CONVERGED
             break
         # restoration (Gauss-Newton) where V >= tolerance, null-space moves elsewhere
@@ -479,6 +482,8 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
             dx[feasible] = Nr[feasible]
         sel = ~null
         act, dx, rest = act[sel], dx[sel], rest[sel]
+        big = np.abs(dx).max(axis=-1, initial=0.0)
+        dx *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))[:, None]
         step = np.ones(act.size)
         todo = np.arange(act.size)
         while todo.size:
