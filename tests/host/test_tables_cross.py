@@ -58,3 +58,12 @@ def test_vector_table_and_budget(image):
     assert in_sector == list(range(start, start + len(sector)))
     assert bytes(mem[a] for a in in_sector) == sector
     assert min(mem) == 0x08000000 and max(mem) < TABLES_ADDR + len(sector)
+
+
+def test_budget_check_fails_an_image_over_budget(image):
+    """The same image against a 64 KiB flash budget: make cross must refuse it."""
+    m4, _ = image
+    proc = subprocess.run(["make", "--no-print-directory", "-s", "-C", str(ROOT / "firmware"),
+                           "cross", f"BUILD={m4.parent}", "M4_FLASH_MAX=65536"],
+                          capture_output=True, text=True)
+    assert proc.returncode != 0 and "over budget" in proc.stdout
