@@ -28,7 +28,16 @@ Two drives of the base (`input`):
 
 Both are linear time-invariant, discretised exactly with a zero-order hold on the inputs
 (matrix exponential of the augmented matrix [[A, B], [0, 0]]), composed over `substeps` sub-steps
-per control step.
+per control step. The state is modal: coordinates of the undamped FE modes (M-orthonormal), the
+position part scaled by max(omega_k, 1). There c K is diagonal and the top modes' huge
+Kelvin-Voigt decay rates stay out of the slow motion; in nodal coordinates the exponential lost
+the rigid-body motion for stiff beams or many elements. Up to 100 elements results agree with
+20 elements to ~1e-6 (tip) and ~2e-6 (root strain); beyond that double precision gives out.
+
+The root strain is the elastic part of the root moment, split off with the accelerations the
+beam would have without its Kelvin-Voigt force. It is exact in the modal sense but leaves out
+c times the rate of the inputs: against the exact model it is within 7e-5 except near its
+antiresonance between the second and third mode (2e-3 relative there, where it is small).
 
 Outputs (SI), at a sample instant and for the input held from it:
 tip (absolute W_b + W(l)), tip_slope, base, base_velocity, tip_velocity, tip_acceleration,
