@@ -32,7 +32,7 @@ per control step. The state is modal: coordinates of the undamped FE modes (M-or
 position part scaled by max(omega_k, 1). There c K is diagonal and the top modes' huge
 Kelvin-Voigt decay rates stay out of the slow motion; in nodal coordinates the exponential lost
 the rigid-body motion for stiff beams or many elements. Up to 100 elements results agree with
-20 elements to ~1e-6 (tip) and ~2e-6 (root strain); beyond that double precision gives out.
+20 elements to ~3e-7 (tip) and ~6e-6 (root strain); beyond that double precision gives out.
 
 The root strain is the elastic part of the root moment, split off with the accelerations the
 beam would have without its Kelvin-Voigt force. It is exact in the modal sense but leaves out
