@@ -41,9 +41,14 @@ int fa_loopback_recv(void *user, fa_frame_t *frame)
     return pop(&((fa_loopback_t *)user)->to_fw, frame);
 }
 
-static long round_to_long(float v)
+/* Nearest code of a signed signal of `bits` bits; beyond its range the invalid code (the most
+ * negative one), as a real sensor interface reports over-range. */
+static long code(float v, unsigned bits)
 {
-    return (long)(v < 0.0f ? v - 0.5f : v + 0.5f);
+    long max = (1L << (bits - 1u)) - 1L;
+    float r = v < 0.0f ? v - 0.5f : v + 0.5f;
+    if (!(r > (float)-max - 1.0f && r < (float)max + 1.0f)) return -max - 1L;
+    return (long)r;
 }
 
 static void send_request(fa_loopback_t *lb, uint8_t request)
@@ -69,8 +74,8 @@ static void send_sensors(fa_loopback_t *lb)
     float strain = 0.0f;
     for (uint32_t i = 0; i < ns; ++i) strain += m->C[FA_MODEL_MAX_STATE + i] * lb->x[i];
     memset(&f, 0, sizeof f);
-    s.encoder_counts = (int32_t)round_to_long(lb->x[0] / m->encoder_m_per_count);
-    s.root_strain_raw = (int16_t)round_to_long(strain / m->strain_per_unit);
+    s.encoder_counts = (int32_t)code(lb->x[0] / m->encoder_m_per_count, 18u);
+    s.root_strain_raw = (int16_t)code(strain / m->strain_per_unit, 14u);
     s.tip_force = 0;
     s.tip_moment = 0;
     s.sensor_seq = ++lb->sensor_seq;
