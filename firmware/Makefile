@@ -208,3 +208,7 @@ $(M4_TEST_ELF): $(M4_CODEC_O)
 $(M4_CODEC_O): $(CODEC_C) $(CODEC_H)
 	@mkdir -p $(dir $@)
 	$(M4_CC) $(M4_CFLAGS) -c -o $@ $<
+
+# test_tables_loop #includes the committed tables (tables/*.c): rebuild it when they change.
+$(foreach v,$(VARIANTS),$(BUILD)/$(v)/tests/test_tables_loop) $(M4_BUILD)/tests/test_tables_loop.elf: \
+    $(HOST_TABLES) $(wildcard $(ROOT)/tables/*.h)
