@@ -134,7 +134,7 @@ TABLES_SRC   := $(wildcard $(TABLES_DIR)/*.c)
 M4_CORE_OBJ  := $(patsubst core/%.c,$(M4_BUILD)/core/%.o,$(CORE_SRC))
 M4_TEST_OBJ  := $(M4_BUILD)/qemu/unity.o $(M4_BUILD)/qemu/startup.o $(M4_BUILD)/qemu/qemu.o
 M4_TEST_ELF  := $(patsubst $(TEST_DIR)/%.c,$(M4_BUILD)/tests/%.elf,$(TEST_SRC))
-M4_TEST_RUNS  = $(foreach e,$(M4_TEST_ELF),'sh $(M4_PORT)/qemu-run $(e)')
+M4_TEST_RUNS  = $(foreach e,$(M4_TEST_ELF),'sh $(M4_PORT)/qemu-run $(e)') $(M4_SMOKE_RUN)
 
 .PHONY: test-m4 m4-test-bins
 test: m4-test-bins
@@ -194,7 +194,26 @@ $(M4_BUILD)/tables/%.o: $(TABLES_DIR)/%.c $(wildcard $(TABLES_DIR)/*.h) core/fa_
                         | $(M4_BUILD)/tables
 	$(M4_CC) $(M4_CFLAGS) -I$(TABLES_DIR) -c -o $@ $<
 
-$(M4_BUILD)/core $(M4_BUILD)/qemu $(M4_BUILD)/tests $(M4_BUILD)/app $(M4_BUILD)/tables:
+# Smoke build of the image itself (main.c with -DFA_M4_SMOKE_STEPS, smoke.c's Unity checks over
+# semihosting), run on QEMU's netduinoplus2 (STM32F405) as part of `make test`.
+M4_SMOKE_ELF := $(M4_BUILD)/flexarm-m4-smoke.elf
+M4_SMOKE_OBJ := $(M4_BUILD)/smoke/main.o $(M4_BUILD)/smoke/smoke.o $(M4_BUILD)/app/bxcan.o
+M4_SMOKE_RUN := 'env QEMU_MACHINE=netduinoplus2 sh $(M4_PORT)/qemu-run $(M4_SMOKE_ELF)'
+m4-test-bins: $(M4_SMOKE_ELF)
+
+$(M4_SMOKE_ELF): $(M4_SMOKE_OBJ) $(M4_TEST_OBJ) $(M4_CORE_OBJ) $(M4_BUILD)/gen/flexarm.o \
+                 $(M4_TABLE_OBJ) $(M4_PORT)/stm32f4.ld $(M4_PORT)/sections.ld
+	$(M4_CC) $(M4_LDFLAGS) --specs=rdimon.specs -T$(M4_PORT)/stm32f4.ld -o $@ $(M4_SMOKE_OBJ) \
+	    $(M4_TEST_OBJ) $(M4_CORE_OBJ) $(M4_TABLE_OBJ) -lm
+$(M4_BUILD)/smoke/main.o: $(M4_PORT)/main.c $(wildcard $(M4_PORT)/*.h) $(wildcard core/*.h) \
+                          $(CODEC_H) | $(M4_BUILD)/smoke
+	$(M4_CC) $(M4_CFLAGS) -DFA_M4_SMOKE_STEPS=200 -c -o $@ $<
+$(M4_BUILD)/smoke/smoke.o: $(M4_PORT)/smoke.c $(wildcard $(M4_PORT)/*.h) $(wildcard core/*.h) \
+                           $(CODEC_H) | $(M4_BUILD)/smoke
+	$(M4_CC) $(M4_CFLAGS) -I$(UNITY_DIR) -c -o $@ $<
+
+$(M4_BUILD)/core $(M4_BUILD)/qemu $(M4_BUILD)/tests $(M4_BUILD)/app $(M4_BUILD)/tables \
+$(M4_BUILD)/smoke:
 	mkdir -p $@
 # --- end Cortex-M4 ---
 

@@ -13,6 +13,7 @@
 #include "bxcan.h"
 #include "controller.h"
 #include "flexarm.h" /* generated CAN codec: frame ids */
+#include "image.h"
 #include "stm32f4.h"
 
 #ifndef FA_HSE_HZ
@@ -138,16 +139,26 @@ static int port_recv(void *user, fa_frame_t *f)
 int main(void)
 {
     static const fa_port_t port = {NULL, port_send, port_recv, now_us};
+    fa_m4_status_t status = {0, 0u, 0u, 0u, 0u, 0u};
     clock_init();
-    (void)can_init(); /* a CAN that does not start shows as missing sensors: the core faults */
+    status.can_rc = can_init(); /* a CAN that does not start shows as missing sensors */
     fa_init(&ctrl, &port, fa_tables, FA_TABLE_COUNT, 0);
     systick_init(ctrl.period_us != 0u ? ctrl.period_us : 1000u);
+    status.core_hz = core_hz;
+    status.apb1_hz = apb1_hz;
     uint32_t done = ticks;
     for (;;) {
         while (ticks == done) __asm volatile("wfi");
-        done++;
+        done = ticks; /* after an overrun, skip the missed releases (the core counts misses) */
         (void)fa_poll(&ctrl, BXCAN_RING);
         fa_step(&ctrl, (uint64_t)done * tick_us);
-        if (ticks - done > 1u) done = ticks - 1u; /* overrun: drop missed releases, core counts them */
+        status.steps++;
+#ifdef FA_M4_SMOKE_STEPS
+        if (status.steps == FA_M4_SMOKE_STEPS) {
+            status.ticks = ticks;
+            status.now_us = now_us(NULL);
+            fa_m4_smoke(&ctrl, &status);
+        }
+#endif
     }
 }

@@ -1,0 +1,22 @@
+/* The STM32F4 image's main loop and its smoke-test hook. */
+#ifndef FLEXARM_M4_IMAGE_H
+#define FLEXARM_M4_IMAGE_H
+
+#include <stdint.h>
+
+#include "controller.h"
+
+/* What main knows about the hardware it brought up. */
+typedef struct {
+    int can_rc;               /* bxcan_init: 0 or its negative code */
+    uint32_t core_hz, apb1_hz;
+    uint32_t steps;           /* control steps run */
+    uint32_t ticks;           /* SysTick periods elapsed */
+    uint64_t now_us;          /* the port clock at the report */
+} fa_m4_status_t;
+
+/* Smoke build only (-DFA_M4_SMOKE_STEPS=N, smoke.c): called once after N steps, does not
+ * return (reports under semihosting and exits QEMU). */
+void fa_m4_smoke(const fa_ctrl_t *c, const fa_m4_status_t *s);
+
+#endif
