@@ -141,9 +141,10 @@ def test_reference_agrees_with_beam_inverse_dynamics(cfg, refs):
     """Two independent exact inverses: our FFT on the imaginary axis and beam's Bromwich line."""
     beam_refs = fw.firmware_references(cfg)
     assert beam_refs["source"] == "beam.inverse_dynamics"
-    assert np.max(np.abs(refs["y"] - beam_refs["y"])) < 1e-5 * cfg.task.stroke * 10
-    assert np.sqrt(np.mean((refs["yd"] - beam_refs["yd"]) ** 2)) < 1e-3
-    assert np.sqrt(np.mean((refs["ydd"] - beam_refs["ydd"]) ** 2)) < 0.05 * np.max(np.abs(beam_refs["ydd"]))
+    assert np.max(np.abs(refs["y"] - beam_refs["y"])) < 1e-5 * cfg.task.stroke
+    for key in ("yd", "ydd"):
+        rms = np.sqrt(np.mean((refs[key] - beam_refs[key]) ** 2))
+        assert rms < 1e-3 * np.max(np.abs(beam_refs[key])), key
 
 
 def test_reference_ends_on_the_static_shape_and_pre_actuates(cfg, refs):

@@ -52,9 +52,10 @@ def fe_clamped_free(cfg, elements=60):
 
 @pytest.mark.parametrize("payload", [dict(mass=0.0, inertia=0.0), dict(mass=0.05, inertia=1e-5),
                                      dict(mass=0.2, inertia=1e-3)])
-def test_modes_are_orthogonal_and_match_finite_elements(payload):
+@pytest.mark.parametrize("source", ["shared", "private"])
+def test_modes_are_orthogonal_and_match_finite_elements(payload, source):
     c = _cfg(**payload)
-    arm = rack.rack_arm(c, 4)
+    arm = rack.rack_arm(c, 4, modes_source=source)
     md = arm.modes
     # orthogonality holds only with the right tip conditions (signs of the payload terms)
     assert md.mass_matrix() == pytest.approx(np.eye(4), abs=1e-10)
@@ -138,3 +139,12 @@ def test_exact_beam_has_a_real_zero_at_every_lambda_that_truncation_hides(cfg, b
             assert exact.point_zeros(c, lam, "real", beta_max=40.0).size >= 1
         # the 2-mode model at lambda = 0.3 (< its lambda0) has no real zero
         assert rack.zero_dynamics_stable(rack.rack_arm(c, 2), 0.3)
+
+
+@pytest.mark.parametrize("payload", [dict(mass=0.0, inertia=0.0), dict(mass=0.05, inertia=1e-5)])
+def test_flexarm_modes_and_our_own_frequency_equation_give_the_same_model(payload):
+    c = _cfg(**payload)
+    shared, private = rack.rack_arm(c, 6), rack.rack_arm(c, 6, modes_source="private")
+    for name in ("M", "K", "D", "Gw", "cy", "strain"):
+        a, b = getattr(shared, name), getattr(private, name)
+        assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b)), name

@@ -33,6 +33,8 @@ def add_parser(sub):
                    help="open-loop generator of model 1: full order (eq. 2-3) or reduced order (eq. 5)")
     p.add_argument("--method", choices=("rk2", "reference"), default="rk2",
                    help="model 1 integrator: the seed's RK2 or a DOP853 reference")
+    p.add_argument("--reference", choices=("beam", "fft"), default="beam",
+                   help="rack_arm: exact reference from beam.inverse_dynamics (default) or our FFT solution")
     p.add_argument("--out", default="build/simulate", help="output directory (default build/simulate)")
     p.set_defaults(run=run)
     return p
@@ -87,7 +89,7 @@ def _rack(cfg, args, stage):
         fw.check_lambda(cfg)
     except fw.UnstableZeroDynamics as exc:
         raise UserError(str(exc)) from None
-    refs = fw.firmware_references(cfg)
+    refs = fw.firmware_references(cfg, source=args.reference)
     if args.loop == "closed":
         res = fw.closed_loop_check(cfg, refs=refs)
     else:

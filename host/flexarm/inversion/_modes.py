@@ -61,14 +61,24 @@ def shape(beta, coef, xi, k=0):
     return _basis(beta, xi, k) @ coef * beta**k
 
 
+_GAUSS = {}
+
+
+def gauss(n=240):
+    """Gauss-Legendre nodes and weights on [0, 1] (cached: computing them costs an eigensolve)."""
+    if n not in _GAUSS:
+        x, w = np.polynomial.legendre.leggauss(n)
+        _GAUSS[n] = (0.5 * (x + 1), 0.5 * w)
+    return _GAUSS[n]
+
+
 class Modes:
     """First n modes, normalised to modal mass rho A l and phi(1) > 0 (or phi'(1) when phi(1) = 0)."""
 
-    def __init__(self, n, mu, j, quad=400):
+    def __init__(self, n, mu, j, quad=240):
         self.mu, self.j = mu, j
         self.beta = betas(n, mu, j)
-        xg, wg = np.polynomial.legendre.leggauss(quad)
-        self._xg, self._wg = 0.5 * (xg + 1), 0.5 * wg
+        self._xg, self._wg = gauss(quad)
         coefs = []
         for b in self.beta:
             c = shape_coefficients(b, mu, j)

@@ -163,14 +163,19 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     periodic grid `pad` seconds longer than the horizon on each side (the two-sided kernel
     decays with the tip's real zeros, tens of ms). With Kelvin-Voigt damping |H(i w)| grows
     without bound (the damped inverse of a jump in acceleration does not exist), so the
-    dynamic part and y'' carry a Gaussian band limit exp(-(w/w_c)^2), w_c = `bandwidth`
-    (default pi/2 / inverse.sample_period, the same window as beam.inverse_dynamics).
+    whole solution carries a Gaussian band limit exp(-(w/w_c)^2), w_c = `bandwidth` (rad/s;
+    default 2 pi inverse.bandwidth, the window of beam.inverse_dynamics; pi/2 / inverse.sample_period
+    if the config has none). The quasi-static part gets it as the equivalent Gaussian smoothing
+    in time (standard deviation sqrt 2 / w_c).
     """
     from .profiles import bang_bang
     EI, rhoA, l = beam_constants(cfg)
     lams = np.atleast_1d(np.asarray(lams, dtype=float))
     k, accel = _task_signals(cfg)
-    wc = 0.5 * np.pi / cfg.inverse.sample_period if bandwidth is None else bandwidth
+    if bandwidth is None:
+        bw_hz = cfg.inverse["bandwidth"] if "bandwidth" in cfg.inverse else None
+        bandwidth = 2 * np.pi * bw_hz if bw_hz else 0.5 * np.pi / cfg.inverse.sample_period
+    wc = bandwidth
     dt = (t[1] - t[0]) / oversample
     t_lo = t[0] - pad
     N = int(np.ceil((t[-1] - t[0] + 2 * pad) / dt))
@@ -215,6 +220,17 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     for order in range(2):
         qs = (H0[:, 0:1] * tip[order] + H0[:, 1:2] * k.force_amplitude * Fr[order]
               + H0[:, 2:3] * k.moment_amplitude * Mr[order])
-        res.append(qs + back(dyn * s[:, None] ** order))
+        res.append(_gaussian_smooth(qs, t[1] - t[0], np.sqrt(2) / wc) + back(dyn * s[:, None] ** order))
     res.append(back(full_dd))
     return res[0], res[1], res[2]
+
+
+def _gaussian_smooth(x, dt, sigma):
+    """Convolve each row of x (sampled at dt, constant beyond its ends) with a unit Gaussian."""
+    half = int(np.ceil(6 * sigma / dt))
+    if half < 1:
+        return x
+    g = np.exp(-0.5 * (np.arange(-half, half + 1) * dt / sigma) ** 2)
+    g /= g.sum()
+    padded = np.concatenate([np.repeat(x[:, :1], half, axis=1), x, np.repeat(x[:, -1:], half, axis=1)], axis=1)
+    return np.stack([np.convolve(row, g, mode="valid") for row in padded])

@@ -32,17 +32,56 @@ def beam_constants(cfg):
     return b.youngs_modulus * b.width * b.thickness**3 / 12, b.density * b.width * b.thickness, b.length
 
 
+class SharedModes:
+    """flexarm.modes' clamped-free modes in this module's convention: xi = r/l, xi-derivatives,
+    modal mass rho A l (phi_here = phi_modes * sqrt(rho A l)), tip value positive."""
+
+    def __init__(self, m, rhoA, l, mu, j):
+        self._m, self._scale, self._l = m, np.sqrt(rhoA * l), l
+        self.mu, self.j = mu, j
+        self.beta = np.asarray(m.beta)
+        self._xg, self._wg = _modes.gauss()
+        tip = m.phi(np.array([l]))[:, 0]
+        self._sign = np.where(tip >= 0, 1.0, -1.0)
+
+    def phi(self, xi, k=0):
+        fn = (self._m.phi, self._m.dphi, self._m.ddphi, self._m.dddphi)[k]
+        xi = np.asarray(xi, dtype=float)
+        vals = fn(np.atleast_1d(xi) * self._l) * (self._scale * self._l**k) * self._sign[:, None]
+        return vals.T.reshape(xi.shape + (self.beta.size,))
+
+    def integral(self):
+        return self._wg @ self.phi(self._xg)
+
+    def mass_matrix(self):
+        P, t, d = self.phi(self._xg), self.phi(1.0), self.phi(1.0, 1)
+        return (P.T * self._wg) @ P + self.mu * np.outer(t, t) + self.j * np.outer(d, d)
+
+    def stiffness_matrix(self):
+        P2 = self.phi(self._xg, 2)
+        return (P2.T * self._wg) @ P2
+
+
 @lru_cache(maxsize=32)
-def _modes_cached(n, mu, j):
-    return _modes.Modes(n, mu, j)
+def _modes_cached(n, mu, j, source, rhoA, l, key):
+    if source == "private":
+        return _modes.Modes(n, mu, j)
+    from .. import modes
+    return SharedModes(modes.clamped_free_modes(_CFG_BY_KEY[key], n), rhoA, l, mu, j)
 
 
-def clamped_free_modes(cfg, n):
-    """The first n exact modes of the config's beam with its payload (flexarm.modes when present)."""
+_CFG_BY_KEY = {}
+
+
+def clamped_free_modes(cfg, n, source="shared"):
+    """The first n exact modes of the config's beam with its payload: flexarm.modes ("shared"),
+    or this package's own solution of the frequency equation ("private", the cross-check)."""
     EI, rhoA, l = beam_constants(cfg)
     mu = cfg.payload.mass / (rhoA * l)
     j = cfg.payload.inertia / (rhoA * l**3)
-    return _modes_cached(int(n), float(mu), float(j))
+    key = cfg.hash
+    _CFG_BY_KEY[key] = cfg
+    return _modes_cached(int(n), float(mu), float(j), source, float(rhoA), float(l), key)
 
 
 @dataclass(frozen=True)
@@ -104,12 +143,12 @@ class RackArm:
         return A, B, E
 
 
-def rack_arm(cfg, n_modes=None, lam=None):
+def rack_arm(cfg, n_modes=None, lam=None, modes_source="shared"):
     """Model 2 from a rack_arm config (n_modes defaults to loop.modes, lam to loop.lambda)."""
     N = int(cfg.loop.modes if n_modes is None else n_modes)
     lam = float(cfg.loop["lambda"] if lam is None else lam)
     EI, rhoA, l = beam_constants(cfg)
-    md = clamped_free_modes(cfg, N)
+    md = clamped_free_modes(cfg, N, modes_source)
     c, m, p = cfg.carriage, cfg.motor, cfg.payload
     mx = c.mass + m.rotor_inertia / c.pinion_radius**2 + m.shaft_inertia / m.shaft_radius**2 + rhoA * l + p.mass
     dx = c.rack_damping + m.rotor_friction / c.pinion_radius**2 + m.shaft_friction / m.shaft_radius**2
