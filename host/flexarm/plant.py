@@ -34,16 +34,15 @@ Kelvin-Voigt decay rates stay out of the slow motion; in nodal coordinates the e
 the rigid-body motion for stiff beams or many elements. Up to 100 elements results agree with
 20 elements to ~3e-7 (tip) and ~6e-6 (root strain); beyond that double precision gives out.
 
-The root strain is the elastic part of the root moment, split off with the accelerations the
-beam would have without its Kelvin-Voigt force. It is exact in the modal sense but leaves out
-c times the rate of the inputs: against the exact model it is within 7e-5 except near its
-antiresonance between the second and third mode (2e-3 relative there, where it is small).
+The root strain is the elastic part E = EI W''(0) of the root moment R, which Kelvin-Voigt ties
+to it by E + c dE/dt = R: with c > 0, E is one more state, driven by the root moment recovered
+from the first element's equilibrium (a static split of R lost c times the input rates and
+was 2e-3 off the exact model near the strain's antiresonance; the state is 6e-5 off).
 
 Outputs (SI), at a sample instant and for the input held from it:
 tip (absolute W_b + W(l)), tip_slope, base, base_velocity, tip_velocity, tip_acceleration,
 point (absolute displacement at the fraction lambda of the length), root_strain
-(thickness/2 * W''(0): the elastic curvature, recovered from the equilibrium of the first
-element), root_force and root_moment (what the beam exerts on the carriage: -EI(1+c d/dt)W'''(0)
+(thickness/2 * W''(0): the elastic curvature, see below), root_force and root_moment (what the beam exerts on the carriage: -EI(1+c d/dt)W'''(0)
 and EI(1+c d/dt)W''(0), equal to F and F l + M in statics), wrist_force and wrist_moment (what
 the payload exerts on the beam tip, F - M_p a_tip and M - J_p (d^2/dt^2) slope_tip: the reading
 of a force/torque sensor between beam and payload), current (NaN with base-motion input).
@@ -194,7 +193,11 @@ class Plant:
         self._S = S
         loc = {dof: i for i, dof in enumerate(act)}
         Bq = np.zeros((na, 3)); Bq[loc[tip_w], 1] = 1.0; Bq[loc[tip_th], 2] = 1.0
-        nx = 2 * na + (1 if base_motion or self.has_current else 0)
+        # state: [xi (na), psi (na), x_b or current (if any), elastic root moment (if c > 0)]
+        ix = 2 * na                                    # index of x_b or of the current
+        self.has_filter = s.eta_c > 0
+        nx = 2 * na + (1 if base_motion or self.has_current else 0) + (1 if self.has_filter else 0)
+        self._ix = ix
         X, P = slice(0, na), slice(na, 2 * na)
         phi0 = Phi[0]                                  # carriage row (voltage) of the modal matrix
         # modal rates: eta' = Ez z + Ew w; modal forces g = Gz z + Gw w (Phi^T f)
@@ -208,14 +211,14 @@ class Plant:
             gamma = Phi.T @ (M @ r + Mf[act, 0])       # Phi^T M_ff (r + G): modal participation
             Ew[:, 0] = -gamma                          # eta' = psi - gamma v
             self._G = Phi @ (Phi.T @ Mf[act, 0])       # M_ff^-1 M_fb
-            B[-1, 0] = 1.0                             # x_b' = v
+            B[ix, 0] = 1.0                             # x_b' = v
         elif self.has_current:
             tau_e = drive.inductance / drive.resistance / s.T0
             kb = drive.emf_per_speed * self._vscale / self._uscale
-            Gz[:, -1] = phi0                           # motor force on the carriage DOF
-            A[-1, P] = -kb / tau_e * phi0              # tau_e i' = u - i - kb v_carriage
-            A[-1, -1] = -1.0 / tau_e
-            B[-1, 0] = 1.0 / tau_e
+            Gz[:, ix] = phi0                           # motor force on the carriage DOF
+            A[ix, P] = -kb / tau_e * phi0              # tau_e i' = u - i - kb v_carriage
+            A[ix, ix] = -1.0 / tau_e
+            B[ix, 0] = 1.0 / tau_e
         else:
             Gw[:, 0] = phi0                            # algebraic current: force = u (scaled)
         eta_z = np.zeros((na, nx)); eta_z[:, X] = np.diag(1.0 / S)
@@ -233,8 +236,6 @@ class Plant:
             "q": (Phi @ eta_z, np.zeros((na, 3))),           # displacement (relative in base motion)
             "qdot": (Phi @ Ez, Phi @ Ew),                     # its rate
             "acc": (Phi @ Pz, Phi @ Pw),                      # absolute acceleration
-            # acceleration without the Kelvin-Voigt force, for the elastic curvature recovery
-            "acc_el": (Phi @ (Gz - lam[:, None] * eta_z - Dcs @ Ez), Phi @ (Gw - Dcs @ Ew)),
             "vel": (Phi @ Ez[:, :], np.zeros((na, 3))),       # absolute velocity (voltage)
         }
         if base_motion:
@@ -268,10 +269,9 @@ class Plant:
         relv_z, relv_w = full("qdot")
         absv_z, absv_w = full("vel")
         acc_z, acc_w = full("acc")          # the root's acceleration is zero in base motion
-        el_z, el_w = full("acc_el")
         absq = rel.copy()
         if base_motion:
-            absq[0::2, -1] += 1.0           # + x_b on every displacement DOF
+            absq[0::2, self._ix] += 1.0     # + x_b on every displacement DOF
             absv_w[0, 0] = 1.0              # the root moves at the commanded velocity
         self._absq = absq
         Mr, Kr = self._Mfull[:2], self._Kfull[:2]        # root rows (w0, th0): first element only
@@ -280,9 +280,6 @@ class Plant:
         # K and C see only deformation, so relative coordinates serve for them
         Rz = Mr @ acc_z + eta * Kr @ relv_z + Kr @ rel
         Rw = Mr @ acc_w + eta * Kr @ relv_w
-        # elastic part of the root moment: equilibrium without the Kelvin-Voigt force
-        Ez = Mr[1] @ el_z + Kr[1] @ rel
-        Ew = Mr[1] @ el_w
         L, F0, Mo = s.length, s.force, s.force * s.length
         v0, a0 = self._vscale, s.length / s.T0**2
         pt = displacement_row(n, self.fraction)
@@ -297,8 +294,28 @@ class Plant:
         C["tip_acceleration"] = acc_z[tip_w] * a0; D["tip_acceleration"] = acc_w[tip_w] * a0
         C["root_force"] = -Rz[0] * F0;         D["root_force"] = -Rw[0] * F0
         C["root_moment"] = -Rz[1] * Mo;        D["root_moment"] = -Rw[1] * Mo
-        C["root_strain"] = -Ez * s.half_thickness / L
-        D["root_strain"] = -Ew * s.half_thickness / L
+        # Root strain: the elastic part E of the root moment R obeys E + c dE/dt = R (Kelvin-Voigt).
+        # With c > 0 it is a state, e' = (R - e)/eta. In base motion R also holds an impulse
+        # k v' (k: root-moment row times the nodal accelerations per unit base acceleration), so
+        # the state is e - (k/eta) v, which stays continuous.
+        da = np.zeros(2 * n + 2)
+        if base_motion:
+            da[0] = 1.0; da[act] = -self._G
+        k_imp = Mr[1] @ da
+        strain = -s.half_thickness / L
+        if self.has_filter:
+            f = nx - 1
+            e_f = np.eye(nx)[f]
+            self.A[f] = (Rz[1] - e_f) / eta
+            self.B[f] = Rw[1] / eta
+            C["root_strain"] = e_f * strain
+            D["root_strain"] = np.zeros(3)
+            if base_motion:
+                self.B[f, 0] -= k_imp / eta**2
+                D["root_strain"] = np.array([k_imp / eta, 0.0, 0.0]) * strain
+        else:
+            C["root_strain"] = Rz[1] * strain
+            D["root_strain"] = Rw[1] * strain
         e_F = np.array([0.0, 1.0, 0.0]); e_M = np.array([0.0, 0.0, 1.0])
         C["wrist_force"] = -s.mu * acc_z[tip_w] * F0
         D["wrist_force"] = (e_F - s.mu * acc_w[tip_w]) * F0
@@ -306,7 +323,7 @@ class Plant:
         D["wrist_moment"] = (e_M - s.j * acc_w[tip_th]) * Mo
         if self.input == "voltage":
             if self.has_current:
-                C["current"] = np.eye(nx)[-1] * self._iscale; D["current"] = np.zeros(3)
+                C["current"] = np.eye(nx)[self._ix] * self._iscale; D["current"] = np.zeros(3)
             else:   # i = (u - K_b v_b / r_1) / R, in scaled units i = u - kb v
                 kb = self.drive.emf_per_speed * v0 / self._uscale
                 C["current"] = -kb * absv_z[0] * self._iscale
@@ -320,11 +337,11 @@ class Plant:
         # Absolute nodal accelerations per unit base acceleration: 1 at the root, -G elsewhere.
         self._Dacc = np.zeros(len(self._names))
         if base_motion:
-            da = np.zeros(2 * n + 2); da[0] = 1.0; da[act] = -self._G
             extra = {"tip_acceleration": da[tip_w] * a0, "root_force": -(Mr[0] @ da) * F0,
                      "root_moment": -(Mr[1] @ da) * Mo,
-                     "root_strain": -(Mr[1] @ da) * s.half_thickness / L,
                      "wrist_force": -s.mu * da[tip_w] * F0, "wrist_moment": -s.j * da[tip_th] * Mo}
+            if not self.has_filter:     # with the filter state the impulse is in the state
+                extra["root_strain"] = k_imp * strain
             for k, v in extra.items():
                 self._Dacc[self._names.index(k)] = v
 
@@ -446,7 +463,7 @@ class Plant:
             q = np.zeros(self._na); q[0::2] = base / self.scales.length   # every absolute w DOF
             x[:self._na] = self._S * (self._Phi.T @ (self.M @ q))
         else:
-            x[-1] = base / self.scales.length
+            x[self._ix] = base / self.scales.length
         return x
 
     def simulate(self, t, u, F=None, M=None, x0=None) -> "Result":

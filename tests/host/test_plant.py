@@ -182,7 +182,12 @@ def test_stepper_matches_simulate():
         st = p.stepper(1e-3, base=drive[0] if input == "base_motion" else 0.0)
         cmd = drive if input == "voltage" else np.r_[drive[1:], drive[-1]]
         outs = [st.step(c, 0.05) for c in cmd[:-1]]
-        for name in ("tip", "base", "point", "root_strain", "tip_velocity"):
+        assert np.abs(st.x - r.states[-1]).max() <= 1e-12 * np.abs(r.states).max()
+        # outputs without feedthrough are the same at the instant; the others are the stepper's
+        # left limits (input of the step just done) against simulate's right limits
+        no_feedthrough = [name for i, name in enumerate(p.output_names) if not np.any(p.D[i])]
+        assert {"tip", "base", "point"} <= set(no_feedthrough)
+        for name in no_feedthrough:
             got = np.array([o[name] for o in outs])
             assert np.abs(got - r[name][1:]).max() <= 1e-12 * np.abs(r[name]).max() + 1e-18, (input, name)
         assert st.t == pytest.approx(0.399)
@@ -291,3 +296,18 @@ def test_energy_balance_of_the_voltage_drive():
     # with internal and rack damping the arm keeps less energy than the work done on it
     E, gap = _energy_balance(variant(), 1e-4)
     assert gap[-1] < -1e-3 * E.max() and np.all(gap < 1e-5 * E.max())
+
+
+@pytest.mark.parametrize("input", ["voltage", "base_motion"])
+def test_undamped_beam_transfer_functions_off_the_axis(input):
+    """Without Kelvin-Voigt damping the root strain is the root moment over EI (no filter state):
+    check it, and the tip, against the exact model on the line Re s = 20/s. The FE's third pole
+    sits 9e-6 x 572 rad/s off the exact one, which costs about 5e-3/20 = 2.6e-4 relative there."""
+    cfg = variant(beam__kelvin_voigt=0.0)
+    p = plant.Plant.from_config(cfg, input=input)
+    assert not p.has_filter
+    s = 20.0 + 2j * np.pi * np.linspace(0.1, 100.0, 200)
+    fe = p.frequency_response(s)
+    ex = beam.RackArm.from_config(cfg, input=input).forward_tf(s)
+    for name, exact in (("tip", ex.tip), ("root_strain", ex.root_strain)):
+        assert np.all(np.abs(fe[name] - exact) < 1e-3 * np.abs(exact)), name
