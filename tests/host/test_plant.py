@@ -248,7 +248,7 @@ def test_frequency_response_matches_the_exact_transfer_functions():
                           * ex.w_b - d.force_per_amp * current))
         for name, exact in pairs:
             err = np.abs(fe[name] - exact) / np.abs(exact)
-            assert np.all(err < 1e-2), (input, name, err.max(axis=0))
+            assert np.all(err < 1e-3), (input, name, err.max(axis=0))   # brief: 1 %; measured 7e-5
 
 
 def test_displacement_at_any_fraction_interpolates_the_beam():
