@@ -92,12 +92,25 @@ static void frame_out(fa_frame_t *frame, uint32_t id, uint8_t len)
     frame->dlc = len;
 }
 
+/* Nearest voltage code: the generated encoder truncates toward zero, a bias of half a count on
+ * average; round with the codec's own resolution (decode(1) - decode(0)). |volts| is within
+ * the supply, far inside the signal's range. */
+static int16_t volts_code(float volts)
+{
+    int16_t raw = flexarm_command_armature_voltage_encode(volts);
+    float lsb = flexarm_command_armature_voltage_decode(1) - flexarm_command_armature_voltage_decode(0);
+    float rest = volts - flexarm_command_armature_voltage_decode(raw);
+    if (rest >= 0.5f * lsb && raw < INT16_MAX) raw++;
+    else if (rest <= -0.5f * lsb && raw > -INT16_MAX) raw--;
+    return raw;
+}
+
 void fa_proto_command(fa_frame_t *frame, float volts, uint8_t seq, uint8_t sensor_seq,
                       uint32_t step)
 {
     struct flexarm_command_t m;
     frame_out(frame, FLEXARM_COMMAND_FRAME_ID, FLEXARM_COMMAND_LENGTH);
-    m.armature_voltage = flexarm_command_armature_voltage_encode(volts);
+    m.armature_voltage = volts_code(volts);
     m.command_seq = seq;
     m.sensor_seq_used = sensor_seq;
     m.command_step = step;

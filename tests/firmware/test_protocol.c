@@ -89,7 +89,7 @@ static void test_sequence_freshness_wraps(void)
 
 static void test_command_encoding(void)
 {
-    static const float volts[] = {0.0f, 1.2345f, -23.999f, 24.0f, -0.0004f};
+    static const float volts[] = {0.0f, 1.2345f, -23.999f, 24.0f, -0.0004f, 0.0006f, -1.2347f, 0.0109f};
     for (unsigned i = 0; i < sizeof volts / sizeof volts[0]; ++i) {
         fa_frame_t f;
         struct flexarm_command_t m;
@@ -97,7 +97,7 @@ static void test_command_encoding(void)
         TEST_ASSERT_EQUAL_HEX32(FLEXARM_COMMAND_FRAME_ID, f.id);
         TEST_ASSERT_EQUAL_UINT8(FLEXARM_COMMAND_LENGTH, f.dlc);
         (void)flexarm_command_unpack(&m, f.data, f.dlc);
-        TEST_ASSERT_FLOAT_WITHIN(1e-3f, volts[i], flexarm_command_armature_voltage_decode(m.armature_voltage));
+        TEST_ASSERT_FLOAT_WITHIN(0.5e-3f + 1e-6f, volts[i], flexarm_command_armature_voltage_decode(m.armature_voltage));
         TEST_ASSERT_EQUAL_UINT8(250u + i, m.command_seq);
         TEST_ASSERT_EQUAL_UINT8(9, m.sensor_seq_used);
         TEST_ASSERT_EQUAL_HEX32(0xFFFFFFF0u + i, m.command_step);
