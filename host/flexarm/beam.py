@@ -547,43 +547,88 @@ def ramp_pieces(amplitude: float, onset: float, rise: float) -> list[Piece]:
     return [Piece(onset, k, 2), Piece(onset + rise, -k, 2)]
 
 
-def tip_move_transform(task, s):
-    """Laplace transform of the desired tip position, m s (whole, delays kept)."""
+def _delay_factor(delay: float, s, omega_c: float | None):
+    """exp(-delay s), times the band limit exp((s/omega_c)^2) when omega_c is given, combined in
+    one exponent so that neither factor overflows alone on Hosono's nodes (Re s up to a/dt)."""
+    expo = -delay * s
+    if omega_c is not None:
+        expo = expo + (s / omega_c) ** 2
+    return np.exp(expo)
+
+
+def tip_move_transform(task, s, omega_c: float | None = None):
+    """Laplace transform of the desired tip position, m s (whole, delays kept); with `omega_c`
+    (rad/s) times the band limit exp((s/omega_c)^2)."""
     s = np.asarray(s, dtype=complex)
     T = task.move_duration / 2.0
-    return task.stroke * np.exp(-task.move_start * s) * np.expm1(-T * s) ** 2 / (T**2 * s**3)
+    return task.stroke * _delay_factor(task.move_start, s, omega_c) * np.expm1(-T * s) ** 2 / (T**2 * s**3)
 
 
-def ramp_transform(amplitude: float, onset: float, rise: float, s):
-    """Laplace transform of a load ramped from 0 at `onset` to `amplitude` at onset + rise."""
+def ramp_transform(amplitude: float, onset: float, rise: float, s, omega_c: float | None = None):
+    """Laplace transform of a load ramped from 0 at `onset` to `amplitude` at onset + rise
+    (with `omega_c`: times the band limit)."""
     s = np.asarray(s, dtype=complex)
-    return -amplitude * np.exp(-onset * s) * np.expm1(-rise * s) / (rise * s**2)
+    return -amplitude * _delay_factor(onset, s, omega_c) * np.expm1(-rise * s) / (rise * s**2)
 
 
-def tip_move(task, t):
-    """Desired tip position, velocity and acceleration at times t (m, m/s, m/s^2)."""
+def _smoothed_power(t, delay: float, k: int, omega_c: float | None):
+    """(t - delay)_+^k / k!, or its convolution with the Gaussian of the band limit
+    exp((s/omega_c)^2) (std sg = sqrt(2)/omega_c): closed forms in Phi(z), phi(z), z = (t-delay)/sg."""
+    x = np.asarray(t, dtype=float) - delay
+    if omega_c is None:
+        xp = np.maximum(x, 0.0)
+        return (x >= 0).astype(float) if k == 0 else xp**k / math.factorial(k)
+    from scipy.special import ndtr
+    sg = math.sqrt(2.0) / omega_c
+    z = x / sg
+    Phi, phi = ndtr(z), np.exp(-0.5 * z**2) / math.sqrt(2 * math.pi)
+    if k == 0:
+        return Phi
+    if k == 1:
+        return sg * (z * Phi + phi)
+    if k == 2:
+        return sg**2 * ((z**2 + 1) * Phi + z * phi) / 2
+    raise ValueError("k must be 0, 1 or 2")
+
+
+def tip_move(task, t, omega_c: float | None = None):
+    """Desired tip position, velocity and acceleration at times t (m, m/s, m/s^2); with
+    `omega_c` the band-limited path (Gaussian-smoothed) that the inverse tracks."""
     t = np.asarray(t, dtype=float)
     x = np.zeros_like(t)
     xd = np.zeros_like(t)
     xdd = np.zeros_like(t)
     for p in tip_move_pieces(task):
-        tau = np.maximum(t - p.delay, 0.0)
-        x += p.coef * tau**2 / 2
-        xd += p.coef * tau
-        xdd += p.coef * (t >= p.delay)
+        x += p.coef * _smoothed_power(t, p.delay, 2, omega_c)
+        xd += p.coef * _smoothed_power(t, p.delay, 1, omega_c)
+        xdd += p.coef * _smoothed_power(t, p.delay, 0, omega_c)
     return x, xd, xdd
 
 
-def ramp(amplitude: float, onset: float, rise: float, t):
-    """Load ramp at times t (its own unit)."""
-    return amplitude * np.clip((np.asarray(t, dtype=float) - onset) / rise, 0.0, 1.0)
+def ramp(amplitude: float, onset: float, rise: float, t, omega_c: float | None = None):
+    """Load ramp at times t (its own unit); with `omega_c` the band-limited ramp."""
+    return sum(p.coef * _smoothed_power(t, p.delay, 1, omega_c)
+               for p in ramp_pieces(amplitude, onset, rise)) + np.zeros(np.shape(t))
 
 
-def task_transforms(task, s):
-    """(tip position m s, tip force N s, tip moment N m s) transforms of `cfg.task` at s."""
-    return (tip_move_transform(task, s),
-            ramp_transform(task.force_amplitude, task.force_onset, task.force_rise, s),
-            ramp_transform(task.moment_amplitude, task.moment_onset, task.moment_rise, s))
+def task_transforms(task, s, omega_c: float | None = None):
+    """(tip position m s, tip force N s, tip moment N m s) transforms of `cfg.task` at s; with
+    `omega_c` (rad/s) each is multiplied by the Gaussian band limit exp((s/omega_c)^2)."""
+    return (tip_move_transform(task, s, omega_c),
+            ramp_transform(task.force_amplitude, task.force_onset, task.force_rise, s, omega_c),
+            ramp_transform(task.moment_amplitude, task.moment_onset, task.moment_rise, s, omega_c))
+
+
+def band_limit(cfg) -> float:
+    """omega_c = 2 pi cfg.inverse.bandwidth (rad/s) of the Gaussian band limit exp((s/omega_c)^2).
+
+    Why: with Kelvin-Voigt damping |u(i omega)| per tip metre grows like
+    exp(0.92 (omega T0/eta)^(1/4)) while a move with jumps in acceleration decays only like
+    omega^-3, so the exact inverse does not exist (the Bromwich integral diverges; truncated
+    series give answers that depend on the number of terms). The band limit makes it the exact
+    inverse of the task convolved with a Gaussian of std sqrt(2)/omega_c in time; it is entire,
+    so every contour gives the same function."""
+    return 2.0 * math.pi * cfg.inverse.bandwidth
 
 
 # ---------------------------------------------------------------------------------------------
@@ -597,7 +642,7 @@ class InverseDynamics:
     t: np.ndarray                      # s
     u: np.ndarray                      # V, armature voltage
     w_b: np.ndarray                    # m, base (carriage) displacement
-    w_tip: np.ndarray                  # m, desired tip position (analytic)
+    w_tip: np.ndarray                  # m, desired tip position, band-limited (what u tracks)
     outputs: dict                      # lambda -> (y m, y' m/s, y'' m/s^2), absolute
     contour: dict                      # how the Bromwich integral was evaluated
     poles: np.ndarray                  # RHP poles of u(s), W_b(s) (1/s), sorted by real part
@@ -627,8 +672,9 @@ class _Memo:
     """Evaluate the inverse solution once per s array and serve each output from it: the
     inversion routine calls one transform at a time on the same nodes."""
 
-    def __init__(self, arm: RackArm, task, fractions, chunk: int = 40000):
+    def __init__(self, arm: RackArm, task, fractions, omega_c: float | None, chunk: int = 40000):
         self.arm, self.task, self.fractions, self.chunk = arm, task, tuple(fractions), chunk
+        self.omega_c = omega_c
         self.key = None
         self.value = None
 
@@ -638,7 +684,7 @@ class _Memo:
         out = np.empty((flat.size, 3 + n), dtype=complex)
         for i in range(0, flat.size, self.chunk):
             z = flat[i:i + self.chunk]
-            tip, force, moment = task_transforms(self.task, z)
+            tip, force, moment = task_transforms(self.task, z, self.omega_c)
             with np.errstate(over="ignore", invalid="ignore"):
                 sol = self.arm.inverse(z, tip, force, moment, self.fractions)
             out[i:i + self.chunk, 0] = sol.u
@@ -681,11 +727,13 @@ def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
     Hosono's line sits at Re s = a/t. At times t < a / Re(s_k) it passes right of the pole s_k
     and adds a causal term of size up to |Res_k| e^a, absent from the bounded (two-sided)
     inverse. "hosono" is kept when that bound is below tol_V (default 1e-5 of the supply);
-    otherwise a fixed line in the strip 0 < Re s < Re s_1 is used ("line")."""
+    otherwise the fixed line Re s = sigma in the strip 0 < Re s < Re s_1 is used ("line")."""
     a = cfg.inverse.hosono_a
     tol_V = 1e-5 * cfg.motor.supply_voltage if tol_V is None else tol_V
     bounds = np.abs(residues) * math.exp(a)
     bound = float(bounds.max()) if bounds.size else 0.0
+    if not math.isfinite(bound):
+        bound = math.inf
     s1 = float(np.min(poles.real)) if len(poles) else math.inf
     sigma = min(0.25 * s1, 2.0 / cfg.task.end_time)
     choice = cfg.inverse.contour
@@ -693,21 +741,20 @@ def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
         choice = "hosono" if bound <= tol_V else "line"
     out = {"kind": choice, "requested": cfg.inverse.contour, "hosono_a": a,
            "terms": cfg.inverse.terms, "pole_crossing_bound_V": bound, "tolerance_V": tol_V,
-           "first_rhp_pole_per_s": s1 if math.isfinite(s1) else None}
+           "first_rhp_pole_per_s": s1 if math.isfinite(s1) else None,
+           "bandwidth_Hz": cfg.inverse.bandwidth,
+           "smoothing_std_s": math.sqrt(2.0) / band_limit(cfg)}
     if choice == "line":
         out["sigma_per_s"] = sigma
-        out["bandwidth_rad_per_s"] = 0.5 * math.pi / cfg.inverse.sample_period
     return out
 
 
-def line_window(s, sigma: float, bandwidth: float):
-    """Gaussian band limit exp(((s - sigma)/w_c)^2) = exp(-(omega/w_c)^2) on the line Re s =
-    sigma. The exact inverse of the damped beam grows like exp(c |omega|^(1/4)) and a task with
-    jumps in acceleration decays only like 1/omega^3, so the two-sided Bromwich integral does not
-    converge without it; the window makes the result the exact inverse for the task smoothed by
-    a Gaussian of width 1/w_c in time (the same window applies to every output, so the plant
-    driven by the windowed u follows the windowed tip)."""
-    return np.exp(((np.asarray(s, dtype=complex) - sigma) / bandwidth) ** 2)
+def hosono_terms_for(t, omega_c: float, minimum: int, cover: float = 4.5) -> np.ndarray:
+    """Hosono series length per time: the nodes s_n = (a + i(n - 1/2) pi)/t must reach
+    |Im s| = cover * omega_c, where the band limit is down to exp(-cover^2) (4.5: 2e-9); never
+    fewer than `minimum` (cfg.inverse.terms). Rounded up to multiples of 100 (fewer calls)."""
+    need = np.ceil(cover * omega_c * np.asarray(t, dtype=float) / math.pi / 100.0) * 100
+    return np.maximum(need, minimum).astype(int)
 
 
 def _task_delays(task) -> tuple:
@@ -717,37 +764,27 @@ def _task_delays(task) -> tuple:
     return tuple(sorted({p.delay for p in pieces}))
 
 
-def _invert_hosono(laplace, fun, t, a, l, m):
-    """Hosono/Euler inverse for t > 0. Hosono's nodes at t = 0 are at infinity, so a sample at
-    t = 0 takes the value of the first positive sample (zero-order hold of the limit t -> 0+)."""
-    out = np.empty(t.shape)
-    pos = t > 0
-    if pos.any():
-        out[pos] = laplace.invert(fun, t[pos], a=a, l=l, m=m)
-        if (~pos).any():
-            out[~pos] = out[pos][np.argmin(t[pos])]
-    else:
-        out[:] = 0.0
-    return out
-
-
 def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) -> InverseDynamics:
     """Inverse dynamics of the config's arm and task in the time domain (SI).
 
     On the grid 0, dt, ..., end_time (dt = cfg.inverse.sample_period) or on `t`: armature
     voltage u, base displacement w_b and the desired tip w_tip, and for each lambda in
     `lambdas` the absolute displacement y, y', y'' at r = lambda l (inverting Y, s Y, s^2 Y of
-    the same solution). The contour follows `cfg.inverse.contour` ("auto" picks it from the
-    RHP poles, see `choose_contour`). Stable signature: used by the tables and inversion code.
+    the same solution). The task is band-limited by `cfg.inverse.bandwidth` (see `band_limit`).
+    The contour follows `cfg.inverse.contour` ("auto" picks it from the RHP poles, see
+    `choose_contour`); Hosono's series is lengthened with t so that it covers the band
+    (`hosono_terms_for`). `progress(done, total)` is called as the pieces finish.
+    Stable signature: used by the tables and inversion code.
     """
     from . import laplace
 
     arm = RackArm.from_config(cfg)
     task = cfg.task
     t = time_grid(cfg) if t is None else np.asarray(t, dtype=float)
-    a, terms = cfg.inverse.hosono_a, cfg.inverse.terms
+    a = cfg.inverse.hosono_a
+    wc = band_limit(cfg)
     lambdas = tuple(float(x) for x in lambdas)
-    memo = _Memo(arm, task, lambdas)
+    memo = _Memo(arm, task, lambdas, wc)
 
     tpos = t[t > 0]
     sig_max = a / (tpos.min() if tpos.size else cfg.inverse.sample_period)
@@ -755,37 +792,51 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
     poles = report.poles
 
     def u_of_s(s):
-        tip, force, moment = task_transforms(task, s)
-        return arm.inverse(s, tip, force, moment).u
+        with np.errstate(over="ignore", invalid="ignore"):
+            tip, force, moment = task_transforms(task, s, wc)
+            return arm.inverse(s, tip, force, moment).u
 
     residues = _residues(u_of_s, poles)
     contour = choose_contour(cfg, poles, residues)
     contour["poles_counted"] = report.count
-    contour["pole_box_per_s"] = list(report.box)
-
-    if contour["kind"] == "hosono":
-        m = min(20, terms // 2)
-        contour["euler_l_m"] = [terms - m, m]
-
-        def inv(fun):
-            return _invert_hosono(laplace, fun, t, a, terms - m, m)
-    else:
-        sigma = contour["sigma_per_s"]
-        wc = contour["bandwidth_rad_per_s"]
-
-        def inv(fun):
-            return laplace.invert_line(lambda z: fun(z) * line_window(z, sigma, wc), t, sigma,
-                                       delays=_task_delays(task))
+    contour["pole_box_per_s"] = [float(x) for x in report.box]
 
     jobs = [(0, 0), (1, 0), (2, 0)] + [(3 + k, p) for k in range(len(lambdas)) for p in (0, 1, 2)]
-    results = []
-    for i, (col, power) in enumerate(jobs):
-        results.append(np.real(inv(memo.function(col, power))))
-        if progress is not None:
-            progress(i + 1, len(jobs))
+    results = np.zeros((len(jobs), t.size))
+    done, total = 0, len(jobs)
+    try:
+        if contour["kind"] == "hosono":
+            m = min(20, cfg.inverse.terms // 2)
+            pos = np.nonzero(t > 0)[0]
+            terms = hosono_terms_for(t[pos], wc, cfg.inverse.terms)
+            groups = sorted(set(terms.tolist()))
+            contour["euler_m"] = m
+            contour["terms_range"] = [int(terms.min()), int(terms.max())] if terms.size else [0, 0]
+            total = len(jobs) * len(groups)
+            for n in groups:
+                idx = pos[terms == n]
+                for j, (col, power) in enumerate(jobs):
+                    results[j, idx] = np.real(laplace.invert(memo.function(col, power), t[idx],
+                                                             a=a, l=n - m, m=m))
+                    done += 1
+                    if progress is not None:
+                        progress(done, total)
+            if pos.size and pos.size < t.size:     # t = 0: nodes at infinity; hold the limit 0+
+                results[:, t <= 0] = results[:, [pos[np.argmin(t[pos])]]]
+        else:
+            sigma = contour["sigma_per_s"]
+            for j, (col, power) in enumerate(jobs):
+                results[j] = np.real(laplace.invert_line(memo.function(col, power), t, sigma,
+                                                         delays=_task_delays(task), tol=1e-8))
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+    except ValueError as exc:          # flexarm.laplace: transform not finite on the nodes
+        raise ValueError(f"inverse_dynamics ({contour['kind']} contour): {exc}") from exc
+
     u, w_b, tip_inv = results[:3]
     outputs = {lam: tuple(results[3 + 3 * k: 6 + 3 * k]) for k, lam in enumerate(lambdas)}
-    w_tip = tip_move(task, t)[0]
+    w_tip = tip_move(task, t, wc)[0]
 
     peak = float(np.max(np.abs(u))) if u.size else 0.0
     start = min(task.move_start, task.force_onset if task.force_amplitude else math.inf,
@@ -795,13 +846,12 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
     pre = float(t[early[0]]) if len(early) else None
     error = {
         "tip_inversion_max_m": float(np.max(np.abs(tip_inv - w_tip))) if t.size else 0.0,
+        "band_limit_tip_max_m": float(np.max(np.abs(w_tip - tip_move(task, t)[0]))) if t.size else 0.0,
         "pole_crossing_bound_V": contour["pole_crossing_bound_V"],
         "hosono_alias_V": math.exp(-2 * a) * peak if contour["kind"] == "hosono" else None,
         "preactuation_threshold_V": threshold,
         "u_at_first_sample_V": float(u[0]) if u.size else 0.0,
     }
-    if contour["kind"] == "line":
-        error["bandwidth_rad_per_s"] = contour["bandwidth_rad_per_s"]
     return InverseDynamics(t=t, u=u, w_b=w_b, w_tip=w_tip, outputs=outputs, contour=contour,
                            poles=poles, residues=residues, peak_voltage_V=peak,
                            preactuation_start_s=pre, error_estimate=error, input=arm.input)

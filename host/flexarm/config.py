@@ -156,6 +156,9 @@ RACK_ARM = Schema(
               one_of("auto", "hosono", "line")),
             F("hosono_a", "float", "-", "Hosono's parameter a (error ~ e^{-2a})", positive),
             F("terms", "int", "-", "number of series terms (Hosono) or quadrature nodes per unit (line)", positive),
+            F("bandwidth", "float", "Hz", "band limit f_c of the inverse: the task transforms are multiplied by "
+              "exp((s/2 pi f_c)^2), a Gaussian smoothing of std sqrt(2)/(2 pi f_c) in time (the damped beam's exact "
+              "inverse of a move with jumps in acceleration does not exist without one)", positive, default=50.0),
         )),
         Section("loop", "Fixed-step closed loop of the firmware (lambda-output inversion).", (
             F("sample_period", "float", "s", "control step", positive),

@@ -188,3 +188,22 @@ def test_task_transforms_match_their_time_functions(cfg):
     xx = beam.tip_move(task, tt)[0]
     num = np.trapezoid(xx * np.exp(-sr * tt), tt)
     assert num == pytest.approx(beam.tip_move_transform(task, sr).real, rel=1e-6)
+
+
+def test_band_limited_task_has_the_band_limited_transform(cfg):
+    """Closed-form Gaussian-smoothed path and ramp against a numerical Laplace transform of them:
+    W(s) exp((s/omega_c)^2), at real s."""
+    wc = beam.band_limit(cfg)
+    tt = np.linspace(0, 40, 800001)
+    x = beam.tip_move(cfg.task, tt, wc)[0]
+    f = beam.ramp(0.3, 0.2, 0.4, tt, wc)
+    for sr in (2.0, 7.0):
+        num = np.trapezoid(x * np.exp(-sr * tt), tt)
+        assert num == pytest.approx(beam.tip_move_transform(cfg.task, sr, wc).real, rel=1e-6)
+        num = np.trapezoid(f * np.exp(-sr * tt), tt)
+        assert num == pytest.approx(beam.ramp_transform(0.3, 0.2, 0.4, sr, wc).real, rel=1e-6)
+    # velocity and acceleration are the derivatives of the position
+    x, xd, xdd = beam.tip_move(cfg.task, tt[:200001], wc)
+    h = tt[1] - tt[0]
+    np.testing.assert_allclose(np.gradient(x, h)[1:-1], xd[1:-1], atol=1e-7)
+    np.testing.assert_allclose(np.gradient(xd, h)[1:-1], xdd[1:-1], atol=1e-4)

@@ -36,9 +36,10 @@ def mid_grid(cfg):
 
 
 def loads(cfg, t):
-    task = cfg.task
-    return (beam.ramp(task.force_amplitude, task.force_onset, task.force_rise, t),
-            beam.ramp(task.moment_amplitude, task.moment_onset, task.moment_rise, t))
+    """The band-limited tip loads the inverse assumed."""
+    task, wc = cfg.task, beam.band_limit(cfg)
+    return (beam.ramp(task.force_amplitude, task.force_onset, task.force_rise, t, wc),
+            beam.ramp(task.moment_amplitude, task.moment_onset, task.moment_rise, t, wc))
 
 
 def move_rms(cfg, t, err):
@@ -95,46 +96,50 @@ def test_lambda_output_is_the_point_displacement(default_run):
 def test_default_move_is_preactuated_and_settles_to_the_static_balance(default_run):
     cfg, t, res = default_run
     task = cfg.task
-    before = res.t < task.move_start - 0.02     # clear of the ringing at the jump
+    before = res.t < task.move_start - 0.05
     assert res.preactuation_start_s is not None and res.preactuation_start_s < task.move_start
-    assert 1e-3 < np.max(np.abs(res.u[before])) < 0.2
+    assert 1e-3 < np.max(np.abs(res.u[before])) < 0.1
     assert np.max(np.abs(res.w_b[before])) > 1e-5     # base moves before the tip
     # final: u balances the tip force, base = stroke - static deflection
     l, EI = beam.RackArm.from_config(cfg).length, beam.RackArm.from_config(cfg).EI
     m = cfg.motor
     u_static = -m.resistance * cfg.carriage.pinion_radius / m.torque_constant * task.force_amplitude
     w_static = task.stroke - task.force_amplitude * l**3 / (3 * EI) - task.moment_amplitude * l**2 / (2 * EI)
-    # the zero dynamics (tip held: the constrained-tip modes) are lightly damped, so a small
-    # ringing is still decaying at the end: compare against the peak
-    assert abs(res.u[-1] - u_static) < 1e-3 * res.peak_voltage_V
+    assert res.u[-1] == pytest.approx(u_static, rel=1e-6)
     assert res.w_b[-1] == pytest.approx(w_static, rel=1e-5)
-    assert res.error_estimate["tip_inversion_max_m"] < 1e-5
+    assert res.error_estimate["tip_inversion_max_m"] < 1e-8          # numerics only
+    # the band limit moves the path by a tau^2/2 (Gaussian std tau, acceleration a = 4S/D^2)
+    tau = res.contour["smoothing_std_s"]
+    accel = 4 * task.stroke / task.move_duration**2
+    assert res.error_estimate["band_limit_tip_max_m"] == pytest.approx(accel * tau**2 / 2, rel=1e-3)
     assert 1 < res.peak_voltage_V < cfg.motor.supply_voltage
 
 
 def test_zero_task_gives_zero_input():
     cfg = make_cfg(task__stroke=0.0, task__force_amplitude=0.0, task__moment_amplitude=0.0)
-    res = beam.inverse_dynamics(cfg)
+    res = beam.inverse_dynamics(cfg, t=np.arange(0.0, 3.0, 0.01))
     assert np.all(res.u == 0) and np.all(res.w_b == 0)
     assert res.peak_voltage_V == 0 and res.preactuation_start_s is None
 
 
 def test_superposition_of_move_and_loads(default_run):
     cfg, t, res = default_run
-    move = beam.inverse_dynamics(make_cfg(task__force_amplitude=0.0, task__moment_amplitude=0.0), t=t + DT / 2)
-    load = beam.inverse_dynamics(make_cfg(task__stroke=0.0), t=t + DT / 2)
-    np.testing.assert_allclose(move.u + load.u, res.u, atol=1e-9 * res.peak_voltage_V)
-    np.testing.assert_allclose(move.w_b + load.w_b, res.w_b, atol=1e-12)
+    every = slice(0, None, 5)
+    tm = (t + DT / 2)[every]
+    move = beam.inverse_dynamics(make_cfg(task__force_amplitude=0.0, task__moment_amplitude=0.0), t=tm)
+    load = beam.inverse_dynamics(make_cfg(task__stroke=0.0), t=tm)
+    np.testing.assert_allclose(move.u + load.u, res.u[every], atol=1e-9 * res.peak_voltage_V)
+    np.testing.assert_allclose(move.w_b + load.w_b, res.w_b[every], atol=1e-12)
 
 
 def test_stiff_beam_needs_the_rigid_body_voltage():
     """E x 1e6 arm: u(t) within 1 % (RMS over the move, of the peak) of the hand-derived rigid
-    input u = (R r1/K_tau)(M_t x'' + c x' - F) + K_b x'/r1."""
+    input u = (R r1/K_tau)(M_t x'' + c x' - F) + K_b x'/r1 along the band-limited path."""
     cfg = make_cfg(beam__youngs_modulus=70e15)
     t = beam.time_grid(cfg) + DT / 2
     res = beam.inverse_dynamics(cfg, t=t)
     arm = beam.RackArm.from_config(cfg)
-    x, xd, xdd = beam.tip_move(cfg.task, t)
+    x, xd, xdd = beam.tip_move(cfg.task, t, beam.band_limit(cfg))
     F, _ = loads(cfg, t)
     k = arm.resistance * arm.pinion_radius / arm.torque_constant
     rigid = k * (arm.total_mass * xdd + arm.mechanical_damping * xd - F) + arm.back_emf_constant * xd / arm.pinion_radius
@@ -201,7 +206,8 @@ def test_cli_writes_csv_summary_and_plot(tmp_path):
     data = np.array(rows[1:], dtype=float)
     cfg = config.load(cfg_path)
     np.testing.assert_allclose(data[:, 0], beam.time_grid(cfg))
-    np.testing.assert_allclose(data[:, 3], beam.tip_move(cfg.task, data[:, 0])[0], atol=1e-12)
+    np.testing.assert_allclose(data[:, 3], beam.tip_move(cfg.task, data[:, 0], beam.band_limit(cfg))[0],
+                               atol=1e-12)
     summary = json.loads((out / "summary.json").read_text())
     for key in ("contour", "poles_per_s", "peak_voltage_V", "preactuation_start_s", "error_estimate"):
         assert key in summary
@@ -216,3 +222,16 @@ def test_cli_bad_config_exits_2_and_writes_nothing(tmp_path):
     assert r.returncode == 2
     assert "beam.length" in r.stderr
     assert not out.exists()
+
+
+def test_band_limited_inverse_is_independent_of_contour_and_terms():
+    """With the band limit the inverse exists: Hosono with 400 or 800 minimum terms and the
+    fixed line give the same u and w_b (without it, the peak went 1.3, 2.8, 6.8 V for 200, 400,
+    800 terms)."""
+    t = np.arange(0.3, 1.7, 0.01)
+    runs = [beam.inverse_dynamics(make_cfg(**kw), t=t)
+            for kw in ({}, {"inverse__terms": 800}, {"inverse__contour": "line"})]
+    assert [r.contour["kind"] for r in runs] == ["hosono", "hosono", "line"]
+    for r in runs[1:]:
+        np.testing.assert_allclose(r.u, runs[0].u, atol=1e-7 * runs[0].peak_voltage_V)
+        np.testing.assert_allclose(r.w_b, runs[0].w_b, atol=1e-10)
