@@ -460,8 +460,9 @@ class Plant:
         """At rest, undeformed, with the carriage at `base` [m]."""
         x = np.zeros(self._nx)
         if self.input == "voltage":
-            q = np.zeros(self._na); q[0::2] = base / self.scales.length   # every absolute w DOF
-            x[:self._na] = self._S * (self._Phi.T @ (self.M @ q))
+            full = np.zeros(2 * self.elements + 2)
+            full[0::2] = base / self.scales.length        # every absolute displacement DOF
+            x[:self._na] = self._S * (self._Phi.T @ (self.M @ full[self._act]))
         else:
             x[self._ix] = base / self.scales.length
         return x
@@ -540,6 +541,24 @@ class Stepper:
         """Current base position [m]."""
         return float(self.plant.C[self.plant._names.index("base")] @ self.x)
 
+    def reset(self, base: float = 0.0) -> None:
+        """Back to rest, undeformed, carriage at `base` [m], t = 0."""
+        self.x = self.plant.initial_state(base)
+        self.t = 0.0
+        self.steps = 0
+
+    def _outputs(self, w) -> dict:
+        p = self.plant
+        y = p.C @ self.x + p.D @ w
+        out = {name: float(y[i]) for i, name in enumerate(p._names)}
+        if "current" not in out:
+            out["current"] = float("nan")
+        return out
+
+    def outputs(self) -> dict:
+        """Outputs at the present instant with zero input held (at rest: all zero but the base)."""
+        return self._outputs(np.zeros(3))
+
     def step(self, u: float, F: float = 0.0, M: float = 0.0) -> dict:
         p = self.plant
         drive = (u - self.base()) / self.dt if p.input == "base_motion" else u
@@ -547,11 +566,7 @@ class Stepper:
         self.x = self.Ad @ self.x + self.Bd @ w
         self.steps += 1
         self.t = self.steps * self.dt
-        y = p.C @ self.x + p.D @ w
-        out = {name: float(y[i]) for i, name in enumerate(p._names)}
-        if "current" not in out:
-            out["current"] = float("nan")
-        return out
+        return self._outputs(w)
 
 
 # ---------------------------------------------------------------------------------------------

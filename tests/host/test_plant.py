@@ -311,3 +311,15 @@ def test_undamped_beam_transfer_functions_off_the_axis(input):
     ex = beam.RackArm.from_config(cfg, input=input).forward_tf(s)
     for name, exact in (("tip", ex.tip), ("root_strain", ex.root_strain)):
         assert np.all(np.abs(fe[name] - exact) < 1e-3 * np.abs(exact)), name
+
+
+def test_stepper_reset_and_outputs_at_rest():
+    cfg = variant()
+    st = plant.Plant.from_config(cfg, input="voltage").stepper(1e-3, base=0.02)
+    rest = st.outputs()
+    assert rest["base"] == pytest.approx(0.02, rel=1e-12) and rest["tip"] == pytest.approx(0.02, rel=1e-12)
+    assert rest["root_strain"] == 0.0 and rest["current"] == 0.0
+    first = [st.step(2.0) for _ in range(20)]
+    st.reset(0.02)
+    again = [st.step(2.0) for _ in range(20)]
+    assert first == again and st.steps == 20
