@@ -174,7 +174,7 @@ RACK_ARM = Schema(
               positive, default=0.01),
             F("strain_per_count", "float", "-", "strain gauge resolution: strain per raw count", positive, default=1e-7),
             F("slew_rate", "float", "V/s", "slew limit of the armature voltage command", positive, default=2e4),
-            F("y_err_max", "float", "m", "divergence fault when |y_d - y^| exceeds this", positive, default=0.02),
+            F("y_err_max", "float", "m", "divergence fault when abs(y_d - y^) exceeds this", positive, default=0.02),
             F("position_max", "float", "m", "divergence fault when an estimated position-like state (x_b or a modal coordinate) exceeds this",
               positive, default=1.0),
             F("velocity_max", "float", "m/s", "divergence fault when an estimated velocity-like state exceeds this", positive, default=5.0),
@@ -252,7 +252,7 @@ SPRING_LINK = Schema(
             F("pd_natural_frequency", "float", "rad/s", "natural frequency of the PD poles on y", positive),
             F("pd_damping_ratio", "float", "-", "damping ratio of the PD poles", positive),
             F("allow_unstable", "bool", "", "allow lambda >= lambda0 (the run then diverges; for the seed's instability figure)"),
-            F("divergence_bound", "float", "-", "stop when |u| (N m) or a state exceeds this", positive, default=1e3),
+            F("divergence_bound", "float", "-", "stop the run when abs(u) (N m) or the max-norm of the state exceeds this", positive, default=1e3),
         )),
     ),
 )
