@@ -60,7 +60,9 @@ def test_committed_tables_are_what_make_tables_writes(tmp_path):
     fresh, committed = _files(out), _files(COMMITTED)
     assert sorted(fresh) == sorted(committed)
     stale = [name for name in fresh if fresh[name] != committed[name]]
-    assert not stale, f"tables/ is stale ({', '.join(stale)}): run `make tables` and commit"
+    why = ("the default config changed" if json.loads(fresh["manifest.json"])["config_hash"]
+           != json.loads(committed["manifest.json"])["config_hash"] else "the producing code changed")
+    assert not stale, f"tables/ is stale ({why}; {', '.join(stale)}): run `make tables` and commit"
 
 
 def test_same_config_gives_byte_identical_files(tmp_path, small_config):
