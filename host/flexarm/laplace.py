@@ -323,69 +323,90 @@ def _line_bound(values, step, t, sigma) -> float:
     return float(weight * np.exp(sigma * t).max())
 
 
-def _asymptote_basis(s, sigma, p, delays, order, scale):
-    """Columns e^{-tau (s - sigma)} (scale / (s - p))^k, k = 1..order, for every delay tau."""
-    z = scale / (s - p)
-    powers = z[:, None] ** np.arange(1, order + 1)
+def _asymptote_exponents(order: int, powers: str) -> np.ndarray:
+    """Exponents e of the asymptote terms (s - p)^{-e}: 1..order, or 1/2, 1, ..., order."""
+    step = 1.0 if powers == "integer" else 0.5
+    return np.arange(1, round(order / step) + 1) * step
+
+
+def _asymptote_basis(s, sigma, p, delays, expo, scale):
+    """Columns e^{-tau (s - sigma)} (scale / (s - p))^e for every exponent e and delay tau."""
+    z = scale / (s - p)                   # principal powers: cut along (-inf, p), left of the line
+    powers = z[:, None] ** expo
     cols = [np.exp(-tau * (s - sigma))[:, None] * powers for tau in delays]
     return np.concatenate(cols, axis=1)
 
 
-def _asymptote_inverse(t, coef, sigma, p, delays, order, scale, jump):
-    """Exact inverse of the fitted asymptote: causal pieces at every delay."""
+def _asymptote_inverse(t, coef, sigma, p, delays, expo, scale, jump):
+    """Exact inverse of the fitted asymptote: (t - tau)^{e-1} e^{p (t - tau)} / Gamma(e) H(t - tau).
+
+    At t = tau exactly: `jump` times the e = 1 coefficient (the jump), infinite if an e < 1
+    term is present (f itself is infinite there).
+    """
     out = np.zeros_like(t)
-    k = np.arange(1, order + 1)
-    fact = np.array([math.factorial(i - 1) for i in k], dtype=float)
+    gamma = np.array([math.gamma(e) for e in expo])
+    n = expo.size
     for i, tau in enumerate(delays):
-        c = coef[i * order:(i + 1) * order] * scale ** k * math.exp(sigma * tau)
+        c = coef[i * n:(i + 1) * n] * scale ** expo * math.exp(sigma * tau)
         x = t - tau
         pos = x > 0.0
         xp = x[pos]
-        poly = (xp[:, None] ** (k - 1) / fact) @ c
-        out[pos] += poly * np.exp(p * xp)
-        out[x == 0.0] += jump * c[0]
+        out[pos] += ((xp[:, None] ** (expo - 1) / gamma) @ c) * np.exp(p * xp)
+        at = x == 0.0
+        if at.any():
+            singular = c[expo < 1]
+            out[at] += jump * c[expo == 1].sum() + (np.inf * np.sign(singular.sum())
+                                                    if singular.size and singular.any() else 0.0)
     return out
 
 
-def _line_estimate(omega, values, t, sigma, delays, order, jump):
+def _line_estimate(omega, values, t, sigma, delays, expo, jump):
     """Line inversion from samples on [0, W]: fit the asymptote on [W/4, W], subtract, sum.
 
-    The fit uses the basis e^{-tau s} (s - p)^{-k} with p = sigma - mu, whose inverse
-    (t - tau)^{k-1} e^{p (t - tau)} / (k-1)! is exact. mu = W/64 keeps the basis close to pure
+    The fit uses the basis e^{-tau s} (s - p)^{-e} with p = sigma - mu, whose inverse
+    (t - tau)^{e-1} e^{p (t - tau)} / Gamma(e) is exact. mu = W/64 keeps the basis close to pure
     powers of 1/s in the band (so the fitted low orders, which also act beyond W, are accurate),
     and mu >= 40/period makes the asymptote's inverse die out within one aliasing period. The
-    fit is kept only when it explains the band well; otherwise the plain truncated sum is used.
+    fit is kept only when it explains the band well, also in its top tenth (a transform that
+    decays faster than any power, like e^{-sqrt(s)}, is not fitted); otherwise the plain
+    truncated sum is used.
     """
     step = omega[1] - omega[0]
     W = omega[-1]
     s = sigma + 1j * omega
     band = omega >= W / 4
-    nbasis = order * len(delays)
-    if order and band.sum() >= 4 * nbasis:
+    nbasis = expo.size * len(delays)
+    if nbasis and band.sum() >= 4 * nbasis:
         p = sigma - max(W / 64.0, 40.0 * step / (2.0 * np.pi))
         stride = max(1, int(band.sum() // (64 * nbasis)))
         sb = s[band][::stride]
-        A = _asymptote_basis(sb, sigma, p, delays, order, W)
+        A = _asymptote_basis(sb, sigma, p, delays, expo, W)
         y = values[band][::stride]
         coef, *_ = np.linalg.lstsq(np.vstack([A.real, A.imag]),
                                    np.concatenate([y.real, y.imag]), rcond=None)
-        resid = np.linalg.norm(A @ coef - y) / max(np.linalg.norm(y), 1e-300)
+        miss = np.abs(A @ coef - y)
+        top = omega[band][::stride] >= 0.9 * W      # must hold up to W, where it takes over
+        resid = max(np.linalg.norm(miss) / max(np.linalg.norm(y), 1e-300),
+                    miss[top].max() / max(np.abs(y[top]).max(), 1e-300))
         if resid < 1e-2:
-            rem = values - _asymptote_basis(s, sigma, p, delays, order, W) @ coef
+            rem = values - _asymptote_basis(s, sigma, p, delays, expo, W) @ coef
             return (_line_sum(rem, step, t, sigma)
-                    + _asymptote_inverse(t, coef, sigma, p, delays, order, W, jump))
+                    + _asymptote_inverse(t, coef, sigma, p, delays, expo, W, jump))
     return _line_sum(values, step, t, sigma)
 
 
 def invert_line(F: Callable, t, sigma: float, *, delays: Sequence[float] = (0.0,),
                 strip: tuple[float, float] | None = None, tol: float = 1e-10, order: int = 8,
-                max_nodes: int = 2 ** 20, at_delay: str = "mid", full_output: bool = False):
+                powers: str = "integer", max_nodes: int = 2 ** 20, at_delay: str = "mid",
+                full_output: bool = False):
     """Two-sided inverse f(t) = (1/2pi) int F(sigma + i w) e^{(sigma + i w) t} dw, any real t.
 
     sigma: abscissa of the line, inside the strip where F is analytic (this chooses which
     inverse: left of all singularities gives the anticausal one, right of all the causal one).
     delays: the tau_j of the e^{-tau_j s} factors in F's high-frequency behaviour (0 for none);
-    the asymptote sum_j e^{-tau_j s} sum_k c_jk / (s - p)^k is fitted and inverted exactly.
+    the asymptote sum_j e^{-tau_j s} sum_k c_jk / (s - p)^k, k = 1..order, is fitted and inverted
+    exactly. powers="half" fits k = 1/2, 1, 3/2, ..., order instead (transforms that go like
+    s^{-1/2}, e.g. diffusion or undamped-beam factors); order=0 switches the fit off.
     strip: (alpha1, alpha2), optional; checks sigma and sets the first aliasing period from the
     decay rate min(sigma - alpha1, alpha2 - sigma).
     tol: relative target for both the aliasing and the truncation estimate, relative to
@@ -405,6 +426,9 @@ def invert_line(F: Callable, t, sigma: float, *, delays: Sequence[float] = (0.0,
         raise ValueError("delays must be a non-empty sequence of finite numbers")
     if not (isinstance(order, numbers.Integral) and 0 <= order <= 12):
         raise ValueError(f"order must be an integer in [0, 12], got {order!r}")
+    if powers not in ("integer", "half"):
+        raise ValueError(f"powers must be 'integer' or 'half', got {powers!r}")
+    expo = _asymptote_exponents(int(order), powers)
     if not (0.0 < tol < 1.0):
         raise ValueError(f"tol must be in (0, 1), got {tol!r}")
     jump = _check_at_delay(at_delay)
@@ -428,12 +452,15 @@ def invert_line(F: Callable, t, sigma: float, *, delays: Sequence[float] = (0.0,
     while True:
         W = omega[-1]
         half = kmax // 2
-        fine = _line_estimate(omega, values, t, sigma, delays, order, jump)
-        coarse_h = _line_estimate(omega[::2], values[::2], t, sigma, delays, order, jump)
-        short_w = _line_estimate(omega[:half + 1], values[:half + 1], t, sigma, delays, order, jump)
-        scale = max(float(np.abs(fine).max()), 1e-3 * _line_bound(values, hf, t, sigma), 1e-300)
-        err_alias = float(np.abs(fine - coarse_h).max()) / scale
-        err_trunc = float(np.abs(fine - short_w).max()) / scale
+        fine = _line_estimate(omega, values, t, sigma, delays, expo, jump)
+        coarse_h = _line_estimate(omega[::2], values[::2], t, sigma, delays, expo, jump)
+        short_w = _line_estimate(omega[:half + 1], values[:half + 1], t, sigma, delays, expo, jump)
+        ok = np.isfinite(fine)                   # f itself may be infinite at a delay
+        if not ok.any():
+            break
+        scale = max(float(np.abs(fine[ok]).max()), 1e-3 * _line_bound(values, hf, t, sigma), 1e-300)
+        err_alias = float(np.abs(fine[ok] - coarse_h[ok]).max()) / scale
+        err_trunc = float(np.abs(fine[ok] - short_w[ok]).max()) / scale
         info = {"sigma": sigma, "h": hf, "W": W, "nodes": kmax + 1, "period": 2 * np.pi / hf,
                 "alias_estimate": err_alias, "truncation_estimate": err_trunc}
         if err_alias <= tol and err_trunc <= tol:

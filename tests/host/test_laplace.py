@@ -328,6 +328,23 @@ def test_line_warns_when_the_tolerance_is_out_of_reach():
         L.invert_line(lambda s: 1 / np.sqrt(s), T[::100], 1.0, max_nodes=2 ** 14)
 
 
+HALF = [p for p in PAIRS if p[0] in ("s^-1/2", "exp(-1/s)/sqrt(s)", "1/s^2")]
+
+
+@pytest.mark.parametrize("name,F,f", HALF, ids=[p[0] for p in HALF])
+def test_line_half_powers(name, F, f):
+    # s^{-1/2} tails: the half-power asymptote (t^{-1/2} e^{pt} / Gamma(1/2)) takes them
+    assert rel_err(L.invert_line(F, T, 1.0, powers="half"), f(T)) <= 1e-9
+
+
+def test_line_half_powers_delayed_and_singular_at_the_delay():
+    t = np.array([0.5, 1.0, 1.0 + 1e-3, 2.0])
+    got = L.invert_line(lambda s: np.exp(-s) / np.sqrt(s), t, 1.0, delays=(1.0,), powers="half")
+    want = np.array([0.0, np.inf, 1 / np.sqrt(np.pi * 1e-3), 1 / np.sqrt(np.pi)])
+    assert got[1] == np.inf
+    assert np.allclose(got[[0, 2, 3]], want[[0, 2, 3]], rtol=1e-9, atol=1e-10)
+
+
 def test_invert_dispatches_to_the_line():
     t = np.linspace(-1, 1, 21)
     a = L.invert(lambda s: 1 / ((s + 1) * (s - 2)), t, method="line", sigma=0.5, strip=(-1, 2))
