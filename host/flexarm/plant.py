@@ -515,6 +515,9 @@ class Result:
     def __getitem__(self, name):
         return self.outputs[name]
 
+    def __contains__(self, name):
+        return name in self.outputs
+
     def __getattr__(self, name):
         try:
             return self.__dict__["outputs"][name]

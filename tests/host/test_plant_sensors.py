@@ -79,3 +79,12 @@ def test_scalar_readings_from_the_stepper():
     assert rd["encoder_counts"] > 0                      # 3 V pushes the carriage forward
     bm = plant.Plant.from_config(cfg, input="base_motion").stepper(1e-3)
     assert np.isnan(sens.read(bm.step(0.001))["current"])
+
+
+def test_readings_of_a_whole_simulation():
+    cfg = variant()
+    t = np.arange(500) * 1e-3
+    r = plant.Plant.from_config(cfg, input="voltage").simulate(t, np.full_like(t, 2.0))
+    rd = plant.Sensors(cfg).read(r)
+    assert rd["encoder_counts"].shape == t.shape and np.all(np.diff(rd["encoder_counts"]) >= 0)
+    assert np.array_equal(rd["current"], r.current)
