@@ -43,6 +43,7 @@ void fa_init(fa_ctrl_t *c, const fa_port_t *port, const fa_table_t *const *table
     c->table_list = tables;
     c->table_count = count;
     c->lockstep = (uint8_t)(lockstep != 0);
+    c->deadline_misses_max = FA_DEADLINE_MISSES_MAX;
     fa_sup_boot(&c->sup, bind_tables(c));
 }
 
@@ -284,7 +285,8 @@ void fa_step(fa_ctrl_t *c, uint64_t release_us)
     if (c->period_us == 0u) return; /* no tables, no period */
     if (c->port.now_us(c->port.user) - release_us > (uint64_t)c->period_us) {
         c->deadline_misses++;
-        if (++c->deadline_consecutive > FA_DEADLINE_MISSES_MAX && fa_sup_active(&c->sup)) {
+        if (++c->deadline_consecutive > c->deadline_misses_max && c->deadline_misses_max != 0u
+            && fa_sup_active(&c->sup)) {
             fault(c, FA_FAULT_DEADLINE);
         }
     } else {

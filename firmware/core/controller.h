@@ -61,6 +61,8 @@ typedef struct {
     uint32_t step;             /* steps since boot                        */
     uint32_t run_step;         /* steps since start                       */
     uint32_t deadline_misses, deadline_consecutive;
+    uint32_t deadline_misses_max; /* consecutive misses tolerated (FA_DEADLINE_MISSES_MAX;
+                                     the port may change it after fa_init, 0: never fault) */
     uint32_t command_over_bound;
     uint32_t rejected_dlc, rejected_id, rejected_stale, rejected_state;
     uint8_t command_seq, heartbeat_counter;

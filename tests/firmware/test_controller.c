@@ -324,6 +324,22 @@ static void test_deadline_overrun_beyond_the_bound_faults(void)
     assert_fault(FA_FAULT_DEADLINE);
 }
 
+static void test_deadline_bound_can_be_changed_or_disabled(void)
+{
+    run_loop(10u);
+    ctrl.deadline_misses_max = 0u; /* never fault */
+    io.step_cost_us = 2u * ctrl.period_us;
+    for (int k = 0; k < 20; ++k) fx_loop_step(&ctrl, &io, &plant);
+    TEST_ASSERT_EQUAL(FA_STATE_RUNNING, ctrl.sup.state);
+    TEST_ASSERT_EQUAL_UINT32(20u, ctrl.deadline_misses);
+    ctrl.deadline_misses_max = 30u;
+    for (int k = 0; k < 10; ++k) fx_loop_step(&ctrl, &io, &plant);
+    TEST_ASSERT_EQUAL(FA_STATE_RUNNING, ctrl.sup.state); /* 30 consecutive: still tolerated */
+    fx_loop_step(&ctrl, &io, &plant);
+    TEST_ASSERT_EQUAL(FA_STATE_FAULT, ctrl.sup.state);
+    TEST_ASSERT_EQUAL(FA_FAULT_DEADLINE, ctrl.sup.fault);
+}
+
 static void test_isolated_deadline_misses_are_counted_only(void)
 {
     run_loop(10u);
@@ -486,6 +502,7 @@ int main(void)
     RUN_TEST(test_command_beyond_bound_for_long_faults);
     RUN_TEST(test_output_is_clamped_and_slew_limited);
     RUN_TEST(test_deadline_overrun_beyond_the_bound_faults);
+    RUN_TEST(test_deadline_bound_can_be_changed_or_disabled);
     RUN_TEST(test_isolated_deadline_misses_are_counted_only);
     RUN_TEST(test_bad_frames_are_counted_and_leave_the_output_alone);
     RUN_TEST(test_random_bad_frames_do_not_change_the_commands);

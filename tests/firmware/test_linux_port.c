@@ -63,7 +63,9 @@ static void test_lockstep_loopback_runs_to_the_step_limit(void)
 
 static void signal_ends_the_clock_run_cleanly(int sig)
 {
-    const char *args[] = {FA_LINUX_BIN, "--loopback", "--mode", "loop", "--tables", "fixture", NULL};
+    /* a loaded machine wakes late: deadline faults off, the run must still end on the signal */
+    const char *args[] = {FA_LINUX_BIN, "--loopback", "--mode", "loop", "--tables", "fixture",
+                          "--deadline-misses", "0", NULL};
     double seconds;
     char want[32];
     TEST_ASSERT_EQUAL_INT(0, run(args, sig, 300, &seconds));
@@ -83,10 +85,12 @@ static void test_usage_errors_exit_2(void)
     const char *mode[] = {FA_LINUX_BIN, "--loopback", "--mode", "fast", NULL};
     const char *steps[] = {FA_LINUX_BIN, "--loopback", "--steps", "-3", NULL};
     const char *unknown[] = {FA_LINUX_BIN, "--loopback", "--bogus", "1", NULL};
+    const char *misses[] = {FA_LINUX_BIN, "--loopback", "--deadline-misses", "x", NULL};
     TEST_ASSERT_EQUAL_INT(2, run(none, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(both, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(mode, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(steps, 0, 0, NULL));
+    TEST_ASSERT_EQUAL_INT(2, run(misses, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(unknown, 0, 0, NULL));
     TEST_ASSERT_NOT_NULL(strstr(output, "usage:"));
 }

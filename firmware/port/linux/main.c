@@ -1,7 +1,7 @@
 /* flexarm-linux: the firmware core on Linux, over SocketCAN or the in-process loopback double.
  *
  *   flexarm-linux (--iface NAME | --loopback) [--lockstep] [--mode ff|loop|both]
- *                 [--steps N] [--tables host|fixture] [--quiet]
+ *                 [--steps N] [--tables host|fixture] [--deadline-misses N] [--quiet]
  *
  * Clock mode steps on clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) at the tables' period;
  * lockstep mode runs one step per fresh SYNC frame. SIGINT/SIGTERM end the run cleanly: a
@@ -38,14 +38,16 @@ typedef struct {
     const char *iface;
     int loopback, lockstep, fixture, quiet;
     fa_mode_t mode;
-    unsigned long steps; /* 0: no limit */
+    unsigned long steps;           /* 0: no limit */
+    long deadline_misses;          /* < 0: the core's default */
 } options_t;
 
 static int usage(const char *msg)
 {
     fprintf(stderr, "flexarm-linux: %s\n"
             "usage: flexarm-linux (--iface NAME | --loopback) [--lockstep] [--mode ff|loop|both]\n"
-            "                     [--steps N] [--tables host|fixture] [--quiet]\n", msg);
+            "                     [--steps N] [--tables host|fixture] [--deadline-misses N] [--quiet]\n",
+            msg);
     return 2;
 }
 
@@ -53,6 +55,7 @@ static int parse(int argc, char **argv, options_t *o)
 {
     memset(o, 0, sizeof *o);
     o->mode = FA_MODE_BOTH;
+    o->deadline_misses = -1;
     o->fixture = !fa_linux_have_host_tables();
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
@@ -73,6 +76,13 @@ static int parse(int argc, char **argv, options_t *o)
             errno = 0;
             o->steps = strtoul(v, &end, 10);
             if (errno != 0 || *end != '\0' || v[0] == '-') return usage("--steps needs a count");
+        } else if (strcmp(a, "--deadline-misses") == 0) {
+            char *end;
+            errno = 0;
+            o->deadline_misses = strtol(v, &end, 10);
+            if (errno != 0 || *end != '\0' || o->deadline_misses < 0) {
+                return usage("--deadline-misses needs a count (0: never fault)");
+            }
         } else if (strcmp(a, "--tables") == 0) {
             if (strcmp(v, "fixture") == 0) o->fixture = 1;
             else if (strcmp(v, "host") == 0 && fa_linux_have_host_tables()) o->fixture = 0;
@@ -202,6 +212,7 @@ int main(int argc, char **argv)
     }
     fa_init(&a->ctrl, &port, tables, count, a->opt.lockstep);
     (void)fa_set_mode(&a->ctrl, a->opt.mode);
+    if (a->opt.deadline_misses >= 0) a->ctrl.deadline_misses_max = (uint32_t)a->opt.deadline_misses;
     if (a->ctrl.sup.state == FA_STATE_FAULT) {
         fprintf(stderr, "flexarm-linux: table check failed (%s): refusing to arm\n",
                 fault_names[a->ctrl.sup.fault]);
