@@ -148,3 +148,19 @@ def test_flexarm_modes_and_our_own_frequency_equation_give_the_same_model(payloa
     for name in ("M", "K", "D", "Gw", "cy", "strain"):
         a, b = getattr(shared, name), getattr(private, name)
         assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b)), name
+
+
+@pytest.mark.parametrize("lam", [0.3, 0.6, 1.0])
+def test_exact_zeros_are_zeros_of_beams_voltage_transfer_function(cfg, lam):
+    """flexarm.beam's y_lam(s)/u(s) (with motor and carriage) changes sign across our real zero."""
+    from flexarm import beam
+    d = cfg.to_dict()
+    d["beam"]["kelvin_voigt"] = 0.0
+    c = config.validate(d)
+    z = exact.point_zeros(c, lam, "real")[0]
+    s = z * np.array([0.99, 1.0 - 1e-9, 1.0 + 1e-9, 1.01])
+    g = beam.RackArm.from_config(c, input="voltage").forward_tf(s, fractions=(lam,)).w_at[:, 0, 0]
+    assert np.all(np.abs(g.imag) <= 1e-9 * np.abs(g[0]))
+    g = g.real
+    assert np.sign(g[0]) == np.sign(g[1]) != np.sign(g[2]) == np.sign(g[3])
+    assert np.abs(g[1]) < 1e-6 * np.abs(g[0])
