@@ -221,9 +221,10 @@ def test_fe_modes_match_exact_shapes_curvature_and_participation():
     assert gamma == pytest.approx(ex.participation, rel=1e-4)
 
 
-def test_frequency_response_matches_the_exact_transfer_functions():
+@pytest.mark.parametrize("inductance", [0.0, 5e-3])
+def test_frequency_response_matches_the_exact_transfer_functions(inductance):
     """FE vs the exact Laplace-domain model of flexarm.beam, within 1 % up to past the third mode."""
-    cfg = variant()
+    cfg = variant(motor__inductance=inductance)
     for input in ("voltage", "base_motion"):
         p = plant.Plant.from_config(cfg, input=input)
         w3 = p.natural_frequencies()[2]
