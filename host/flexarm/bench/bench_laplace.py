@@ -8,6 +8,7 @@ point; on the delayed seed trajectory, better accuracy than every mpmath method.
 
 from __future__ import annotations
 
+import math
 import time
 
 import mpmath
@@ -82,6 +83,36 @@ def _mp_cell(Fmp, f, tm, method, dps=15):
     return err, (time.perf_counter() - t0) / tm.size
 
 
+def _two_sided_seed():
+    """W_s(s) / ((s-2)(s+3)) on the line sigma = 1 (strip 0 < Re s < 2) against the convolution
+    of the trajectory with the two-sided kernel k = -(1/5)[e^{-3t} H(t) + e^{2t} H(-t)] by
+    adaptive quadrature (no mpmath method can do a two-sided inverse)."""
+    from scipy.integrate import quad
+
+    def k(x):
+        return -(math.exp(-3 * x) if x >= 0 else math.exp(2 * x)) / 5
+
+    def tail(x):                                  # int_{-inf}^x k: the trajectory is 1 after 1.5 s
+        return -math.exp(2 * x) / 10 if x <= 0 else -0.1 - (1 - math.exp(-3 * x)) / 15
+
+    def conv(t):
+        pts = sorted({0.5, 1.0, 1.5, min(max(t, 0.5), 1.5)})
+        return tail(t - 1.5) + sum(quad(lambda u: _seed_f(u) * k(t - u), a, b, epsabs=1e-15,
+                                        epsrel=1e-13)[0] for a, b in zip(pts[:-1], pts[1:]) if b > a)
+
+    t = np.linspace(-2.0, 4.0, 601)
+    want = np.array([conv(x) for x in t])
+    K = lambda s: 1 / ((s - 2) * (s + 3))
+    terms = [(tau, (lambda s, G=G: G(s) * K(s))) for tau, G in SEED_TERMS]
+    split, dt = _timed(lambda: laplace.invert_delayed(terms, t, method="line", sigma=1.0), repeat=1)
+    ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3) * K(s)
+    whole, info = laplace.invert_line(ws, t, 1.0, delays=(0.5, 1.0, 1.5), full_output=True)
+    print(f"two-sided W_s/((s-2)(s+3)), sigma = 1, t in [-2, 4] ({t.size} points) vs quadrature of "
+          f"the convolution: split {_rel(split, want):.1e} ({dt / t.size * 1e6:.0f} us/point), "
+          f"whole with delays {_rel(whole, want):.1e} ({info['nodes']} nodes); "
+          f"max |f| before 0.5 s: {np.abs(want[t < 0.5]).max():.3e}")
+
+
 def main() -> int:
     t = np.linspace(0.01, 3.0, N_OURS)
     tm = t[np.linspace(0, N_OURS - 1, N_MP).astype(int)]
@@ -115,6 +146,7 @@ def main() -> int:
     got, dt = _timed(lambda: laplace.invert(ws, t))
     print(f"{'seed W_s, unsplit':20s} {_rel(got, _seed_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
           "(Hosono on the whole transform: why invert_delayed splits)")
+    _two_sided_seed()
     print(f"time-per-point ratio talbot(dps={LOW_DPS}) / flexarm on smooth transforms: "
           f"min {min(ratios):.0f}x, median {np.median(ratios):.0f}x; talbot(dps=15) / flexarm: "
           f"min {min(ratios15):.0f}x, median {np.median(ratios15):.0f}x")
