@@ -98,6 +98,18 @@ def test_bad_config_exits_2_and_writes_nothing(tmp_path, capsys):
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["bad.toml"]
 
 
+def test_a_run_removes_files_of_an_earlier_run(tmp_path, small_config):
+    out = tmp_path / "t"
+    out.mkdir()
+    (out / "fa_tables.hex").write_text(":00000001FF\n")     # HEX of some earlier tables
+    (out / "fa_table_old.c").write_text("/* a table that is gone */\n")
+    (out / "notes.txt").write_text("not ours")
+    assert cli.main(["tables", str(small_config), "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert "fa_tables.hex" not in names and "fa_table_old.c" not in names
+    assert "notes.txt" in names and "fa_table_u_ff.c" in names
+
+
 def test_bad_hex_address_is_a_usage_error(tmp_path, small_config, capsys):
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as exc:
@@ -116,8 +128,9 @@ def test_q15_reports_worst_error_per_column(tmp_path, small_config, capsys):
             continue
         assert t["format"] == "q15"
         for err, peak in zip(t["max_quantisation_error"], t["max_abs"]):
-            # half a step of a full scale that covers the whole table
-            assert err <= 0.5 * t["scale"] / 32768 * 1.001 + 1e-12
+            # half a step of a full scale that covers the whole table, plus the float32
+            # evaluation of scale * raw / 32768 (a few ulps of the largest value)
+            assert err <= 0.5 * t["scale"] / 32768 + 2.0**-22 * max(t["max_abs"])
             assert peak <= t["scale"]
         assert "int16_t fa_table_" + t["name"] in (out / f"fa_table_{t['name']}.c").read_text()
         assert f"{t['name']:<11} q15" in printed

@@ -27,7 +27,8 @@ def add_parser(sub):
     p.add_argument("--format", choices=sorted(codegen.FORMATS), default="f32",
                    help="storage of the time-series tables (default f32)")
     p.add_argument("--hex", metavar="ADDR", type=_address,
-                   help="also write fa_tables.hex: section .fa_tables linked at ADDR (e.g. 0x08020000)")
+                   help="also write fa_tables.hex: section .fa_tables linked at ADDR, which must be "
+                        "where the firmware's linker script puts it (stm32f4.ld: 0x08020000)")
     p.set_defaults(run=run)
     return p
 
@@ -41,6 +42,16 @@ def _address(text: str) -> int:
     if not 0 <= value <= 0xFFFFFFFC or value % 4:
         raise argparse.ArgumentTypeError(f"must be a 4-byte aligned 32-bit address, got {text}")
     return value
+
+
+def _remove_stale(out: Path, written: set[str]) -> None:
+    """Delete files of an earlier run that this run did not write (a table that is gone, the
+    HEX of other tables), so the folder never mixes two runs. Only our own file names."""
+    ours = [*out.glob("fa_table_*.[ch]"), *out.glob("fa_tables_index.[ch]"),
+            out / "fa_tables.hex", out / "manifest.json"]
+    for path in ours:
+        if path.is_file() and path.name not in written:
+            path.unlink()
 
 
 def generate(cfg, fmt: str = "f32") -> tuple[list[codegen.Encoded], dict[str, str]]:
@@ -70,6 +81,8 @@ def run(args) -> int:
                 codegen.link_hex(stage, include, args.hex, stage / "fa_tables.hex")
             except codegen.CodegenError as exc:
                 raise UserError(f"tables: --hex: {exc}") from None
+        written = {p.name for p in stage.iterdir()}
+    _remove_stale(Path(args.out), written)
     for e in encs:
         err = ", ".join(f"{x:.3g}" for x in e.max_error)
         src = "stand-in" if e.table.source.startswith("stand-in") else e.table.source
