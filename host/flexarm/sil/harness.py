@@ -96,7 +96,8 @@ class Firmware:
     argv: tuple[str, ...]
 
     def command(self, iface: str, timing: str) -> list[str]:
-        return [*self.argv, "--iface", iface, "--" + timing]
+        """flexarm-linux steps on SYNC with --lockstep, else on its own clock."""
+        return [*self.argv, "--iface", iface] + (["--lockstep"] if timing == "lockstep" else [])
 
     def start(self, iface: str, timing: str, log_path: Path) -> "FirmwareProcess":
         return FirmwareProcess(self.command(iface, timing), log_path)
@@ -235,7 +236,7 @@ def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> No
         reading = node.plant.sensors()
         node.send_sensors(reading)
         node.send_sync()
-        command, status = node.wait_reply()
+        command, status = node.wait_reply(count=False)
         if command is not None:
             node.volts = float(command["armature_voltage"])
         if _state(status) in (RUNNING, FAULT):

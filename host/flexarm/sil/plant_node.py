@@ -164,8 +164,9 @@ class PlantNode:
             kinds.append(self._take(msg))
         return kinds
 
-    def wait_reply(self) -> tuple[dict | None, dict | None]:
-        """Lockstep: wait for this step's COMMAND and STATUS (or the timeout)."""
+    def wait_reply(self, count: bool = True) -> tuple[dict | None, dict | None]:
+        """Lockstep: wait for this step's COMMAND and STATUS (or the timeout); `count` the
+        missing ones (not in the hand-shake, where the firmware may still be starting)."""
         command = status = None
         deadline = time.monotonic() + self.timeout
         while command is None or status is None:
@@ -178,9 +179,9 @@ class PlantNode:
                 command = self.last_command
             elif kind == "STATUS":
                 status = self.status.last
-        if command is None:
+        if command is None and count:
             self.counters.commands_missing += 1
-        if status is None:
+        if status is None and count:
             self.counters.status_missing += 1
         return command, status
 
@@ -199,7 +200,7 @@ class PlantNode:
         if advance:                     # garbage only while the task runs (counted per run)
             self.inject_garbage()
         self.send_sync()
-        command, status = self.wait_reply()
+        command, status = self.wait_reply(count=advance)
         if command is not None:
             self.volts = float(command["armature_voltage"])
         if advance and not stopped:

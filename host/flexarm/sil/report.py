@@ -45,6 +45,12 @@ class Signals:
         arr = np.asarray(rows, dtype=float).reshape(-1, len(SIGNALS))
         return cls({name: arr[:, i] for i, (name, _) in enumerate(SIGNALS)})
 
+    @classmethod
+    def from_csv(cls, text: str) -> "Signals":
+        lines = text.strip().splitlines()[1:]
+        rows = [tuple(float(v) for v in line.split(",")) for line in lines]
+        return cls.from_rows(rows)
+
     def __getitem__(self, name):
         return self.columns[name]
 

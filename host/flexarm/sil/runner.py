@@ -91,9 +91,15 @@ def _run(cmd: list[str], what: str) -> None:
 
 
 def build_firmware(tables_dir: Path, build_dir: Path) -> Path:
-    """The Linux firmware linked with `tables_dir` (make -C firmware linux)."""
+    """The Linux firmware linked with the tables of `tables_dir` (make -C firmware linux).
+
+    The firmware Makefile links $(HOST_TABLES) and finds their headers on the include path:
+    both are pointed at `tables_dir` (its -I comes first, through CFLAGS)."""
+    tables_dir, build_dir = Path(tables_dir).resolve(), Path(build_dir).resolve()
+    sources = " ".join(str(p) for p in sorted(tables_dir.glob("*.c")))
     _run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux",
-          f"TABLES_DIR={tables_dir}", f"BUILD={build_dir}"], "firmware build")
+          f"BUILD={build_dir}", f"HOST_TABLES={sources}", f"CFLAGS=-O2 -g -I{tables_dir}"],
+         "firmware build")
     exe = build_dir / "flexarm-linux"
     if not exe.exists():
         raise RuntimeError(f"firmware build wrote no {exe}")
@@ -174,7 +180,9 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
     """Run the plan's scenarios on `iface`; write every report; 0 when every check holds."""
     plan = json.loads(Path(plan_path).read_text())
     cfg = config.load(plan["config"])
-    bus = f"{iface} (VM, virtme-ng + vcan, TCG)" if in_vm else f"{iface} (native)"
+    clock = sil_settings(cfg)["vm_clock"]
+    bus = (f"{iface} (VM: virtme-ng, vcan, TCG, clock {'icount 1 ns/insn' if clock == 'icount' else 'host'})"
+           if in_vm else f"{iface} (native)")
     if iface.startswith("virtual:"):
         bus = f"{iface} (python-can in-process virtual bus)"
     main_mode = sil_settings(cfg)["mode"]
@@ -190,8 +198,12 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         if plan.get("custom") and lam > model["lambda0"] > 0:
             sc = replace(sc, expect="divergence")
         d = out / sc.name
+        echo(f"sil: start {sc.name}")
         t0 = time.monotonic()
-        run = run_scenario(sc, cfg_s, Firmware(tuple(build["firmware"])), iface, plant, d,
+        # In the VM the firmware runs at real-time priority (SCHED_FIFO): on the rig it has
+        # its own MCU, here it shares one virtual CPU with the plant and the logger.
+        prefix = ("chrt", "-f", "50") if in_vm else ()
+        run = run_scenario(sc, cfg_s, Firmware(prefix + tuple(build["firmware"])), iface, plant, d,
                            duration=plan.get("duration"))
         sig = checks.signals(run, cfg_s, y_ref)
         ctx = {"bus": bus, "vm": in_vm, "lambda": lam, "lambda0": float(model["lambda0"]),
@@ -200,9 +212,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         r = checks.evaluate(run, cfg_s, sig, ctx, nom, task_steps(cfg_s, plan.get("duration")))
         r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log",
                       "plot": "plot.png"}
+        r["sample_period_s"] = cfg_s.loop.sample_period
         (d / "signals.csv").write_text(sig.to_csv())
-        if len(sig):
-            rep.plot(d / "plot.png", sig, f"SIL {sc.name}: mode {sc.mode}, lambda {lam:g}, {sc.timing}, {bus}")
         rep.write_json(d / "report.json", r)
         if sc.expect == "nominal" and sc.timing == "lockstep" and sc.mode not in nominal:
             nominal[sc.mode] = {**r, "_volts": sig["volts"].copy() if len(sig) else None}
@@ -240,15 +251,51 @@ def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, cus
         stale.unlink(missing_ok=True)
     plan = prepare(Path(cfg_path), names, out, custom, firmware, duration)
     if iface is not None:
-        return execute(plan, iface, out, in_vm=False, echo=echo)
+        rc = execute(plan, iface, out, in_vm=False, echo=echo)
+        finish(out)
+        return rc
     echo(f"sil: no CAN on this kernel: booting a throwaway VM (virtme-ng, TCG, {s['vm_cpus']} CPU, "
          f"{s['vm_memory']} MiB) with vcan0")
     cmd = [sys.executable, "-m", "flexarm.sil.inside", str(plan), str(out)]
+    marks: dict[str, float] = {}
+
+    def on_line(line: str) -> None:
+        words = line.split()
+        if len(words) >= 3 and words[0] == "sil:":
+            key = f"start:{words[2]}" if words[1] == "start" else f"end:{words[1].rstrip(':')}"
+            marks[key] = time.monotonic()
+            if words[1] != "start":
+                echo(line)
+
     res = vm.run_in_vm(cmd, rwdir=out.parent, cwd=ROOT, cpus=s["vm_cpus"], memory=f"{s['vm_memory']}M",
-                       echo=lambda line: echo(line) if line.startswith("sil:") else None)
+                       echo=on_line, qemu_opts=vm.ICOUNT if s["vm_clock"] == "icount" else None)
     (out / "vm-console.log").write_text(res.output)
     if not (out / "report.json").exists():
         raise RuntimeError(f"the VM run wrote no report (exit {res.returncode}); see {out / 'vm-console.log'}")
-    echo(f"sil: VM boot and run {res.boot_and_run_s:.0f} s")
+    echo(f"sil: VM boot and run {res.boot_and_run_s:.0f} s (host wall clock)")
+    finish(out, marks)
     echo((out / "summary.txt").read_text().rstrip())
     return res.returncode
+
+
+def finish(out: Path, marks: dict | None = None) -> None:
+    """Host side after the runs: PNG plots from signals.csv, and for a VM run the host's wall
+    time per scenario beside the guest's (instruction-counted) time."""
+    top = json.loads((out / "report.json").read_text())
+    for name, rel in top.get("scenario_reports", {}).items():
+        path = out / rel
+        r = json.loads(path.read_text())
+        if marks and f"start:{name}" in marks and f"end:{name}" in marks:
+            wall = marks[f"end:{name}"] - marks[f"start:{name}"]
+            r["host_wall_s"] = wall              # the whole scenario: start-up, hand-shake, run
+            r["host_real_time_factor"] = r["steps"] * r["sample_period_s"] / wall if wall > 0 else None
+            rep.write_json(path, r)
+        csv_path = path.parent / "signals.csv"
+        sig = rep.Signals.from_csv(csv_path.read_text())
+        if len(sig):
+            rep.plot(path.parent / "plot.png", sig, f"SIL {name}: mode {r['mode']}, lambda {r['lambda']:g}, "
+                     f"{r['timing']}, {r['bus']}")
+        for row in top["runs"]:
+            if row["scenario"] == name and "host_wall_s" in r:
+                row["host_wall_s"] = r["host_wall_s"]
+    rep.write_json(out / "report.json", top)

@@ -22,6 +22,10 @@ from pathlib import Path
 ARPHRD_CAN = 280              # /sys/class/net/IFACE/type of a CAN interface (linux/if_arp.h)
 PREFERRED = ("vcan0", "can0")
 VM_IFACE = "vcan0"
+# Guest clock from the instruction count: 1 ns per guest instruction (a 1 GIPS machine), and
+# idle time skipped. Timing inside the VM then depends on the code, not on the shared host's
+# load: lockstep runs are deterministic and deadline misses mean "too slow on a 1 GIPS CPU".
+ICOUNT = "-icount shift=0,sleep=off"
 
 
 def can_interfaces(sysfs: Path = Path("/sys/class/net")) -> list[str]:
@@ -84,15 +88,17 @@ def guest_script(command: list[str], iface: str = VM_IFACE) -> str:
 
 
 def vng_command(command: list[str], rwdir: Path, cwd: Path, cpus: int = 1, memory: str = "1G",
-                kernel: Path | None = None) -> list[str]:
+                kernel: Path | None = None, qemu_opts: str | None = None) -> list[str]:
     """The vng command line that boots a VM and runs `command` there with vcan0 up."""
+    extra = ["--qemu-opts", qemu_opts] if qemu_opts else []
     return [vng_executable(), "--disable-kvm", "-r", str(kernel or kernel_image()),
             "--cpus", str(cpus), "--memory", memory, "--rwdir", str(rwdir), "--cwd", str(cwd),
-            "--exec", guest_script(command)]
+            *extra, "--exec", guest_script(command)]
 
 
 def run_in_vm(command: list[str], rwdir: Path, cwd: Path | None = None, cpus: int = 1,
-              memory: str = "1G", timeout_s: float = 1800.0, echo=None) -> VMResult:
+              memory: str = "1G", timeout_s: float = 1800.0, echo=None,
+              qemu_opts: str | None = None) -> VMResult:
     """Boot a throwaway VM, create vcan0, run `command` (argv) in `cwd`; return its exit status.
 
     `rwdir` is the only folder the guest may write. `echo(line)` receives console lines as
@@ -103,7 +109,7 @@ def run_in_vm(command: list[str], rwdir: Path, cwd: Path | None = None, cpus: in
     cwd = Path(cwd or os.getcwd()).resolve()
     env = dict(os.environ)
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
-    argv = vng_command(command, rwdir, cwd, cpus, memory)
+    argv = vng_command(command, rwdir, cwd, cpus, memory, qemu_opts=qemu_opts)
     t0 = time.monotonic()
     lines: list[str] = []
     proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
