@@ -7,6 +7,7 @@
 #   make bench    every benchmark, printed as tables
 #   make tables   firmware tables (C arrays, manifest) from the default config into tables/
 #   make cross    Cortex-M4 (STM32F4) image with the tables in flash, flash/RAM use printed
+#   make coverage line coverage of firmware/core/ by the Unity tests (fails below 90 %)
 #
 # Every target that needs the tools depends on the set-up stamp, so each command works by
 # itself on a fresh checkout.
