@@ -2,6 +2,7 @@
 Q15 reporting, and the physics of the stand-ins that are still in use."""
 
 import json
+import shutil
 import math
 import tomllib
 from pathlib import Path
@@ -219,3 +220,15 @@ def test_y_ref_is_what_firmware_references_gives(small_config):
     assert table.data.shape == theirs.shape
     scale = np.max(np.abs(theirs), axis=0)
     assert np.all(np.max(np.abs(table.data - theirs), axis=0) <= 1e-12 * scale)
+
+
+def test_hex_option_writes_the_section_at_the_address(tmp_path, small_config):
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc is not installed (make setup installs it)")
+    out = tmp_path / "t"
+    assert cli.main(["tables", str(small_config), "--out", str(out), "--hex", "0x08040000"]) == 0
+    start, image = codegen.ihex_image(codegen.parse_ihex((out / "fa_tables.hex").read_text()))
+    man = json.loads((out / "manifest.json").read_text())
+    assert start == 0x08040000
+    # directory + five headers (64 bytes each on the M4) + the data of every table
+    assert len(image) >= 4 * 5 + 64 * 5 + sum(t["bytes"] for t in man["tables"])

@@ -71,6 +71,7 @@ SECTIONS
 
     .stack (NOLOAD) : ALIGN(8)
     {
+        _sstack = .;
         . += FA_STACK_SIZE;
         . = ALIGN(8);
     } > RAM
