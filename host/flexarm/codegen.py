@@ -187,7 +187,8 @@ def encode(table: Table, fmt: str = "f32") -> Encoded:
     if table.name == "model" and fmt != "f32":
         fmt = "f32"           # the firmware reads the MODEL table as fa_model_t (floats)
     if fmt == "f32":
-        raw32 = data.astype("<f4")
+        with np.errstate(over="ignore"):
+            raw32 = data.astype("<f4")
         if not np.all(np.isfinite(raw32)):
             raise CodegenError(f"{table.name}: value beyond float32 range")
         raw, scale, stored = raw32.ravel(), 1.0, raw32.astype(float)

@@ -72,7 +72,6 @@ def test_model_table_stays_f32_under_q15():
     assert enc.format == codegen.FORMAT_F32
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered in cast")
 @pytest.mark.parametrize("data, units, problem", [
     (np.array([[1.0], [np.nan]]), ("V",), "non-finite"),
     (np.array([[1e39]]), ("V",), "float32 range"),
