@@ -164,3 +164,10 @@ def test_exact_zeros_are_zeros_of_beams_voltage_transfer_function(cfg, lam):
     g = g.real
     assert np.sign(g[0]) == np.sign(g[1]) != np.sign(g[2]) == np.sign(g[3])
     assert np.abs(g[1]) < 1e-6 * np.abs(g[0])
+
+
+def test_a_payload_pushes_lambda0_toward_the_tip():
+    """The seed: adding a payload raises lambda0 (here for the one- and two-mode models)."""
+    for n in (1, 2):
+        l0 = [rack.lambda0(rack.rack_arm(_cfg(mass=m, inertia=0.0), n)) for m in (0.0, 0.02, 0.05, 0.1)]
+        assert all(a < b for a, b in zip(l0, l0[1:])), (n, l0)

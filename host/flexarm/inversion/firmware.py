@@ -61,7 +61,7 @@ def check_lambda(cfg, arm=None):
     arm = arm or rack.rack_arm(cfg)
     lam0 = rack.lambda0(arm)
     lam = cfg.loop["lambda"]
-    if lam >= lam0 and not cfg.loop.allow_unstable:
+    if not rack.zero_dynamics_stable(arm, lam) and not cfg.loop.allow_unstable:
         raise UnstableZeroDynamics(
             f"loop.lambda = {lam:g} is not below lambda0 = {lam0:.4f} of the {cfg.loop.modes}-mode model "
             "(unstable zero dynamics); choose a smaller lambda or set loop.allow_unstable = true")

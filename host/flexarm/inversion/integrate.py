@@ -60,12 +60,12 @@ def reference(rhs, x0, t, breakpoints=(), rtol=1e-11, atol=1e-13):
             return rhs(min(max(tt, a + eps), b - eps), xx)[0]
 
         mask = (t >= a) & (t <= b)
-        sol = solve_ivp(f, (a, b), x, method="DOP853", rtol=rtol, atol=atol, t_eval=t[mask], dense_output=False)
+        t_eval = np.unique(np.r_[t[mask], b])
+        sol = solve_ivp(f, (a, b), x, method="DOP853", rtol=rtol, atol=atol, t_eval=t_eval)
         if not sol.success:  # pragma: no cover - reported, not expected
             raise Diverged(b, sol.message)
-        X[mask] = sol.y.T
-        x = sol.y[:, -1] if sol.t.size and sol.t[-1] == b else solve_ivp(
-            f, (a, b), x, method="DOP853", rtol=rtol, atol=atol).y[:, -1]
+        X[mask] = sol.y[:, np.searchsorted(t_eval, t[mask])].T
+        x = sol.y[:, -1]
     for k in range(t.size):
         aux = rhs(t[k], X[k])[1]
         if AUX is None:

@@ -18,8 +18,6 @@ Output y = x_b + phi(lambda)^T q.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
-
 import numpy as np
 import scipy.linalg as sla
 
@@ -62,26 +60,24 @@ class SharedModes:
         return (P2.T * self._wg) @ P2
 
 
-@lru_cache(maxsize=32)
-def _modes_cached(n, mu, j, source, rhoA, l, key):
-    if source == "private":
-        return _modes.Modes(n, mu, j)
-    from .. import modes
-    return SharedModes(modes.clamped_free_modes(_CFG_BY_KEY[key], n), rhoA, l, mu, j)
-
-
-_CFG_BY_KEY = {}
+_MODE_CACHE: dict = {}
 
 
 def clamped_free_modes(cfg, n, source="shared"):
     """The first n exact modes of the config's beam with its payload: flexarm.modes ("shared"),
-    or this package's own solution of the frequency equation ("private", the cross-check)."""
+    or this package's own solution of the frequency equation ("private", the cross-check).
+    Cached per (beam and payload, n, source)."""
     EI, rhoA, l = beam_constants(cfg)
     mu = cfg.payload.mass / (rhoA * l)
     j = cfg.payload.inertia / (rhoA * l**3)
-    key = cfg.hash
-    _CFG_BY_KEY[key] = cfg
-    return _modes_cached(int(n), float(mu), float(j), source, float(rhoA), float(l), key)
+    key = (tuple(sorted(cfg.beam.to_dict().items())), mu, j, int(n), source)
+    if key not in _MODE_CACHE:
+        if source == "private":
+            _MODE_CACHE[key] = _modes.Modes(int(n), mu, j)
+        else:
+            from .. import modes
+            _MODE_CACHE[key] = SharedModes(modes.clamped_free_modes(cfg, int(n)), rhoA, l, mu, j)
+    return _MODE_CACHE[key]
 
 
 @dataclass(frozen=True)
@@ -210,7 +206,8 @@ def zero_dynamics_stable(arm, lam):
 
 
 def lambda0(arm, lo=0.0, hi=1.0, grid=200, tol=1e-10):
-    """Largest lambda in [0, hi] below which the zero dynamics stays stable (hi if it never fails)."""
+    """Largest lambda in [0, hi] below which the zero dynamics stays stable; hi (the tip) when it
+    never fails on the beam (then the tip itself may be assigned: use zero_dynamics_stable)."""
     lams = np.linspace(lo, hi, grid + 1)
     for a, b in zip(lams[:-1], lams[1:]):
         if not zero_dynamics_stable(arm, b):

@@ -48,7 +48,7 @@ def rack_report(cfg, lam=None, exact_lams=None):
         "lambda0": lam0,
         "lambda0_by_modes": by_n,
         "zero_dynamics_eigenvalues": _pairs(eig),
-        "stable": bool(lam < lam0),
+        "stable": rack.zero_dynamics_stable(arm, lam),
         "exact": {
             "lambda": [float(x) for x in lams],
             "first_real_zero_per_s": first_real,
