@@ -25,7 +25,10 @@ Two methods, for two kinds of transform:
   The line is sampled uniformly (trapezoid rule, step h, aliasing period 2 pi/h) and the slowly
   decaying high-frequency part (1/s^k, also behind known delays e^{-tau s}) is fitted and
   subtracted with an exactly invertible asymptote; h and the cut-off are refined until two
-  refinements agree to `tol`.
+  refinements agree to `tol`. Limits: round-off is about e^{sigma t} eps (1/2pi) int |F| dw, so
+  keep |sigma| max|t| to about 10; tails that are not powers of s (ln s / s) converge only
+  slowly (plain truncation); a transform that grows along the line (the damped beam's exact
+  inverse, like e^{c |w|^{1/4}}) needs a band-limiting window before it is passed in.
 
 `invert_delayed` inverts F(s) = sum_j e^{-tau_j s} G_j(s) piece by piece with either method
 (Hosono: causal pieces, H(t - tau_j) g_j(t - tau_j); line: two-sided pieces on the same line,

@@ -5,6 +5,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import special
 from scipy.integrate import quad
 
@@ -108,6 +110,26 @@ def test_whole_delayed_transform_is_poor_and_splitting_fixes_it():
     # DESIGN.md: Hosono/Euler converges slowly across e^{-tau s}; this is why invert_delayed exists
     Ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
     assert rel_err(L.invert(Ws, T), seed_trajectory(T)) > 1e3 * TOL
+
+
+poles = st.lists(st.tuples(st.floats(-4.0, -0.05), st.floats(0.0, 6.0), st.floats(-2.0, 2.0)),
+                 min_size=1, max_size=4)
+
+
+@settings(max_examples=15, deadline=None)
+@given(poles)
+def test_random_rational_transforms(modes):
+    # F = sum_k r_k / (s - p_k) + conj, poles p = alpha + i omega in the left half-plane:
+    # f = sum 2 Re(r e^{pt}) (r real, so f is real); Hosono and the line against the sum
+    t = np.linspace(0.01, 3.0, 300)
+
+    def F(s):
+        return sum(r / (s - (al + 1j * om)) + r / (s - (al - 1j * om)) for al, om, r in modes)
+
+    f = sum(2 * r * np.exp(al * t) * np.cos(om * t) for al, om, r in modes)
+    scale = max(np.abs(f).max(), sum(2 * abs(r) for _, _, r in modes) * 1e-3)
+    assert np.abs(L.invert(F, t) - f).max() <= 1e-8 * scale
+    assert np.abs(L.invert_line(F, t, 0.5) - f).max() <= 1e-8 * scale
 
 
 def test_F_is_called_once_on_the_2d_node_array():
