@@ -240,6 +240,7 @@ static void test_nonfinite_sensor_value_faults(void)
 static void test_tracking_error_beyond_bound_faults(void)
 {
     run_loop(50u);
+    for (uint32_t i = 0; i < 2u * ctrl.n; ++i) set.model.state_max[i] = 1e3f; /* only y_err_max */
     for (int k = 0; k < 3; ++k) {                 /* the carriage "jumps" by 5 cm */
         send_sensor_codes((int32_t)(0.05 / set.m_per_count), 0, 0, 0);
         fa_step(&ctrl, io.now_us);
