@@ -52,8 +52,10 @@ static void clock_init(void)
     while (!(RCC_CR & RCC_CR_PLLRDY)) {
         if (spin-- == 0u) return;
     }
+    /* wait states and bus prescalers first, then switch the system clock to the PLL */
     FLASH_ACR = FLASH_ACR_LATENCY_5WS | FLASH_ACR_PRFTEN | FLASH_ACR_ICEN | FLASH_ACR_DCEN;
-    RCC_CFGR = (RCC_CFGR & ~0xFCF3u) | RCC_CFGR_PPRE1_DIV4 | RCC_CFGR_PPRE2_DIV2 | RCC_CFGR_SW_PLL;
+    RCC_CFGR = (RCC_CFGR & ~0xFCF0u) | RCC_CFGR_PPRE1_DIV4 | RCC_CFGR_PPRE2_DIV2; /* AHB /1 */
+    RCC_CFGR = (RCC_CFGR & ~3u) | RCC_CFGR_SW_PLL;
     spin = FA_SPIN;
     while ((RCC_CFGR & (3u << 2)) != RCC_CFGR_SWS_PLL) {
         if (spin-- == 0u) return;
