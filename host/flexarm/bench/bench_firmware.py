@@ -6,6 +6,8 @@
 - Steps per second in lockstep with the in-process loopback double (no CAN): the Linux binary
   `flexarm-linux --loopback --lockstep`, SENSORS + SYNC in, COMMAND + STATUS out per step.
   Goal >= 100,000.
+- Clock mode, informational: wall time of 2000 steps at 1 kHz on clock_nanosleep(TIMER_ABSTIME)
+  and the steps that ended more than a period after their release (this shared machine's load).
 """
 
 from __future__ import annotations
@@ -54,6 +56,13 @@ def main() -> int:
         rows.append((f"lockstep steps/s, loopback, {t} tables", f"{rate:,.0f}", f">= {RATE_GOAL:,}",
                      rate >= RATE_GOAL))
         rows.append((f"  ... final {state}", "", "", True))
+    # Clock mode (informational): 2000 steps at the tables' 1 kHz, late steps counted only.
+    out = subprocess.run([str(LINUX_BIN), "--loopback", "--mode", "loop", "--tables", "fixture", "--steps", "2000",
+                          "--deadline-misses", "0"], check=True, capture_output=True, text=True).stdout
+    wall = float(re.search(r"wall_s=([0-9.]+)", out).group(1))
+    misses = int(re.search(r"deadline_misses=(\d+)", out).group(1))
+    rows.append(("clock mode, 2000 steps at 1 kHz: wall s", f"{wall:.3f}", "", True))
+    rows.append(("  ... steps ending > 1 period after release", f"{misses:d}", "", True))
     print(f"{'what':<44} {'value':>12} {'goal':>10}  ok")
     for what, value, goal, ok in rows:
         print(f"{what:<44} {value:>12} {goal:>10}  {'' if not goal else ('yes' if ok else 'MISSED')}")
