@@ -207,7 +207,7 @@ $(M4_SMOKE_ELF): $(M4_SMOKE_OBJ) $(M4_TEST_OBJ) $(M4_CORE_OBJ) $(M4_BUILD)/gen/f
 	    $(M4_TEST_OBJ) $(M4_CORE_OBJ) $(M4_TABLE_OBJ) -lm
 $(M4_BUILD)/smoke/main.o: $(M4_PORT)/main.c $(wildcard $(M4_PORT)/*.h) $(wildcard core/*.h) \
                           $(CODEC_H) | $(M4_BUILD)/smoke
-	$(M4_CC) $(M4_CFLAGS) -DFA_M4_SMOKE_STEPS=200 -c -o $@ $<
+	$(M4_CC) $(M4_CFLAGS) -DFA_M4_SMOKE_STEPS=470 -c -o $@ $<
 $(M4_BUILD)/smoke/smoke.o: $(M4_PORT)/smoke.c $(wildcard $(M4_PORT)/*.h) $(wildcard core/*.h) \
                            $(CODEC_H) | $(M4_BUILD)/smoke
 	$(M4_CC) $(M4_CFLAGS) -I$(UNITY_DIR) -c -o $@ $<

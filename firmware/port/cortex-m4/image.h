@@ -15,8 +15,13 @@ typedef struct {
     uint64_t now_us;          /* the port clock at the report */
 } fa_m4_status_t;
 
-/* Smoke build only (-DFA_M4_SMOKE_STEPS=N, smoke.c): called once after N steps, does not
- * return (reports under semihosting and exits QEMU). */
+/* Smoke build only (-DFA_M4_SMOKE_STEPS=N, smoke.c). A scripted host stands in for the bus
+ * that QEMU lacks: fa_m4_smoke_step before each poll (steps run so far), fa_m4_smoke_recv
+ * ahead of the bxCAN ring (1: a frame), fa_m4_smoke_sent sees every frame the core sends.
+ * fa_m4_smoke is called once after N steps and does not return (reports, exits QEMU). */
+void fa_m4_smoke_step(uint32_t steps);
+int fa_m4_smoke_recv(fa_frame_t *f);
+void fa_m4_smoke_sent(const fa_frame_t *f);
 void fa_m4_smoke(const fa_ctrl_t *c, const fa_m4_status_t *s);
 
 #endif

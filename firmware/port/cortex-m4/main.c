@@ -129,12 +129,18 @@ static uint64_t now_us(void *user)
 static int port_send(void *user, const fa_frame_t *f)
 {
     (void)user;
+#ifdef FA_M4_SMOKE_STEPS
+    fa_m4_smoke_sent(f);
+#endif
     return bxcan_send(BXCAN1, f) == 0 ? 0 : -1;
 }
 
 static int port_recv(void *user, fa_frame_t *f)
 {
     (void)user;
+#ifdef FA_M4_SMOKE_STEPS
+    if (fa_m4_smoke_recv(f)) return 1;
+#endif
     return bxcan_recv(BXCAN1, &can_rx, f);
 }
 
@@ -152,6 +158,9 @@ int main(void)
     for (;;) {
         while (ticks == done) __asm volatile("wfi");
         done = ticks; /* after an overrun, skip the missed releases (the core counts misses) */
+#ifdef FA_M4_SMOKE_STEPS
+        fa_m4_smoke_step(status.steps);
+#endif
         (void)fa_poll(&ctrl, BXCAN_RING);
         fa_step(&ctrl, (uint64_t)done * tick_us);
         status.steps++;

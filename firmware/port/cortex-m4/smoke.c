@@ -1,28 +1,46 @@
 /* Smoke test of the STM32F4 image itself under QEMU's netduinoplus2 (an STM32F405: the same
- * flash and SRAM map as stm32f4.ld). main.c built with -DFA_M4_SMOKE_STEPS=N calls
- * fa_m4_smoke after N control steps; these Unity checks then report over semihosting (the
- * hooks of qemu.c open the handles before main and pass the exit status to QEMU).
+ * flash and SRAM map as stm32f4.ld). main.c built with -DFA_M4_SMOKE_STEPS=N runs N control
+ * steps; these Unity checks then report over semihosting (the hooks of qemu.c open the handles
+ * before main and pass the exit status to QEMU).
  *
- * What QEMU can show: the vector table and reset path (FPU on, .data/.bss), the tables read
- * through the directory in their flash sector and accepted by the core's boot check, SysTick at
- * the tables' period, the port clock. What it cannot: QEMU 7.2 emulates neither the RCC's PLL
- * nor the bxCAN, so the image runs on its HSI fallback and CAN init reports no acknowledge. */
+ * QEMU 7.2 emulates neither the RCC's PLL nor the bxCAN: the image runs on its HSI fallback,
+ * CAN init reports no acknowledge, and a scripted host stands in for the bus at the port
+ * (main.c's recv/send): a SENSORS frame every step (carriage at rest, no load), then CONTROL
+ * set-mode feed-forward, arm and start. What this shows on the target: vector table and reset
+ * path (FPU, .data, .bss), the tables read through the directory in their flash sector and
+ * accepted by the core's boot check, SysTick at the tables' period, the feed-forward streamed
+ * from flash into COMMAND frames, and the stack's high-water mark on that path. */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 
+#include "fa_tables.h"
+#include "flexarm.h"
 #include "image.h"
 #include "unity.h"
+
+#define SMOKE_MODE_STEP 3u  /* CONTROL set_mode feed-forward */
+#define SMOKE_ARM_STEP 4u   /* CONTROL arm (sensors have arrived by then) */
+#define SMOKE_START_STEP 5u /* CONTROL start: run step 0 is this step */
+
+extern const fa_table_t *const fa_tables[FA_TABLE_COUNT];
 
 static const fa_ctrl_t *ctrl;
 static const fa_m4_status_t *status;
 static uint32_t stack_used;
 
+/* scripted host */
+static uint32_t now_step;
+static int sensors_due, control_due;
+static uint8_t sensor_seq, control_seq;
+static uint32_t commands, last_command_step;
+static fa_frame_t last_command;
+
 extern uint32_t _sstack[], _estack[];
 #define PAINT 0xA5C3A5C3u
 
 /* Paint the free stack before main (constructors run from the reset path, on a shallow
- * stack), so the smoke report can find the deepest word the image ever wrote. */
+ * stack), so the report can find the deepest word the image ever wrote. */
 __attribute__((constructor)) static void paint_stack(void)
 {
     uint32_t sp;
@@ -37,28 +55,84 @@ static uint32_t stack_high_water(void)
     return (uint32_t)((uintptr_t)_estack - (uintptr_t)p);
 }
 
+void fa_m4_smoke_step(uint32_t steps)
+{
+    now_step = steps;
+    sensors_due = 1;
+    control_due = steps == SMOKE_MODE_STEP || steps == SMOKE_ARM_STEP || steps == SMOKE_START_STEP;
+}
+
+int fa_m4_smoke_recv(fa_frame_t *f)
+{
+    if (control_due) {
+        struct flexarm_control_t m = {0u, 0u, 0u};
+        control_due = 0;
+        m.request = now_step == SMOKE_MODE_STEP ? 5u : now_step == SMOKE_ARM_STEP ? 1u : 2u;
+        m.control_mode = 1u; /* FA_MODE_FEEDFORWARD */
+        m.control_seq = ++control_seq;
+        f->id = FLEXARM_CONTROL_FRAME_ID;
+        f->dlc = (uint8_t)flexarm_control_pack(f->data, &m, sizeof f->data);
+        return 1;
+    }
+    if (sensors_due) {
+        struct flexarm_sensors_t m = {0, 0, 0, 0, 0u};
+        sensors_due = 0;
+        m.sensor_seq = ++sensor_seq;
+        f->id = FLEXARM_SENSORS_FRAME_ID;
+        f->dlc = (uint8_t)flexarm_sensors_pack(f->data, &m, sizeof f->data);
+        return 1;
+    }
+    return 0;
+}
+
+void fa_m4_smoke_sent(const fa_frame_t *f)
+{
+    if (f->id != FLEXARM_COMMAND_FRAME_ID) return;
+    commands++;
+    last_command = *f;
+    last_command_step = now_step;
+}
+
 void setUp(void) {}
 void tearDown(void) {}
 
 static void test_tables_pass_the_boot_check_from_flash(void)
 {
     TEST_ASSERT_NOT_NULL(ctrl->model);
-    TEST_ASSERT_NOT_EQUAL(FA_FAULT_TABLE_CRC, ctrl->sup.fault);
-    TEST_ASSERT_NOT_EQUAL(FA_FAULT_TABLE_SCHEMA, ctrl->sup.fault);
+    TEST_ASSERT_EQUAL_PTR(fa_tables[FA_TABLE_MODEL - 1]->data, ctrl->model);
     TEST_ASSERT_EQUAL_UINT32(1000u, ctrl->period_us);
 }
 
-static void test_idle_without_a_bus(void)
+static void test_runs_feed_forward_without_fault(void)
 {
-    /* no host on the bus: nothing arms the controller, so it waits in idle */
-    TEST_ASSERT_EQUAL_INT(FA_STATE_IDLE, ctrl->sup.state);
-    TEST_ASSERT_EQUAL_UINT32(status->steps, ctrl->step);
+    TEST_ASSERT_EQUAL_INT(FA_FAULT_NONE, ctrl->sup.fault);
+    TEST_ASSERT_EQUAL_INT(FA_STATE_RUNNING, ctrl->sup.state);
+    TEST_ASSERT_EQUAL_INT(FA_MODE_FEEDFORWARD, ctrl->sup.mode);
+    TEST_ASSERT_EQUAL_UINT32(status->steps - SMOKE_START_STEP, ctrl->run_step);
+}
+
+static void test_commands_carry_the_feed_forward_from_flash(void)
+{
+    /* one COMMAND per step; the last one is u_ff at run step (its step - start) */
+    struct flexarm_command_t m;
+    const fa_table_t *u = fa_tables[FA_TABLE_U_FF - 1];
+    uint32_t row = last_command_step - SMOKE_START_STEP;
+    TEST_ASSERT_EQUAL_UINT32(status->steps, commands);
+    TEST_ASSERT_EQUAL_INT(0, flexarm_command_unpack(&m, last_command.data, last_command.dlc));
+    TEST_ASSERT_TRUE(row < u->rows && u->format == FA_FORMAT_F32);
+    float want = ((const float *)u->data)[row];
+    float got = flexarm_command_armature_voltage_decode(m.armature_voltage);
+    printf("smoke: COMMAND %.4f V at run step %lu, u_ff %.6f V\n", (double)got,
+           (unsigned long)row, (double)want);
+    TEST_ASSERT_TRUE(want > 0.005f); /* the pre-actuation has started: not a trivial zero */
+    TEST_ASSERT_FLOAT_WITHIN(0.001f, want, got); /* 1 mV resolution of the signal */
 }
 
 static void test_systick_runs_at_the_table_period(void)
 {
     /* every tick ran one step (none skipped), and the port clock agrees with the ticks */
     TEST_ASSERT_EQUAL_UINT32(status->steps, status->ticks);
+    TEST_ASSERT_EQUAL_UINT32(0u, ctrl->deadline_misses);
     uint64_t expect = (uint64_t)status->ticks * ctrl->period_us;
     TEST_ASSERT_TRUE(status->now_us >= expect && status->now_us < expect + ctrl->period_us);
 }
@@ -66,7 +140,7 @@ static void test_systick_runs_at_the_table_period(void)
 static void test_stack_stays_within_a_quarter_of_its_reserve(void)
 {
     uint32_t reserve = (uint32_t)((uintptr_t)_estack - (uintptr_t)_sstack);
-    printf("smoke: stack high-water %lu of %lu B (boot, table check, idle steps)\n",
+    printf("smoke: stack high-water %lu of %lu B (boot, table check, feed-forward steps)\n",
            (unsigned long)stack_used, (unsigned long)reserve);
     TEST_ASSERT_TRUE(stack_used > 0u);
     TEST_ASSERT_TRUE(stack_used < reserve / 4u);
@@ -85,7 +159,8 @@ void fa_m4_smoke(const fa_ctrl_t *c, const fa_m4_status_t *s)
     status = s;
     UNITY_BEGIN();
     RUN_TEST(test_tables_pass_the_boot_check_from_flash);
-    RUN_TEST(test_idle_without_a_bus);
+    RUN_TEST(test_runs_feed_forward_without_fault);
+    RUN_TEST(test_commands_carry_the_feed_forward_from_flash);
     RUN_TEST(test_systick_runs_at_the_table_period);
     RUN_TEST(test_stack_stays_within_a_quarter_of_its_reserve);
     RUN_TEST(test_clock_fallback_and_can_without_acknowledge);
