@@ -367,8 +367,11 @@ def _fourth_root(b4):
 
 def _exp_derivs(lam, rho, x):
     """Bounded exponential basis exp(lam (x - rho)) and its first three derivatives."""
-    e = np.exp(lam * (x - rho))
-    return np.stack([e, lam * e, lam**2 * e, lam**3 * e], axis=-2)
+    out = np.empty(lam.shape[:-1] + (4, 4), dtype=complex)
+    out[..., 0, :] = np.exp(lam * (x - rho))
+    for k in range(1, 4):
+        out[..., k, :] = out[..., k - 1, :] * lam
+    return out
 
 
 def _krylov_derivs(b4, x: float):
@@ -421,6 +424,8 @@ def _basis_derivs(b4, x, basis: str):
     for kind, mask in groups:
         if not mask.any():
             continue
+        if mask.all():          # one basis for every node: no masked copies
+            return _one_basis(kind, b4, beta, x)
         bm, qm = b4[mask], beta[mask]
         if kind == "krylov":
             d0[mask] = _krylov_derivs(bm, 0.0)
@@ -440,6 +445,19 @@ def _basis_derivs(b4, x, basis: str):
             if x.size:
                 dx[mask] = np.stack([_trig_derivs(qm, xi) for xi in x], axis=-2)
     return d0, d1, dx
+
+
+def _one_basis(kind, b4, beta, x):
+    if kind == "krylov":
+        tables = [_krylov_derivs(b4, xi) for xi in (0.0, 1.0, *x)]
+    elif kind == "bounded":
+        lam = beta[..., None] * _ROOTS
+        rho = (lam.real > 0).astype(float)
+        tables = [_exp_derivs(lam, rho, xi) for xi in (0.0, 1.0, *x)]
+    else:
+        tables = [_trig_derivs(beta, xi) for xi in (0.0, 1.0, *x)]
+    dx = np.stack(tables[2:], axis=-2) if x.size else np.empty(b4.shape + (4, 0, 4), dtype=complex)
+    return tables[0], tables[1], dx
 
 
 def _solve(A, rhs):
