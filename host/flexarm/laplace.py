@@ -49,6 +49,7 @@ import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
+import scipy.linalg
 from scipy.special import comb
 
 __all__ = [
@@ -344,7 +345,8 @@ def _asymptote_inverse(t, coef, sigma, p, delays, expo, scale, jump):
     """Exact inverse of the fitted asymptote: (t - tau)^{e-1} e^{p (t - tau)} / Gamma(e) H(t - tau).
 
     At t = tau exactly: `jump` times the e = 1 coefficient (the jump), infinite if an e < 1
-    term is present (f itself is infinite there).
+    term is present (f itself is infinite there; a fitted e < 1 coefficient below 1e-6 of the
+    largest one, in the band-normalised basis, counts as absent).
     """
     out = np.zeros_like(t)
     gamma = np.array([math.gamma(e) for e in expo])
@@ -357,9 +359,10 @@ def _asymptote_inverse(t, coef, sigma, p, delays, expo, scale, jump):
         out[pos] += ((xp[:, None] ** (expo - 1) / gamma) @ c) * np.exp(p * xp)
         at = x == 0.0
         if at.any():
-            singular = c[expo < 1]
-            out[at] += jump * c[expo == 1].sum() + (np.inf * np.sign(singular.sum())
-                                                    if singular.size and singular.any() else 0.0)
+            raw = coef[i * n:(i + 1) * n]
+            singular = (expo < 1) & (np.abs(raw) > 1e-6 * np.abs(raw).max())
+            out[at] += jump * c[expo == 1].sum() + (np.inf * np.sign(c[singular].sum())
+                                                    if singular.any() else 0.0)
     return out
 
 
@@ -381,12 +384,12 @@ def _line_estimate(omega, values, t, sigma, delays, expo, jump):
     nbasis = expo.size * len(delays)
     if nbasis and band.sum() >= 4 * nbasis:
         p = sigma - max(W / 64.0, 40.0 * step / (2.0 * np.pi))
-        stride = max(1, int(band.sum() // (64 * nbasis)))
+        stride = max(1, int(band.sum() // (24 * nbasis)))
         sb = s[band][::stride]
         A = _asymptote_basis(sb, sigma, p, delays, expo, W)
         y = values[band][::stride]
-        coef, *_ = np.linalg.lstsq(np.vstack([A.real, A.imag]),
-                                   np.concatenate([y.real, y.imag]), rcond=None)
+        coef = scipy.linalg.lstsq(np.vstack([A.real, A.imag]), np.concatenate([y.real, y.imag]),
+                                  lapack_driver="gelsy", check_finite=False)[0]
         miss = np.abs(A @ coef - y)
         top = omega[band][::stride] >= 0.9 * W      # must hold up to W, where it takes over
         resid = max(np.linalg.norm(miss) / max(np.linalg.norm(y), 1e-300),

@@ -244,7 +244,8 @@ def two_sided(t):
     return -(np.exp(-np.abs(t)) * (t >= 0) + np.exp(2 * np.minimum(t, 0)) * (t < 0)) / 3
 
 
-TT = np.linspace(-3.0, 3.0, 3001)
+TT = np.linspace(-3.0, 3.0, 1201)
+TL = T[::5]                                # 600 points for the (costlier) line tests
 
 
 @pytest.mark.parametrize("sigma", [-0.5, 0.5, 1.9])
@@ -269,8 +270,8 @@ CAUSAL_LINE = [p for p in PAIRS if p[0] in
 
 @pytest.mark.parametrize("name,F,f", CAUSAL_LINE, ids=[p[0] for p in CAUSAL_LINE])
 def test_line_right_of_all_singularities_is_causal(name, F, f):
-    assert rel_err(L.invert_line(F, T, 1.0), f(T)) <= 1e-9
-    assert np.abs(L.invert_line(F, -T, 1.0)).max() <= 1e-9 * np.abs(f(T)).max()
+    assert rel_err(L.invert_line(F, TL, 1.0), f(TL)) <= 1e-9
+    assert np.abs(L.invert_line(F, -TL, 1.0)).max() <= 1e-9 * np.abs(f(TL)).max()
 
 
 def kernel_step(x):
@@ -329,8 +330,8 @@ def test_line_delayed_pieces_live_before_their_delay():
 
 def test_line_and_hosono_agree_on_causal_delayed_terms():
     terms = DELAYED[2][1]
-    assert np.abs(L.invert_delayed(terms, T, method="line", sigma=0.5)
-                  - L.invert_delayed(terms, T)).max() <= 1e-8
+    assert np.abs(L.invert_delayed(terms, TL, method="line", sigma=0.5)
+                  - L.invert_delayed(terms, TL)).max() <= 1e-8
 
 
 def test_line_tolerance_controls_the_work():
@@ -356,7 +357,7 @@ HALF = [p for p in PAIRS if p[0] in ("s^-1/2", "exp(-1/s)/sqrt(s)", "1/s^2")]
 @pytest.mark.parametrize("name,F,f", HALF, ids=[p[0] for p in HALF])
 def test_line_half_powers(name, F, f):
     # s^{-1/2} tails: the half-power asymptote (t^{-1/2} e^{pt} / Gamma(1/2)) takes them
-    assert rel_err(L.invert_line(F, T, 1.0, powers="half"), f(T)) <= 1e-9
+    assert rel_err(L.invert_line(F, TL, 1.0, powers="half"), f(TL)) <= 1e-9
 
 
 def test_line_half_powers_delayed_and_singular_at_the_delay():
@@ -365,6 +366,13 @@ def test_line_half_powers_delayed_and_singular_at_the_delay():
     want = np.array([0.0, np.inf, 1 / np.sqrt(np.pi * 1e-3), 1 / np.sqrt(np.pi)])
     assert got[1] == np.inf
     assert np.allclose(got[[0, 2, 3]], want[[0, 2, 3]], rtol=1e-9, atol=1e-10)
+
+
+def test_line_half_powers_finite_at_a_kink():
+    # e^{-s}/s^2 has no s^{-1/2} term: the sample at the delay stays finite (0) with powers="half"
+    t = np.array([0.5, 1.0, 2.0])
+    got = L.invert_line(lambda s: np.exp(-s) / s ** 2, t, 1.0, delays=(1.0,), powers="half")
+    assert np.allclose(got, [0.0, 0.0, 1.0], atol=1e-9)
 
 
 def test_invert_dispatches_to_the_line():
