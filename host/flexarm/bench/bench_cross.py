@@ -1,11 +1,12 @@
 """Flash and RAM of the Cortex-M4 (STM32F4) image: builds it with `make -C firmware cross`
 and prints its allocated sections (arm-none-eabi-size -A), the tables' share of the flash, and
-the totals against the budget (256 KiB flash, 32 KiB RAM). Non-zero when over budget or when
-the cross tool chain is missing."""
+the totals against the budget (256 KiB flash, 32 KiB RAM), then runs the image's smoke build on
+QEMU. Non-zero when over budget, when the smoke run fails or the cross tool chain is missing."""
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -60,7 +61,27 @@ def main() -> int:
         print(f"\n{'table':<11} {'format':>6} {'rows':>6} {'cols':>4} {'data bytes':>10}")
         for t in json.loads(manifest.read_text())["tables"]:
             print(f"{t['name']:<11} {t['format']:>6} {t['rows']:>6} {t['cols']:>4} {t['bytes']:>10}")
-    return 0 if flash <= FLASH_MAX and ram <= RAM_MAX else 1
+    smoke_ok = smoke()
+    return 0 if flash <= FLASH_MAX and ram <= RAM_MAX and smoke_ok else 1
+
+
+def smoke() -> bool:
+    """Run the image's smoke build on QEMU netduinoplus2 and print what it measured (the last
+    COMMAND against u_ff, the stack high-water mark)."""
+    elf = BUILD / "m4" / "flexarm-m4-smoke.elf"
+    build = subprocess.run(["make", "--no-print-directory", "-s", "-C", str(ROOT / "firmware"),
+                            str(elf), f"BUILD={BUILD}"], capture_output=True, text=True)
+    if build.returncode != 0:
+        print(build.stdout[-2000:] + build.stderr[-2000:])
+        return False
+    env = dict(os.environ, QEMU_MACHINE="netduinoplus2")
+    run = subprocess.run(["sh", str(ROOT / "firmware" / "port" / "cortex-m4" / "qemu-run"), str(elf)],
+                         capture_output=True, text=True, env=env)
+    print("\nsmoke run of the image on QEMU netduinoplus2 (scripted host, feed-forward):")
+    for line in run.stdout.splitlines():
+        if line.startswith("smoke:") or "Tests" in line:
+            print("  " + line)
+    return run.returncode == 0
 
 
 if __name__ == "__main__":
