@@ -63,7 +63,7 @@ def test_keys_are_exactly_the_header_fields_with_true_shapes(cfg, model):
 
 def test_discrete_model_is_the_exact_zoh_of_the_continuous_one(cfg, model):
     """Integrate the continuous model finely under a held f and w and compare with A x + B f + E w."""
-    arm = rack.rack_arm(cfg)
+    arm = rack.rack_arm(cfg, payload=fw.FIRMWARE_PAYLOAD)
     Ac, Bc, Ec = arm.state_space()
     rng = np.random.default_rng(0)
     x0, f, w = rng.normal(size=Ac.shape[0]) * 1e-3, 0.7, np.array([0.1, 0.004])
@@ -78,7 +78,7 @@ def test_discrete_model_is_the_exact_zoh_of_the_continuous_one(cfg, model):
 
 def test_output_acceleration_row_matches_the_model(cfg, model):
     """y'' = ay.x + by f + ew.w is cy . q'' of the continuous model."""
-    arm = rack.rack_arm(cfg)
+    arm = rack.rack_arm(cfg, payload=fw.FIRMWARE_PAYLOAD)
     Ac, Bc, Ec = arm.state_space()
     n = arm.n
     rng = np.random.default_rng(1)
@@ -124,7 +124,7 @@ def test_drive_constants_and_bounds_come_from_the_config(cfg, model):
     assert model["encoder_m_per_count"] == pytest.approx(2 * np.pi * cfg.carriage.pinion_radius / cfg.sensors.encoder_cpr)
     assert model["supply_V"] == cfg.motor.supply_voltage and model["R"] == cfg.motor.resistance
     assert model["lambda"] == cfg.loop["lambda"] < model["lambda0"]
-    assert model["lambda0"] == pytest.approx(rack.lambda0(rack.rack_arm(cfg)))
+    assert model["lambda0"] == pytest.approx(rack.lambda0(rack.rack_arm(cfg, payload=fw.LAMBDA0_PAYLOAD)))
 
 
 def test_lambda_at_or_above_lambda0_is_refused_unless_allowed(cfg, model):
@@ -168,10 +168,21 @@ def test_reduced_generator_keeps_the_output_on_its_reference(cfg, refs):
     assert np.all(np.isfinite(f)) and np.max(np.abs(f)) < 50.0
 
 
-def test_closed_loop_tracks_the_tip_on_the_default_config(cfg, refs):
-    res = fw.closed_loop_check(cfg, refs=refs)
+def test_wrist_model_plus_the_payload_is_the_lumped_model(cfg):
+    """The firmware's w is the wrench the payload exerts on the beam, F - M_p a_tip and
+    M - J_p slope'': moving that inertia to the left-hand side must give the lumped model."""
+    wrist = rack.rack_arm(cfg, payload="wrist")
+    lumped = rack.rack_arm(cfg, payload="lumped")
+    rows = np.stack([wrist.point(1.0), np.r_[0.0, wrist.modes.phi(1.0, 1) / wrist.length]])
+    inertia = wrist.M + wrist.Gw @ np.diag([cfg.payload.mass, cfg.payload.inertia]) @ rows
+    assert inertia == pytest.approx(lumped.M, rel=1e-12)
+    assert wrist.K == pytest.approx(lumped.K) and wrist.Gw == pytest.approx(lumped.Gw)
+
+
+@pytest.mark.parametrize("plant", ["modal", "fe"])
+def test_closed_loop_tracks_the_tip_on_the_default_config(cfg, refs, plant):
+    res = fw.closed_loop_check(cfg, refs=refs, plant=plant)
     assert res["fault_at"] is None
-    assert res["plant_modes"] > res["model_modes"]
     assert res["tip_rms_fraction"] < 0.005          # 0.5 % of the stroke RMS
     assert abs(res["tip_final_error"]) < 0.005 * cfg.task.stroke
     assert res["peak_volts"] < cfg.motor.supply_voltage

@@ -22,10 +22,12 @@ def test_rack_arm_report(capsys):
     for key in ("lambda0", "model", "lambda", "zero_dynamics_eigenvalues", "stable"):
         assert key in rep
     assert rep["lambda"] == cfg.loop["lambda"]
-    assert rep["lambda0"] == pytest.approx(rack.lambda0(rack.rack_arm(cfg)))
+    assert rep["lambda0"] == pytest.approx(rack.lambda0(rack.rack_arm(cfg, payload="lumped")))
     assert rep["stable"] is (rep["lambda"] < rep["lambda0"])
-    by_n = [rep["lambda0_by_modes"][str(n)] for n in (1, 2, 3, 4)]
-    assert all(a > b for a, b in zip(by_n, by_n[1:]))
+    for key in ("lambda0_by_modes", "lambda0_firmware_basis_by_modes"):
+        by_n = [rep[key][str(n)] for n in (1, 2, 3, 4)]
+        assert all(a > b for a, b in zip(by_n, by_n[1:]))
+    assert rep["lambda0_by_modes"]["1"] == pytest.approx(rack.lambda0(rack.rack_arm(cfg, 1)))
     assert len(rep["zero_dynamics_eigenvalues"]) == 2 * cfg.loop.modes
     assert all(re < 0 for re, _ in rep["zero_dynamics_eigenvalues"])
     # the exact beam has a real zero at every lambda listed from 0.15 on

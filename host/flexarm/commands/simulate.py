@@ -35,6 +35,8 @@ def add_parser(sub):
                    help="model 1 integrator: the seed's RK2 or a DOP853 reference")
     p.add_argument("--reference", choices=("beam", "fft"), default="beam",
                    help="rack_arm: exact reference from beam.inverse_dynamics (default) or our FFT solution")
+    p.add_argument("--plant", choices=("modal", "fe"), default="modal",
+                   help="rack_arm closed loop: loop.plant_modes exact modes, or flexarm.plant's FE model")
     p.add_argument("--out", default="build/simulate", help="output directory (default build/simulate)")
     p.set_defaults(run=run)
     return p
@@ -91,7 +93,7 @@ def _rack(cfg, args, stage):
         raise UserError(str(exc)) from None
     refs = fw.firmware_references(cfg, source=args.reference)
     if args.loop == "closed":
-        res = fw.closed_loop_check(cfg, refs=refs)
+        res = fw.closed_loop_check(cfg, refs=refs, plant=args.plant)
     else:
         res = open_loop_rack(cfg, refs)
     t = res["t"]
@@ -105,7 +107,7 @@ def _rack(cfg, args, stage):
     summary = {k: res[k] for k in keys}
     summary.update(model="rack_arm", mode=args.loop, reference=refs["source"],
                    reference_rms_vs_task_profile_m=refs["rms_difference"], **{"lambda": float(cfg.loop["lambda"])},
-                   lambda0=rack.lambda0(rack.rack_arm(cfg)))
+                   lambda0=fw.check_lambda(cfg), plant=res.get("plant"))
     return summary
 
 

@@ -98,6 +98,11 @@ class Modes:
         """int_0^1 phi_i d xi."""
         return self._wg @ self.phi(self._xg)
 
+    def beam_mass_matrix(self):
+        """int phi_i phi_j over the beam alone (the payload left out)."""
+        P = self.phi(self._xg)
+        return (P.T * self._wg) @ P
+
     def mass_matrix(self):
         """int phi_i phi_j + mu phi_i(1) phi_j(1) + j phi_i'(1) phi_j'(1) (identity for exact modes)."""
         P, t, d = self.phi(self._xg), self.phi(1.0), self.phi(1.0, 1)

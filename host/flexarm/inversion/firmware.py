@@ -55,10 +55,18 @@ def pd_gains(cfg):
     return w**2, 2 * z * w
 
 
+# The firmware model takes w from the wrist force/torque sensor, which reads what the payload
+# exerts on the beam (F - M_p a_tip, M - J_p slope''): the model is the bare beam on the carriage
+# with that wrench at the tip. The payload's inertia is in the closed loop all the same, so lambda0
+# is that of the same N bare-beam modes with the payload lumped in.
+FIRMWARE_PAYLOAD = "wrist"
+LAMBDA0_PAYLOAD = "lumped"
+
+
 def check_lambda(cfg, arm=None):
-    """lambda0 of the firmware's N-mode model; raises UnstableZeroDynamics when lambda >= lambda0
-    unless loop.allow_unstable."""
-    arm = arm or rack.rack_arm(cfg)
+    """lambda0 of the firmware's N-mode model (payload in the loop); raises UnstableZeroDynamics
+    when the zero dynamics at loop.lambda is unstable (lambda >= lambda0) unless loop.allow_unstable."""
+    arm = arm or rack.rack_arm(cfg, payload=LAMBDA0_PAYLOAD)
     lam0 = rack.lambda0(arm)
     lam = cfg.loop["lambda"]
     if not rack.zero_dynamics_stable(arm, lam) and not cfg.loop.allow_unstable:
@@ -70,8 +78,8 @@ def check_lambda(cfg, arm=None):
 
 def firmware_model(cfg):
     """The MODEL table's content (see module doc). SI units."""
-    arm = rack.rack_arm(cfg)
-    lam0 = check_lambda(cfg, arm)
+    lam0 = check_lambda(cfg)
+    arm = rack.rack_arm(cfg, payload=FIRMWARE_PAYLOAD)
     n = arm.n
     dt = cfg.loop.sample_period
     A, B, E = arm.state_space()
@@ -207,48 +215,100 @@ def firmware_references(cfg, source="beam"):
 # ---------------------------------------------------------------------------------------------
 # Closed-loop pre-check of the firmware's law.
 
-def closed_loop_check(cfg, refs=None, plant_modes=None, seed=None, noise=True):
-    """Run the firmware's LOOP law (fa_tables.h) at the loop rate against a many-mode plant.
+class ModalPlant:
+    """Many-mode plant for the pre-check: rack_arm with `modes` exact modes, the drive's back-EMF
+    as damping, volts held over each step (exact ZOH). Sensor values like flexarm.plant's:
+    base, root_strain, wrist_force/moment = what the payload exerts on the beam (F - M_p a_tip,
+    M - J_p slope''), tip and point."""
 
-    Plant: rack_arm with `plant_modes` (default loop.plant_modes) exact modes, the drive's
-    back-EMF as damping, armature volts held over each step (exact ZOH), the task's tip loads.
-    Sensors: encoder counts, strain gauge counts with Gaussian noise, wrist F/T with noise (seeded
-    from [sensors]). Firmware: Kalman observer of the N-mode model, the lambda-output law,
-    drive() with back-EMF compensation, supply clamp and slew limit, the divergence fault (0 V
-    after it). Returns the time histories and summary numbers.
+    def __init__(self, cfg, modes, dt):
+        self.arm = arm = rack.rack_arm(cfg, modes)
+        A, B, E = arm.state_space(with_drive=True)
+        self.A, self.B, self.E = A, B[:, 0], E
+        self.Ad, BEd = zoh(A, np.c_[B, E], dt)
+        self.Bd, self.Ed = BEd[:, 0], BEd[:, 1:]
+        n = arm.n
+        z = np.zeros(n)
+        self.rows = {"tip": np.r_[arm.point(1.0), z], "point": np.r_[arm.point(arm.lam), z],
+                     "base": np.r_[1.0, np.zeros(2 * n - 1)], "root_strain": np.r_[arm.strain, z]}
+        self.tip_acc = np.r_[arm.point(1.0)]
+        self.slope_acc = np.r_[0.0, arm.modes.phi(1.0, 1) / arm.length]
+        self.Mp, self.Jp = cfg.payload.mass, cfg.payload.inertia
+        self.x = np.zeros(2 * n)
+        self.modes = modes
+
+    def _out(self, u, w):
+        n = self.arm.n
+        qdd = (self.A @ self.x + self.B * u + self.E @ w)[n:]
+        out = {k: float(r @ self.x) for k, r in self.rows.items()}
+        out["wrist_force"] = float(w[0] - self.Mp * self.tip_acc @ qdd)
+        out["wrist_moment"] = float(w[1] - self.Jp * self.slope_acc @ qdd)
+        return out
+
+    def outputs(self):
+        return self._out(0.0, np.zeros(2))
+
+    def step(self, u, F, M):
+        w = np.array([F, M])
+        self.x = self.Ad @ self.x + self.Bd * u + self.Ed @ w
+        return self._out(u, w)
+
+
+class _Sensors:
+    """Encoder counts, gauge with Gaussian noise, wrist F/T with noise (the SIL's sensor models)."""
+
+    def __init__(self, cfg, seed):
+        s = cfg.sensors
+        self.count = encoder_m_per_count(cfg)
+        self.noise = np.array([s.strain_noise, s.force_noise, s.moment_noise])
+        self.rng = np.random.default_rng(s.seed if seed is None else seed)
+
+    def read(self, out, noise=True):
+        g = self.rng.standard_normal(3) * self.noise if noise else np.zeros(3)
+        return (np.rint(out["base"] / self.count) * self.count, out["root_strain"] + g[0],
+                np.array([out["wrist_force"] + g[1], out["wrist_moment"] + g[2]]))
+
+
+def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None, noise=True):
+    """Run the firmware's LOOP law (fa_tables.h) at the loop rate against a high-order plant.
+
+    plant "modal": the rack arm with `plant_modes` (default loop.plant_modes) exact modes;
+    plant "fe": flexarm.plant's finite-element model (cfg.plant), the SIL's own plant.
+    Sensors: encoder counts, strain gauge (noise, then the gauge's counts), wrist F/T with noise
+    (seeded from [sensors]); the wrist reads what the payload exerts on the beam, as in the SIL.
+    Firmware: Kalman observer of the N-mode model, the lambda-output law, drive() with back-EMF
+    compensation, supply clamp and slew limit, the divergence fault (0 V after it).
+    Returns the time histories and summary numbers.
     """
     m = firmware_model(cfg)
     refs = refs if refs is not None else firmware_references(cfg)
     t = refs["t"]
     dt = t[1] - t[0]
     n = int(m["n"])
-    plant = rack.rack_arm(cfg, plant_modes or cfg.loop.plant_modes)
-    Ap, Bp, Ep = plant.state_space(with_drive=True)
-    Apd, BEd = zoh(Ap, np.c_[Bp, Ep], dt)
-    Bpd, Epd = BEd[:, 0], BEd[:, 1:]
-    npl = plant.n
-    rng = np.random.default_rng(cfg.sensors.seed if seed is None else seed)
-    s = cfg.sensors
-    enc, spc = m["encoder_m_per_count"], m["strain_per_unit"]
+    if plant == "fe":
+        from .. import plant as fe
+        model = fe.Plant.from_config(cfg)
+        pl = model.stepper(dt)
+        plant_desc = f"FE plant, {model.elements} elements"
+    else:
+        pl = ModalPlant(cfg, plant_modes or cfg.loop.plant_modes, dt)
+        plant_desc = f"{pl.modes}-mode plant"
+    sensors = _Sensors(cfg, seed)
+    spc = m["strain_per_unit"]
     w_true = task_loads(cfg, t)
     A, B, E, C, L = m["A"], m["B"], m["E"], m["C"], m["L"]
     ay, by, ew, cy = m["ay"], m["by"], m["ew"], m["cy"]
     gain = m["R"] * m["r1"] / m["K_tau"]
     emf = m["K_b"] / m["r1"]
-    x = np.zeros(2 * npl)
     xh = np.zeros(2 * n)
     f_prev, w_prev, volts_prev = 0.0, np.zeros(2), 0.0
     T = t.size
     out = {k: np.zeros(T) for k in ("volts", "y_hat", "y_true", "tip", "x_b", "x_b_hat")}
     fault_at = None
-    tip_row = np.r_[plant.point(1.0), np.zeros(npl)]
-    lam_row = np.r_[plant.point(m["lambda"]), np.zeros(npl)]
-    strain_row = np.r_[plant.strain, np.zeros(npl)]
+    o = pl.outputs()
     for k in range(T):
-        # sensors
-        zn = np.array([np.round(x[0] / enc) * enc,
-                       np.round((strain_row @ x + (rng.normal(0, s.strain_noise) if noise else 0.0)) / spc) * spc])
-        wm = w_true[k] + (rng.normal(0, [s.force_noise, s.moment_noise]) if noise else 0.0)
+        xb_m, strain_m, wm = sensors.read(o, noise)
+        zn = np.array([xb_m, np.rint(strain_m / spc) * spc])
         # observer (current-estimator form)
         xm = A @ xh + B * f_prev + E @ w_prev
         xh = xm + L @ (zn - C @ xm)
@@ -267,16 +327,17 @@ def closed_loop_check(cfg, refs=None, plant_modes=None, seed=None, noise=True):
         f_prev = (volts - emf * xh[n]) / gain
         w_prev, volts_prev = wm, volts
         out["volts"][k], out["y_hat"][k], out["x_b_hat"][k] = volts, yh, xh[0]
-        out["y_true"][k], out["tip"][k], out["x_b"][k] = lam_row @ x, tip_row @ x, x[0]
-        x = Apd @ x + Bpd * volts + Epd @ w_true[k]
+        out["y_true"][k], out["tip"][k], out["x_b"][k] = o["point"], o["tip"], o["base"]
+        o = pl.step(volts, w_true[k, 0], w_true[k, 1])
     tip_des = tip_profile(cfg, t)[0]
     stroke = abs(cfg.task.stroke) or 1.0
+    err = out["tip"] - tip_des
     out.update(
-        t=t, y_des=refs["y"], tip_des=tip_des, fault_at=fault_at,
-        tip_rms=float(np.sqrt(np.mean((out["tip"] - tip_des) ** 2))),
-        tip_rms_fraction=float(np.sqrt(np.mean((out["tip"] - tip_des) ** 2)) / stroke),
+        t=t, y_des=refs["y"], tip_des=tip_des, fault_at=fault_at, plant=plant_desc,
+        tip_rms=float(np.sqrt(np.mean(err**2))),
+        tip_rms_fraction=float(np.sqrt(np.mean(err**2)) / stroke),
         y_rms=float(np.sqrt(np.mean((out["y_true"] - refs["y"]) ** 2))),
-        tip_final_error=float(out["tip"][-1] - tip_des[-1]),
+        tip_final_error=float(err[-1]),
         peak_volts=float(np.max(np.abs(out["volts"]))),
-        plant_modes=int(npl - 1), model_modes=int(n - 1))
+        plant_modes=int(pl.modes) if plant != "fe" else None, model_modes=int(n - 1))
     return out

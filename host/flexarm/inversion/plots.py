@@ -124,7 +124,7 @@ def closed_loop_figure(res, path):
     c.set_ylabel("V")
     c.legend(fontsize=8)
     c.grid(alpha=0.3)
-    a.set_title(f"lambda loop, {res['model_modes']}-mode model vs {res['plant_modes']}-mode plant")
+    a.set_title(f"lambda loop, {res['model_modes']}-mode model vs {res.get('plant', '')}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

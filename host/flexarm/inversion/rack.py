@@ -51,6 +51,11 @@ class SharedModes:
     def integral(self):
         return self._wg @ self.phi(self._xg)
 
+    def beam_mass_matrix(self):
+        """int phi_i phi_j over the beam alone (the payload left out)."""
+        P = self.phi(self._xg)
+        return (P.T * self._wg) @ P
+
     def mass_matrix(self):
         P, t, d = self.phi(self._xg), self.phi(1.0), self.phi(1.0, 1)
         return (P.T * self._wg) @ P + self.mu * np.outer(t, t) + self.j * np.outer(d, d)
@@ -139,18 +144,39 @@ class RackArm:
         return A, B, E
 
 
-def rack_arm(cfg, n_modes=None, lam=None, modes_source="shared"):
-    """Model 2 from a rack_arm config (n_modes defaults to loop.modes, lam to loop.lambda)."""
+PAYLOAD_MODELS = ("modes", "lumped", "wrist")
+
+
+def _bare(cfg):
+    """The same config without payload (for the bare beam's modes)."""
+    from .. import config as config_mod
+    d = cfg.to_dict()
+    d["payload"] = {"mass": 0.0, "inertia": 0.0}
+    return config_mod.validate(d, cfg.path)
+
+
+def rack_arm(cfg, n_modes=None, lam=None, modes_source="shared", payload="modes"):
+    """Model 2 from a rack_arm config (n_modes defaults to loop.modes, lam to loop.lambda).
+
+    payload: "modes" - exact modes of the beam with its payload, payload in the inertia, loads
+    w = the environment's tip force and moment; "lumped" - modes of the bare beam, payload
+    lumped into the inertia, same loads; "wrist" - bare beam only, loads w = the wrench the payload
+    exerts on the beam tip (what a wrist force/torque sensor between them reads), so the payload's
+    inertia reaches the model through the measured w and must not be counted twice.
+    """
+    if payload not in PAYLOAD_MODELS:
+        raise ValueError(f"payload must be one of {PAYLOAD_MODELS}, not {payload!r}")
     N = int(cfg.loop.modes if n_modes is None else n_modes)
     lam = float(cfg.loop["lambda"] if lam is None else lam)
     EI, rhoA, l = beam_constants(cfg)
-    md = clamped_free_modes(cfg, N, modes_source)
-    c, m, p = cfg.carriage, cfg.motor, cfg.payload
-    mx = c.mass + m.rotor_inertia / c.pinion_radius**2 + m.shaft_inertia / m.shaft_radius**2 + rhoA * l + p.mass
+    md = clamped_free_modes(cfg if payload == "modes" else _bare(cfg), N, modes_source)
+    c, m = cfg.carriage, cfg.motor
+    Mp, Jp = (0.0, 0.0) if payload == "wrist" else (cfg.payload.mass, cfg.payload.inertia)
+    mx = c.mass + m.rotor_inertia / c.pinion_radius**2 + m.shaft_inertia / m.shaft_radius**2 + rhoA * l + Mp
     dx = c.rack_damping + m.rotor_friction / c.pinion_radius**2 + m.shaft_friction / m.shaft_radius**2
     tip, tip_slope = md.phi(1.0), md.phi(1.0, 1) / l
-    b = rhoA * l * md.integral() + p.mass * tip
-    Mq = rhoA * l * md.mass_matrix()
+    b = rhoA * l * md.integral() + Mp * tip
+    Mq = rhoA * l * md.beam_mass_matrix() + Mp * np.outer(tip, tip) + Jp * np.outer(tip_slope, tip_slope)
     Kq = EI / l**3 * md.stiffness_matrix()
     n = N + 1
     M = np.zeros((n, n))

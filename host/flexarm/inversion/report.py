@@ -29,24 +29,27 @@ def spring_link_report(cfg, lam=None):
 
 
 def rack_report(cfg, lam=None, exact_lams=None):
-    """lambda0 of the firmware's N-mode model (N = loop.modes), of N = 1..4 and of the plant's
-    mode count; zero-dynamics eigenvalues at lambda; the exact beam's first real zero versus
-    lambda (it exists for every lambda > 0 on the bare beam: the exact lambda0 is 0)."""
+    """lambda0 of the firmware's model (its N bare-beam modes, payload in the loop) and, for
+    N = 1..4 and the plant's mode count, of the exact loaded modes and of that firmware basis;
+    zero-dynamics eigenvalues at lambda; the exact beam's first real zero versus lambda (it exists
+    for every lambda > 0: the exact lambda0 is 0)."""
+    from .firmware import LAMBDA0_PAYLOAD
     lam = float(cfg.loop["lambda"] if lam is None else lam)
-    arm = rack.rack_arm(cfg, lam=lam)
-    by_n = {}
-    for N in sorted({1, 2, 3, 4, int(cfg.loop.modes), int(cfg.loop.plant_modes)}):
-        by_n[str(N)] = rack.lambda0(rack.rack_arm(cfg, N, lam))
-    lam0 = by_n[str(int(cfg.loop.modes))]
+    arm = rack.rack_arm(cfg, lam=lam, payload=LAMBDA0_PAYLOAD)
+    counts = sorted({1, 2, 3, 4, int(cfg.loop.modes), int(cfg.loop.plant_modes)})
+    by_n = {str(N): rack.lambda0(rack.rack_arm(cfg, N, lam)) for N in counts}
+    by_n_fw = {str(N): rack.lambda0(rack.rack_arm(cfg, N, lam, payload=LAMBDA0_PAYLOAD)) for N in counts}
+    lam0 = by_n_fw[str(int(cfg.loop.modes))]
     eig = rack.zero_dynamics_eigenvalues(arm, lam)
     lams = np.linspace(0.1, 1.0, 19) if exact_lams is None else np.asarray(exact_lams)
     loc = exact.zero_locus(cfg, lams, beta_max=40.0)
     first_real = [None if not np.isfinite(r) else float(r) for r in loc[:, 0]]
     return {
-        "model": f"rack_arm, {arm.n - 1} assumed modes",
+        "model": f"rack_arm, {arm.n - 1} bare-beam modes, payload lumped (the firmware's basis)",
         "lambda": lam,
         "lambda0": lam0,
         "lambda0_by_modes": by_n,
+        "lambda0_firmware_basis_by_modes": by_n_fw,
         "zero_dynamics_eigenvalues": _pairs(eig),
         "stable": rack.zero_dynamics_stable(arm, lam),
         "exact": {
