@@ -13,6 +13,7 @@ typedef struct {
     uint32_t steps;           /* control steps run */
     uint32_t ticks;           /* SysTick periods elapsed */
     uint64_t now_us;          /* the port clock at the report */
+    uint32_t last_step_counts; /* SysTick counts of the last poll + step (0: it overran) */
 } fa_m4_status_t;
 
 /* Smoke build only (-DFA_M4_SMOKE_STEPS=N, smoke.c). A scripted host stands in for the bus

@@ -147,7 +147,7 @@ static int port_recv(void *user, fa_frame_t *f)
 int main(void)
 {
     static const fa_port_t port = {NULL, port_send, port_recv, now_us};
-    fa_m4_status_t status = {0, 0u, 0u, 0u, 0u, 0u};
+    fa_m4_status_t status = {0, 0u, 0u, 0u, 0u, 0u, 0u};
     clock_init();
     status.can_rc = can_init(); /* a CAN that does not start shows as missing sensors */
     fa_init(&ctrl, &port, fa_tables, FA_TABLE_COUNT, 0);
@@ -161,8 +161,12 @@ int main(void)
 #ifdef FA_M4_SMOKE_STEPS
         fa_m4_smoke_step(status.steps);
 #endif
+        uint32_t cvr0 = CM4_SYST_CVR;
         (void)fa_poll(&ctrl, BXCAN_RING);
         fa_step(&ctrl, (uint64_t)done * tick_us);
+        uint32_t cvr1 = CM4_SYST_CVR;
+        /* SysTick counts down; a step that fits its period did not wrap */
+        status.last_step_counts = ticks == done ? cvr0 - cvr1 : 0u;
         status.steps++;
 #ifdef FA_M4_SMOKE_STEPS
         if (status.steps == FA_M4_SMOKE_STEPS) {

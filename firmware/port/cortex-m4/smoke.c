@@ -14,6 +14,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include "cm4.h"
 #include "fa_tables.h"
 #include "flexarm.h"
 #include "image.h"
@@ -146,6 +147,37 @@ static void test_stack_stays_within_a_quarter_of_its_reserve(void)
     TEST_ASSERT_TRUE(stack_used < reserve / 4u);
 }
 
+/* SysTick counts per executed instruction under QEMU's -icount (virtual time advances per
+ * instruction): time a loop of known length with interrupts off, retry if the counter wrapped. */
+static float counts_per_instruction(void)
+{
+    for (;;) {
+        uint32_t n = 1000u, c0, c1, csr;
+        __asm volatile("cpsid i" ::: "memory");
+        (void)CM4_SYST_CSR; /* reading clears COUNTFLAG */
+        c0 = CM4_SYST_CVR;
+        __asm volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc"); /* 2 per turn */
+        c1 = CM4_SYST_CVR;
+        csr = CM4_SYST_CSR;
+        __asm volatile("cpsie i" ::: "memory");
+        if (!(csr & CM4_SYST_CSR_COUNTFLAG) && c0 > c1) return (float)(c0 - c1) / 2000.0f;
+    }
+}
+
+static void test_a_step_fits_the_period_even_on_the_hsi(void)
+{
+    /* instructions of the last poll + fa_step (running, feed-forward, n = 3 model); on a
+     * Cortex-M4 at 0 wait states about one cycle each, a few more from flash wait states */
+    float cpi = counts_per_instruction();
+    TEST_ASSERT_TRUE(cpi > 0.0f);
+    TEST_ASSERT_TRUE(status->last_step_counts > 0u);
+    float instructions = (float)status->last_step_counts / cpi;
+    printf("smoke: one poll + step = %.0f instructions (%.1f %% of 1 ms at 168 MHz, "
+           "%.1f %% at the 16 MHz HSI, one cycle per instruction)\n", (double)instructions,
+           (double)(instructions / 1680.0f), (double)(instructions / 160.0f));
+    TEST_ASSERT_TRUE(instructions < 0.5f * 16000.0f);
+}
+
 static void test_clock_fallback_and_can_without_acknowledge(void)
 {
     TEST_ASSERT_EQUAL_UINT32(16000000u, status->core_hz); /* HSI: QEMU has no PLL */
@@ -163,6 +195,7 @@ void fa_m4_smoke(const fa_ctrl_t *c, const fa_m4_status_t *s)
     RUN_TEST(test_commands_carry_the_feed_forward_from_flash);
     RUN_TEST(test_systick_runs_at_the_table_period);
     RUN_TEST(test_stack_stays_within_a_quarter_of_its_reserve);
+    RUN_TEST(test_a_step_fits_the_period_even_on_the_hsi);
     RUN_TEST(test_clock_fallback_and_can_without_acknowledge);
     exit(UNITY_END());
 }
