@@ -17,6 +17,8 @@ Two methods, for two kinds of transform:
   the round-off near 1e-10 of the largest term; with (l, m) = (16, 16), 32 evaluations of F per
   time, the Euler sum's truncation is below that for smooth transforms (measured: <= 5e-10 of
   max|f| on the test pairs, t in [0.01, 3]; (12, 16) gives 6e-9, a = 12.5 gives 1e-9).
+  `invert(..., correct=True)` adds e^{-2a} f_ec(3t) (eq. 22 again), which cancels the leading
+  bias, so that a = 9 suffices: about 2e-12 of max|f|, for 80 instead of 32 evaluations.
 
 * **Bromwich line** (`invert_line`, or `method="line"`). For transforms analytic only in a strip
   alpha1 < Re s < alpha2, e.g. the bounded (non-causal) inverse of a non-minimum-phase system
@@ -53,15 +55,19 @@ import scipy.linalg
 from scipy.special import comb
 
 __all__ = [
-    "DEFAULT_A", "DEFAULT_L", "DEFAULT_M",
+    "DEFAULT_A", "DEFAULT_L", "DEFAULT_M", "CORRECTED_A", "CORRECTED_L", "CORRECTED_M",
     "euler_coefficients", "euler_weights", "hosono_nodes", "hosono_terms", "euler_sum",
-    "hosono_approximation", "invert", "hosono_error_estimate", "invert_delayed", "invert_line",
+    "hosono_approximation", "hosono_corrected", "invert", "hosono_error_estimate", "invert_delayed", "invert_line",
 ]
 
 #: Default Hosono parameters (see the module docstring for the trade-off of a).
 DEFAULT_A = 13.0
 DEFAULT_L = 16
 DEFAULT_M = 16
+#: Defaults with the eq. 22 bias correction (`invert(..., correct=True)`).
+CORRECTED_A = 9.0
+CORRECTED_L = 20
+CORRECTED_M = 20
 
 _AT_DELAY = {"left": 0.0, "mid": 0.5, "right": 1.0}
 
@@ -187,11 +193,27 @@ def hosono_approximation(F: Callable, t: np.ndarray, a: float, l: int, m: int) -
     return np.exp(a) / t * out
 
 
-def invert(F: Callable, t, *, a: float = DEFAULT_A, l: int = DEFAULT_L, m: int = DEFAULT_M,
-           method: str = "hosono", sigma: float | None = None, **line_options) -> np.ndarray:
+def hosono_corrected(F: Callable, t: np.ndarray, a: float, l: int, m: int) -> np.ndarray:
+    """f_ec(t, a) + e^{-2a} f_ec(3t, a): eq. 22 used to cancel its own leading bias.
+
+    What is left is e^{-4a} (f(9t) - f(5t)) + ..., so a much smaller a (less round-off, which
+    grows like e^a) reaches the same bias: a = 9 gives about 2e-12 of max|f| on the test pairs
+    (vs 4e-10 for the plain default), for twice the evaluations of F (one call on t and 3t).
+    """
+    t = np.asarray(t, dtype=float)
+    both = hosono_approximation(F, np.stack([t, 3.0 * t]), a, l, m)
+    return both[0] + np.exp(-2.0 * a) * both[1]
+
+
+def invert(F: Callable, t, *, a: float | None = None, l: int | None = None, m: int | None = None,
+           method: str = "hosono", correct: bool = False, sigma: float | None = None,
+           **line_options) -> np.ndarray:
     """Inverse Laplace transform f(t) of F(s).
 
-    method="hosono" (default): causal f at t > 0 by eq. 28 with parameters (a, l, m).
+    method="hosono" (default): causal f at t > 0 by eq. 28 with parameters (a, l, m), by default
+    (DEFAULT_A, DEFAULT_L, DEFAULT_M) = (13, 16, 16). correct=True: `hosono_corrected`, with
+    defaults (CORRECTED_A, CORRECTED_L, CORRECTED_M) = (9, 20, 20), about 100x more accurate
+    for 2.5x the work.
     method="line": two-sided inverse on the line Re s = sigma (see `invert_line`, which takes
     the extra keyword options).
     """
@@ -199,8 +221,11 @@ def invert(F: Callable, t, *, a: float = DEFAULT_A, l: int = DEFAULT_L, m: int =
     if method == "hosono":
         if sigma is not None or line_options:
             raise TypeError("sigma and line options apply to method='line' only")
-        a, l, m = _check_hosono_params(a, l, m)
-        return hosono_approximation(F, _as_times(t, positive=True), a, l, m)
+        da, dl, dm = (CORRECTED_A, CORRECTED_L, CORRECTED_M) if correct else (DEFAULT_A, DEFAULT_L, DEFAULT_M)
+        a, l, m = _check_hosono_params(da if a is None else a, dl if l is None else l,
+                                       dm if m is None else m)
+        t = _as_times(t, positive=True)
+        return hosono_corrected(F, t, a, l, m) if correct else hosono_approximation(F, t, a, l, m)
     if method == "line":
         if sigma is None:
             raise ValueError("method='line' needs sigma, the abscissa of the Bromwich line")

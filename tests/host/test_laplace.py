@@ -106,6 +106,17 @@ def test_invert_delayed_default_accuracy(name, terms, f):
     assert rel_err(L.invert_delayed(terms, T), f(T)) <= TOL
 
 
+@pytest.mark.parametrize("name,F,f", PAIRS, ids=[p[0] for p in PAIRS])
+def test_hosono_corrected_accuracy(name, F, f):
+    # eq. 22's bias cancelled: a = 9 and 100x less error than the plain default
+    assert rel_err(L.invert(F, T, correct=True), f(T)) <= 1e-11
+
+
+@pytest.mark.parametrize("name,terms,f", DELAYED, ids=[p[0] for p in DELAYED])
+def test_invert_delayed_corrected_accuracy(name, terms, f):
+    assert rel_err(L.invert_delayed(terms, T, correct=True), f(T)) <= 1e-11
+
+
 def test_whole_delayed_transform_is_poor_and_splitting_fixes_it():
     # DESIGN.md: Hosono/Euler converges slowly across e^{-tau s}; this is why invert_delayed exists
     Ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
@@ -141,6 +152,8 @@ def test_F_is_called_once_on_the_2d_node_array():
 
     L.invert(F, T, l=7, m=5)
     assert calls == [(T.size, 12)]
+    L.invert(F, T, correct=True)
+    assert calls[1] == (2, T.size, L.CORRECTED_L + L.CORRECTED_M)
 
 
 def test_hosono_nodes_follow_eq_24():

@@ -60,11 +60,11 @@ def _rel(got, want):
     return float(np.abs(got - want).max() / np.abs(want).max())
 
 
-def _ours(case, t):
+def _ours(case, t, correct=False):
     name, F, _, _, _ = case
     if F is None:
-        return lambda: laplace.invert_delayed(SEED_TERMS, t)
-    return lambda: laplace.invert(F, t)
+        return lambda: laplace.invert_delayed(SEED_TERMS, t, correct=correct)
+    return lambda: laplace.invert(F, t, correct=correct)
 
 
 def _mpmath(Fmp, t, method, dps=15):
@@ -116,28 +116,29 @@ def _two_sided_seed():
 def main() -> int:
     t = np.linspace(0.01, 3.0, N_OURS)
     tm = t[np.linspace(0, N_OURS - 1, N_MP).astype(int)]
-    cols = ("flexarm hosono",) + MP_METHODS + (f"talbot dps={LOW_DPS}",)
+    cols = ("flexarm hosono", "flexarm corrected") + MP_METHODS + (f"talbot dps={LOW_DPS}",)
     head = f"{'transform':20s}" + "".join(f" {c:>20s}" for c in cols)
     print(f"max |error| / max |f| and time per point; flexarm on {N_OURS} points, mpmath on {N_MP}"
-          " (mpmath at 15 digits unless stated)")
+          " (mpmath at 15 digits unless stated); 'corrected' = invert(..., correct=True)")
     print(head)
     print("-" * len(head))
-    ratios, ratios15, ok = [], [], True
+    ratios, ratios15, misses, seed_ok = [], [], [], True
     for case in CASES:
         name, F, Fmp, f, smooth = case
-        got, dt = _timed(_ours(case, t))
-        ours = (_rel(got, f(t)), dt / t.size)
+        plain, corr = [(lambda r: (_rel(r[0], f(t)), r[1] / t.size))(_timed(_ours(case, t, c)))
+                       for c in (False, True)]
         errs = {m: _mp_cell(Fmp, f, tm, m) for m in MP_METHODS}
         low = _mp_cell(Fmp, f, tm, "talbot", LOW_DPS)
-        cells = [ours, *errs.values(), low]
+        cells = [plain, corr, *errs.values(), low]
         print(f"{name:20s}" + "".join(f" {e:8.1e} {tp * 1e6:8.1f}us" for e, tp in cells))
         if smooth:
-            # equal or better accuracy than low-precision Talbot, and the time ratio against it
-            ratios.append(low[1] / ours[1])
-            ratios15.append(errs["talbot"][1] / ours[1])
-            ok &= not ours[0] > max(low[0], 1e-9) and low[1] / ours[1] >= 1000
+            # at equal accuracy: corrected Hosono against Talbot at reduced working precision
+            ratios.append(low[1] / corr[1])
+            ratios15.append(errs["talbot"][1] / plain[1])
+            if corr[0] > low[0] or low[1] / corr[1] < 1000:
+                misses.append(name)
         else:
-            ok &= all(not ours[0] >= e for e, _ in errs.values())
+            seed_ok &= all(not plain[0] >= e for e, _ in errs.values())
     # the same seed trajectory on the line (causal, sigma = 1) and un-split on Hosono's line
     ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
     got, dt = _timed(lambda: laplace.invert_delayed(SEED_TERMS, t, method="line", sigma=1.0), repeat=1)
@@ -147,12 +148,14 @@ def main() -> int:
     print(f"{'seed W_s, unsplit':20s} {_rel(got, _seed_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
           "(Hosono on the whole transform: why invert_delayed splits)")
     _two_sided_seed()
-    print(f"time-per-point ratio talbot(dps={LOW_DPS}) / flexarm on smooth transforms: "
-          f"min {min(ratios):.0f}x, median {np.median(ratios):.0f}x; talbot(dps=15) / flexarm: "
-          f"min {min(ratios15):.0f}x, median {np.median(ratios15):.0f}x")
-    print(f"goals (>= 1000x vs talbot at dps={LOW_DPS} with error <= max(its, 1e-9); better than all "
-          "mpmath on the seed): " + ("met" if ok else "NOT met")
-          + "; at 15 digits Talbot is more accurate (1e-16) than double-precision Hosono (~1e-10)")
+    print(f"time per point, talbot(dps={LOW_DPS}) / flexarm corrected (smooth transforms): "
+          f"min {min(ratios):.0f}x, median {np.median(ratios):.0f}x; "
+          f"talbot(dps=15) / flexarm plain: min {min(ratios15):.0f}x, median {np.median(ratios15):.0f}x")
+    print(f"goal >= 1000x at equal or better accuracy (corrected vs talbot dps={LOW_DPS}): "
+          + ("met on all smooth transforms" if not misses else "missed on " + ", ".join(misses))
+          + "; at 15 digits Talbot is more accurate (~1e-16) than double-precision Hosono")
+    print("goal better than every mpmath method on the delayed seed trajectory: "
+          + ("met" if seed_ok else "NOT met"))
     return 0
 
 
