@@ -1,0 +1,78 @@
+"""The committed tables as the firmware stores them (float32 C literals, parsed back from
+tables/*.c), checked by forward simulation on the finite-element plant (flexarm.plant), an
+independent model of the beam on the rack:
+
+* u_ff held over each step from its start, as the firmware's FF mode applies it, drives the tip
+  along the desired move; the half-step lag of that hold is the dominant error (reading the
+  same table at mid-step removes most of it);
+* w_b_ref as prescribed base motion drives the tip along the move;
+* y_ref is the plant's displacement at lambda under u_ff.
+"""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexarm import config
+
+ROOT = Path(__file__).resolve().parents[2]
+TABLES = ROOT / "tables"
+
+plant = pytest.importorskip("flexarm.plant")
+beam = pytest.importorskip("flexarm.beam")
+
+
+def stored(name: str) -> np.ndarray:
+    """(rows, cols) float32 values of tables/fa_table_<name>.c, as the compiler stores them."""
+    src = (TABLES / f"fa_table_{name}.c").read_text()
+    m = re.search(r"static const float fa_table_\w+_data\[(\d+)u \* (\d+)u\] = \{(.*?)\};", src, re.S)
+    rows, cols = int(m.group(1)), int(m.group(2))
+    vals = np.array([np.float32(v.strip()[:-1]) for v in m.group(3).split(",") if v.strip()])
+    assert vals.size == rows * cols
+    return vals.astype(float).reshape(rows, cols)
+
+
+@pytest.fixture(scope="module")
+def case():
+    cfg = config.load(ROOT / "host" / "configs" / "default.toml")
+    u = stored("u_ff")[:, 0]
+    dt = cfg.inverse.sample_period
+    t = np.arange(u.size) * dt
+    task, wc = cfg.task, beam.band_limit(cfg)
+    # the plant holds the loads over each step: take them at mid-step
+    F = beam.ramp(task.force_amplitude, task.force_onset, task.force_rise, t + dt / 2, wc)
+    M = beam.ramp(task.moment_amplitude, task.moment_onset, task.moment_rise, t + dt / 2, wc)
+    return cfg, t, dt, u, F, M, beam.tip_move(task, t, wc)[0]
+
+
+def test_u_ff_as_the_firmware_holds_it_moves_the_tip_along_the_path(case):
+    cfg, t, dt, u, F, M, tip = case
+    sim = plant.Plant.from_config(cfg, input="voltage").simulate(t, u, F, M)
+    err = np.max(np.abs(sim.tip - tip))
+    # measured 8.9e-5 m on the default 0.1 m move: the half-step lag of the hold
+    assert err < 2e-3 * cfg.task.stroke
+    mid = plant.Plant.from_config(cfg, input="voltage").simulate(t, np.interp(t + dt / 2, t, u), F, M)
+    err_mid = np.max(np.abs(mid.tip - tip))
+    # measured 3.1e-6 m: the same table read at mid-step; what remains is its interpolation
+    assert err_mid < 0.1 * err and err_mid < 1e-4 * cfg.task.stroke
+
+
+def test_w_b_ref_as_base_motion_moves_the_tip_along_the_path(case):
+    cfg, t, dt, u, F, M, tip = case
+    w_b = stored("w_b_ref")[:, 0]
+    sim = plant.Plant.from_config(cfg, input="base_motion").simulate(t, w_b, F, M)
+    assert np.max(np.abs(sim.tip - tip)) < 1e-3 * cfg.task.stroke   # measured 7.7e-6 m
+
+
+def test_y_ref_is_the_plant_displacement_at_lambda(case):
+    cfg, t, dt, u, F, M, tip = case
+    y = stored("y_ref")
+    lam = cfg.loop["lambda"]
+    sim = plant.Plant.from_config(cfg, input="voltage", fraction=lam).simulate(
+        t, np.interp(t + dt / 2, t, u), F, M)
+    assert y.shape == (t.size, 3)
+    assert np.max(np.abs(sim.point - y[:, 0])) < 1e-4 * cfg.task.stroke  # measured 6.9e-7 m
+    # and y' is the rate of y (RMS of central differences; measured 2e-4 of the peak)
+    assert np.sqrt(np.mean((np.gradient(y[:, 0], dt) - y[:, 1]) ** 2)) < 2e-3 * np.abs(y[:, 1]).max()
