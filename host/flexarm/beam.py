@@ -47,6 +47,14 @@ newton-metre) all share one denominator: the characteristic function D(s) = det 
 problem in the Krylov basis (entire in the right half plane). Its right-half-plane zeros are the
 non-minimum-phase zeros of the tip: a bounded inverse must be two-sided there. `rhp_poles`
 counts them with the argument principle on a box and refines them with Newton's method.
+
+Band limit and contour. With Kelvin-Voigt damping |u(i w)| per tip metre grows like
+exp(0.92 (w T0/eta)^(1/4)), faster than any power, so the exact inverse of a move with jumps in
+acceleration does not exist; `inverse_dynamics` multiplies the task transforms by the entire
+function exp((s/w_c)^2) (a Gaussian smoothing of the task, `cfg.inverse.bandwidth`). The time
+signals then come either from Hosono's series on Re s = a/t (when no RHP pole crossing matters,
+see `choose_contour`) or from the fixed line Re s = sigma between 0 and the first RHP pole
+(two-sided, `flexarm.laplace.invert_line`); both give the same function where both apply.
 """
 
 from __future__ import annotations

@@ -235,3 +235,17 @@ def test_band_limited_inverse_is_independent_of_contour_and_terms():
     for r in runs[1:]:
         np.testing.assert_allclose(r.u, runs[0].u, atol=1e-7 * runs[0].peak_voltage_V)
         np.testing.assert_allclose(r.w_b, runs[0].w_b, atol=1e-10)
+
+
+def test_cli_warns_when_preactuation_starts_before_the_table(tmp_path):
+    """Move at 0.05 s: the bounded inverse needs u before t = 0, which the table cannot hold."""
+    cfg_path = write_config(tmp_path / "early.toml", task__move_start=0.05, task__force_onset=0.05,
+                            task__moment_onset=0.05, inverse__sample_period=0.01)
+    out = tmp_path / "out"
+    r = flexarm("invert", cfg_path, "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert "contour: line" in r.stdout
+    assert "warning: u =" in r.stdout and "before t = 0" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["contour"]["kind"] == "line"
+    assert abs(summary["error_estimate"]["u_at_first_sample_V"]) >= summary["error_estimate"]["preactuation_threshold_V"]
