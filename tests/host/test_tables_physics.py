@@ -6,7 +6,8 @@ independent model of the beam on the rack:
   along the desired move; the half-step lag of that hold is the dominant error (reading the
   same table at mid-step removes most of it);
 * w_b_ref as prescribed base motion drives the tip along the move;
-* y_ref is the plant's displacement at lambda under u_ff.
+* y_ref is the plant's displacement at lambda under u_ff;
+* the correction cancels the static deflection between the lambda point and the tip.
 """
 
 import re
@@ -76,3 +77,16 @@ def test_y_ref_is_the_plant_displacement_at_lambda(case):
     assert np.max(np.abs(sim.point - y[:, 0])) < 1e-4 * cfg.task.stroke  # measured 6.9e-7 m
     # and y' is the rate of y (RMS of central differences; measured 2e-4 of the peak)
     assert np.sqrt(np.mean((np.gradient(y[:, 0], dt) - y[:, 1]) ** 2)) < 2e-3 * np.abs(y[:, 1]).max()
+
+
+def test_correction_cancels_the_static_deflection_between_lambda_and_tip(case):
+    """At the end of the horizon the arm is at rest under the full tip load: the correction is
+    minus the deflection of the tip relative to the lambda point, which the FE plant gives."""
+    cfg, t, dt, u, F, M, tip = case
+    corr = stored("correction")[:, 0]
+    sim = plant.Plant.from_config(cfg, input="voltage", fraction=cfg.loop["lambda"]).simulate(
+        t, np.interp(t + dt / 2, t, u), F, M)
+    deflection = sim.tip[-1] - sim.point[-1]
+    assert abs(corr[-1]) > 1e-3                      # a real load case, not a trivial zero
+    # measured 1.4e-4 relative (20 FE elements against the recursive compliance model)
+    assert abs(corr[-1] + deflection) < 1e-3 * abs(corr[-1])
