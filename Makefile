@@ -8,6 +8,8 @@
 #   make tables   firmware tables (C arrays, manifest) from the default config into tables/
 #   make cross    Cortex-M4 (STM32F4) image with the tables in flash, flash/RAM use printed
 #   make coverage line coverage of firmware/core/ by the Unity tests (fails below 90 %)
+#   make sil      main job: tables, Linux firmware, the default task in the loop on vcan (a
+#                 throwaway VM where the kernel has no CAN), build/sil/report.json
 #
 # Every target that needs the tools depends on the set-up stamp, so each command works by
 # itself on a fresh checkout.
@@ -82,6 +84,13 @@ invert: $(STAMP)
 .PHONY: tables cross
 tables: $(STAMP)
 	$(FLEXARM) tables host/configs/default.toml --out $(ROOT)/tables
+
+# Software in the loop, the README's main job: feed-forward plus lambda-loop, feed-forward only
+# and loop only, lockstep, one report (build/sil/report.json, summary.txt, one folder per run).
+.PHONY: sil
+sil: tables
+	$(MAKE) --no-print-directory -C firmware linux BUILD=$(BUILD)/firmware
+	$(FLEXARM) sil $(CONFIG) --scenarios main --out $(BUILD)/sil
 
 # Cortex-M4 (STM32F4) image with the tables in flash; prints flash/RAM, fails over budget.
 cross: $(STAMP)

@@ -173,13 +173,14 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
         else:
             checks.append(_check("clean run for comparison", None, "present", False))
     elif sc.expect == "realtime":
+        # Judged natively and in a VM on the instruction-counted clock (deterministic, a 1 GIPS
+        # machine); a VM on the host's clock only reports: its timing is the shared host's load.
         frac = deadline / max(steps, 1)
-        judged = not ctx.get("vm", False)
-        c = _check("deadline misses per step" + ("" if judged else " (VM: reported, not judged)"),
-                   frac, s["realtime_miss_fraction"], frac <= s["realtime_miss_fraction"] or not judged)
-        checks.append(c)
-        checks.append(_check("no fault" + ("" if judged else " (VM: reported, not judged)"), run.fault, None,
-                             run.fault is None or not judged))
+        judged = not ctx.get("vm", False) or s["vm_clock"] == "icount"
+        note = "" if judged else " (VM on the host clock: reported, not judged)"
+        checks.append(_check("deadline misses per step" + note, frac, s["realtime_miss_fraction"],
+                             frac <= s["realtime_miss_fraction"] or not judged))
+        checks += [c for c in clean if c.name not in ("no missed deadline", "no frame lost")] if judged else []
     return report
 
 
