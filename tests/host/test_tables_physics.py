@@ -90,3 +90,28 @@ def test_correction_cancels_the_static_deflection_between_lambda_and_tip(case):
     assert abs(corr[-1]) > 1e-3                      # a real load case, not a trivial zero
     # measured 1.4e-4 relative (20 FE elements against the recursive compliance model)
     assert abs(corr[-1] + deflection) < 1e-3 * abs(corr[-1])
+
+
+def stored_model() -> dict:
+    """Fields of the committed MODEL table (fa_model_t initializer), as float32 values."""
+    src = (TABLES / "fa_table_model.c").read_text()
+    body = re.search(r"fa_model_t fa_table_model_data = \{(.*?)\n\};", src, re.S).group(1)
+    fields = {}
+    for m in re.finditer(r"\.(\w+) = (\{.*?\}|[^,\n]+),", body, re.S):
+        vals = [np.float32(v.strip()[:-1]) for v in m.group(2).strip("{}").split(",") if v.strip()]
+        fields[m.group(1)] = np.array(vals, dtype=np.float32).astype(float)
+    return fields
+
+
+def test_stored_model_and_observer_are_stable_in_float32():
+    """Rounding to float32 keeps the model's modes on or inside the unit circle and the
+    observer's error dynamics (I - L C) A strictly inside (measured spectral radius 0.965)."""
+    f = stored_model()
+    n = int(f["n"][0])
+    s = 2 * n
+    A = f["A"].reshape(10, 10)[:s, :s]
+    C = f["C"].reshape(2, 10)[:, :s]
+    L = f["L"].reshape(10, 2)[:s]
+    assert not np.any(f["A"].reshape(10, 10)[s:, :]) and not np.any(f["A"].reshape(10, 10)[:, s:])
+    assert np.max(np.abs(np.linalg.eigvals(A))) <= 1.0 + 1e-6
+    assert np.max(np.abs(np.linalg.eigvals((np.eye(s) - L @ C) @ A))) < 0.99
