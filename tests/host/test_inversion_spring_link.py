@@ -191,3 +191,26 @@ def test_seed_figure_is_written(tmp_path, runs):
     _, arm, run, _ = runs["fig6"]
     plots.seed_figure(arm, run, tmp_path / "fig6.png", "Fig. 6")
     assert (tmp_path / "fig6.png").stat().st_size > 10_000
+
+
+def test_exact_angle_output_needs_and_gets_the_curvature_term(uniform):
+    """With y = alpha (no linearisation) u* must include J' q': y'' = J q'' + J' q' equals v."""
+    arm = sl.SpringLinkAngle(**sl.SpringLink.from_config(uniform, 0.5).__dict__)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, qd, v = 0.5 * rng.normal(size=2), 3 * rng.normal(size=2), rng.normal()
+        # the derivatives of the output by finite differences
+        h = 1e-6
+        J = (arm.output(q + [0, h]) - arm.output(q - [0, h])) / (2 * h)
+        assert arm.output_jacobian(q)[0, 1] == pytest.approx(J[0], rel=1e-7)
+        Jn = (arm.output_jacobian(q + [0, h])[0, 1] - arm.output_jacobian(q - [0, h])[0, 1]) / (2 * h)
+        assert arm.output_curvature(q, qd)[0] == pytest.approx(Jn * qd[1] ** 2, rel=1e-6)
+        u = general.inversion_input(arm, q, qd, v)
+        qdd = general.forward_acceleration(arm, q, qd, u)
+        ydd = arm.output_jacobian(q) @ qdd + arm.output_curvature(q, qd)
+        assert ydd == pytest.approx([v], rel=1e-9)
+    # and on the seed's task the exact tip angle follows the profile
+    arm1 = arm.with_lambda(0.5)
+    run = sl.simulate(arm1, sl.task_from_config(uniform), "closed", kp=400.0, kd=40.0)
+    alpha = run.q[:, 0] + arm1._g(run.q[:, 1])[0]
+    assert np.max(np.abs(alpha - run.y_des)) < 1e-5

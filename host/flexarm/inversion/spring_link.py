@@ -207,3 +207,29 @@ def task_from_config(cfg):
 def pd_gains(natural_frequency, damping_ratio):
     """Kp, Kd of e'' + Kd e' + Kp e = 0 with poles of the given natural frequency and damping."""
     return natural_frequency**2, 2 * damping_ratio * natural_frequency
+
+
+class SpringLinkAngle(SpringLink):
+    """Model 1 with the exact angle to the point P (Fig. 3) as output instead of eq. 9's
+    linearisation: y = q1 + atan(lam l2 sin q2 / (l1 + lam l2 cos q2)). Its Jacobian depends on
+    q2, so the inversion law needs the curvature term J' q' of eq. 1."""
+
+    def _g(self, q2):
+        """g(q2) = atan2(r sin q2, l1 + r cos q2) and its first two derivatives, r = lam l2."""
+        r, l1 = self.lam * self.l2, self.l1
+        den = l1**2 + r**2 + 2 * l1 * r * np.cos(q2)
+        g1 = r * (r + l1 * np.cos(q2)) / den
+        g2 = r * l1 * (r**2 - l1**2) * np.sin(q2) / den**2
+        return np.arctan2(r * np.sin(q2), l1 + r * np.cos(q2)), g1, g2
+
+    def output(self, q):
+        return np.array([q[0] + self._g(q[1])[0]])
+
+    def output_jacobian(self, q):
+        return np.array([[1.0, self._g(q[1])[1]]])
+
+    def output_curvature(self, q, qd):
+        return np.array([self._g(q[1])[2] * qd[1] ** 2])
+
+    def with_lambda(self, lam):
+        return SpringLinkAngle(**{**self.__dict__, "lam": float(lam)})
