@@ -772,6 +772,9 @@ def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
            "smoothing_std_s": math.sqrt(2.0) / band_limit(cfg)}
     if choice == "line":
         out["sigma_per_s"] = sigma
+    elif bound > tol_V:
+        out["warning"] = (f"Hosono's line crosses RHP poles while they matter (bound {bound:.3g} V > "
+                          f"{tol_V:.3g} V): the result holds an unbounded causal part; use contour = auto or line")
     return out
 
 

@@ -170,7 +170,7 @@ def test_early_move_needs_the_two_sided_inverse():
     forced = make_cfg(task__move_start=0.1, task__force_onset=0.1, task__moment_onset=0.1,
                       inverse__contour="hosono")
     bad = beam.inverse_dynamics(forced, t=tm)
-    assert bad.contour["kind"] == "hosono"
+    assert bad.contour["kind"] == "hosono" and "unbounded causal part" in bad.contour["warning"]
     bad_err = p.simulate(t, bad.u, F, M).tip - desired
     assert move_rms(cfg, t, bad_err) > 10 * move_rms(cfg, t, err)
 

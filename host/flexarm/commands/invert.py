@@ -165,7 +165,11 @@ def run(args) -> int:
         for number, (name, _, _) in FIGURES.items():
             figure_cfgs[number] = config.load(CONFIG_DIR / name)
 
-    res, lam = _solve(cfg, "invert")
+    try:
+        res, lam = _solve(cfg, "invert")
+    except ValueError as exc:          # the transform was not finite on the contour's nodes
+        from ..cli import EXIT_STUCK, UserError
+        raise UserError(str(exc), EXIT_STUCK) from exc
     with staged(args.out) as stage:
         (stage / "inverse.csv").write_text(csv_text(res, lam))
         (stage / "summary.json").write_text(json.dumps(summary_dict(cfg, res, lam), indent=2) + "\n")
@@ -195,6 +199,8 @@ def _report(res, out):
     print(f"contour: {c['kind']} (requested {c['requested']}; a = {c['hosono_a']:g}, "
           f"{c['terms']} terms{', sigma = %.4g /s' % c['sigma_per_s'] if 'sigma_per_s' in c else ''})")
     print(f"RHP poles of u(s), W_b(s) [1/s]: {poles}")
+    if "warning" in c:
+        print(f"warning: {c['warning']}")
     print(f"peak voltage {res.peak_voltage_V:.4g} V; pre-actuation from "
           f"{'%.3f s' % res.preactuation_start_s if res.preactuation_start_s is not None else 'none'}"
           f" (|u| >= {res.error_estimate['preactuation_threshold_V']:.2g} V before the task starts)")
