@@ -2,6 +2,7 @@
 closed-form cantilevers and an independent finite-element frame model; the correction solvers."""
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -367,7 +368,8 @@ def test_rack_correction_matches_closed_form_on_the_loop_grid():
 def test_rack_correction_with_drive_compliance_and_base_output(tmp_path):
     text = (CONFIGS / "default.toml").read_text()
     text = text.replace("[motor]", "[drive]\ncompliance = 2e-5\n\n[motor]", 1)
-    text = text.replace("lambda = 0.3", "lambda = 0.0")
+    text, count = re.subn(r"^lambda = .*$", "lambda = 0.0", text, flags=re.M)
+    assert count == 1
     p = tmp_path / "rack.toml"
     p.write_text(text)
     cfg = config.load(p)
