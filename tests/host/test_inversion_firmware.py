@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import scipy.linalg as sla
 
 from flexarm import config
 from flexarm.inversion import exact, firmware as fw, rack

@@ -1,6 +1,5 @@
 """Model 2 (rack arm, N assumed modes): modes, lambda0 per N, zero dynamics, the exact beam's zeros."""
 
-import copy
 import tomllib
 from pathlib import Path
 

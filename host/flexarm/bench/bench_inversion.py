@@ -67,9 +67,10 @@ def main() -> int:
 
     rack_cfg = config.load(seed.CONFIGS / "default.toml")
     refs = firmware.firmware_references(rack_cfg, source="fft")
-    t_loop, res = _time(lambda: firmware.closed_loop_check(rack_cfg, refs=refs), repeat=1)
-    print(f"\nrack arm: firmware law ({res['model_modes']}-mode Kalman model) vs {res['plant_modes']}-mode plant, "
+    print(f"\nrack arm: firmware law ({rack_cfg.loop.modes}-mode Kalman model), "
           f"{refs['t'][-1]:g} s at {rack_cfg.loop.sample_period * 1e3:g} ms")
-    print(f"{'wall s / sim s':>15s} {'tip RMS (m)':>12s} {'peak V':>8s}")
-    print(f"{t_loop / refs['t'][-1]:15.4f} {res['tip_rms']:12.3e} {res['peak_volts']:8.3f}")
+    print(f"{'plant':28s} {'wall s / sim s':>15s} {'tip RMS (m)':>12s} {'peak V':>8s}")
+    for plant in ("modal", "fe"):
+        t_loop, res = _time(lambda: firmware.closed_loop_check(rack_cfg, refs=refs, plant=plant), repeat=1)
+        print(f"{res['plant']:28s} {t_loop / refs['t'][-1]:15.4f} {res['tip_rms']:12.3e} {res['peak_volts']:8.3f}")
     return 0
