@@ -57,7 +57,8 @@ from scipy.special import comb
 __all__ = [
     "DEFAULT_A", "DEFAULT_L", "DEFAULT_M", "CORRECTED_A", "CORRECTED_L", "CORRECTED_M",
     "euler_coefficients", "euler_weights", "hosono_nodes", "hosono_terms", "euler_sum",
-    "hosono_approximation", "hosono_corrected", "invert", "hosono_error_estimate", "invert_delayed", "invert_line",
+    "hosono_approximation", "hosono_corrected", "invert", "hosono_error_estimate",
+    "invert_delayed", "invert_line",
 ]
 
 #: Default Hosono parameters (see the module docstring for the trade-off of a).
@@ -89,7 +90,8 @@ def _as_times(t, *, positive: bool) -> np.ndarray:
         raise ValueError("t must be finite")
     if positive and np.any(arr <= 0.0):
         raise ValueError(
-            f"Hosono's method inverts causal transforms for t > 0 only (got min t = {arr.min():g}); "
+            "Hosono's method inverts causal transforms for t > 0 only "
+            f"(got min t = {arr.min():g}); "
             "use method='line' with a sigma in the strip of analyticity for t <= 0")
     return arr
 
@@ -221,7 +223,8 @@ def invert(F: Callable, t, *, a: float | None = None, l: int | None = None, m: i
     if method == "hosono":
         if sigma is not None or line_options:
             raise TypeError("sigma and line options apply to method='line' only")
-        da, dl, dm = (CORRECTED_A, CORRECTED_L, CORRECTED_M) if correct else (DEFAULT_A, DEFAULT_L, DEFAULT_M)
+        da, dl, dm = ((CORRECTED_A, CORRECTED_L, CORRECTED_M) if correct
+                      else (DEFAULT_A, DEFAULT_L, DEFAULT_M))
         a, l, m = _check_hosono_params(da if a is None else a, dl if l is None else l,
                                        dm if m is None else m)
         t = _as_times(t, positive=True)
