@@ -49,7 +49,10 @@ def _solve(cfg, label: str):
     lam = float(cfg.loop["lambda"]) if "loop" in cfg else None
     lambdas = (lam,) if lam is not None else ()
     with Progress(label, 3 + 3 * len(lambdas)) as prog:
-        res = beam.inverse_dynamics(cfg, lambdas=lambdas, progress=lambda i, n: prog.step(i))
+        def step(done, total):          # the total grows with Hosono's term groups
+            prog.total = max(int(total), 1)
+            prog.step(done)
+        res = beam.inverse_dynamics(cfg, lambdas=lambdas, progress=step)
     return res, lam
 
 
