@@ -207,3 +207,13 @@ def test_band_limited_task_has_the_band_limited_transform(cfg):
     h = tt[1] - tt[0]
     np.testing.assert_allclose(np.gradient(x, h)[1:-1], xd[1:-1], atol=1e-7)
     np.testing.assert_allclose(np.gradient(xd, h)[1:-1], xdd[1:-1], atol=1e-4)
+
+
+def test_displacement_at_ends_is_base_and_tip(arm, cfg):
+    """The lambda-output reference of the inverse: lambda = 0 is the base, lambda = 1 the tip."""
+    s = np.array([0.8 + 2j, 4 + 30j, 1 + 300j])
+    tip, force, moment = beam.task_transforms(cfg.task, s)
+    sol = arm.inverse(s, tip, force, moment, fractions=(0.0, 1.0))
+    np.testing.assert_allclose(arm.displacement_at(0.0, s, tip, force, moment), sol.w_b, rtol=1e-12)
+    np.testing.assert_allclose(arm.displacement_at(1.0, s, tip, force, moment), tip, rtol=1e-9)
+    np.testing.assert_allclose(sol.w_at[:, 0], sol.w_b, rtol=1e-12)
