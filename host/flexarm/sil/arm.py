@@ -15,10 +15,20 @@ from .. import pipeline
 
 
 class SilArm:
-    """Plant of a rack_arm config for the plant node; `lam` picks the lambda-output point."""
+    """Plant of a rack_arm config for the plant node; `lam` picks the lambda-output point.
+
+    Steps with the exact ZOH matrices of `flexarm.plant`'s stepper, but evaluates only the six
+    outputs the node needs (tip, base, point, root strain, wrist force and moment) and keeps the
+    inputs in SI through one precomputed input map: per step that is the whole cost of the
+    plant on the VM's emulated CPU. `tests/host/test_sil_arm.py` checks it against
+    `plant.Stepper` and `plant.Sensors` step by step.
+    """
+
+    OUTPUTS = ("tip", "base", "point", "root_strain", "wrist_force", "wrist_moment")
 
     def __init__(self, cfg, lam: float | None = None):
         lam = cfg.loop["lambda"] if lam is None else float(lam)
+        self._cfg = cfg
         self.lam = lam
         self.period = cfg.loop.sample_period
         self.model = fe.Plant.from_config(cfg, input="voltage", fraction=lam)
@@ -26,13 +36,26 @@ class SilArm:
         self.sensor_model = fe.Sensors(cfg)
         self.strain_per_unit = float(cfg.loop.strain_per_count)
         self.encoder_m_per_count = float(self.sensor_model.count_length)
+        names = tuple(self.model.output_names)
+        rows = [names.index(k) for k in self.OUTPUTS]
+        self._C, self._D = self.model.C[rows], self.model.D[rows]
+        # SI inputs (volts, N, N m) -> the plant's nondimensional inputs: linear, by columns
+        self._S = np.column_stack([self.model._scale_inputs(*e) for e in np.eye(3)])
+        self._Bd = self.stepper.Bd @ self._S
+        self._Ds = self._D @ self._S
+        self._Ad = self.stepper.Ad
+        self._supply = self.model.drive.supply if self.model.saturate else np.inf
         task = cfg.task
         self._load = lambda t: (float(pipeline.ramp(t, task.force_amplitude, task.force_onset, task.force_rise)),
                                 float(pipeline.ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise)))
+        self.reset()
+
+    def reset(self) -> None:
+        """At rest, undeformed, t = 0, the sensor noise generator re-seeded."""
+        self.x = self.model.initial_state()
         self.k = 0
-        x = self.stepper.x
-        y = self.model.C @ x                     # at rest, no input: the D-term is zero
-        self.out = {name: float(y[i]) for i, name in enumerate(self.model._names)}
+        self.y = self._C @ self.x                # no input held yet: the D-term is zero
+        self.sensor_model = fe.Sensors(self._cfg)
         self.last_reading: dict | None = None
 
     @property
@@ -44,30 +67,38 @@ class SilArm:
         return self._load(self.t)
 
     def sensors(self) -> dict:
-        """One reading (new noise draw): encoder counts, root strain, wrist force and moment."""
-        r = self.sensor_model.read(self.out)
-        self.last_reading = {"encoder_counts": r["encoder_counts"], "root_strain": r["root_strain"],
-                             "tip_force": r["wrist_force"], "tip_moment": r["wrist_moment"]}
+        """One reading (a new noise draw, in the order of plant.Sensors.read): encoder counts,
+        root strain, wrist force and moment."""
+        sm = self.sensor_model
+        y = self.y
+        g = sm.rng.standard_normal(3)
+        self.last_reading = {"encoder_counts": int(np.rint(y[1] / sm.count_length)),
+                             "root_strain": float(y[3] + sm.strain_noise * g[0]),
+                             "tip_force": float(y[4] + sm.force_noise * g[1]),
+                             "tip_moment": float(y[5] + sm.moment_noise * g[2])}
         return self.last_reading
 
     def step(self, volts: float) -> None:
+        """One control period with `volts` held (clipped at the supply, as the drive does)."""
         F, M = self.loads()
-        self.out = self.stepper.step(float(volts), F, M)
+        w = np.array([min(max(float(volts), -self._supply), self._supply), F, M])
+        self.x = self._Ad @ self.x + self._Bd @ w
+        self.y = self._C @ self.x + self._Ds @ w
         self.k += 1
 
     def tip(self) -> float:
-        return self.out["tip"]
+        return float(self.y[0])
 
     def base(self) -> float:
-        return self.out["base"]
+        return float(self.y[1])
 
     def point(self, lam: float) -> float:
         if abs(lam - self.lam) > 1e-12:
             raise ValueError(f"this plant reports the point at lambda = {self.lam}, not {lam}")
-        return self.out["point"]
+        return float(self.y[2])
 
     def strain(self) -> float:
-        return self.out["root_strain"]
+        return float(self.y[3])
 
 
 def desired_tip(cfg, t) -> np.ndarray:
