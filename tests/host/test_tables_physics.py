@@ -52,11 +52,11 @@ def test_u_ff_as_the_firmware_holds_it_moves_the_tip_along_the_path(case):
     cfg, t, dt, u, F, M, tip = case
     sim = plant.Plant.from_config(cfg, input="voltage").simulate(t, u, F, M)
     err = np.max(np.abs(sim.tip - tip))
-    # measured 8.9e-5 m on the default 0.1 m move: the half-step lag of the hold
+    # measured 8.8e-5 m on the default 0.1 m move: the half-step lag of the hold
     assert err < 2e-3 * cfg.task.stroke
     mid = plant.Plant.from_config(cfg, input="voltage").simulate(t, np.interp(t + dt / 2, t, u), F, M)
     err_mid = np.max(np.abs(mid.tip - tip))
-    # measured 3.1e-6 m: the same table read at mid-step; what remains is its interpolation
+    # measured 1.0e-7 m: the same table read at mid-step; what remains is its interpolation
     assert err_mid < 0.1 * err and err_mid < 1e-4 * cfg.task.stroke
 
 
@@ -64,7 +64,7 @@ def test_w_b_ref_as_base_motion_moves_the_tip_along_the_path(case):
     cfg, t, dt, u, F, M, tip = case
     w_b = stored("w_b_ref")[:, 0]
     sim = plant.Plant.from_config(cfg, input="base_motion").simulate(t, w_b, F, M)
-    assert np.max(np.abs(sim.tip - tip)) < 1e-3 * cfg.task.stroke   # measured 7.7e-6 m
+    assert np.max(np.abs(sim.tip - tip)) < 1e-3 * cfg.task.stroke   # measured 4.9e-8 m
 
 
 def test_y_ref_is_the_plant_displacement_at_lambda(case):
@@ -74,8 +74,8 @@ def test_y_ref_is_the_plant_displacement_at_lambda(case):
     sim = plant.Plant.from_config(cfg, input="voltage", fraction=lam).simulate(
         t, np.interp(t + dt / 2, t, u), F, M)
     assert y.shape == (t.size, 3)
-    assert np.max(np.abs(sim.point - y[:, 0])) < 1e-4 * cfg.task.stroke  # measured 6.9e-7 m
-    # and y' is the rate of y (RMS of central differences; measured 2e-4 of the peak)
+    assert np.max(np.abs(sim.point - y[:, 0])) < 1e-4 * cfg.task.stroke  # measured 2.2e-7 m
+    # and y' is the rate of y (RMS of central differences; measured 1.5e-5 of the peak)
     assert np.sqrt(np.mean((np.gradient(y[:, 0], dt) - y[:, 1]) ** 2)) < 2e-3 * np.abs(y[:, 1]).max()
 
 
@@ -88,7 +88,7 @@ def test_correction_cancels_the_static_deflection_between_lambda_and_tip(case):
         t, np.interp(t + dt / 2, t, u), F, M)
     deflection = sim.tip[-1] - sim.point[-1]
     assert abs(corr[-1]) > 1e-3                      # a real load case, not a trivial zero
-    # measured 1.4e-4 relative (20 FE elements against the recursive compliance model)
+    # measured 1.7e-6 relative (FE plant against the recursive compliance model)
     assert abs(corr[-1] + deflection) < 1e-3 * abs(corr[-1])
 
 
@@ -105,7 +105,7 @@ def stored_model() -> dict:
 
 def test_stored_model_and_observer_are_stable_in_float32():
     """Rounding to float32 keeps the model's modes on or inside the unit circle and the
-    observer's error dynamics (I - L C) A strictly inside (measured spectral radius 0.965)."""
+    observer's error dynamics (I - L C) A strictly inside (measured spectral radius 0.941)."""
     f = stored_model()
     n = int(f["n"][0])
     s = 2 * n
