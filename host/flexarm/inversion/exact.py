@@ -148,7 +148,7 @@ def _dynamic_point(s, lams, cfg):
 
 
 def _task_signals(cfg):
-    """Breakpoint description of the task: tip acceleration (bang-bang) and load ramps."""
+    """The task section and the acceleration of its bang-bang tip move (4 stroke / T^2)."""
     k = cfg.task
     accel = 4 * k.stroke / k.move_duration**2
     return k, accel

@@ -4,7 +4,9 @@ references, and a closed-loop pre-check of exactly that law against a many-mode 
 firmware_model(cfg) -> dict with the fa_model_t field names as keys, numpy arrays of their true
 shape (2n x 2n etc.; the code generator pads to the MAX sizes):
   ZOH discretisation of the N-mode model at loop.sample_period, input f (electromagnetic force on
-  the carriage), loads w = [F_tip, M_tip]; sensors z = [x_b, root surface strain]; steady-state
+  the carriage), loads w = [F_tip, M_tip] as the wrist force/torque sensor reads them (what the
+  payload exerts on the beam tip; the model is therefore the bare beam on the carriage, see
+  FIRMWARE_PAYLOAD); sensors z = [x_b, root surface strain]; steady-state
   Kalman gain L (current-estimator form); y'' = ay . x + by f + ew . w; PD gains from the
   configured poles; drive constants; divergence bounds.
 """
