@@ -217,3 +217,22 @@ def test_displacement_at_ends_is_base_and_tip(arm, cfg):
     np.testing.assert_allclose(arm.displacement_at(0.0, s, tip, force, moment), sol.w_b, rtol=1e-12)
     np.testing.assert_allclose(arm.displacement_at(1.0, s, tip, force, moment), tip, rtol=1e-9)
     np.testing.assert_allclose(sol.w_at[:, 0], sol.w_b, rtol=1e-12)
+
+
+def test_armature_inductance_matches_the_fe_plant(cfg):
+    """L > 0 (current as a state in the FE plant; (1 + tau_e alpha) factor in eq. 14 here)."""
+    plant = pytest.importorskip("flexarm.plant")
+    import tomllib
+    d = tomllib.loads(DEFAULT.read_text())
+    d["motor"]["inductance"] = 2e-3
+    cfg_l = config.validate(d)
+    arm = beam.RackArm.from_config(cfg_l)
+    s = np.array([0.5 + 1j, 2 + 20j, 5 + 60j, 3 + 400j])
+    fr = plant.Plant.from_config(cfg_l, input="voltage", elements=30).frequency_response(s)
+    ft = arm.forward_tf(s, input="voltage")
+    np.testing.assert_allclose(fr["tip"], ft.tip, rtol=1e-4)
+    # and it matters: at 400 rad/s tau_e omega = 0.4
+    no_l = beam.RackArm.from_config(cfg).forward_tf(s, input="voltage").tip
+    assert abs(no_l[-1, 0] / ft.tip[-1, 0] - 1) > 0.05
+    # the inverse undoes it
+    np.testing.assert_allclose(ft.tip[:, 0] * arm.inverse_tf(s).u[:, 0], 1.0, rtol=1e-9)
