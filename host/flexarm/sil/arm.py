@@ -46,8 +46,9 @@ class SilArm:
         self._Ad = self.stepper.Ad
         self._supply = self.model.drive.supply if self.model.saturate else np.inf
         task = cfg.task
-        self._load = lambda t: (float(pipeline.ramp(t, task.force_amplitude, task.force_onset, task.force_rise)),
-                                float(pipeline.ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise)))
+        t = np.arange(int(round(task.end_time / self.period)) + 200) * self.period   # the loads, once
+        self._F = pipeline.ramp(t, task.force_amplitude, task.force_onset, task.force_rise).tolist()
+        self._M = pipeline.ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise).tolist()
         self.reset()
 
     def reset(self) -> None:
@@ -64,7 +65,8 @@ class SilArm:
 
     def loads(self) -> tuple[float, float]:
         """Tip force (N) and moment (N m) the environment applies during the present step."""
-        return self._load(self.t)
+        k = min(self.k, len(self._F) - 1)          # the ramps are constant after the task
+        return self._F[k], self._M[k]
 
     def sensors(self) -> dict:
         """One reading (a new noise draw, in the order of plant.Sensors.read): encoder counts,
