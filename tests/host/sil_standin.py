@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from flexarm import pipeline
+from flexarm import beam
 from flexarm.sil import bus as sbus
 from flexarm.sil.codec import load_db
 
@@ -110,7 +110,7 @@ class StandIn:
         if self.state == RUNNING:
             task = self.cfg.task
             t = self.run_step * self.T
-            xd, vd, _ = pipeline.bang_bang(np.array(t), task.move_start, task.move_duration, task.stroke)
+            xd, vd, _ = beam.tip_move(task, np.array(t))
             x = self.sensor["encoder_counts"] * self.m_per_count
             v = (x - self.last_x) / self.T
             self.last_x = x

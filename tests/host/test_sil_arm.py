@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexarm import config, pipeline
+from flexarm import beam, config
 from flexarm import plant as fe
 from flexarm.sil.arm import SilArm, desired_tip
 
@@ -33,8 +33,8 @@ def test_steps_and_readings_equal_the_plant_modules(cfg):
         for a, b in (("root_strain", "root_strain"), ("tip_force", "wrist_force"), ("tip_moment", "wrist_moment")):
             assert mine[a] == pytest.approx(theirs[b], rel=1e-9, abs=1e-15)
         t = k * T
-        F = pipeline.ramp(t, task.force_amplitude, task.force_onset, task.force_rise)
-        M = pipeline.ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise)
+        F = beam.ramp(task.force_amplitude, task.force_onset, task.force_rise, t)
+        M = beam.ramp(task.moment_amplitude, task.moment_onset, task.moment_rise, t)
         assert arm.loads() == (pytest.approx(F), pytest.approx(M))
         arm.step(u)
         out = ref.step(u, F, M)

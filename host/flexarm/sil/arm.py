@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import plant as fe
-from .. import pipeline
+from .. import beam
 
 
 class SilArm:
@@ -47,8 +47,8 @@ class SilArm:
         self._supply = self.model.drive.supply if self.model.saturate else np.inf
         task = cfg.task
         t = np.arange(int(round(task.end_time / self.period)) + 200) * self.period   # the loads, once
-        self._F = pipeline.ramp(t, task.force_amplitude, task.force_onset, task.force_rise).tolist()
-        self._M = pipeline.ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise).tolist()
+        self._F = beam.ramp(task.force_amplitude, task.force_onset, task.force_rise, t).tolist()
+        self._M = beam.ramp(task.moment_amplitude, task.moment_onset, task.moment_rise, t).tolist()
         self.reset()
 
     def reset(self) -> None:
@@ -104,6 +104,5 @@ class SilArm:
 
 
 def desired_tip(cfg, t) -> np.ndarray:
-    """The task's desired tip path (Sasaki's bang-bang move) on the times t (s)."""
-    task = cfg.task
-    return pipeline.bang_bang(np.asarray(t, float), task.move_start, task.move_duration, task.stroke)[0]
+    """The task's desired tip path (Sasaki's bang-bang move, not band-limited) at times t (s)."""
+    return beam.tip_move(cfg.task, np.asarray(t, float))[0]

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import config
+from . import bus as sbus
 from . import checks
 from . import report as rep
 from . import tables as tbl
@@ -188,6 +189,9 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
     main_mode = sil_settings(cfg)["mode"]
     reports, nominal = [], {}
     out.mkdir(parents=True, exist_ok=True)
+    probe = sbus.roundtrip(iface, 100)          # the bus works end to end before any run
+    echo(f"sil: bus {iface}: python-can round trip median {1e3 * probe['median_s']:.3f} ms, "
+         f"max {1e3 * probe['max_s']:.3f} ms over {probe['frames']} frames")
     for sc in _scenario_list(plan, cfg):
         lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
         build = plan["builds"][lam_tag(lam)]
@@ -227,6 +231,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
                                | {"pass": checks.passed(r)} for r in reports],
            "all_pass": all(checks.passed(r) for r in reports)}
     top["scenario_reports"] = {r["scenario"]: f"{r['scenario']}/report.json" for r in reports}
+    top["bus_roundtrip"] = probe
     rep.write_json(out / "report.json", top)
     table = rep.summary_table(reports)
     (out / "summary.txt").write_text(table + "\n")

@@ -1,0 +1,147 @@
+"""Acceptance of the SIL: the real firmware (build/firmware/flexarm-linux) and the FE plant on
+vcan, every scenario of the issue in ONE run of `flexarm sil --scenarios all` (one VM boot
+where the kernel has no CAN; several minutes of TCG). The tests assert on the reports it
+writes, and recompute the main numbers from signals.csv instead of trusting the report."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexarm import config
+from flexarm.sil import report as rep
+from flexarm.sil.arm import desired_tip
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT = ROOT / "host" / "configs" / "default.toml"
+OUT = ROOT / "build" / "sil-test"         # under build/: the VM may write only there
+REQUIRED = ("bus", "mode", "lambda", "lambda0", "steps", "rms_tip_error_m", "max_tip_error_m",
+            "rms_lambda_output_error_m", "peak_voltage_V", "deadline_misses", "frames_lost",
+            "rejected_frames", "fault", "real_time_factor", "checks")
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return config.load(DEFAULT)
+
+
+@pytest.fixture(scope="module")
+def sil():
+    """Build the firmware, run every scenario once; (exit status, top report, per-run reports)."""
+    subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux",
+                    f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
+    res = subprocess.run([sys.executable, "-m", "flexarm.cli", "sil", str(DEFAULT), "--scenarios", "all",
+                          "--out", str(OUT)], cwd=ROOT, capture_output=True, text=True, timeout=1500)
+    assert (OUT / "report.json").exists(), res.stdout[-3000:] + res.stderr[-3000:]
+    top = json.loads((OUT / "report.json").read_text())
+    runs = {name: json.loads((OUT / rel).read_text()) for name, rel in top["scenario_reports"].items()}
+    return res, top, runs
+
+
+def failed(r):
+    return [(c["name"], c["value"], c["bound"]) for c in r["checks"] if not c["pass"]]
+
+
+def signals(name):
+    return rep.Signals.from_csv((OUT / name / "signals.csv").read_text())
+
+
+def test_every_run_reports_the_required_fields_and_files(sil):
+    _, top, runs = sil
+    assert set(runs) == {"both", "ff", "loop", "unstable", "drop", "stop", "garbage", "realtime"}
+    for name, r in runs.items():
+        assert all(k in r for k in REQUIRED), name
+        assert "vcan0" in r["bus"] or "can0" in r["bus"]
+        for f in ("signals.csv", "frames.log", "firmware.log", "plot.png"):
+            assert (OUT / name / f).stat().st_size > 0, (name, f)
+        for c in r["checks"]:
+            assert set(c) == {"name", "value", "bound", "pass"}
+    assert top["bus_roundtrip"]["frames"] == 100
+
+
+def test_exit_status_says_whether_every_check_holds(sil):
+    res, top, runs = sil
+    assert top["all_pass"] == all(not failed(r) for r in runs.values())
+    assert (res.returncode == 0) == top["all_pass"]
+
+
+def test_candump_log_holds_every_frame_of_the_run(sil):
+    _, _, runs = sil
+    r = runs["ff"]
+    lines = (OUT / "ff" / "frames.log").read_text().splitlines()
+    ids = [ln.split()[2].split("#")[0] for ln in lines if "#" in ln]
+    # per running step: SENSORS (110), SYNC (080), COMMAND (120), STATUS (140)
+    for fid in ("110", "080", "120", "140"):
+        assert ids.count(fid) >= r["steps"], fid
+
+
+def test_default_task_feedforward_plus_loop(sil, cfg):
+    _, _, runs = sil
+    r = runs["both"]
+    assert not failed(r), failed(r)
+    sig = signals("both")
+    err = sig["tip"] - desired_tip(cfg, sig["t"])
+    assert np.sqrt(np.mean(err**2)) <= 0.02 * abs(cfg.task.stroke)
+    assert r["fault"] is None and r["deadline_misses"] == 0
+    assert np.max(np.abs(sig["volts"])) <= cfg.motor.supply_voltage
+
+
+def test_feedforward_only_and_loop_only_in_the_same_table(sil):
+    _, top, runs = sil
+    assert [row["scenario"] for row in top["runs"]][:3] == ["both", "ff", "loop"]
+    for name in ("ff", "loop"):
+        assert runs[name]["mode"] == name and runs[name]["steps"] > 0
+        assert not failed(runs[name]), (name, failed(runs[name]))
+
+
+def test_lambda_above_lambda0_ends_in_divergence_fault_at_zero_volts(sil, cfg):
+    _, _, runs = sil
+    r = runs["unstable"]
+    assert r["lambda"] > r["lambda0"]
+    assert r["fault"] == "DIVERGENCE", failed(r)
+    sig = signals("unstable")
+    k = r["fault_step"]
+    assert k <= config.load(DEFAULT).sil.divergence_steps_max
+    assert np.all(sig["volts"][k + cfg.sil.fault_zero_steps:] == 0.0)
+    assert np.max(np.abs(sig["volts"][:k])) < cfg.motor.supply_voltage      # not in saturation
+    assert not failed(r)
+
+
+def test_dropped_sensor_frames(sil):
+    _, _, runs = sil
+    r = runs["drop"]
+    assert r["counters"]["sensors_dropped"] > 0
+    assert not failed(r), failed(r)
+
+
+def test_plant_stopped_mid_run_is_a_sensor_timeout_at_zero_volts(sil, cfg):
+    _, _, runs = sil
+    r = runs["stop"]
+    assert r["fault"] == "SENSOR_TIMEOUT", failed(r)
+    stop = int(round(cfg.sil.stop_time / cfg.loop.sample_period))
+    assert stop < r["fault_step"]
+    sig = signals("stop")
+    assert np.all(sig["volts"][r["fault_step"] + cfg.sil.fault_zero_steps:] == 0.0)
+    assert not failed(r)
+
+
+def test_garbage_frames_are_counted_and_change_nothing(sil):
+    _, _, runs = sil
+    r = runs["garbage"]
+    c = r["counters"]
+    assert c["garbage_injected"] > 0
+    assert r["rejected_frames"] >= c["garbage_injected"]
+    clean, dirty = signals("both"), signals("garbage")
+    assert len(clean) == len(dirty) and np.array_equal(clean["volts"], dirty["volts"])
+    assert not failed(r), failed(r)
+
+
+def test_realtime_run_reports_its_deadline_misses(sil):
+    _, _, runs = sil
+    r = runs["realtime"]
+    assert r["timing"] == "realtime"
+    assert isinstance(r["deadline_misses"], int) and r["real_time_factor"] is not None
+    assert not failed(r), failed(r)
