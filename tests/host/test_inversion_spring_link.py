@@ -214,3 +214,46 @@ def test_exact_angle_output_needs_and_gets_the_curvature_term(uniform):
     run = sl.simulate(arm1, sl.task_from_config(uniform), "closed", kp=400.0, kd=40.0)
     alpha = run.q[:, 0] + arm1._g(run.q[:, 1])[0]
     assert np.max(np.abs(alpha - run.y_des)) < 1e-5
+
+
+def test_remark5_one_parabolic_mode_gives_lambda0_four_fifths():
+    """Seed, Remark 5: a uniform flexible link (rotating about its hub) with one parabolic mode
+    w = l xi^2 q has lambda0 = 4/5. Built in the general form and solved by the inversion law."""
+    rhoA, l, k = 0.2, 0.5, 3.0
+    xi, wq = np.polynomial.legendre.leggauss(40)
+    xi, wq = 0.5 * (xi + 1), 0.5 * wq
+    I_hub = rhoA * l**3 * (wq @ xi**2)            # rigid rotation
+    b = rhoA * l**3 * (wq @ (xi * xi**2))         # coupling: angle times deflection l xi^2
+    m = rhoA * l**3 * (wq @ xi**4)
+
+    class OneMode:
+        def __init__(self, lam):
+            self.p = lam                           # angle to r = lam l: w(lam)/(lam l) = lam q
+        def inertia(self, q):
+            return np.array([[I_hub, b], [b, m]])
+        def bias(self, q, qd):
+            return np.array([0.0, k * q[1]])
+        def input_matrix(self, q):
+            return np.array([[1.0], [0.0]])
+        def output(self, q):
+            return np.array([q[0] + self.p * q[1]])
+        def output_jacobian(self, q):
+            return np.array([[1.0, self.p]])
+        def output_curvature(self, q, qd):
+            return np.zeros(1)
+
+    def stiffening(lam):
+        """q'' / q of the zero dynamics (y = y' = v = 0): negative while it oscillates."""
+        arm = OneMode(lam)
+        q = np.array([-arm.p * 1e-3, 1e-3])
+        u = general.inversion_input(arm, q, np.zeros(2), 0.0)
+        return general.forward_acceleration(arm, q, np.zeros(2), u)[1] / q[1]
+
+    lo, hi = 0.1, 0.99
+    assert stiffening(lo) < 0 < stiffening(hi)
+    for _ in range(34):          # to ~5e-11: at lambda0 itself A = J D G vanishes (seed, eq. 10)
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stiffening(mid) < 0 else (lo, mid)
+    assert lo == pytest.approx(4 / 5, rel=1e-9)
+    with pytest.raises(general.DecouplingSingular):
+        general.inversion_input(OneMode(4 / 5 * (1 + 1e-15)), np.zeros(2), np.zeros(2), 0.0)
