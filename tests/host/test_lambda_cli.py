@@ -29,6 +29,10 @@ def test_rack_arm_report(capsys):
         assert all(a > b for a, b in zip(by_n, by_n[1:]))
     assert rep["lambda0_by_modes"]["1"] == pytest.approx(rack.lambda0(rack.rack_arm(cfg, 1)))
     assert len(rep["zero_dynamics_eigenvalues"]) == 2 * cfg.loop.modes
+    # along the locus the zero dynamics turns unstable (a real positive eigenvalue) past lambda0
+    for entry in rep["zero_dynamics_locus"]:
+        unstable = max(re for re, _ in entry["eigenvalues"]) > 0
+        assert unstable == (entry["lambda"] > rep["lambda0"]), entry["lambda"]
     assert all(re < 0 for re, _ in rep["zero_dynamics_eigenvalues"])
     # the exact beam has a real zero at every lambda listed from 0.15 on
     zs = rep["exact"]["first_real_zero_per_s"]

@@ -52,6 +52,9 @@ def rack_report(cfg, lam=None, exact_lams=None):
         "lambda0_firmware_basis_by_modes": by_n_fw,
         "zero_dynamics_eigenvalues": _pairs(eig),
         "stable": rack.zero_dynamics_stable(arm, lam),
+        "zero_dynamics_locus": [
+            {"lambda": float(x), "eigenvalues": _pairs(rack.zero_dynamics_eigenvalues(arm, x))}
+            for x in np.linspace(0.0, 1.0, 21)],
         "exact": {
             "lambda": [float(x) for x in lams],
             "first_real_zero_per_s": first_real,
