@@ -1,19 +1,15 @@
 """`flexarm tables`: committed tables/ = make tables, determinism, all-or-nothing output,
-Q15 reporting, and the physics of the stand-ins that are still in use."""
+Q15 reporting, the sources of the tables."""
 
 import json
 import shutil
-import math
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from scipy.linalg import expm
 
-from flexarm import cli, codegen, config, pipeline
-from flexarm.commands import tables as tables_cmd
+from flexarm import cli, codegen, config, inversion, pipeline
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
@@ -137,66 +133,20 @@ def test_q15_reports_worst_error_per_column(tmp_path, small_config, capsys):
         assert f"{t['name']:<11} q15" in printed
 
 
-# --- stand-ins (physics checked independently) ----------------------------------------------
+# --- sources ----------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def cfg():
-    return config.load(DEFAULT)
-
-
-def test_standin_rigid_inverse_drives_a_rigid_arm_along_the_move(cfg):
-    """Forward-simulate the rigid arm with the stand-in voltage: it follows the move."""
-    t = pipeline.time_grid(cfg.task.end_time, 1e-3)
-    volts, x_ref, y = pipeline.standin_rigid_inverse(cfg, t)
-    mass, damping = pipeline.rigid_mass_damping(cfg)
-    m, r1, task = cfg.motor, cfg.carriage.pinion_radius, cfg.task
-
-    def rhs(tt, s):
-        v = np.interp(tt, t, volts)
-        current = (v - m.back_emf_constant * s[1] / r1) / m.resistance
-        force = m.torque_constant * current / r1
-        load = pipeline.ramp(tt, task.force_amplitude, task.force_onset, task.force_rise)
-        return [s[1], (force - damping * s[1] - load) / mass]
-
-    sol = solve_ivp(rhs, (0, t[-1]), [0.0, 0.0], t_eval=t, max_step=1e-3, rtol=1e-9, atol=1e-12)
-    assert np.max(np.abs(sol.y[0] - x_ref)) < 1e-4 * task.stroke
-    assert np.allclose(y[:, 0], x_ref) and abs(x_ref[-1] - task.stroke) < 1e-12
-
-
-def test_standin_model_is_the_exact_zoh_of_the_rigid_arm(cfg):
-    model = pipeline.standin_rigid_model(cfg)
-    mass, damping = pipeline.rigid_mass_damping(cfg)
-    T = cfg.loop.sample_period
-    Ac = np.array([[0.0, 1.0], [0.0, -damping / mass]])
-    Bc = np.array([[0.0], [1.0 / mass]])
-    big = expm(np.block([[Ac, Bc], [np.zeros((1, 3))]]) * T)
-    assert np.allclose(model["A"], big[:2, :2], rtol=1e-12, atol=1e-15)
-    assert np.allclose(model["B"], big[:2, 2], rtol=1e-9, atol=1e-15)
-    assert np.allclose(model["E"][:, 0], -big[:2, 2], rtol=1e-9, atol=1e-15)
-    # observer error dynamics (I - L C) A: both poles where the gain put them
-    err = (np.eye(2) - model["L"] @ model["C"]) @ model["A"]
-    pole = math.exp(-2 * math.pi * 20.0 * T)
-    assert np.allclose(np.linalg.eigvals(err), pole, atol=1e-6)
-    codegen.pack_model(model)  # and it fits the contract
-
-
-def test_sources_say_stand_in_only_for_stand_ins(tmp_path, small_config):
-    """Every table whose producing module exists must come from it, never from a stand-in."""
-    cfg_small = config.load(small_config)
-    real = {"u_ff": pipeline._find("flexarm.beam", "inverse_dynamics"),
-            "w_b_ref": pipeline._find("flexarm.beam", "inverse_dynamics"),
-            "y_ref": pipeline._find("flexarm.beam", "inverse_dynamics"),
-            "correction": pipeline._find("flexarm.statics", "rack_base_correction"),
-            "model": pipeline._find_inversion("firmware_model")}
-    tables = pipeline.collect(cfg_small)
-    assert sorted(t.name for t in tables) == sorted(real)
+def test_every_table_comes_from_its_real_source(small_config):
+    """No stand-in is left: each table names the host module that produced it."""
+    expected = {"u_ff": "flexarm.beam.inverse_dynamics", "w_b_ref": "flexarm.beam.inverse_dynamics",
+                "y_ref": "flexarm.beam.inverse_dynamics", "correction": "flexarm.statics.rack_base_correction",
+                "model": "flexarm.inversion.firmware_model"}
+    tables = pipeline.collect(config.load(small_config))
+    assert [t.name for t in tables] == list(expected)
     for t in tables:
-        assert (real[t.name] is not None) == (not t.source.startswith("stand-in")), t.name
+        assert t.source.startswith(expected[t.name]), (t.name, t.source)
 
 
 def test_lambda_above_lambda0_exits_2_and_writes_nothing(tmp_path, small_config, capsys):
-    if pipeline._find_inversion("firmware_model") is None:
-        pytest.skip("flexarm.inversion.firmware_model is not there: the stand-in has no lambda0")
     cfg_text = small_config.read_text().replace('lambda = 0.3', 'lambda = 0.95')
     assert "lambda = 0.95" in cfg_text
     bad = tmp_path / "unstable.toml"
@@ -210,12 +160,9 @@ def test_lambda_above_lambda0_exits_2_and_writes_nothing(tmp_path, small_config,
 def test_y_ref_is_what_firmware_references_gives(small_config):
     """Two sources of the lambda-output reference agree: the exact inverse's y at lambda (the
     table, on the common grid) and inversion.firmware_references (its own call)."""
-    refs = pipeline._find_inversion("firmware_references")
-    if refs is None:
-        pytest.skip("flexarm.inversion.firmware_references is not there yet")
     cfg_small = config.load(small_config)
     table = {t.name: t for t in pipeline.collect(cfg_small)}["y_ref"]
-    r = refs(cfg_small)
+    r = inversion.firmware_references(cfg_small)
     theirs = np.stack([r["y"], r["yd"], r["ydd"]], axis=1)
     assert table.data.shape == theirs.shape
     scale = np.max(np.abs(theirs), axis=0)
