@@ -29,24 +29,24 @@ def _problems(cfg, count, seed=7):
 
 def rate_single(cfg, arm, P, kw, min_time=1.5):
     W_E, W_d = _problems(cfg, 100000)
-    n, t0 = 0, time.perf_counter()
+    n, t0, c0 = 0, time.perf_counter(), time.process_time()
     q0 = np.zeros((1, arm.n))
     while time.perf_counter() - t0 < min_time:
         status = statics.solve_default_batch(arm, q0, W_E[n], W_d[n], P, **kw)[-1]
         if status[0] != statics.OK:
             raise RuntimeError("single solve failed")
         n += 1
-    return n / (time.perf_counter() - t0)
+    return n / (time.perf_counter() - t0), n / (time.process_time() - c0), 0
 
 
 def rate_batch(cfg, arm, P, kw, size):
     W_E, W_d = _problems(cfg, size)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     Q, E, V, G, it, status = statics.solve_default_batch(arm, np.zeros((size, arm.n)), W_E, W_d, P, **kw)
-    dt = time.perf_counter() - t0
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
     if not (status == statics.OK).all():
         raise RuntimeError("batched solve failed on some problems")
-    return size / dt, int(it.max())
+    return size / dt, size / dc, int(it.max())
 
 
 def main() -> int:
@@ -57,16 +57,17 @@ def main() -> int:
 
     print("corrections per second, 5-DOF example, default solver (V < "
           f"{cfg5.solver.tolerance:g}), one core")
-    print(f"{'mode':<28} {'corrections/s':>14} {'max iterations':>15}")
-    single = rate_single(cfg5, arm5, P, kw)
-    print(f"{'one at a time':<28} {single:>14.0f} {'':>15}")
-    best = single
+    print("(per wall-clock second, and per CPU second of this process: the machine is shared)")
+    print(f"{'mode':<28} {'per wall s':>11} {'per CPU s':>10} {'max iterations':>15}")
+    single, single_cpu, _ = rate_single(cfg5, arm5, P, kw)
+    print(f"{'one at a time':<28} {single:>11.0f} {single_cpu:>10.0f} {'':>15}")
+    best = single_cpu
     for size in (10, 100, 1000):
-        r, it = rate_batch(cfg5, arm5, P, kw, size)
-        best = max(best, r)
-        print(f"{f'batched, {size} problems':<28} {r:>14.0f} {it:>15d}")
-    print(f"goal >= {GOAL:g}/s: {'met' if best >= GOAL else 'MISSED'} (best {best:.0f}/s; "
-          f"one at a time {'meets' if single >= GOAL else 'misses'} it)")
+        r, rc, it = rate_batch(cfg5, arm5, P, kw, size)
+        best = max(best, rc)
+        print(f"{f'batched, {size} problems':<28} {r:>11.0f} {rc:>10.0f} {it:>15d}")
+    print(f"goal >= {GOAL:g}/s on one core: {'met' if best >= GOAL else 'MISSED'} (best {best:.0f} per CPU s; "
+          f"one at a time {'meets' if single_cpu >= GOAL else 'misses'} it)")
 
     print("\niterations to the stopping rule, from the encoder set-points")
     print(f"{'example':<8} {'default':>8} {'nearest':>8} {'seed':>8} {'paper (seed)':>13} "
