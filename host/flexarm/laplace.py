@@ -18,7 +18,7 @@ Two methods, for two kinds of transform:
   time, the Euler sum's truncation is below that for smooth transforms (measured: <= 5e-10 of
   max|f| on the test pairs, t in [0.01, 3]; (12, 16) gives 6e-9, a = 12.5 gives 1e-9).
   `invert(..., correct=True)` adds e^{-2a} f_ec(3t) (eq. 22 again), which cancels the leading
-  bias, so that a = 9 suffices: about 2e-12 of max|f|, for 80 instead of 32 evaluations.
+  bias, so that a = 9 suffices: about 4e-12 of max|f|, for 64 instead of 32 evaluations.
 
 * **Bromwich line** (`invert_line`, or `method="line"`). For transforms analytic only in a strip
   alpha1 < Re s < alpha2, e.g. the bounded (non-causal) inverse of a non-minimum-phase system
@@ -67,8 +67,8 @@ DEFAULT_L = 16
 DEFAULT_M = 16
 #: Defaults with the eq. 22 bias correction (`invert(..., correct=True)`).
 CORRECTED_A = 9.0
-CORRECTED_L = 20
-CORRECTED_M = 20
+CORRECTED_L = 14
+CORRECTED_M = 18
 
 _AT_DELAY = {"left": 0.0, "mid": 0.5, "right": 1.0}
 
@@ -199,8 +199,9 @@ def hosono_corrected(F: Callable, t: np.ndarray, a: float, l: int, m: int) -> np
     """f_ec(t, a) + e^{-2a} f_ec(3t, a): eq. 22 used to cancel its own leading bias.
 
     What is left is e^{-4a} (f(9t) - f(5t)) + ..., so a much smaller a (less round-off, which
-    grows like e^a) reaches the same bias: a = 9 gives about 2e-12 of max|f| on the test pairs
-    (vs 4e-10 for the plain default), for twice the evaluations of F (one call on t and 3t).
+    grows like e^a) reaches the same bias: a = 9 with (l, m) = (14, 18) gives 4e-12 of max|f| on
+    the test pairs (vs 4e-10 for the plain default), for twice the evaluations of F (one call
+    on t and 3t).
     """
     t = np.asarray(t, dtype=float)
     both = hosono_approximation(F, np.stack([t, 3.0 * t]), a, l, m)
@@ -214,8 +215,8 @@ def invert(F: Callable, t, *, a: float | None = None, l: int | None = None, m: i
 
     method="hosono" (default): causal f at t > 0 by eq. 28 with parameters (a, l, m), by default
     (DEFAULT_A, DEFAULT_L, DEFAULT_M) = (13, 16, 16). correct=True: `hosono_corrected`, with
-    defaults (CORRECTED_A, CORRECTED_L, CORRECTED_M) = (9, 20, 20), about 100x more accurate
-    for 2.5x the work.
+    defaults (CORRECTED_A, CORRECTED_L, CORRECTED_M) = (9, 14, 18), about 100x more accurate
+    for twice the work.
     method="line": two-sided inverse on the line Re s = sigma (see `invert_line`, which takes
     the extra keyword options).
     """

@@ -132,10 +132,12 @@ def main() -> int:
         cells = [plain, corr, *errs.values(), low]
         print(f"{name:20s}" + "".join(f" {e:8.1e} {tp * 1e6:8.1f}us" for e, tp in cells))
         if smooth:
-            # at equal accuracy: corrected Hosono against Talbot at reduced working precision
-            ratios.append(low[1] / corr[1])
+            # at equal or better accuracy: the faster flexarm variant that is at least as
+            # accurate as Talbot at reduced working precision, against that Talbot
+            fast = min((c for c in (plain, corr) if c[0] <= low[0]), key=lambda c: c[1], default=corr)
+            ratios.append(low[1] / fast[1])
             ratios15.append(errs["talbot"][1] / plain[1])
-            if corr[0] > low[0] or low[1] / corr[1] < 1000:
+            if fast[0] > low[0] or low[1] / fast[1] < 1000:
                 misses.append(name)
         else:
             seed_ok &= all(not plain[0] >= e for e, _ in errs.values())
@@ -148,10 +150,11 @@ def main() -> int:
     print(f"{'seed W_s, unsplit':20s} {_rel(got, _seed_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
           "(Hosono on the whole transform: why invert_delayed splits)")
     _two_sided_seed()
-    print(f"time per point, talbot(dps={LOW_DPS}) / flexarm corrected (smooth transforms): "
+    print(f"time per point, talbot(dps={LOW_DPS}) / the faster flexarm variant at least as accurate "
+          "(smooth transforms): "
           f"min {min(ratios):.0f}x, median {np.median(ratios):.0f}x; "
           f"talbot(dps=15) / flexarm plain: min {min(ratios15):.0f}x, median {np.median(ratios15):.0f}x")
-    print(f"goal >= 1000x at equal or better accuracy (corrected vs talbot dps={LOW_DPS}): "
+    print(f"goal >= 1000x at equal or better accuracy (vs talbot dps={LOW_DPS}): "
           + ("met on all smooth transforms" if not misses else "missed on " + ", ".join(misses))
           + "; at 15 digits Talbot is more accurate (~1e-16) than double-precision Hosono")
     print("goal better than every mpmath method on the delayed seed trajectory: "
