@@ -76,7 +76,7 @@ def _mv(R, v):
 
 
 def _T(R):
-    return np.swapaxes(R, -1, -2)
+    return R.swapaxes(-1, -2)
 
 
 _RZ_C = np.diag([1.0, 1.0, 0.0])
@@ -286,12 +286,12 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
         mJ = _mv(SpB, fJ) + mB                        # wrench just after the joint spring
         tau = mJ[:, 2] if rev else fJ[:, 2]
         dl = c * tau                                  # joint deflection (encoder before spring)
+        pJ = np.zeros((B, 3))
         if rev:
             RJ = rot_z(jt.theta + Q[:, i] + dl)
-            pJ = np.broadcast_to(np.array([0.0, 0.0, jt.d]), (B, 3))
+            pJ[:, 2] = jt.d
         else:
-            RJ = np.broadcast_to(rot_z(jt.theta), (B, 3, 3))
-            pJ = np.zeros((B, 3))
+            RJ = rot_z(jt.theta)                      # (3, 3), broadcast over the batch
             pJ[:, 2] = jt.d + Q[:, i] + dl
         f0 = _mv(RJ, fJ)
         RmJ = _mv(RJ, mJ)
