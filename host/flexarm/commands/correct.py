@@ -12,7 +12,6 @@ Exit codes: 0 solved, 2 bad config or arguments, 3 the solver stopped without a 
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 
