@@ -368,7 +368,7 @@ STATUS_TEXT = {
     OK: "converged",
     STUCK_NULL: "stuck: P e in Null(G^T) with e != 0 (the wrench error cannot be reduced)",
     STUCK_DESCENT: "stuck: no step lowers V (a minimum with e != 0, P e in Null(G^T))",
-    NOT_CONVERGED: "not converged within the iteration limit",
+    NOT_CONVERGED: "not converged within the iteration limit (the task may be out of reach of this arm)",
 }
 
 
