@@ -229,7 +229,9 @@ def _observe(run: Run, rec: StepRecord, n_steps: int) -> bool:
 
 def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> None:
     # START, then still steps until the firmware reports RUNNING: that step's command is the
-    # first of the task, applied from t = 0.
+    # first of the task, applied from t = 0. The plant is reset first (at rest, noise re-seeded),
+    # so that runs do not depend on how long the firmware took to boot.
+    node.plant.reset()
     node.send_control("START")
     for _ in range(HANDSHAKE_STEPS_MAX):
         truth = node.truth()
@@ -259,6 +261,7 @@ def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> No
 
 
 def _run_realtime(node: PlantNode, run: Run, n_steps: int, drop, progress) -> None:
+    node.plant.reset()
     node.send_control("START")
     for _ in range(HANDSHAKE_STEPS_MAX):
         _rt_idle(node, node.period)
