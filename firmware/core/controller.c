@@ -183,7 +183,10 @@ static float drive_step(fa_ctrl_t *c)
     t = (float)c->run_step * c->period_s;
     fa_stream_sample(&c->s_yref, t, yref);
     fa_stream_sample(&c->s_corr, t, &c->ref.corr);
-    fa_stream_sample(&c->s_uff, t, &c->ref.u_ff);
+    /* The command is held over [t, t + T]: the mid-step value of the continuous feed-forward
+     * is its second-order hold (reading u_ff(t) instead lags it by T/2, about 1e-4 m of tip
+     * error on the default move). */
+    fa_stream_sample(&c->s_uff, t + 0.5f * c->period_s, &c->ref.u_ff);
     c->ref.y = yref[0];
     c->ref.yd = yref[1];
     c->ref.ydd = yref[2];

@@ -389,6 +389,8 @@ static inline void fx_build(fx_set_t *s, const fx_params_t *p)
     }
     fx_generate_feedforward(s);
     fx_header(&s->t[0], FA_TABLE_U_FF, s->rows, 1, (float)p->T, s->uff, "V");
+    /* uff[k] is the volts to hold over step k; the firmware reads U_FF at mid-step. */
+    s->t[0].t0_s = (float)(0.5 * p->T);
     if (p->q15_uff > 0.0f) {
         for (uint32_t k = 0; k < s->rows; ++k) {
             double r = s->uff[k] / p->q15_uff * 32768.0;

@@ -114,14 +114,16 @@ static void test_runs_feed_forward_without_fault(void)
 
 static void test_commands_carry_the_feed_forward_from_flash(void)
 {
-    /* one COMMAND per step; the last one is u_ff at run step (its step - start) */
+    /* one COMMAND per step; the last one is u_ff at the middle of its run step (step - start),
+     * the linear interpolation of the two samples around it */
     struct flexarm_command_t m;
     const fa_table_t *u = fa_tables[FA_TABLE_U_FF - 1];
     uint32_t row = last_command_step - SMOKE_START_STEP;
     TEST_ASSERT_EQUAL_UINT32(status->steps, commands);
     TEST_ASSERT_EQUAL_INT(0, flexarm_command_unpack(&m, last_command.data, last_command.dlc));
-    TEST_ASSERT_TRUE(row < u->rows && u->format == FA_FORMAT_F32);
-    float want = ((const float *)u->data)[row];
+    TEST_ASSERT_TRUE(row + 1u < u->rows && u->format == FA_FORMAT_F32);
+    const float *d = (const float *)u->data;
+    float want = 0.5f * (d[row] + d[row + 1u]);
     float got = flexarm_command_armature_voltage_decode(m.armature_voltage);
     printf("smoke: COMMAND %.4f V at run step %lu, u_ff %.6f V\n", (double)got,
            (unsigned long)row, (double)want);
