@@ -16,6 +16,7 @@ from flexarm.sil import report as rep
 from flexarm.sil.arm import desired_tip
 
 ROOT = Path(__file__).resolve().parents[2]
+FLEXARM = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.exit(main(sys.argv[1:]))")
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
 OUT = ROOT / "build" / "sil-test"         # under build/: the VM may write only there
 REQUIRED = ("bus", "mode", "lambda", "lambda0", "steps", "rms_tip_error_m", "max_tip_error_m",
@@ -33,7 +34,7 @@ def sil():
     """Build the firmware, run every scenario once; (exit status, top report, per-run reports)."""
     subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux",
                     f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
-    res = subprocess.run([sys.executable, "-m", "flexarm.cli", "sil", str(DEFAULT), "--scenarios", "all",
+    res = subprocess.run([*FLEXARM, "sil", str(DEFAULT), "--scenarios", "all",
                           "--out", str(OUT)], cwd=ROOT, capture_output=True, text=True, timeout=1500)
     assert (OUT / "report.json").exists(), res.stdout[-3000:] + res.stderr[-3000:]
     top = json.loads((OUT / "report.json").read_text())

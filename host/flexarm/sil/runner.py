@@ -35,6 +35,8 @@ from .harness import MAIN_SCENARIOS, Firmware, Scenario, run_scenario, scenarios
 
 ROOT = Path(__file__).resolve().parents[3]
 DEFAULT_TABLES = ROOT / "tables"
+# The CLI by import (under `python -m flexarm.cli` its UserError would be another class).
+FLEXARM = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.exit(main(sys.argv[1:]))")
 DEFAULT_FIRMWARE = ROOT / "build" / "firmware" / "flexarm-linux"
 
 
@@ -136,7 +138,7 @@ def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = N
         cfile = d / "config.toml"
         cfile.write_text(dump_toml(config_for_lambda(cfg, lam)))
         config.load(cfile)                       # the derived config must validate
-        _run([sys.executable, "-m", "flexarm.cli", "tables", str(cfile), "--out", str(d / "tables")],
+        _run([*FLEXARM, "tables", str(cfile), "--out", str(d / "tables")],
              f"tables for lambda = {lam}")
         exe = build_firmware(d / "tables", d / "firmware")
         builds[tag] = {"lambda": lam, "config": str(cfile), "tables": str(d / "tables"), "firmware": [str(exe)]}

@@ -1,0 +1,40 @@
+"""`flexarm sil` refuses bad requests with one line and the right exit status, before any run."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+FLEXARM = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
+def sil(*args, tmp):
+    return subprocess.run([*FLEXARM, "sil", *args, "--out", str(tmp / "out")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("args, code, phrase", [
+    (["--scenarios", "both,warp"], 2, "unknown run 'warp'"),
+    (["--scenarios", "all", "--mode", "ff"], 2, "--scenarios fixes mode"),
+    (["--lambda", "1.5"], 2, "--lambda: must be in [0, 1]"),
+    (["--duration", "0"], 2, "--duration: must be > 0"),
+    (["--firmware", "/nonexistent/flexarm-linux"], 2, "--firmware: no such file"),
+    (["--bus", "nocan7"], 1, "--bus nocan7: no such CAN interface"),
+    (["--lockstep", "--realtime"], 2, "not allowed with argument"),
+])
+def test_bad_requests_fail_fast_with_one_line(args, code, phrase, tmp_path):
+    res = sil(*args, tmp=tmp_path)
+    assert res.returncode == code, res.stderr
+    assert phrase in res.stderr
+    assert not (tmp_path / "out" / "report.json").exists()
+
+
+def test_bad_config_is_a_config_error(tmp_path):
+    bad = tmp_path / "bad.toml"
+    text = (ROOT / "host" / "configs" / "default.toml").read_text().replace('timing = "lockstep"', 'timing = "sometimes"')
+    bad.write_text(text)
+    res = subprocess.run([*FLEXARM, "sil", str(bad), "--out", str(tmp_path / "o")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "sil.timing" in res.stderr
