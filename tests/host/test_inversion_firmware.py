@@ -37,6 +37,12 @@ def refs(cfg):
     return fw.firmware_references(cfg, source="fft")
 
 
+@pytest.fixture(scope="module")
+def beam_refs(cfg):
+    """References from beam.inverse_dynamics (with its feed-forward voltage), computed once."""
+    return fw.firmware_references(cfg)
+
+
 def header_fields():
     body = HEADER.read_text().split("typedef struct {")[-1].split("} fa_model_t;")[0]
     body = re.sub(r"/\*.*?\*/", "", body, flags=re.S)
@@ -136,9 +142,8 @@ def test_lambda_at_or_above_lambda0_is_refused_unless_allowed(cfg, model):
     assert allowed["lambda"] > allowed["lambda0"]
 
 
-def test_reference_agrees_with_beam_inverse_dynamics(cfg, refs):
+def test_reference_agrees_with_beam_inverse_dynamics(cfg, refs, beam_refs):
     """Two independent exact inverses: our FFT on the imaginary axis and beam's Bromwich line."""
-    beam_refs = fw.firmware_references(cfg)
     assert beam_refs["source"] == "beam.inverse_dynamics"
     assert np.max(np.abs(refs["y"] - beam_refs["y"])) < 1e-5 * cfg.task.stroke
     for key in ("yd", "ydd"):
@@ -193,3 +198,28 @@ def test_closed_loop_above_lambda0_trips_the_divergence_fault(cfg):
     assert res["fault_at"] is not None and res["fault_at"] < bad.task.end_time
     after = res["t"] > res["fault_at"]
     assert np.all(res["volts"][after] == 0.0)
+
+
+def test_both_law_diverges_at_lambda_03_and_holds_at_015(cfg, beam_refs):
+    """BOTH = u_ff + PD(y)/by has no inversion of the modes: PD on a point past the second mode's
+    reach destabilises it. The eigenvalue check and a run against the FE plant agree."""
+    assert fw.both_mode_stability(cfg) > 1.0                     # default lambda = 0.3
+    low = _cfg(**{"lambda": 0.15})
+    assert fw.both_mode_stability(low) < 0.0
+    for c, diverges in ((cfg, True), (low, False)):
+        refs = beam_refs if c is cfg else fw.firmware_references(c)
+        res = fw.closed_loop_check(c, refs=refs, plant="fe", mode="both")
+        assert (res["fault_at"] is not None) == diverges
+        if not diverges:
+            assert res["tip_rms_fraction"] < 0.001
+
+
+def test_base_correction_on_top_of_the_exact_reference_counts_the_load_twice(cfg, refs):
+    """The exact reference already holds the beam's deflection under the tip load; adding the
+    statics correction to y_d shifts the tip by about that correction."""
+    from flexarm import statics
+    _, corr = statics.rack_base_correction(cfg)
+    plain = fw.closed_loop_check(cfg, refs=refs)
+    corrected = fw.closed_loop_check(cfg, refs=refs, correction=corr)
+    assert corrected["tip_rms"] > 10 * plain["tip_rms"]
+    assert abs(corrected["tip_final_error"] - corr[-1]) < 0.2 * abs(corr[-1])

@@ -37,6 +37,10 @@ def add_parser(sub):
                    help="rack_arm: exact reference from beam.inverse_dynamics (default) or our FFT solution")
     p.add_argument("--plant", choices=("modal", "fe"), default="modal",
                    help="rack_arm closed loop: loop.plant_modes exact modes, or flexarm.plant's FE model")
+    p.add_argument("--law", choices=("loop", "both"), default="loop",
+                   help="rack_arm closed loop: the firmware's LOOP law or BOTH (u_ff plus PD/by)")
+    p.add_argument("--correction", action="store_true",
+                   help="rack_arm closed loop: add statics.rack_base_correction to y_d, as the firmware does")
     p.add_argument("--out", default="build/simulate", help="output directory (default build/simulate)")
     p.set_defaults(run=run)
     return p
@@ -93,7 +97,13 @@ def _rack(cfg, args, stage):
         raise UserError(str(exc)) from None
     refs = fw.firmware_references(cfg, source=args.reference)
     if args.loop == "closed":
-        res = fw.closed_loop_check(cfg, refs=refs, plant=args.plant)
+        corr = None
+        if args.correction:
+            from .. import statics
+            corr = statics.rack_base_correction(cfg)[1]
+        if args.law == "both" and refs.get("u_ff") is None:
+            raise UserError("--law both needs the feed-forward voltage: use --reference beam")
+        res = fw.closed_loop_check(cfg, refs=refs, plant=args.plant, mode=args.law, correction=corr)
     else:
         res = open_loop_rack(cfg, refs)
     t = res["t"]
@@ -105,7 +115,8 @@ def _rack(cfg, args, stage):
     keys = ("tip_rms", "tip_rms_fraction", "y_rms", "tip_final_error", "peak_volts", "fault_at",
             "plant_modes", "model_modes")
     summary = {k: res[k] for k in keys}
-    summary.update(model="rack_arm", mode=args.loop, reference=refs["source"],
+    summary.update(model="rack_arm", mode=args.loop, law=args.law if args.loop == "closed" else None,
+                   correction=bool(args.correction), both_mode_max_real_part=fw.both_mode_stability(cfg), reference=refs["source"],
                    reference_rms_vs_task_profile_m=refs["rms_difference"], **{"lambda": float(cfg.loop["lambda"])},
                    lambda0=fw.check_lambda(cfg), plant=res.get("plant"))
     return summary

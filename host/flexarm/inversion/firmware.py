@@ -142,9 +142,9 @@ def _exact_reference(cfg, lam, t, source="beam"):
     if inv is not None:
         res = inv(cfg, lambdas=(lam,))
         y, yd, ydd = (np.interp(t, res.t, v) for v in res.outputs[lam])
-        return y, yd, ydd, "beam.inverse_dynamics"
+        return y, yd, ydd, "beam.inverse_dynamics", np.interp(t, res.t, res.u)
     y, yd, ydd = exact.lambda_reference(cfg, [lam], t)
-    return y[0], yd[0], ydd[0], "inversion.exact.lambda_reference"
+    return y[0], yd[0], ydd[0], "inversion.exact.lambda_reference", None
 
 
 def reduced_order_generator(cfg, y, yd, ydd, t, n_modes=None):
@@ -200,18 +200,19 @@ def firmware_references(cfg, source="beam"):
     t, y, yd, ydd: the exact inverse's absolute displacement at r = lambda l (the same solution
     that gives the feed-forward voltage); y_reduced, yd_reduced, ydd_reduced: the seed's way, the
     task's tip profile imposed on the lambda-point, with tip_reduced, the tip motion the N-mode
-    reduced-order generator (eq. 5) then predicts; rms_difference = RMS(y - y_reduced).
+    reduced-order generator (eq. 5) then predicts; rms_difference = RMS(y - y_reduced);
+    u_ff: the same inverse's armature voltage on the grid (None from the FFT source).
     """
     t = loop_grid(cfg)
     lam = float(cfg.loop["lambda"])
-    y, yd, ydd, source = _exact_reference(cfg, lam, t, source)
+    y, yd, ydd, source, u_ff = _exact_reference(cfg, lam, t, source)
     yr, ydr, yddr = tip_profile(cfg, t)
     q, _, _ = reduced_order_generator(cfg, yr, ydr, yddr, t)
     arm = rack.rack_arm(cfg)
     tip_r = q @ arm.point(1.0)
     return {"t": t, "y": y, "yd": yd, "ydd": ydd, "y_reduced": yr, "yd_reduced": ydr, "ydd_reduced": yddr,
             "tip_reduced": tip_r, "rms_difference": float(np.sqrt(np.mean((y - yr) ** 2))),
-            "source": source, "lambda": lam}
+            "source": source, "lambda": lam, "u_ff": u_ff}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -271,7 +272,8 @@ class _Sensors:
                 np.array([out["wrist_force"] + g[1], out["wrist_moment"] + g[2]]))
 
 
-def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None, noise=True):
+def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None, noise=True,
+                      mode="loop", correction=None):
     """Run the firmware's LOOP law (fa_tables.h) at the loop rate against a high-order plant.
 
     plant "modal": the rack arm with `plant_modes` (default loop.plant_modes) exact modes;
@@ -280,11 +282,17 @@ def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None
     (seeded from [sensors]); the wrist reads what the payload exerts on the beam, as in the SIL.
     Firmware: Kalman observer of the N-mode model, the lambda-output law, drive() with back-EMF
     compensation, supply clamp and slew limit, the divergence fault (0 V after it).
+    mode "loop": the LOOP law; "both": volts = u_ff + (R r1/K_tau) PD / by (needs refs["u_ff"]).
+    correction: None, or the base set-point correction on the loop grid, added to y_d in the PD
+    as the firmware does with its CORRECTION table.
     Returns the time histories and summary numbers.
     """
     m = firmware_model(cfg)
     refs = refs if refs is not None else firmware_references(cfg)
     t = refs["t"]
+    corr = np.zeros(t.size) if correction is None else np.asarray(correction, dtype=float)
+    if mode == "both" and refs.get("u_ff") is None:
+        raise ValueError("mode 'both' needs the feed-forward voltage (references from beam.inverse_dynamics)")
     dt = t[1] - t[0]
     n = int(m["n"])
     if plant == "fe":
@@ -318,9 +326,12 @@ def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None
         if fault_at is None and (abs(refs["y"][k] - yh) > m["y_err_max"] or np.any(np.abs(xh) > m["state_max"])):
             fault_at = float(t[k])
         if fault_at is None:
-            v = refs["ydd"][k] + m["Kd"] * (refs["yd"][k] - ydh) + m["Kp"] * (refs["y"][k] - yh)
-            f = (v - ay @ xh - ew @ wm) / by
-            volts = gain * f + emf * xh[n]
+            pd = m["Kd"] * (refs["yd"][k] - ydh) + m["Kp"] * (refs["y"][k] + corr[k] - yh)
+            if mode == "both":
+                volts = refs["u_ff"][k] + gain * pd / by
+            else:
+                f = (refs["ydd"][k] + pd - ay @ xh - ew @ wm) / by
+                volts = gain * f + emf * xh[n]
             volts = np.clip(volts, -m["supply_V"], m["supply_V"])
             step = m["slew_V_per_s"] * dt
             volts = float(np.clip(volts, volts_prev - step, volts_prev + step))
@@ -343,3 +354,18 @@ def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None
         peak_volts=float(np.max(np.abs(out["volts"]))),
         plant_modes=int(pl.modes) if plant != "fe" else None, model_modes=int(n - 1))
     return out
+
+
+def both_mode_stability(cfg, plant_modes=None):
+    """Largest real part (1/s) of the eigenvalues of the plant (`plant_modes` exact modes, drive
+    with back-EMF) under the BOTH law's feedback alone, volts = u_ff + (R r1/K_tau) PD(y) / by,
+    with the true state: there is no inversion of the modes in that law, so a PD on a
+    non-collocated point can destabilise them. Positive: the BOTH mode diverges."""
+    m = firmware_model(cfg)
+    pl = rack.rack_arm(cfg, plant_modes or cfg.loop.plant_modes)
+    A, B, _ = pl.state_space(with_drive=True)
+    n = pl.n
+    row = pl.point(cfg.loop["lambda"])
+    K = m["R"] * m["r1"] / m["K_tau"] * np.r_[m["Kp"] * row, m["Kd"] * row] / m["by"]
+    ev = np.linalg.eigvals(A - np.outer(B[:, 0], K))
+    return float(np.max(ev.real))
