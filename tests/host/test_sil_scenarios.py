@@ -4,7 +4,9 @@ where the kernel has no CAN; several minutes of TCG). The tests assert on the re
 writes, and recompute the main numbers from signals.csv instead of trusting the report."""
 
 import json
+import shutil
 import subprocess
+import tempfile
 import sys
 from pathlib import Path
 
@@ -18,7 +20,6 @@ from flexarm.sil.arm import desired_tip
 ROOT = Path(__file__).resolve().parents[2]
 FLEXARM = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.exit(main(sys.argv[1:]))")
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
-OUT = ROOT / "build" / "sil-test"         # under build/: the VM may write only there
 REQUIRED = ("bus", "mode", "lambda", "lambda0", "steps", "rms_tip_error_m", "max_tip_error_m",
             "rms_lambda_output_error_m", "peak_voltage_V", "deadline_misses", "frames_lost",
             "rejected_frames", "fault", "real_time_factor", "checks")
@@ -29,17 +30,27 @@ def cfg():
     return config.load(DEFAULT)
 
 
+OUT = None                                # set by the fixture: a fresh folder under build/
+
+
 @pytest.fixture(scope="module")
 def sil():
-    """Build the firmware, run every scenario once; (exit status, top report, per-run reports)."""
+    """Build the firmware, run every scenario once; (exit status, top report, per-run reports).
+
+    The output goes to a folder of its own under build/ (the VM may write only below the
+    output's parent), so that two test sessions on one machine do not share it."""
+    global OUT
     subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux",
                     f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
+    (ROOT / "build").mkdir(exist_ok=True)
+    OUT = Path(tempfile.mkdtemp(prefix="sil-test-", dir=ROOT / "build"))
     res = subprocess.run([*FLEXARM, "sil", str(DEFAULT), "--scenarios", "all",
                           "--out", str(OUT)], cwd=ROOT, capture_output=True, text=True, timeout=1500)
     assert (OUT / "report.json").exists(), res.stdout[-3000:] + res.stderr[-3000:]
     top = json.loads((OUT / "report.json").read_text())
     runs = {name: json.loads((OUT / rel).read_text()) for name, rel in top["scenario_reports"].items()}
-    return res, top, runs
+    yield res, top, runs
+    shutil.rmtree(OUT, ignore_errors=True)
 
 
 def failed(r):
