@@ -117,3 +117,16 @@ def test_checks_fail_when_the_bound_is_broken(cfg, clean):
         judged[factor] = checks.evaluate(r, config.validate(d), sig, ctx, n_steps=n)
     assert checks.passed(judged[2.0])
     assert [c["name"] for c in judged[0.5]["checks"] if not c["pass"]] == ["RMS tip error (m)"]
+
+
+def test_diagnosis_names_the_frequency_of_the_volts_before_a_fault(cfg, clean):
+    """A synthetic run: 31 Hz in the command before the fault is reported as 31 Hz."""
+    r, _ = clean
+    T = cfg.loop.sample_period
+    fake = replace(r, fault_step=400, fault="SENSOR_RANGE")
+    sig = checks.signals(fake, cfg, np.zeros((harness.task_steps(cfg) + 1, 3)))
+    t = sig["t"]
+    sig.columns["volts"] = 0.3 + np.sin(2 * np.pi * 31.0 * t) * np.exp(3 * t)
+    d = checks.diagnosis(fake, sig, T, [3.2, 30.4])
+    assert abs(d["oscillation_hz"] - 31.0) <= 1 / 0.3        # the window's frequency resolution
+    assert checks.diagnosis(r, sig, T)["oscillation_hz"] is None    # no fault, no diagnosis

@@ -99,6 +99,10 @@ class SilArm:
             raise ValueError(f"this plant reports the point at lambda = {self.lam}, not {lam}")
         return float(self.y[2])
 
+    def modes_hz(self, count: int) -> list[float]:
+        """The FE plant's first `count` natural frequencies (Hz), rigid-body mode left out."""
+        return (self.model.natural_frequencies()[:count] / (2 * np.pi)).tolist()
+
     def strain(self) -> float:
         return float(self.y[3])
 

@@ -100,6 +100,7 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
         "wall_s": run.wall_s, "counters": cnt, "firmware_exit_status": run.firmware_rc,
         "error": run.error, "tables": ctx.get("tables"), "checks": [],
     }
+    report["diagnosis"] = diagnosis(run, sig, T, ctx.get("plant_modes_hz"))
     checks = report["checks"]
     checks.append(_check("runs (hand-shake, firmware alive)", run.error or "ok", "ok", run.error is None))
     for name, (value, bound, ok) in ctx.get("consistency", {}).items():
@@ -182,6 +183,25 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
                              frac <= s["realtime_miss_fraction"] or not judged))
         checks += [c for c in clean if c.name not in ("no missed deadline", "no frame lost")] if judged else []
     return report
+
+
+def diagnosis(run: Run, sig: rep.Signals, T: float, plant_modes_hz=None, window_s: float = 0.3) -> dict:
+    """What the volts did before a fault: the dominant frequency of the command over the last
+    `window_s` (Hann window, mean removed), beside the FE plant's natural frequencies, so that
+    a loop that excites a plant mode is named at once."""
+    out = {"plant_modes_hz": list(plant_modes_hz) if plant_modes_hz is not None else None,
+           "oscillation_hz": None}
+    if run.fault_step is None or not len(sig):
+        return out
+    n = int(round(window_s / T))
+    v = sig["volts"][max(0, run.fault_step - n):run.fault_step]
+    if len(v) < 16:
+        return out
+    v = (v - v.mean()) * np.hanning(len(v))
+    spec = np.abs(np.fft.rfft(v))
+    f = np.fft.rfftfreq(len(v), T)
+    out["oscillation_hz"] = float(f[1 + np.argmax(spec[1:])])
+    return out
 
 
 def passed(report: dict) -> bool:

@@ -213,6 +213,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
                            duration=plan.get("duration"))
         sig = checks.signals(run, cfg_s, y_ref)
         ctx = {"bus": bus, "vm": in_vm, "lambda": lam, "lambda0": float(model["lambda0"]),
+               "plant_modes_hz": plant.modes_hz(4),
                "consistency": _consistency(cfg_s, build, plant, model, run.heartbeat)}
         nom = nominal.get(sc.mode) if sc.expect in ("drop", "garbage") else None
         r = checks.evaluate(run, cfg_s, sig, ctx, nom, task_steps(cfg_s, plan.get("duration")))
