@@ -18,7 +18,11 @@ def cfg():
     return config.load(DEFAULT)
 
 
-def test_steps_and_readings_equal_the_plant_modules(cfg):
+@pytest.mark.parametrize("inductance", [0.0, 2e-3])
+def test_steps_and_readings_equal_the_plant_modules(cfg, inductance):
+    d = cfg.to_dict()
+    d["motor"]["inductance"] = inductance                 # armature current as a state, or algebraic
+    cfg = config.validate(d)
     arm = SilArm(cfg, lam=0.4)
     ref = fe.Plant.from_config(cfg, fraction=0.4).stepper(cfg.loop.sample_period)
     sens = fe.Sensors(cfg)
