@@ -130,3 +130,47 @@ def test_diagnosis_names_the_frequency_of_the_volts_before_a_fault(cfg, clean):
     d = checks.diagnosis(fake, sig, T, [3.2, 30.4])
     assert abs(d["oscillation_hz"] - 31.0) <= 1 / 0.3        # the window's frequency resolution
     assert checks.diagnosis(r, sig, T)["oscillation_hz"] is None    # no fault, no diagnosis
+
+
+class DeadFirmware:
+    """A firmware whose process is gone at once (crash at start-up)."""
+
+    def start(self, iface, timing, log_path):
+        return self
+
+    def alive(self):
+        return False
+
+    def stop(self):
+        return 1
+
+
+class MuteAfter(StandIn):
+    """The double, silent from running step `after` on (a firmware that hangs mid-run)."""
+
+    def __init__(self, *a, after=50, **kw):
+        super().__init__(*a, **kw)
+        self.after = after
+
+    def _step(self):
+        if self.state == 3 and self.run_step >= self.after:
+            return
+        super()._step()
+
+
+def test_a_dead_firmware_fails_the_run_at_once(cfg, tmp_path):
+    r = harness.run_scenario(harness.scenarios(cfg)["both"], cfg, DeadFirmware(), f"virtual:t{next(_bus_names)}",
+                             SilArm(cfg), tmp_path / "dead", duration=0.1)
+    assert "has ended" in r.error and r.records == []
+
+
+def test_a_firmware_that_stops_answering_ends_the_run(cfg, tmp_path):
+    d = cfg.to_dict()
+    d["sil"]["command_timeout"] = 0.02
+    cfg2 = config.validate(d)
+    plant = SilArm(cfg2)
+    fw = MuteAfter(cfg2, plant.encoder_m_per_count, cfg2.hash, after=50)
+    r = harness.run_scenario(harness.scenarios(cfg2)["both"], cfg2, fw, f"virtual:t{next(_bus_names)}", plant,
+                             tmp_path / "mute", duration=1.0)
+    assert r.error is not None and "stopped answering" in r.error
+    assert len(r.records) <= 50 + harness.SILENT_STEPS_MAX + 2

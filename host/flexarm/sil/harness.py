@@ -34,6 +34,8 @@ RUNNING, DONE, FAULT = 3, 4, 5
 HANDSHAKE_STEPS_MAX = 300     # steps allowed for each of boot -> idle, set mode, arm, start
 REPEAT_EVERY = 25             # a request the firmware has not acted on is sent again
 AFTER_FAULT_STEPS = 20        # steps still run after a fault, to see that 0 V holds
+HANDSHAKE_WALL_S = 60.0       # wall time allowed for the whole hand-shake
+SILENT_STEPS_MAX = 20         # lockstep: consecutive steps without a COMMAND end the run
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,9 @@ class FirmwareProcess:
         self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=self._log,
                                      stderr=subprocess.STDOUT)
 
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
     def stop(self) -> int:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
@@ -143,12 +148,19 @@ def _state(st) -> int | None:
     return int(st["state"]) if st is not None else None
 
 
-def _handshake(node: PlantNode, mode: str, step) -> str | None:
-    """Boot -> idle, set mode, arm. Returns an error text, or None when armed."""
+def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | None:
+    """Boot -> idle, set mode, arm. Returns an error text, or None when armed. Gives up at
+    once when the firmware process has ended, and after HANDSHAKE_WALL_S of wall time."""
+    deadline = time.monotonic() + HANDSHAKE_WALL_S
+
     def until(want, request=None, mode_name="UNCHANGED"):
         for i in range(HANDSHAKE_STEPS_MAX):
             if request is not None and i % REPEAT_EVERY == 0:
                 node.send_control(request, mode_name)
+            if not alive():
+                return f"{request or 'boot'}: the firmware process has ended (see firmware.log)"
+            if time.monotonic() > deadline:
+                return f"{request or 'boot'}: no answer within {HANDSHAKE_WALL_S:.0f} s"
             step()
             st = node.status.last
             if _state(st) == FAULT:
@@ -186,12 +198,13 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
     run.node = node
     firmware = fw.start(iface, sc.timing, out_dir / "firmware.log")
     try:
+        alive = getattr(firmware, "alive", lambda: True)
         if sc.timing == "lockstep":
-            run.error = _handshake(node, sc.mode, lambda: node.lockstep(-1, advance=False))
+            run.error = _handshake(node, sc.mode, lambda: node.lockstep(-1, advance=False), alive)
             if run.error is None:
                 _run_lockstep(node, run, n_steps, drop, progress)
         else:
-            run.error = _handshake(node, sc.mode, lambda: _rt_idle(node, period))
+            run.error = _handshake(node, sc.mode, lambda: _rt_idle(node, period), alive)
             if run.error is None:
                 _run_realtime(node, run, n_steps, drop, progress)
         node.send_control("STOP")
@@ -251,9 +264,14 @@ def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> No
     t0 = time.monotonic()
     over = _observe(run, rec, n_steps)
     k = 1
+    silent = 0
     while not over:
         rec = node.lockstep(k, drop=bool(drop[k]) if k < len(drop) else False)
         over = _observe(run, rec, n_steps)
+        silent = 0 if rec.command is not None else silent + 1
+        if silent >= SILENT_STEPS_MAX:
+            run.error = f"the firmware stopped answering at step {k - silent + 1}"
+            break
         if progress:
             progress(k)
         k += 1
