@@ -58,6 +58,10 @@ def run(args) -> int:
             else:
                 raise UserError(f"--scenarios: unknown run {item!r} (have: main, all, {', '.join(known)})")
         names = list(dict.fromkeys(names))
+        # drop and garbage are judged against the clean run of the same law: run it first
+        clean = s["mode"]
+        if any(n in ("drop", "garbage") for n in names) and clean not in names:
+            names.insert(0, clean)
     else:
         lam = cfg.loop["lambda"] if args.lam is None else args.lam
         if not 0.0 <= lam <= 1.0:
