@@ -157,10 +157,11 @@ class PlantNode:
             self.heartbeat = sig
         return kind
 
-    def drain(self) -> list[str]:
-        """Read everything already queued, without waiting; the kinds read."""
+    def drain(self, max_frames: int = 64) -> list[str]:
+        """Read what is already queued, without waiting, at most `max_frames` (a node slower
+        than the firmware's frame rate must still get back to its clock); the kinds read."""
         kinds = []
-        while (msg := self.bus.recv(timeout=0.0)) is not None:
+        while len(kinds) < max_frames and (msg := self.bus.recv(timeout=0.0)) is not None:
             kinds.append(self._take(msg))
         return kinds
 
