@@ -96,10 +96,12 @@ class Firmware:
     double with the same two methods can stand in for the binary.
     """
     argv: tuple[str, ...]
+    realtime_args: tuple[str, ...] = ()     # appended for runs on the firmware's own clock
 
     def command(self, iface: str, timing: str) -> list[str]:
         """flexarm-linux steps on SYNC with --lockstep, else on its own clock."""
-        return [*self.argv, "--iface", iface] + (["--lockstep"] if timing == "lockstep" else [])
+        return [*self.argv, "--iface", iface] + (["--lockstep"] if timing == "lockstep" else
+                                                  list(self.realtime_args))
 
     def start(self, iface: str, timing: str, log_path: Path) -> "FirmwareProcess":
         return FirmwareProcess(self.command(iface, timing), log_path)

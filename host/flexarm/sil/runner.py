@@ -209,7 +209,10 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         # In the VM the firmware runs at real-time priority (SCHED_FIFO): on the rig it has
         # its own MCU, here it shares one virtual CPU with the plant and the logger.
         prefix = ("chrt", "-f", "50") if in_vm else ()
-        run = run_scenario(sc, cfg_s, Firmware(prefix + tuple(build["firmware"])), iface, plant, d,
+        # On the host clock a TCG guest misses deadlines whatever the code does: count them,
+        # do not fault on them (the firmware's option for real-time runs on a loaded host).
+        rt_args = ("--deadline-misses", "0") if in_vm and clock == "host" else ()
+        run = run_scenario(sc, cfg_s, Firmware(prefix + tuple(build["firmware"]), rt_args), iface, plant, d,
                            duration=plan.get("duration"))
         sig = checks.signals(run, cfg_s, y_ref)
         ctx = {"bus": bus, "vm": in_vm, "lambda": lam, "lambda0": float(model["lambda0"]),
