@@ -198,7 +198,7 @@ static float drive_step(fa_ctrl_t *c)
         return 0.0f;
     }
     y_hat = fa_observer_output(&c->obs, m, &yd_hat);
-    target = c->ref.y + (c->sup.mode == FA_MODE_FEEDFORWARD ? 0.0f : c->ref.corr);
+    target = c->ref.y + c->ref.corr; /* the tracked lambda-output reference (fa_tables.h) */
     if (!(absf(target - y_hat) <= m->y_err_max)) {
         fault(c, FA_FAULT_DIVERGENCE);
         return 0.0f;

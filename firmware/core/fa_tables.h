@@ -31,7 +31,8 @@ typedef enum {
     FA_TABLE_U_FF = 1,       /* 1 col, V: armature-voltage feed-forward u(t) (Sasaki inverse);
                                 the command held over [t, t+T] is u_ff(t + T/2)              */
     FA_TABLE_W_B_REF = 2,    /* 1 col, m: base-displacement reference of the same inverse     */
-    FA_TABLE_Y_REF = 3,      /* 3 cols, m, m/s, m/s^2: lambda-output reference y, y', y''      */
+    FA_TABLE_Y_REF = 3,      /* 3 cols, m, m/s, m/s^2: lambda-output reference y, y', y'';
+                                the tracked position is y + corr (CORRECTION below)            */
     FA_TABLE_CORRECTION = 4, /* 1 col, m: base set-point correction (Bicchi-Melchiorri), added
                                 to the lambda-output position reference in the loop modes     */
     FA_TABLE_MODEL = 5,      /* 1 col, SI: constants of the firmware model, layout below      */

@@ -7,8 +7,17 @@ Sources, in the firmware's table order (all SI):
 | u_ff       | flexarm.beam.inverse_dynamics: armature volts of the exact inverse      |
 | w_b_ref    | flexarm.beam.inverse_dynamics: base displacement of the same inverse    |
 | y_ref      | the same inverse's y, y', y'' at r = lambda l on the loop grid (what     |
-|            | flexarm.inversion.firmware_references returns; called when the grids differ) |
+|            | flexarm.inversion.firmware_references returns; called when the grids differ), |
+|            | its position column less the correction (see below)                     |
 | correction | flexarm.statics.rack_base_correction                                    |
+
+The firmware tracks y_d + correction (fa_tables.h). The exact inverse's y already bends under
+the tip load, so adding the quasi-static correction on top of it would count the load
+deflection twice (3.7e-3 m of tip error, measured by the inversion pre-check). The position
+column of y_ref is therefore stored as y_exact - correction: the reference splits into a motion
+part and the Bicchi-Melchiorri load correction whose sum is the exact reference. The velocity
+and acceleration columns are those of the tracked sum (the firmware adds no derivative of the
+correction).
 | model      | flexarm.inversion.firmware_model (fa_model_t fields)                    |
 
 During development pipeline.py carried labelled stand-ins for sources that did not exist yet
@@ -93,12 +102,15 @@ def collect(cfg) -> list[Table]:
         y = np.stack([r["y"], r["yd"], r["ydd"]], axis=1)
         ysrc = f"flexarm.inversion.firmware_references ({r.get('source', '?')})"
         ynotes = _jsonable({k: r[k] for k in ("rms_difference", "lambda") if k in r})
-    tables.append(Table("y_ref", y, ("m", "m/s", "m/s^2"), dt_loop, 0.0, ysrc,
-                        "Lambda-output reference y, y', y'' on the loop grid.", ynotes))
 
     t_corr, dx_b = statics.rack_base_correction(cfg)
     _check_grid("statics.rack_base_correction", t_corr, t_loop, dt_loop)
-    tables.append(Table("correction", np.asarray(dx_b, dtype=float)[:, None], ("m",), dt_loop, 0.0,
+    dx_b = np.asarray(dx_b, dtype=float)
+    y = y.copy()
+    y[:, 0] -= dx_b   # the firmware adds the correction back: y_d + corr = exact y (module doc)
+    tables.append(Table("y_ref", y, ("m", "m/s", "m/s^2"), dt_loop, 0.0, ysrc,
+                        "Lambda-output reference on the loop grid: y - correction, y', y''.", ynotes))
+    tables.append(Table("correction", dx_b[:, None], ("m",), dt_loop, 0.0,
                         "flexarm.statics.rack_base_correction",
                         "Base set-point correction (Bicchi-Melchiorri), added to y_d in the loop."))
     tables.append(model)

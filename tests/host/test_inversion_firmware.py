@@ -203,10 +203,11 @@ def test_closed_loop_above_lambda0_trips_the_divergence_fault(cfg):
 def test_both_law_diverges_at_lambda_03_and_holds_at_015(cfg, beam_refs):
     """BOTH = u_ff + PD(y)/by has no inversion of the modes: PD on a point past the second mode's
     reach destabilises it. The eigenvalue check and a run against the FE plant agree."""
-    assert fw.both_mode_stability(cfg) > 1.0                     # default lambda = 0.3
-    low = _cfg(**{"lambda": 0.15})
-    assert fw.both_mode_stability(low) < 0.0
-    for c, diverges in ((cfg, True), (low, False)):
+    high = _cfg(**{"lambda": 0.3})
+    assert fw.both_mode_stability(high) > 1.0
+    assert cfg.loop["lambda"] == 0.15                            # the default is the stable one
+    assert fw.both_mode_stability(cfg) < 0.0
+    for c, diverges in ((high, True), (cfg, False)):
         refs = beam_refs if c is cfg else fw.firmware_references(c)
         res = fw.closed_loop_check(c, refs=refs, plant="fe", mode="both")
         assert (res["fault_at"] is not None) == diverges

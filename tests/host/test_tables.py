@@ -147,7 +147,7 @@ def test_every_table_comes_from_its_real_source(small_config):
 
 
 def test_lambda_above_lambda0_exits_2_and_writes_nothing(tmp_path, small_config, capsys):
-    cfg_text = small_config.read_text().replace('lambda = 0.3', 'lambda = 0.95')
+    cfg_text = small_config.read_text().replace('lambda = 0.15', 'lambda = 0.95')
     assert "lambda = 0.95" in cfg_text
     bad = tmp_path / "unstable.toml"
     bad.write_text(cfg_text)
@@ -161,10 +161,14 @@ def test_y_ref_is_what_firmware_references_gives(small_config):
     """Two sources of the lambda-output reference agree: the exact inverse's y at lambda (the
     table, on the common grid) and inversion.firmware_references (its own call)."""
     cfg_small = config.load(small_config)
-    table = {t.name: t for t in pipeline.collect(cfg_small)}["y_ref"]
+    tables = {t.name: t for t in pipeline.collect(cfg_small)}
+    table, corr = tables["y_ref"], tables["correction"]
     r = inversion.firmware_references(cfg_small)
     theirs = np.stack([r["y"], r["yd"], r["ydd"]], axis=1)
     assert table.data.shape == theirs.shape
+    assert np.max(np.abs(corr.data)) > 1e-4          # a loaded task: the split is not trivial
+    # the firmware tracks y_ref + correction: that sum is the exact reference
+    table.data[:, 0] += corr.data[:, 0]
     scale = np.max(np.abs(theirs), axis=0)
     assert np.all(np.max(np.abs(table.data - theirs), axis=0) <= 1e-12 * scale)
 

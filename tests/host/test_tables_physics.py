@@ -2,11 +2,11 @@
 tables/*.c), checked by forward simulation on the finite-element plant (flexarm.plant), an
 independent model of the beam on the rack:
 
-* u_ff held over each step from its start, as the firmware's FF mode applies it, drives the tip
-  along the desired move; the half-step lag of that hold is the dominant error (reading the
-  same table at mid-step removes most of it);
+* u_ff held over each step at its mid-step value, as the firmware applies it, drives the tip
+  along the desired move; holding the step-start value instead lags by half a step, which is
+  the dominant error of that variant;
 * w_b_ref as prescribed base motion drives the tip along the move;
-* y_ref is the plant's displacement at lambda under u_ff;
+* y_ref + correction (what the firmware tracks) is the plant's displacement at lambda under u_ff;
 * the correction cancels the static deflection between the lambda point and the tip.
 """
 
@@ -50,14 +50,14 @@ def case():
 
 def test_u_ff_as_the_firmware_holds_it_moves_the_tip_along_the_path(case):
     cfg, t, dt, u, F, M, tip = case
-    sim = plant.Plant.from_config(cfg, input="voltage").simulate(t, u, F, M)
-    err = np.max(np.abs(sim.tip - tip))
-    # measured 8.8e-5 m on the default 0.1 m move: the half-step lag of the hold
-    assert err < 2e-3 * cfg.task.stroke
+    # the firmware (controller.c) holds u_ff(t + T/2) over [t, t + T]
     mid = plant.Plant.from_config(cfg, input="voltage").simulate(t, np.interp(t + dt / 2, t, u), F, M)
     err_mid = np.max(np.abs(mid.tip - tip))
-    # measured 1.0e-7 m: the same table read at mid-step; what remains is its interpolation
-    assert err_mid < 0.1 * err and err_mid < 1e-4 * cfg.task.stroke
+    # the step-start hold, for comparison: measured 8.8e-5 m, the half-step lag
+    start = plant.Plant.from_config(cfg, input="voltage").simulate(t, u, F, M)
+    err_start = np.max(np.abs(start.tip - tip))
+    # measured 1.0e-7 m at mid-step; what remains is the table's interpolation
+    assert err_mid < 0.1 * err_start and err_mid < 1e-4 * cfg.task.stroke
 
 
 def test_w_b_ref_as_base_motion_moves_the_tip_along_the_path(case):
@@ -69,7 +69,8 @@ def test_w_b_ref_as_base_motion_moves_the_tip_along_the_path(case):
 
 def test_y_ref_is_the_plant_displacement_at_lambda(case):
     cfg, t, dt, u, F, M, tip = case
-    y = stored("y_ref")
+    y = stored("y_ref").copy()
+    y[:, 0] += stored("correction")[:, 0]   # the firmware tracks y_ref + correction
     lam = cfg.loop["lambda"]
     sim = plant.Plant.from_config(cfg, input="voltage", fraction=lam).simulate(
         t, np.interp(t + dt / 2, t, u), F, M)

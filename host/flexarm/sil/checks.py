@@ -15,14 +15,17 @@ from .arm import desired_tip
 from .harness import FAULT, Run, sil_settings
 
 
-def signals(run: Run, cfg, y_ref: np.ndarray) -> rep.Signals:
-    """The per-step log of a run (SI); y_ref is the firmware's lambda-output reference table."""
+def signals(run: Run, cfg, y_ref: np.ndarray, correction: np.ndarray | None = None) -> rep.Signals:
+    """The per-step log of a run (SI); y_ref is the firmware's lambda-output reference table,
+    `correction` its CORRECTION table: the tracked lambda-output is y_ref + correction."""
     T = cfg.loop.sample_period
     rows = []
     nan = float("nan")
     for r in run.records:
         t = r.k * T
         yd = float(y_ref[min(r.k, len(y_ref) - 1), 0])
+        if correction is not None:
+            yd += float(correction[min(r.k, len(correction) - 1), 0])
         s = r.sensors or {}
         rows.append((t, nan, r.truth["tip"], yd, r.truth["y"], nan, r.volts, r.truth["base"],
                      s.get("encoder_counts", nan), s.get("root_strain", nan), s.get("tip_force", nan),

@@ -200,6 +200,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         cfg_s = config.load(build["config"])
         model = tbl.read_model(build["tables"])
         y_ref = tbl.read_table(build["tables"], "y_ref")
+        correction = tbl.read_table(build["tables"], "correction")
         plant = SilArm(cfg_s, lam)
         if plan.get("custom") and lam > model["lambda0"] > 0:
             sc = replace(sc, expect="divergence")
@@ -214,7 +215,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         rt_args = ("--deadline-misses", "0") if in_vm and clock == "host" else ()
         run = run_scenario(sc, cfg_s, Firmware(prefix + tuple(build["firmware"]), rt_args), iface, plant, d,
                            duration=plan.get("duration"))
-        sig = checks.signals(run, cfg_s, y_ref)
+        sig = checks.signals(run, cfg_s, y_ref, correction)
         ctx = {"bus": bus, "vm": in_vm, "lambda": lam, "lambda0": float(model["lambda0"]),
                "plant_modes_hz": plant.modes_hz(4),
                "consistency": _consistency(cfg_s, build, plant, model, run.heartbeat)}
