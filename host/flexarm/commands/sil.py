@@ -63,10 +63,9 @@ def run(args) -> int:
         if any(n in ("drop", "garbage") for n in names) and clean not in names:
             names.insert(0, clean)
     else:
-        lam = cfg.loop["lambda"] if args.lam is None else args.lam
-        if not 0.0 <= lam <= 1.0:
-            raise UserError(f"--lambda: must be in [0, 1], got {lam}")
-        custom = {"mode": args.mode or s["mode"], "timing": args.timing or s["timing"], "lam": lam}
+        if args.lam is not None and not 0.0 <= args.lam <= 1.0:
+            raise UserError(f"--lambda: must be in [0, 1], got {args.lam}")
+        custom = {"mode": args.mode or s["mode"], "timing": args.timing or s["timing"], "lam": args.lam}
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration: must be > 0, got {args.duration}")
     if args.firmware and not Path(args.firmware).exists():

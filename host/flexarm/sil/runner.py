@@ -111,15 +111,21 @@ def build_firmware(tables_dir: Path, build_dir: Path) -> Path:
 
 def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = None,
             firmware: Path | None = None, duration: float | None = None) -> Path:
-    """Configs, tables and firmware builds for the scenarios; returns the plan's path."""
+    """Configs, tables and firmware builds for the scenarios; returns the plan's path.
+
+    The config is copied into the plan's folder first: the runs use that copy, whatever
+    happens to the file meanwhile."""
+    prep = out / "prep"
+    prep.mkdir(parents=True, exist_ok=True)
+    snapshot = prep / "config.toml"
+    snapshot.write_bytes(Path(cfg_path).read_bytes())
+    cfg_path = snapshot
     cfg = config.load(cfg_path)
     all_sc = scenarios(cfg)
     chosen = [all_sc[n] for n in names]
     if custom is not None:
         chosen = [Scenario("run", custom["mode"], custom["timing"], custom.get("lam"),
                            doc="one run as asked on the command line")]
-    prep = out / "prep"
-    prep.mkdir(parents=True, exist_ok=True)
     builds = {}
     for sc in chosen:
         lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
