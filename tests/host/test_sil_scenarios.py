@@ -50,7 +50,8 @@ def sil():
     top = json.loads((OUT / "report.json").read_text())
     runs = {name: json.loads((OUT / rel).read_text()) for name, rel in top["scenario_reports"].items()}
     yield res, top, runs
-    shutil.rmtree(OUT, ignore_errors=True)
+    if top["all_pass"]:
+        shutil.rmtree(OUT, ignore_errors=True)      # kept when something failed, to look at
 
 
 def failed(r):

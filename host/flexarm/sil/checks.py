@@ -177,14 +177,15 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
         else:
             checks.append(_check("clean run for comparison", None, "present", False))
     elif sc.expect == "realtime":
-        # Judged natively and in a VM on the instruction-counted clock (deterministic, a 1 GIPS
-        # machine); a VM on the host's clock only reports: its timing is the shared host's load.
+        # Deadline misses are judged on a native bus; in a VM they are reported (the issue's
+        # "report what the VM gives"). The other clean checks hold on the icount clock (a
+        # deterministic 1 GIPS machine); on the host's clock nothing about timing is judged.
         frac = deadline / max(steps, 1)
-        judged = not ctx.get("vm", False) or s["vm_clock"] == "icount"
-        note = "" if judged else " (VM on the host clock: reported, not judged)"
-        checks.append(_check("deadline misses per step" + note, frac, s["realtime_miss_fraction"],
-                             frac <= s["realtime_miss_fraction"] or not judged))
-        checks += [c for c in clean if c.name not in ("no missed deadline", "no frame lost")] if judged else []
+        vm_run = ctx.get("vm", False)
+        checks.append(_check("deadline misses per step" + (" (VM: reported, not judged)" if vm_run else ""),
+                             frac, s["realtime_miss_fraction"], frac <= s["realtime_miss_fraction"] or vm_run))
+        if not vm_run or s["vm_clock"] == "icount":
+            checks += [c for c in clean if c.name not in ("no missed deadline", "no frame lost")]
     return report
 
 

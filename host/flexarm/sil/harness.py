@@ -172,9 +172,15 @@ def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | No
         last = STATE_NAMES.get(_state(node.status.last), "no STATUS")
         return f"{request or 'boot'}: not done after {HANDSHAKE_STEPS_MAX} steps (firmware state {last})"
 
+    def arm():
+        # The observer runs from ARM on: reset the plant (at rest, noise re-seeded) here, so
+        # that what the firmware sees does not depend on how long it took to boot.
+        node.plant.reset()
+        return until(lambda st: _state(st) == 2, "ARM")
+
     return (until(lambda st: _state(st) == 1)
             or until(lambda st: _state(st) == 1 and int(st["mode"]) == MODE_IDS[mode], "SET_MODE", MODE_NAMES[mode])
-            or until(lambda st: _state(st) == 2, "ARM"))
+            or arm())
 
 
 def task_steps(cfg, duration: float | None = None) -> int:
@@ -244,9 +250,7 @@ def _observe(run: Run, rec: StepRecord, n_steps: int) -> bool:
 
 def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> None:
     # START, then still steps until the firmware reports RUNNING: that step's command is the
-    # first of the task, applied from t = 0. The plant is reset first (at rest, noise re-seeded),
-    # so that runs do not depend on how long the firmware took to boot.
-    node.plant.reset()
+    # first of the task, applied from t = 0.
     node.send_control("START")
     for _ in range(HANDSHAKE_STEPS_MAX):
         truth = node.truth()
@@ -281,7 +285,6 @@ def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> No
 
 
 def _run_realtime(node: PlantNode, run: Run, n_steps: int, drop, progress) -> None:
-    node.plant.reset()
     node.send_control("START")
     for _ in range(HANDSHAKE_STEPS_MAX):
         _rt_idle(node, node.period)
