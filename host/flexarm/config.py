@@ -212,7 +212,7 @@ RACK_ARM = Schema(
               positive, default=0.5),
             F("garbage_per_step", "float", "-", "garbage scenario: mean number of invalid frames injected per step", positive,
               default=0.5),
-            F("realtime_miss_fraction", "float", "-", "realtime scenario: bound on deadline misses per step (a VM on the host clock only reports them)",
+            F("realtime_miss_fraction", "float", "-", "realtime scenario on a native bus: bound on deadline misses per step (a VM run reports them)",
               fraction, default=0.0),
             F("vm_cpus", "int", "-", "CPUs of the throwaway VM (TCG) when the host kernel has no CAN", between(1, 4), default=1),
             F("vm_memory", "int", "MiB", "memory of the throwaway VM", between(256, 2048), default=1024),
