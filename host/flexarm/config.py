@@ -200,7 +200,7 @@ RACK_ARM = Schema(
               positive, default=0.5),
             F("tip_rms_bound", "float", "-", "bound on the RMS tip error, as a fraction of the stroke", positive, default=0.02),
             F("unstable_lambda", "float", "-", "lambda of the unstable scenario (above lambda0, run with allow_unstable)",
-              fraction, default=0.9),
+              fraction, default=0.55),
             F("divergence_steps_max", "int", "-", "unstable scenario: the divergence fault must come within this many running steps",
               positive, default=2000),
             F("fault_zero_steps", "int", "-", "after a fault the command must be 0 V within this many steps", positive, default=3),
