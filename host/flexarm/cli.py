@@ -56,4 +56,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # `python -m flexarm.cli` runs this file as __main__: dispatch through the imported module so
+    # that its UserError is the one the subcommands raise.
+    from flexarm.cli import main as _main
+    sys.exit(_main())
