@@ -72,7 +72,31 @@ def gauss(n=240):
     return _GAUSS[n]
 
 
-class Modes:
+class QuadratureMatrices:
+    """Modal integrals by Gauss quadrature over the beam, for any class with `phi(xi, k)`,
+    `mu`, `j` and the nodes `_xg`, `_wg`."""
+
+    def integral(self):
+        """int_0^1 phi_i d xi."""
+        return self._wg @ self.phi(self._xg)
+
+    def beam_mass_matrix(self):
+        """int phi_i phi_j over the beam alone (the payload left out)."""
+        P = self.phi(self._xg)
+        return (P.T * self._wg) @ P
+
+    def mass_matrix(self):
+        """int phi_i phi_j + mu phi_i(1) phi_j(1) + j phi_i'(1) phi_j'(1) (identity for exact modes)."""
+        P, t, d = self.phi(self._xg), self.phi(1.0), self.phi(1.0, 1)
+        return (P.T * self._wg) @ P + self.mu * np.outer(t, t) + self.j * np.outer(d, d)
+
+    def stiffness_matrix(self):
+        """int phi_i'' phi_j'' (diag(beta^4) for exact modes)."""
+        P2 = self.phi(self._xg, 2)
+        return (P2.T * self._wg) @ P2
+
+
+class Modes(QuadratureMatrices):
     """First n modes, normalised to modal mass rho A l and phi(1) > 0 (or phi'(1) when phi(1) = 0)."""
 
     def __init__(self, n, mu, j, quad=240):
@@ -93,22 +117,3 @@ class Modes:
     def phi(self, xi, k=0):
         """phi_i^(k)(xi) in xi-derivatives; shape (..., n)."""
         return np.stack([shape(b, c, xi, k) for b, c in zip(self.beta, self.coef)], axis=-1)
-
-    def integral(self):
-        """int_0^1 phi_i d xi."""
-        return self._wg @ self.phi(self._xg)
-
-    def beam_mass_matrix(self):
-        """int phi_i phi_j over the beam alone (the payload left out)."""
-        P = self.phi(self._xg)
-        return (P.T * self._wg) @ P
-
-    def mass_matrix(self):
-        """int phi_i phi_j + mu phi_i(1) phi_j(1) + j phi_i'(1) phi_j'(1) (identity for exact modes)."""
-        P, t, d = self.phi(self._xg), self.phi(1.0), self.phi(1.0, 1)
-        return (P.T * self._wg) @ P + self.mu * np.outer(t, t) + self.j * np.outer(d, d)
-
-    def stiffness_matrix(self):
-        """int phi_i'' phi_j'' (diag(beta^4) for exact modes)."""
-        P2 = self.phi(self._xg, 2)
-        return (P2.T * self._wg) @ P2

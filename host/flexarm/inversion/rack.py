@@ -30,7 +30,7 @@ def beam_constants(cfg):
     return b.youngs_modulus * b.width * b.thickness**3 / 12, b.density * b.width * b.thickness, b.length
 
 
-class SharedModes:
+class SharedModes(_modes.QuadratureMatrices):
     """flexarm.modes' clamped-free modes in this module's convention: xi = r/l, xi-derivatives,
     modal mass rho A l (phi_here = phi_modes * sqrt(rho A l)), tip value positive."""
 
@@ -47,22 +47,6 @@ class SharedModes:
         xi = np.asarray(xi, dtype=float)
         vals = fn(np.atleast_1d(xi) * self._l) * (self._scale * self._l**k) * self._sign[:, None]
         return vals.T.reshape(xi.shape + (self.beta.size,))
-
-    def integral(self):
-        return self._wg @ self.phi(self._xg)
-
-    def beam_mass_matrix(self):
-        """int phi_i phi_j over the beam alone (the payload left out)."""
-        P = self.phi(self._xg)
-        return (P.T * self._wg) @ P
-
-    def mass_matrix(self):
-        P, t, d = self.phi(self._xg), self.phi(1.0), self.phi(1.0, 1)
-        return (P.T * self._wg) @ P + self.mu * np.outer(t, t) + self.j * np.outer(d, d)
-
-    def stiffness_matrix(self):
-        P2 = self.phi(self._xg, 2)
-        return (P2.T * self._wg) @ P2
 
 
 _MODE_CACHE: dict = {}
