@@ -83,8 +83,9 @@ def test_dynamic_response_settles_on_the_static_deflection():
     s = modes.scales(cfg)
     l, EI = s.length, s.EI
     F, M = 0.3, -0.02
+    frac = 0.3                                   # the point output, at 30 % of the length
     t = np.arange(4000) * 1e-3
-    r = plant.Plant.from_config(cfg, input="base_motion").simulate(t, np.zeros_like(t), F, M)
+    r = plant.Plant.from_config(cfg, input="base_motion", fraction=frac).simulate(t, np.zeros_like(t), F, M)
     assert r.tip[-1] == pytest.approx(F * l**3 / (3 * EI) + M * l**2 / (2 * EI), rel=1e-6)
     assert r.tip_slope[-1] == pytest.approx(F * l**2 / (2 * EI) + M * l / EI, rel=1e-6)
     assert r.root_moment[-1] == pytest.approx(F * l + M, rel=1e-6)
@@ -92,7 +93,6 @@ def test_dynamic_response_settles_on_the_static_deflection():
     assert r.root_strain[-1] == pytest.approx(cfg.beam.thickness / 2 * (F * l + M) / EI, rel=1e-6)
     assert r.wrist_force[-1] == pytest.approx(F, rel=1e-6)
     assert r.wrist_moment[-1] == pytest.approx(M, rel=1e-6)
-    frac = 0.3
     x = frac * l
     w = F * x**2 * (3 * l - x) / (6 * EI) + M * x**2 / (2 * EI)
     assert r.point[-1] == pytest.approx(w, rel=1e-6)
