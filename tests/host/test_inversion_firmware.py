@@ -1,12 +1,12 @@
 """The firmware's model (fa_model_t), its references and the closed-loop pre-check."""
 
 import re
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from default_config import variant  # tests/host helper module
 from flexarm import config
 from flexarm.inversion import exact, firmware as fw, rack
 
@@ -16,9 +16,8 @@ HEADER = ROOT / "firmware" / "core" / "fa_tables.h"
 
 
 def _cfg(**loop):
-    d = tomllib.loads(DEFAULT.read_text())
-    d["loop"].update(loop)
-    return config.validate(d)
+    """Default config with [loop] fields changed."""
+    return variant(**{f"loop__{k}": v for k, v in loop.items()})
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,5 @@
 """Model 2 (rack arm, N assumed modes): modes, lambda0 per N, zero dynamics, the exact beam's zeros."""
 
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -8,6 +7,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
+from default_config import variant  # tests/host helper module
 from flexarm import config
 from flexarm.inversion import _modes, exact, rack
 
@@ -15,9 +15,8 @@ DEFAULT = Path(__file__).resolve().parents[2] / "host" / "configs" / "default.to
 
 
 def _cfg(**payload):
-    d = tomllib.loads(DEFAULT.read_text())
-    d["payload"].update(payload)
-    return config.validate(d)
+    """Default config with [payload] fields changed."""
+    return variant(**{f"payload__{k}": v for k, v in payload.items()})
 
 
 @pytest.fixture(scope="module")

@@ -4,26 +4,16 @@ References are independent of the code under test: classical cantilever roots, c
 limits (heavy payload, guided-free beam), orthogonality by a separate quadrature.
 """
 
-import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from flexarm import config, modes
-
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT = ROOT / "host" / "configs" / "default.toml"
+from default_config import variant  # tests/host helper module
+from flexarm import modes
 
 
-def variant(**changes):
-    """Default config with 'section__field=value' changes."""
-    data = tomllib.loads(DEFAULT.read_text())
-    for key, value in changes.items():
-        section, name = key.split("__")
-        data[section][name] = value
-    return config.validate(data)
+
 
 
 def test_bare_cantilever_roots_are_the_classical_ones():

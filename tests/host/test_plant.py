@@ -5,26 +5,16 @@ DC-motor/rack model derived here, the exact Laplace-domain transfer functions (f
 and the plant's own two drive formulations against each other.
 """
 
-import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.signal import lsim
 
-from flexarm import beam, config, modes, plant
-
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT = ROOT / "host" / "configs" / "default.toml"
+from default_config import variant  # tests/host helper module
+from flexarm import beam, modes, plant
 
 
-def variant(**changes):
-    """Default config with 'section__field=value' changes."""
-    data = tomllib.loads(DEFAULT.read_text())
-    for key, value in changes.items():
-        section, name = key.split("__")
-        data[section][name] = value
-    return config.validate(data)
+
 
 
 UNDAMPED = dict(beam__kelvin_voigt=0.0, carriage__rack_damping=0.0, motor__rotor_friction=0.0,

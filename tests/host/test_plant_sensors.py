@@ -1,23 +1,14 @@
 """flexarm.plant.Sensors: seeded repeatability, encoder quantisation, noise levels."""
 
-import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from flexarm import config, plant
-
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT = ROOT / "host" / "configs" / "default.toml"
+from default_config import variant  # tests/host helper module
+from flexarm import plant
 
 
-def variant(**changes):
-    data = tomllib.loads(DEFAULT.read_text())
-    for key, value in changes.items():
-        section, name = key.split("__")
-        data[section][name] = value
-    return config.validate(data)
+
 
 
 def _outputs(n=20000):
