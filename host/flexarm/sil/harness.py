@@ -174,8 +174,12 @@ def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | No
 
     def arm():
         # The observer runs from ARM on: reset the plant (at rest, noise re-seeded) here, so
-        # that what the firmware sees does not depend on how long it took to boot.
+        # that what the firmware sees does not depend on how long it took to boot. The firmware
+        # seeds its observer at ARM from the latest SENSORS frame (encoder, wrist loads), so one
+        # step first sends a reading of the re-seeded generator: without it, the reading drawn
+        # before the reset (its noise depends on the boot time) leaked into the run.
         node.plant.reset()
+        step()
         return until(lambda st: _state(st) == 2, "ARM")
 
     return (until(lambda st: _state(st) == 1)
