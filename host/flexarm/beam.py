@@ -846,7 +846,8 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
                 idx = pos[terms == n]
                 for j, (col, power) in enumerate(jobs):
                     results[j, idx] = np.real(laplace.invert(memo.function(col, power), t[idx],
-                                                             a=a, l=n - m, m=m))
+                                                             a=a, l=n - m, m=m,
+                                                             times_per_call=idx.size))
                     done += 1
                     if progress is not None:
                         progress(done, total)

@@ -180,43 +180,62 @@ def euler_sum(terms: np.ndarray, l: int, m: int) -> np.ndarray:
     return terms[..., : l + m] @ euler_weights(l, m)
 
 
-def hosono_approximation(F: Callable, t: np.ndarray, a: float, l: int, m: int) -> np.ndarray:
+#: Nodes per call of F in `hosono_approximation` when the caller does not say: blocks of about
+#: 16k complex values (256 KiB) stay in the CPU cache through F's chain of numpy operations,
+#: which makes typical F 1.2-2x faster than one call on all 3000 x 32 nodes (`make bench`).
+NODES_PER_CALL = 16384
+
+
+def hosono_approximation(F: Callable, t: np.ndarray, a: float, l: int, m: int, *,
+                         times_per_call: int | None = None) -> np.ndarray:
     """f_ec^{lm}(t, a) of eq. 28 for t > 0.
 
     Same as e^a/t * euler_sum(hosono_terms(...)), with the signs (-1)^n of eq. 24 folded into
-    the Euler weights and the finiteness check done once on the result (2x faster).
+    the Euler weights and the finiteness check done on the result (2x faster). F is called on
+    blocks of `times_per_call` times (all l + m nodes of each; default: NODES_PER_CALL nodes
+    per block), in the order of t.ravel(); a caller that serves several transforms from one
+    evaluation of the same nodes (beam's memo) passes t.size to get a single call.
     """
     t = np.asarray(t, dtype=float)
-    s = hosono_nodes(t, a, l + m)
-    val = _evaluate(F, s, check=False)
-    with np.errstate(invalid="ignore", over="ignore"):    # non-finite F is reported below
-        out = val.imag @ (_alternating_sign(l + m) * euler_weights(l, m))
-    _check_finite(out, val, s)
-    return np.exp(a) / t * out
+    count = l + m
+    flat = t.ravel()
+    block = max(1, NODES_PER_CALL // count) if times_per_call is None else int(times_per_call)
+    if block < 1:
+        raise ValueError(f"times_per_call must be >= 1, got {times_per_call}")
+    weights = _alternating_sign(count) * euler_weights(l, m)
+    out = np.empty(flat.size)
+    for i in range(0, flat.size, block):
+        s = hosono_nodes(flat[i:i + block], a, count)
+        val = _evaluate(F, s, check=False)
+        with np.errstate(invalid="ignore", over="ignore"):    # non-finite F is reported below
+            out[i:i + block] = val.imag @ weights
+        _check_finite(out[i:i + block], val, s)
+    return (np.exp(a) / flat * out).reshape(t.shape)
 
 
-def hosono_corrected(F: Callable, t: np.ndarray, a: float, l: int, m: int) -> np.ndarray:
+def hosono_corrected(F: Callable, t: np.ndarray, a: float, l: int, m: int, *,
+                     times_per_call: int | None = None) -> np.ndarray:
     """f_ec(t, a) + e^{-2a} f_ec(3t, a): eq. 22 used to cancel its own leading bias.
 
     What is left is e^{-4a} (f(9t) - f(5t)) + ..., so a much smaller a (less round-off, which
     grows like e^a) reaches the same bias: a = 9 with (l, m) = (14, 18) gives 4e-12 of max|f| on
-    the test pairs (vs 4e-10 for the plain default), for twice the evaluations of F (one call
-    on t and 3t).
+    the test pairs (vs 4e-10 for the plain default), for twice the evaluations of F (on the
+    times t, then 3t, blocked as in `hosono_approximation`).
     """
     t = np.asarray(t, dtype=float)
-    both = hosono_approximation(F, np.stack([t, 3.0 * t]), a, l, m)
+    both = hosono_approximation(F, np.stack([t, 3.0 * t]), a, l, m, times_per_call=times_per_call)
     return both[0] + np.exp(-2.0 * a) * both[1]
 
 
 def invert(F: Callable, t, *, a: float | None = None, l: int | None = None, m: int | None = None,
            method: str = "hosono", correct: bool = False, sigma: float | None = None,
-           **line_options) -> np.ndarray:
+           times_per_call: int | None = None, **line_options) -> np.ndarray:
     """Inverse Laplace transform f(t) of F(s).
 
     method="hosono" (default): causal f at t > 0 by eq. 28 with parameters (a, l, m), by default
     (DEFAULT_A, DEFAULT_L, DEFAULT_M) = (13, 16, 16). correct=True: `hosono_corrected`, with
     defaults (CORRECTED_A, CORRECTED_L, CORRECTED_M) = (9, 14, 18), about 100x more accurate
-    for twice the work.
+    for twice the work. times_per_call: see `hosono_approximation`.
     method="line": two-sided inverse on the line Re s = sigma (see `invert_line`, which takes
     the extra keyword options).
     """
@@ -224,12 +243,18 @@ def invert(F: Callable, t, *, a: float | None = None, l: int | None = None, m: i
     if method == "hosono":
         if sigma is not None or line_options:
             raise TypeError("sigma and line options apply to method='line' only")
+        if times_per_call is not None and (isinstance(times_per_call, bool)
+                                           or not isinstance(times_per_call, numbers.Integral)):
+            raise TypeError(f"times_per_call must be an integer, got {type(times_per_call).__name__}")
         da, dl, dm = ((CORRECTED_A, CORRECTED_L, CORRECTED_M) if correct
                       else (DEFAULT_A, DEFAULT_L, DEFAULT_M))
         a, l, m = _check_hosono_params(da if a is None else a, dl if l is None else l,
                                        dm if m is None else m)
         t = _as_times(t, positive=True)
-        return hosono_corrected(F, t, a, l, m) if correct else hosono_approximation(F, t, a, l, m)
+        solve = hosono_corrected if correct else hosono_approximation
+        return solve(F, t, a, l, m, times_per_call=times_per_call)
+    if times_per_call is not None:
+        raise TypeError("times_per_call applies to method='hosono' only")
     if method == "line":
         if sigma is None:
             raise ValueError("method='line' needs sigma, the abscissa of the Bromwich line")

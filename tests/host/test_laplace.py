@@ -123,7 +123,9 @@ def test_whole_delayed_transform_is_poor_and_splitting_fixes_it():
     assert rel_err(L.invert(Ws, T), seed_trajectory(T)) > 1e3 * TOL
 
 
-poles = st.lists(st.tuples(st.floats(-4.0, -0.05), st.floats(0.0, 6.0), st.floats(-2.0, 2.0)),
+# residues 0 or |r| >= 1e-6: a relative bound means nothing once f is subnormal (r = 5e-324)
+residues = st.one_of(st.just(0.0), st.floats(1e-6, 2.0), st.floats(-2.0, -1e-6))
+poles = st.lists(st.tuples(st.floats(-4.0, -0.05), st.floats(0.0, 6.0), residues),
                  min_size=1, max_size=4)
 
 
@@ -143,17 +145,39 @@ def test_random_rational_transforms(modes):
     assert np.abs(L.invert_line(F, t, 0.5) - f).max() <= 1e-8 * scale
 
 
-def test_F_is_called_once_on_the_2d_node_array():
+def test_F_is_called_on_blocks_that_make_up_the_nodes_of_eq_24():
     calls = []
 
     def F(s):
-        calls.append(s.shape)
+        calls.append(s.copy())
         return 1 / (s + 1)
 
     L.invert(F, T, l=7, m=5)
-    assert calls == [(T.size, 12)]
-    L.invert(F, T, correct=True)
-    assert calls[1] == (2, T.size, L.CORRECTED_L + L.CORRECTED_M)
+    assert [c.shape[1] for c in calls] == [12] * len(calls)
+    assert max(c.size for c in calls) <= L.NODES_PER_CALL and len(calls) > 1
+    assert np.array_equal(np.concatenate(calls), L.hosono_nodes(T, L.DEFAULT_A, 12))
+    calls.clear()
+    L.invert(F, T, correct=True)         # the times t, then 3t
+    both = np.concatenate([T, 3 * T])
+    assert np.array_equal(np.concatenate(calls),
+                          L.hosono_nodes(both, L.CORRECTED_A, L.CORRECTED_L + L.CORRECTED_M))
+    calls.clear()
+    L.invert(F, T, l=7, m=5, times_per_call=T.size)      # what beam's memo needs: one call
+    assert len(calls) == 1 and calls[0].shape == (T.size, 12)
+
+
+def test_blocked_and_single_call_inversions_agree():
+    F = lambda s: np.exp(-np.sqrt(s))
+    whole = L.invert(F, T, times_per_call=T.size)
+    # the same sums, but numpy's SIMD loops round F differently for short and long arrays and
+    # BLAS may order the sums differently: equal within Hosono's round-off, ~e^a eps (module doc)
+    roundoff = 4 * math.exp(L.DEFAULT_A) * np.finfo(float).eps
+    for block in (1, 7, 1000):
+        assert np.abs(L.invert(F, T, times_per_call=block) - whole).max() <= roundoff * np.abs(whole).max()
+    with pytest.raises(ValueError, match="times_per_call"):
+        L.invert(F, T, times_per_call=0)
+    with pytest.raises(TypeError, match="times_per_call"):
+        L.invert(F, T, method="line", sigma=1.0, times_per_call=10)
 
 
 def test_hosono_nodes_follow_eq_24():
