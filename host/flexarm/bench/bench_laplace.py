@@ -1,9 +1,19 @@
 """Benchmark of flexarm.laplace against mpmath.invertlaplace (talbot, dehoog, stehfest).
 
 Same transforms, same error measure (max |error| / max |f| on the points used). flexarm runs on
-3000 points in [0.01, 3] s, mpmath (slow, arbitrary precision) on 30 of them; times are per point.
+3000 points in [0.01, 3] s, mpmath (slow, arbitrary precision) on 30 of them; times are per
+point, each the best of several runs (flexarm 7, mpmath 3), measured side by side in one run.
 Goals: on smooth transforms, equal or better accuracy than Talbot at >= 1000x less time per
 point; on the delayed seed trajectory, better accuracy than every mpmath method.
+
+"Equal or better accuracy" is made concrete with a ladder of Talbot working precisions
+(TALBOT_DPS): per transform, the reference is the most accurate Talbot rung that flexarm's
+default (plain Hosono) still matches or beats, and flexarm's time is that of its cheapest
+variant (plain or corrected) at least as accurate as that rung. The next, more accurate rung is
+reported beside it (against flexarm's corrected variant, where that one is accurate enough), so
+the table shows the ratio on both sides of flexarm's accuracy. Talbot's time barely depends on
+its precision here (mpmath's per-call overhead dominates), so the two ratios differ mostly by
+flexarm's own 2x for the corrected variant.
 """
 
 from __future__ import annotations
@@ -19,9 +29,10 @@ from flexarm import laplace
 
 N_OURS, N_MP = 3000, 30
 MP_METHODS = ("talbot", "dehoog", "stehfest")
-# Talbot again at reduced working precision, where its accuracy comes down to ours (~1e-10):
-# the fair "equal accuracy" time comparison (at mpmath's default 15 digits it is more accurate)
-LOW_DPS = 7
+# Talbot at reduced working precision, where its accuracy comes down to ours (~1e-10): the rungs
+# of the "equal accuracy" comparison (at mpmath's default 15 digits it is more accurate)
+TALBOT_DPS = (5, 6, 7, 8, 10)
+GOAL = 1000.0
 
 
 def _seed_f(t):
@@ -72,15 +83,43 @@ def _mpmath(Fmp, t, method, dps=15):
         return np.array([float(mpmath.invertlaplace(Fmp, float(x), method=method)) for x in t])
 
 
-def _mp_cell(Fmp, f, tm, method, dps=15):
+def _mp_cell(Fmp, f, tm, method, dps=15, repeat=1):
     """(max rel error, time per point) of one mpmath method; nan if it breaks down."""
-    t0 = time.perf_counter()
-    with np.errstate(all="ignore"):
-        try:
-            err = _rel(_mpmath(Fmp, tm, method, dps), f(tm))
-        except (ZeroDivisionError, ValueError, OverflowError):
-            err = float("nan")
-    return err, (time.perf_counter() - t0) / tm.size
+    def run():
+        with np.errstate(all="ignore"):
+            try:
+                return _rel(_mpmath(Fmp, tm, method, dps), f(tm))
+            except (ZeroDivisionError, ValueError, OverflowError):
+                return float("nan")
+    err, dt = _timed(run, repeat)
+    return err, dt / tm.size
+
+
+def _rungs(ours_plain, variants, ladder):
+    """The two Talbot rungs around flexarm's default accuracy, each with the time ratio against
+    flexarm's cheapest variant at least as accurate as the rung (None where none is).
+
+    below: the most accurate rung that the default still matches or beats (err >= plain's);
+    above: the least accurate rung that is more accurate than the default. Rungs that broke
+    down (nan) are skipped. Returns [(dps, err, time, ratio) or None, same for above].
+    """
+    ok = [(d, e, tp) for d, (e, tp) in ladder.items() if e == e]
+    below = min((r for r in ok if r[1] >= ours_plain), key=lambda r: r[1], default=None)
+    above = max((r for r in ok if r[1] < ours_plain), key=lambda r: r[1], default=None)
+
+    def ratio(rung):
+        if rung is None:
+            return None
+        fast = [tp for e, tp in variants if e <= rung[1]]
+        return (*rung, rung[2] / min(fast) if fast else None)
+    return [ratio(below), ratio(above)]
+
+
+def _rung_text(r) -> str:
+    if r is None:
+        return f"{'-':>28s}"
+    d, e, tp, q = r
+    return f" dps={d:<2d} {e:7.1e} {q:>6.0f}x" if q is not None else f" dps={d:<2d} {e:7.1e}  (none)"
 
 
 def _two_sided_seed():
@@ -116,31 +155,43 @@ def _two_sided_seed():
 def main() -> int:
     t = np.linspace(0.01, 3.0, N_OURS)
     tm = t[np.linspace(0, N_OURS - 1, N_MP).astype(int)]
-    cols = ("flexarm hosono", "flexarm corrected") + MP_METHODS + (f"talbot dps={LOW_DPS}",)
+    cols = ("flexarm hosono", "flexarm corrected") + MP_METHODS
     head = f"{'transform':20s}" + "".join(f" {c:>20s}" for c in cols)
     print(f"max |error| / max |f| and time per point; flexarm on {N_OURS} points, mpmath on {N_MP}"
-          " (mpmath at 15 digits unless stated); 'corrected' = invert(..., correct=True)")
+          " at 15 digits; 'corrected' = invert(..., correct=True)")
     print(head)
     print("-" * len(head))
-    ratios, ratios15, misses, seed_ok = [], [], [], True
+    smooth_rows, seed_ok = [], True
     for case in CASES:
         name, F, Fmp, f, smooth = case
         plain, corr = [(lambda r: (_rel(r[0], f(t)), r[1] / t.size))(_timed(_ours(case, t, c)))
                        for c in (False, True)]
         errs = {m: _mp_cell(Fmp, f, tm, m) for m in MP_METHODS}
-        low = _mp_cell(Fmp, f, tm, "talbot", LOW_DPS)
-        cells = [plain, corr, *errs.values(), low]
+        cells = [plain, corr, *errs.values()]
         print(f"{name:20s}" + "".join(f" {e:8.1e} {tp * 1e6:8.1f}us" for e, tp in cells))
         if smooth:
-            # at equal or better accuracy: the faster flexarm variant that is at least as
-            # accurate as Talbot at reduced working precision, against that Talbot
-            fast = min((c for c in (plain, corr) if c[0] <= low[0]), key=lambda c: c[1], default=corr)
-            ratios.append(low[1] / fast[1])
-            ratios15.append(errs["talbot"][1] / plain[1])
-            if fast[0] > low[0] or low[1] / fast[1] < 1000:
-                misses.append(name)
+            ladder = {d: _mp_cell(Fmp, f, tm, "talbot", d, repeat=3) for d in TALBOT_DPS}
+            smooth_rows.append((name, plain, ladder, _rungs(plain[0], (plain, corr), ladder)))
         else:
             seed_ok &= all(not plain[0] >= e for e, _ in errs.values())
+    print()
+    print("Talbot at reduced working precision (error, time per point) and the time ratio "
+          "Talbot / flexarm at equal or better flexarm accuracy:")
+    print(f"{'transform':20s}" + "".join(f" {'talbot dps=' + str(d):>18s}" for d in TALBOT_DPS)
+          + f" {'rung flexarm matches':>28s} {'next, more accurate rung':>28s}")
+    misses, at_rung, next_rung = [], [], []
+    for name, plain, ladder, (below, above) in smooth_rows:
+        print(f"{name:20s}" + "".join(f" {e:7.1e} {tp * 1e6:7.0f}us" for e, tp in ladder.values())
+              + _rung_text(below) + _rung_text(above))
+        # no rung at or below the default: Talbot is more accurate than the default even at its
+        # lowest precision; the next rung's ratio (corrected flexarm) is then the comparison
+        ref = below if below is not None else above
+        if ref is None or ref[3] is None or ref[3] < GOAL:
+            misses.append(name)
+        else:
+            at_rung.append(ref[3])
+        if above is not None and above[3] is not None:
+            next_rung.append(above[3])
     # the same seed trajectory on the line (causal, sigma = 1) and un-split on Hosono's line
     ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
     got, dt = _timed(lambda: laplace.invert_delayed(SEED_TERMS, t, method="line", sigma=1.0), repeat=1)
@@ -150,11 +201,13 @@ def main() -> int:
     print(f"{'seed W_s, unsplit':20s} {_rel(got, _seed_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
           "(Hosono on the whole transform: why invert_delayed splits)")
     _two_sided_seed()
-    print(f"time per point, talbot(dps={LOW_DPS}) / the faster flexarm variant at least as accurate "
-          "(smooth transforms): "
-          f"min {min(ratios):.0f}x, median {np.median(ratios):.0f}x; "
-          f"talbot(dps=15) / flexarm plain: min {min(ratios15):.0f}x, median {np.median(ratios15):.0f}x")
-    print(f"goal >= 1000x at equal or better accuracy (vs talbot dps={LOW_DPS}): "
+    if at_rung:
+        print(f"ratio at the most accurate Talbot rung that flexarm's default matches: "
+              f"min {min(at_rung):.0f}x, median {np.median(at_rung):.0f}x")
+    if next_rung:
+        print(f"ratio at the next, more accurate rung (flexarm corrected): "
+              f"min {min(next_rung):.0f}x, median {np.median(next_rung):.0f}x")
+    print(f"goal >= {GOAL:.0f}x at equal or better accuracy: "
           + ("met on all smooth transforms" if not misses else "missed on " + ", ".join(misses))
           + "; at 15 digits Talbot is more accurate (~1e-16) than double-precision Hosono")
     print("goal better than every mpmath method on the delayed seed trajectory: "
