@@ -544,9 +544,9 @@ def _joint_scale(arm: Arm, length_scale: float) -> np.ndarray:
 
 
 def _null_gradient(G, P, E, tol=1e-12):
-    """P e in Null(G^T): |G^T P e| <= tol |G| |P e| (stacks)."""
+    """P e in Null(G^T): |G^T P e| <= tol |G| |P e| (one problem or stacks)."""
     Pe = E @ P
-    g = np.einsum("bij,bi->bj", G, Pe)
+    g = np.einsum("...ij,...i->...j", G, Pe)
     return np.linalg.norm(g, axis=-1) <= tol * np.linalg.norm(G, axis=(-2, -1)) * np.linalg.norm(Pe, axis=-1)
 
 
@@ -653,6 +653,64 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
     return Q, E, V, G, iterations, status
 
 
+def solve_default_one(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=20,
+                      length_scale=1.0, secondary="none", q_ref=None, q_tolerance=1e-10,
+                      max_step=0.5):
+    """solve_default_batch for one problem (same steps, stopping rule and stuck detection), on the
+    scalar recursion _recursion_one. Returns (q, e, V, G, iterations, status) without the batch axis.
+    """
+    q = np.array(q0, dtype=float)
+    q_ref = q.copy() if q_ref is None else np.asarray(q_ref, dtype=float)
+    w_d = np.asarray(w_d, dtype=float)
+    scale = _joint_scale(arm, length_scale)
+    sp = np.sqrt(np.diag(P))
+    wB, G = _recursion_one(arm, q, w_E)
+    e = w_d - wB
+    V = float(lyapunov_V_eq14(e, P))
+    iterations, status = 0, OK
+    for k in range(max_iterations + 1):
+        feasible = V < tolerance
+        if feasible and secondary != "nearest":
+            break
+        Uu, s, Vt = np.linalg.svd(sp[:, None] * G * scale, full_matrices=False)
+        keep = s > s[0] * 1e-9
+        if secondary == "nearest":
+            r = (q_ref - q) / scale
+            Nr = r - Vt.T @ (keep * (Vt @ r))
+            if feasible and np.linalg.norm(Nr) <= q_tolerance:
+                break
+        if k == max_iterations:
+            status = NOT_CONVERGED
+            break
+        # restoration (Gauss-Newton) while V >= tolerance, null-space moves after
+        if not feasible and _null_gradient(G, P, e):
+            status = STUCK_NULL
+            break
+        if feasible:
+            dx = Nr
+        else:
+            dx = Vt.T @ np.where(keep, (Uu.T @ (sp * e)) / np.where(keep, s, 1.0), 0.0)
+        big = float(np.abs(dx).max(initial=0.0))
+        dx = dx * min(1.0, max_step / max(big, 1e-300))
+        step = 1.0
+        while True:
+            qn = q + (step * dx) * scale
+            wB, Gn = _recursion_one(arm, qn, w_E)
+            en = w_d - wB
+            Vn = float(lyapunov_V_eq14(en, P))
+            if Vn < V or Vn < tolerance or feasible:
+                q, e, V, G = qn, en, Vn, Gn
+                iterations += 1
+                break
+            step *= 0.5
+            if step < 1e-8:
+                status = STUCK_DESCENT
+                break
+        if status != OK:
+            break
+    return q, e, V, G, iterations, status
+
+
 def solve_default(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=20,
                   length_scale=1.0, secondary="none", q_ref=None) -> Correction:
     """The default solver (Gauss-Newton, see solve_default_batch) for one problem.
@@ -660,13 +718,13 @@ def solve_default(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=
     Raises StuckError instead of returning a point that is not a solution.
     """
     q0 = np.asarray(q0, dtype=float)
-    Q, E, V, G, it, status = solve_default_batch(
-        arm, q0[None], w_E, w_d, P, tolerance=tolerance, max_iterations=max_iterations,
-        length_scale=length_scale, secondary=secondary, Q_ref=None if q_ref is None else q_ref)
-    if status[0] != OK:
-        raise StuckError(f"default method {STATUS_TEXT[status[0]]}; V = {V[0]:.3g} after "
-                         f"{it[0]} iterations", Q[0], float(V[0]), int(it[0]))
-    return _finish("default", arm, q0, Q[0], w_E, w_d, P, int(it[0]), length_scale,
+    q, e, V, G, it, status = solve_default_one(
+        arm, q0, w_E, w_d, P, tolerance=tolerance, max_iterations=max_iterations,
+        length_scale=length_scale, secondary=secondary, q_ref=q_ref)
+    if status != OK:
+        raise StuckError(f"default method {STATUS_TEXT[status]}; V = {V:.3g} after "
+                         f"{it} iterations", q, V, it)
+    return _finish("default", arm, q0, q, w_E, w_d, P, it, length_scale,
                    _choice_text(secondary, length_scale))
 
 

@@ -1,6 +1,8 @@
-"""flexarm.statics: the scalar single-problem recursion (_recursion_one) against the batched
-numpy one it duplicates for speed, on both seed arms and a spatial arm with twists, offsets and
-a prismatic joint."""
+"""flexarm.statics: the scalar single-problem path (_recursion_one, solve_default_one) against the
+batched numpy path it duplicates for speed: recursion, G and solved set-points on both seed arms
+and a spatial arm with twists, offsets and a prismatic joint."""
+
+import math
 
 import numpy as np
 import pytest
@@ -52,3 +54,75 @@ def test_scalar_rodrigues_coefficients_equal_the_array_ones():
     ref = np.stack(S._rodrigues_coefficients(t2), -1)
     one = np.array([S._rodrigues_coefficients_1(float(x)) for x in t2])
     assert np.allclose(one, ref, rtol=1e-15, atol=0)
+
+
+def _problems(arm, w_E, w_d, count, seed):
+    s = np.random.default_rng(seed).uniform(0.2, 1.0, count)
+    return s[:, None] * w_E, s[:, None] * w_d
+
+
+@pytest.mark.parametrize("n, secondary", [(3, "none"), (5, "none"), (3, "nearest"), (5, "nearest")])
+def test_single_solver_equals_the_batched_one_on_the_seed_arms(n, secondary):
+    cfg, arm = bicchi(n)
+    P = S.weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
+    kw = dict(tolerance=cfg.solver.tolerance, secondary=secondary,
+              max_iterations=cfg.solver.max_iterations if secondary == "none" else 200)
+    W_E, W_d = _problems(arm, np.array(cfg.load.wrench), np.array(cfg.task.wrench), 6, n)
+    # "nearest" from the encoder set-points 0, as in the examples (from arbitrary starts its
+    # undamped null-space moves can cycle with the restoration steps, in both paths alike)
+    Q0 = np.random.default_rng(n).uniform(-0.05, 0.05, (6, n)) if secondary == "none" else np.zeros((6, n))
+    Q, E, V, G, it, status = S.solve_default_batch(arm, Q0, W_E, W_d, P, **kw)
+    assert (status == S.OK).all()
+    for b in range(6):
+        q, e, v, g, k, st = S.solve_default_one(arm, Q0[b], W_E[b], W_d[b], P, **kw)
+        assert st == S.OK and k == it[b]
+        assert np.abs(q - Q[b]).max() <= 1e-12 * max(1.0, np.abs(Q[b]).max())
+        assert v < kw["tolerance"] and rel(g, G[b]) <= 1e-9
+
+
+def test_single_solver_equals_the_batched_one_on_the_spatial_arm():
+    arm = spatial_arm()
+    P = S.weighting_P(5.0, 2.0)
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        w_E = 20 * W_SPATIAL * rng.uniform(0.5, 1.5, 6)
+        q_goal = Q_SPATIAL + rng.uniform(-0.05, 0.05, 4)
+        w_d = S.base_wrench_eq13(arm, q_goal, w_E)
+        Q, E, V, G, it, status = S.solve_default_batch(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
+        q, e, v, g, k, st = S.solve_default_one(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
+        assert st == status[0] == S.OK and k == it[0]
+        assert np.abs(q - Q[0]).max() <= 1e-12
+        assert np.allclose(q, q_goal, atol=1e-7)
+
+
+def test_single_solver_reports_the_same_stuck_and_unconverged_cases():
+    cfg, arm = bicchi(3)
+    P = S.weighting_P(1.0, 1.0)
+    w_E = np.array(cfg.load.wrench)
+    q0 = np.zeros(3)
+    cases = [
+        (S.base_wrench_eq13(arm, q0, w_E) + [0.0, 0.0, 1.0, 0.0, 0.0, 0.0], {}),      # null
+        (np.array(cfg.task.wrench) + [0.0, 0.0, 1.0, 0.0, 0.0, 0.0], {}),             # descent
+        (np.array(cfg.task.wrench), dict(max_iterations=2)),                          # limit
+    ]
+    for w_d, kw in cases:
+        Q, E, V, G, it, status = S.solve_default_batch(arm, q0, w_E, w_d, P, **kw)
+        q, e, v, g, k, st = S.solve_default_one(arm, q0, w_E, w_d, P, **kw)
+        assert st == status[0] != S.OK and k == it[0]
+        assert v == pytest.approx(V[0], rel=1e-9) and np.abs(q - Q[0]).max() <= 1e-12
+    assert [S.solve_default_one(arm, q0, w_E, w_d, P, **kw)[-1] for w_d, kw in cases] == \
+        [S.STUCK_NULL, S.STUCK_DESCENT, S.NOT_CONVERGED]
+
+
+def test_correct_uses_the_single_path_and_reports_with_it():
+    """correct() (what `flexarm correct` runs) solves with solve_default_one: same set-points."""
+    cfg, arm = bicchi(5)
+    c = S.correct_config(cfg)
+    P = S.weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
+    _, kw = S.solver_options(cfg, "default")
+    q = S.solve_default_one(arm, np.zeros(5), np.array(cfg.load.wrench), np.array(cfg.task.wrench),
+                            P, **kw)[0]
+    assert np.array_equal(c.q_final, q)
+    ref = S.wrench_recursion_batch(arm, q[None], np.array(cfg.load.wrench), jacobian=True)[0]
+    assert rel(c.final.G, ref.G) <= 1e-12 and rel(c.final.pose, ref.pose) <= 1e-12
+    assert math.isfinite(c.V_final) and c.V_final < cfg.solver.tolerance
