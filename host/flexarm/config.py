@@ -155,7 +155,8 @@ RACK_ARM = Schema(
             F("contour", "str", "", "Bromwich contour: auto (chosen from the poles), hosono, or line (fixed abscissa)",
               one_of("auto", "hosono", "line")),
             F("hosono_a", "float", "-", "Hosono's parameter a (error ~ e^{-2a})", positive),
-            F("terms", "int", "-", "number of series terms (Hosono) or quadrature nodes per unit (line)", positive),
+            F("terms", "int", "-", "least Hosono series terms per time (lengthened with t to cover "
+              "the band; the line contour refines its own nodes)", positive),
             F("bandwidth", "float", "Hz", "band limit f_c of the inverse: the task transforms are multiplied by "
               "exp((s/2 pi f_c)^2), a Gaussian smoothing of std sqrt(2)/(2 pi f_c) in time (the damped beam's exact "
               "inverse of a move with jumps in acceleration does not exist without one)", positive, default=50.0),
