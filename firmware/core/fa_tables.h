@@ -44,8 +44,8 @@ typedef struct {
     uint16_t schema;         /* FA_TABLE_SCHEMA */
     uint16_t format;         /* fa_format_t */
     uint32_t id;             /* fa_table_id_t */
-    uint32_t rows;           /* samples in time (1 for the MODEL table) */
-    uint32_t cols;           /* values per sample, row-major */
+    uint32_t rows;           /* samples in time (FA_MODEL_FLOATS values for MODEL) */
+    uint32_t cols;           /* values per sample, row-major (1 for MODEL) */
     float period_s;          /* sample period (0 for MODEL) */
     float t0_s;              /* time of the first sample */
     float scale;             /* Q15 full scale; 1 for F32 */

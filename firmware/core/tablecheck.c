@@ -10,7 +10,7 @@ uint32_t fa_table_expected_cols(uint32_t id)
     case FA_TABLE_W_B_REF: return 1u;
     case FA_TABLE_Y_REF: return 3u;
     case FA_TABLE_CORRECTION: return 1u;
-    case FA_TABLE_MODEL: return (uint32_t)FA_MODEL_FLOATS;
+    case FA_TABLE_MODEL: return 1u;
     default: return 0u;
     }
 }
@@ -27,11 +27,8 @@ static int header_is_valid(const fa_table_t *t)
     if (t->magic != FA_TABLE_MAGIC || t->schema != FA_TABLE_SCHEMA || cols == 0u) return 0;
     if (t->format != FA_FORMAT_F32 && t->format != FA_FORMAT_Q15) return 0;
     if (t->data == NULL) return 0;
-    if (t->id == FA_TABLE_MODEL) {
-        /* fa_tables.h calls MODEL both "1 col" and "rows = 1": accept either layout of the
-         * FA_MODEL_FLOATS values. */
-        int shape = (t->rows == 1u && t->cols == cols) || (t->rows == cols && t->cols == 1u);
-        return shape && t->format == FA_FORMAT_F32;
+    if (t->id == FA_TABLE_MODEL) { /* one column of FA_MODEL_FLOATS values, float32 */
+        return t->rows == (uint32_t)FA_MODEL_FLOATS && t->cols == 1u && t->format == FA_FORMAT_F32;
     }
     if (t->cols != cols || t->rows < 1u || t->rows > FA_TABLE_MAX_ROWS) return 0;
     if (t->format == FA_FORMAT_Q15 && !positive(t->scale)) return 0;

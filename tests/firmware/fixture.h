@@ -403,7 +403,7 @@ static inline void fx_build(fx_set_t *s, const fx_params_t *p)
     fx_header(&s->t[1], FA_TABLE_W_B_REF, s->rows, 1, (float)p->T, s->wb, "m");
     fx_header(&s->t[2], FA_TABLE_Y_REF, s->rows, 3, (float)p->T, s->yref, "m,m/s,m/s^2");
     fx_header(&s->t[3], FA_TABLE_CORRECTION, s->rows, 1, (float)p->T, s->corr, "m");
-    fx_header(&s->t[4], FA_TABLE_MODEL, 1, (uint32_t)FA_MODEL_FLOATS, 0.0f, &s->model, "SI");
+    fx_header(&s->t[4], FA_TABLE_MODEL, (uint32_t)FA_MODEL_FLOATS, 1, 0.0f, &s->model, "SI");
     for (int i = 0; i < FA_TABLE_COUNT; ++i) {
         fx_recrc(s, i);
         s->list[i] = &s->t[i];

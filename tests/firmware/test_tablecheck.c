@@ -27,12 +27,14 @@ static void test_valid_set_passes_in_any_order(void)
     for (uint32_t id = 1; id <= FA_TABLE_COUNT; ++id) TEST_ASSERT_EQUAL_UINT32(id, out.by_id[id]->id);
 }
 
-static void test_model_as_a_column_is_accepted(void)
+static void test_model_is_one_column_only(void)
 {
-    set.t[4].rows = (uint32_t)FA_MODEL_FLOATS;
+    TEST_ASSERT_EQUAL(FA_FAULT_NONE, check());  /* FA_MODEL_FLOATS rows, 1 col */
+    set.t[4].rows = 1u;                          /* the same values as one row */
+    set.t[4].cols = (uint32_t)FA_MODEL_FLOATS;
+    TEST_ASSERT_EQUAL(FA_FAULT_TABLE_SCHEMA, check());
+    set.t[4].rows = 2u;
     set.t[4].cols = 1u;
-    TEST_ASSERT_EQUAL(FA_FAULT_NONE, check());
-    set.t[4].rows = 2u; /* neither layout */
     TEST_ASSERT_EQUAL(FA_FAULT_TABLE_SCHEMA, check());
 }
 
@@ -129,6 +131,7 @@ static void test_expected_columns(void)
 {
     TEST_ASSERT_EQUAL_UINT32(3u, fa_table_expected_cols(FA_TABLE_Y_REF));
     TEST_ASSERT_EQUAL_UINT32(1u, fa_table_expected_cols(FA_TABLE_CORRECTION));
+    TEST_ASSERT_EQUAL_UINT32(1u, fa_table_expected_cols(FA_TABLE_MODEL));
     TEST_ASSERT_EQUAL_UINT32(0u, fa_table_expected_cols(0u));
     TEST_ASSERT_EQUAL_UINT32(0u, fa_table_expected_cols(FA_TABLE_COUNT + 1u));
 }
@@ -141,7 +144,7 @@ int main(void)
     fx_build(&pristine, &p);
     UNITY_BEGIN();
     RUN_TEST(test_valid_set_passes_in_any_order);
-    RUN_TEST(test_model_as_a_column_is_accepted);
+    RUN_TEST(test_model_is_one_column_only);
     RUN_TEST(test_flipped_data_bit_is_a_crc_fault);
     RUN_TEST(test_wrong_stored_crc_is_a_crc_fault);
     RUN_TEST(test_header_damage_is_a_schema_fault);
