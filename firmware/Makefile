@@ -6,6 +6,7 @@
 #   make -C firmware sanitize                       only the ASan+UBSan run
 #   make -C firmware coverage                       line coverage of core/ (gcovr), >= 90 % or fail
 #   make -C firmware linux                          $(BUILD)/flexarm-linux (SocketCAN port)
+#   make -C firmware plant-node                     $(BUILD)/flexarm-plant-node (SIL plant node, C)
 #   make -C firmware callgrind                      instructions per control step (valgrind)
 #
 # The CAN codec is generated from protocol/flexarm.dbc by cantools into $(BUILD)/gen (never
@@ -102,6 +103,15 @@ $(LINUX_BIN): $(LINUX_SRC) $(LINUX_HDR) $(HOST_TABLES) $(call core_objs,host) $(
 	    -o $@ $(LINUX_SRC) $(HOST_TABLES) $(call core_objs,host) -lm
 
 $(LINUX_TEST_BIN): $(LINUX_BIN)
+
+# The SIL plant node's lockstep run in C (sil/plant_node.c): host tooling beside the Linux port,
+# same warning flags, frames packed by the generated codec. host/flexarm/sil/fast_node.py runs it.
+PLANT_NODE := $(BUILD)/flexarm-plant-node
+.PHONY: plant-node
+plant-node: $(PLANT_NODE)
+
+$(PLANT_NODE): sil/plant_node.c $(CODEC_C) $(CODEC_H)
+	$(CC) $(CSTD) $(CFLAGS) -I$(GEN_DIR) -o $@ sil/plant_node.c $(CODEC_C) -lm
 
 # Instructions per control step (fa_on_frame + fa_step, inclusive) on the fixture's N = 2 model.
 BENCH_STEP  := $(BUILD)/host/bench_step

@@ -1,0 +1,67 @@
+"""The C plant node (firmware/sil/plant_node.c) against the Python reference, without a bus:
+the same plan, the same volts, the same readings and outputs as SilArm step by step. (Its
+lockstep run on vcan is in test_sil_scenarios.py, one VM boot.)"""
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexarm import config
+from flexarm.sil import fast_node
+from flexarm.sil.arm import SilArm
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT = ROOT / "host" / "configs" / "default.toml"
+
+
+@pytest.fixture(scope="module")
+def exe():
+    subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "plant-node",
+                    f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
+    return fast_node.EXECUTABLE
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return config.load(DEFAULT)
+
+
+def test_noise_drawn_at_once_is_the_noise_drawn_reading_by_reading(cfg):
+    a, b = SilArm(cfg), SilArm(cfg)
+    at_once = b.sensor_model.rng.standard_normal((50, 3))
+    one_by_one = np.array([a.sensor_model.rng.standard_normal(3) for _ in range(50)])
+    assert np.array_equal(at_once, one_by_one)
+
+
+def python_run(plant, volts):
+    rows = []
+    for v in volts:
+        r = plant.sensors()
+        plant.step(v)
+        rows.append([r["encoder_counts"], r["root_strain"], r["tip_force"], r["tip_moment"], *plant.y])
+    return np.array(rows)
+
+
+def test_c_stepper_gives_silarm_readings_and_outputs(cfg, exe, tmp_path):
+    n = 3000
+    t = np.arange(n) * cfg.loop.sample_period
+    # a move and back, a stretch beyond the supply (the clip), and a few volts of noise
+    volts = 3.0 * np.sin(2 * np.pi * 1.3 * t) * (t < 2.0) + np.where((t > 2.2) & (t < 2.3), 40.0, 0.0)
+    volts += np.random.default_rng(5).normal(0, 0.5, n)
+    ref_plant = SilArm(cfg)
+    for _ in range(7):                          # a plant that has been read before (a hand-shake)
+        ref_plant.sensors()
+    c_plant = SilArm(cfg)
+    for _ in range(7):
+        c_plant.sensors()
+    c = fast_node.run_stepper(c_plant, volts, tmp_path, exe)
+    ref = python_run(ref_plant, volts)
+    scale = np.max(np.abs(ref), axis=0)
+    assert np.all(scale[4:] > 0)
+    rel = np.max(np.abs(c - ref), axis=0) / scale
+    assert np.all(rel[1:] <= 1e-12), rel
+    # encoder counts exactly (a rack within ~1e-14 of a half count would flip one: not here)
+    assert np.array_equal(c[:, 0], ref[:, 0])
+    assert np.max(np.abs(ref[:, 4])) > 0.01          # the tip really moved
