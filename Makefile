@@ -96,7 +96,7 @@ tables: $(STAMP)
 # and loop only, lockstep, one report (build/sil/report.json, summary.txt, one folder per run).
 .PHONY: sil
 sil: tables
-	$(MAKE) --no-print-directory -C firmware linux BUILD=$(BUILD)/firmware
+	$(MAKE) --no-print-directory -C firmware linux plant-node BUILD=$(BUILD)/firmware
 	$(FLEXARM) sil $(CONFIG) --scenarios main --out $(BUILD)/sil
 
 # Cortex-M4 (STM32F4) image with the tables in flash; prints flash/RAM, fails over budget.

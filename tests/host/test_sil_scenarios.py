@@ -40,7 +40,7 @@ def sil():
     The output goes to a folder of its own under build/ (the VM may write only below the
     output's parent), so that two test sessions on one machine do not share it."""
     global OUT
-    subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux",
+    subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux", "plant-node",
                     f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
     (ROOT / "build").mkdir(exist_ok=True)
     OUT = Path(tempfile.mkdtemp(prefix="sil-test-", dir=ROOT / "build"))

@@ -31,6 +31,10 @@ def add_parser(sub):
     p.add_argument("--scenarios", metavar="LIST",
                    help="comma-separated runs of the acceptance list, or main (both,ff,loop) or all")
     p.add_argument("--firmware", metavar="PATH", help="firmware binary (default: build/firmware/flexarm-linux)")
+    p.add_argument("--plant-node", choices=("auto", "c", "python"), default="auto",
+                   help="plant node of the lockstep runs: the C node (build/firmware/flexarm-plant-node, "
+                        "fast; garbage and real-time runs stay on Python) or the Python reference "
+                        "(default auto: C when built)")
     p.add_argument("--out", default="build/sil", help="output directory (default: build/sil)")
     p.set_defaults(run=run)
     return p
@@ -73,7 +77,7 @@ def run(args) -> int:
     try:
         return runner.run(Path(args.config), names, Path(args.out), bus=args.bus, custom=custom,
                           firmware=Path(args.firmware).resolve() if args.firmware else None,
-                          duration=args.duration)
+                          duration=args.duration, plant_node=args.plant_node)
     except config.ConfigError:
         raise
     except (ValueError, RuntimeError, FileNotFoundError) as exc:

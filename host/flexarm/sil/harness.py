@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import bus as sbus
+from . import fast_node
 from .codec import Codec
 from .plant_node import Faults, PlantNode, StepRecord, open_node
 
@@ -144,6 +145,7 @@ class Run:
     firmware_rc: int | None = None
     node: PlantNode | None = None
     heartbeat: dict | None = None
+    plant_node: str = "python"            # which node ran the task: "python" or "c" (fast_node)
 
 
 def _state(st) -> int | None:
@@ -194,9 +196,14 @@ def task_steps(cfg, duration: float | None = None) -> int:
 
 
 def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
-                 duration: float | None = None, progress=None) -> Run:
+                 duration: float | None = None, progress=None, plant_node: tuple | None = None,
+                 echo=None) -> Run:
     """Run one scenario on `iface` with `plant`; frames to out_dir/frames.log, firmware output
-    to out_dir/firmware.log. `fw.start(iface, timing, log_path)` starts the firmware."""
+    to out_dir/firmware.log. `fw.start(iface, timing, log_path)` starts the firmware.
+
+    `plant_node`: the C node's command (argv, `fast_node`); when given and the scenario is one it
+    runs, the Python node does the hand-shake and the C node the task. `echo(text)` is told
+    "loop-begin" and "loop-end" around the task's steps (the VM's host marks its wall time)."""
     s = sil_settings(cfg)
     period = cfg.loop.sample_period
     n_steps = task_steps(cfg, duration)
@@ -204,30 +211,44 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
     codec = Codec(strain_per_unit=plant.strain_per_unit)
     out_dir.mkdir(parents=True, exist_ok=True)
     run = Run(sc)
+    use_c = plant_node is not None and fast_node.eligible(sc)
     drop = np.random.default_rng(sc.faults.seed).random(n_steps) < sc.faults.drop_sensor_fraction
     logger = sbus.logger(iface, out_dir / "frames.log")
     node = open_node(iface, plant, codec, period, lam, sc.faults, s["command_timeout"])
     run.node = node
     firmware = fw.start(iface, sc.timing, out_dir / "firmware.log")
+    say = echo or (lambda text: None)
+    handed_over = False
     try:
         alive = getattr(firmware, "alive", lambda: True)
         if sc.timing == "lockstep":
             run.error = _handshake(node, sc.mode, lambda: node.lockstep(-1, advance=False), alive)
-            if run.error is None:
+            if run.error is None and use_c:
+                handed_over = True
+                run.plant_node = "c"
+                fast_node.run_lockstep(plant_node, iface, node, run, n_steps, drop, out_dir,
+                                       logger, say)
+            elif run.error is None:
+                say("loop-begin")
                 _run_lockstep(node, run, n_steps, drop, progress)
+                say("loop-end")
         else:
             run.error = _handshake(node, sc.mode, lambda: _rt_idle(node, period), alive)
             if run.error is None:
+                say("loop-begin")
                 _run_realtime(node, run, n_steps, drop, progress)
-        node.send_control("STOP")
-        if sc.timing == "lockstep":
-            node.lockstep(-1, advance=False)
-        else:
-            _rt_idle(node, period)
+                say("loop-end")
+        if not handed_over:              # the C node ends its run with the same two steps
+            node.send_control("STOP")
+            if sc.timing == "lockstep":
+                node.lockstep(-1, advance=False)
+            else:
+                _rt_idle(node, period)
     finally:
         run.firmware_rc = firmware.stop()
         node.close()
-        logger.stop()
+        if not handed_over:
+            logger.stop()
     run.heartbeat = node.heartbeat
     run.final_state = STATE_NAMES.get(_state(node.status.last))
     return run

@@ -136,7 +136,7 @@ def plot(path: Path, sig: Signals, title: str) -> None:
 
 
 TABLE_COLUMNS = (
-    ("scenario", "{}"), ("mode", "{}"), ("lambda", "{:.3f}"), ("steps", "{}"),
+    ("scenario", "{}"), ("plant_node", "{}"), ("mode", "{}"), ("lambda", "{:.3f}"), ("steps", "{}"),
     ("rms_tip_error_m", "{:.3e}"), ("max_tip_error_m", "{:.3e}"), ("peak_voltage_V", "{:.2f}"),
     ("deadline_misses", "{}"), ("frames_lost", "{}"), ("rejected_frames", "{}"),
     ("fault", "{}"), ("real_time_factor", "{:.2f}"), ("pass", "{}"),

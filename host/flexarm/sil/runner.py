@@ -26,6 +26,7 @@ import numpy as np
 
 from .. import config
 from . import bus as sbus
+from . import fast_node
 from . import checks
 from . import report as rep
 from . import tables as tbl
@@ -110,7 +111,7 @@ def build_firmware(tables_dir: Path, build_dir: Path) -> Path:
 
 
 def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = None,
-            firmware: Path | None = None, duration: float | None = None) -> Path:
+            firmware: Path | None = None, duration: float | None = None, plant_node: str = "auto") -> Path:
     """Configs, tables and firmware builds for the scenarios; returns the plan's path.
 
     The config is copied into the plan's folder first: the runs use that copy, whatever
@@ -122,7 +123,9 @@ def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = N
     cfg_path = snapshot
     cfg = config.load(cfg_path)
     all_sc = scenarios(cfg)
-    chosen = [all_sc[n] for n in names]
+    if plant_node not in PLANT_NODES:
+        raise ValueError(f"plant node: one of {', '.join(PLANT_NODES)}, not {plant_node!r}")
+    chosen = [all_sc[split_name(n)[0]] for n in names]
     if custom is not None:
         chosen = [Scenario("run", custom["mode"], custom["timing"], custom.get("lam"),
                            doc="one run as asked on the command line")]
@@ -148,8 +151,8 @@ def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = N
              f"tables for lambda = {lam}")
         exe = build_firmware(d / "tables", d / "firmware")
         builds[tag] = {"lambda": lam, "config": str(cfile), "tables": str(d / "tables"), "firmware": [str(exe)]}
-    plan = {"config": str(Path(cfg_path).resolve()), "scenarios": [sc.name for sc in chosen],
-            "custom": custom, "duration": duration, "builds": builds}
+    plan = {"config": str(Path(cfg_path).resolve()), "scenarios": list(names) if custom is None else ["run"],
+            "custom": custom, "duration": duration, "builds": builds, "plant_node": plant_node}
     path = prep / "plan.json"
     path.write_text(json.dumps(plan, indent=2) + "\n")
     return path
@@ -177,12 +180,45 @@ def _consistency(cfg, build: dict, plant: SilArm, model: dict, heartbeat: dict |
     }
 
 
-def _scenario_list(plan: dict, cfg) -> list[Scenario]:
+PLANT_NODES = ("auto", "c", "python")
+
+
+def split_name(name: str) -> tuple[str, str | None]:
+    """"ff@python" -> ("ff", "python"): a scenario run on a given plant node (side by side)."""
+    base, _, node = name.partition("@")
+    if node and node not in PLANT_NODES:
+        raise ValueError(f"{name}: plant node is one of {', '.join(PLANT_NODES)}")
+    return base, node or None
+
+
+def _scenario_list(plan: dict, cfg) -> list[tuple[Scenario, str]]:
+    """(scenario, plant node) per run of the plan."""
+    default = plan.get("plant_node") or "auto"
     if plan.get("custom"):
         c = plan["custom"]
-        return [Scenario("run", c["mode"], c["timing"], c.get("lam"), doc="one run as asked on the command line")]
+        return [(Scenario("run", c["mode"], c["timing"], c.get("lam"), doc="one run as asked on the command line"),
+                 default)]
     all_sc = scenarios(cfg)
-    return [all_sc[n] for n in plan["scenarios"]]
+    out = []
+    for name in plan["scenarios"]:
+        base, node = split_name(name)
+        out.append((replace(all_sc[base], name=name), node or default))
+    return out
+
+
+def plant_node_command(choice: str, sc: Scenario, in_vm: bool) -> tuple | None:
+    """The C node's command for this run, or None for the Python node. auto: C where it runs
+    the scenario and is built; c: C where it runs the scenario (else Python), built or fail."""
+    if choice == "python" or not fast_node.eligible(sc):
+        return None
+    if not fast_node.available():
+        if choice == "c":
+            raise FileNotFoundError(f"{fast_node.EXECUTABLE} not built (make -C firmware plant-node)")
+        return None
+    # In the VM the node shares the one virtual CPU with the firmware: at the firmware's
+    # real-time priority each of them runs until it waits for the other (one switch per side
+    # per step instead of one per frame).
+    return (*(("chrt", "-f", "50") if in_vm else ()), str(fast_node.EXECUTABLE))
 
 
 def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> int:
@@ -200,7 +236,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
     probe = sbus.roundtrip(iface, 100)          # the bus works end to end before any run
     echo(f"sil: bus {iface}: python-can round trip median {1e3 * probe['median_s']:.3f} ms, "
          f"max {1e3 * probe['max_s']:.3f} ms over {probe['frames']} frames")
-    for sc in _scenario_list(plan, cfg):
+    for sc, node_choice in _scenario_list(plan, cfg):
         lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
         build = plan["builds"][lam_tag(lam)]
         cfg_s = config.load(build["config"])
@@ -220,7 +256,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         # do not fault on them (the firmware's option for real-time runs on a loaded host).
         rt_args = ("--deadline-misses", "0") if in_vm and clock == "host" else ()
         run = run_scenario(sc, cfg_s, Firmware(prefix + tuple(build["firmware"]), rt_args), iface, plant, d,
-                           duration=plan.get("duration"))
+                           duration=plan.get("duration"), plant_node=plant_node_command(node_choice, sc, in_vm),
+                           echo=lambda text, name=sc.name: echo(f"sil: {text} {name}"))
         sig = checks.signals(run, cfg_s, y_ref, correction)
         ctx = {"bus": bus, "vm": in_vm, "lambda": lam, "lambda0": float(model["lambda0"]),
                "plant_modes_hz": plant.modes_hz(4),
@@ -230,6 +267,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log",
                       "plot": "plot.png"}
         r["sample_period_s"] = cfg_s.loop.sample_period
+        r["plant_node"] = run.plant_node
         (d / "signals.csv").write_text(sig.to_csv())
         rep.write_json(d / "report.json", r)
         if sc.expect == "nominal" and sc.timing == "lockstep" and sc.mode not in nominal:
@@ -256,7 +294,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
 # Where the bus comes from.
 
 def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, custom: dict | None = None,
-        firmware: Path | None = None, duration: float | None = None, echo=print) -> int:
+        firmware: Path | None = None, duration: float | None = None, echo=print,
+        plant_node: str = "auto") -> int:
     """Prepare on the host, then execute natively or in a throwaway VM. Exit status."""
     cfg = config.load(cfg_path)
     s = sil_settings(cfg)
@@ -267,7 +306,7 @@ def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, cus
     iface = bus or vm.native_interface()
     for stale in (out / "report.json", out / "summary.txt"):
         stale.unlink(missing_ok=True)
-    plan = prepare(Path(cfg_path), names, out, custom, firmware, duration)
+    plan = prepare(Path(cfg_path), names, out, custom, firmware, duration, plant_node)
     if iface is not None:
         rc = execute(plan, iface, out, in_vm=False, echo=echo)
         finish(out)
@@ -280,10 +319,11 @@ def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, cus
     def on_line(line: str) -> None:
         words = line.split()
         if len(words) >= 3 and words[0] == "sil:":
-            key = f"start:{words[2]}" if words[1] == "start" else f"end:{words[1].rstrip(':')}"
-            marks[key] = time.monotonic()
-            if words[1] != "start":
-                echo(line)
+            if words[1] in ("start", "loop-begin", "loop-end"):
+                marks[f"{words[1]}:{words[2]}"] = time.monotonic()
+                return
+            marks[f"end:{words[1].rstrip(':')}"] = time.monotonic()
+            echo(line)
 
     res = vm.run_in_vm(cmd, rwdir=out.parent, cwd=ROOT, cpus=s["vm_cpus"], memory=f"{s['vm_memory']}M",
                        echo=on_line, qemu_opts=vm.ICOUNT if s["vm_clock"] == "icount" else None)
@@ -307,6 +347,11 @@ def finish(out: Path, marks: dict | None = None) -> None:
             wall = marks[f"end:{name}"] - marks[f"start:{name}"]
             r["host_wall_s"] = wall              # the whole scenario: start-up, hand-shake, run
             r["host_real_time_factor"] = r["steps"] * r["sample_period_s"] / wall if wall > 0 else None
+            if f"loop-begin:{name}" in marks and f"loop-end:{name}" in marks:
+                # the task's steps alone (START to the end of the task), the lockstep RTF
+                loop = marks[f"loop-end:{name}"] - marks[f"loop-begin:{name}"]
+                r["host_loop_wall_s"] = loop
+                r["host_loop_real_time_factor"] = r["steps"] * r["sample_period_s"] / loop if loop > 0 else None
             rep.write_json(path, r)
         csv_path = path.parent / "signals.csv"
         sig = rep.Signals.from_csv(csv_path.read_text())
@@ -316,4 +361,5 @@ def finish(out: Path, marks: dict | None = None) -> None:
         for row in top["runs"]:
             if row["scenario"] == name and "host_wall_s" in r:
                 row["host_wall_s"] = r["host_wall_s"]
+                row["host_loop_real_time_factor"] = r.get("host_loop_real_time_factor")
     rep.write_json(out / "report.json", top)
