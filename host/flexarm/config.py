@@ -299,8 +299,8 @@ DH_ARM = Schema(
             F("tolerance", "float", "-", "default method: stop when V < this", positive, default=1e-12),
             F("max_iterations", "int", "-", "default method: iteration limit", positive, default=20),
             F("secondary", "str", "", "default method: which solution of a redundant task: none (end of "
-              "minimum-norm steps) or nearest (nearest to the encoder set-points; converges linearly, "
-              "give it max_iterations of about 100)",
+              "minimum-norm steps) or nearest (nearest to the encoder set-points; SQP after the "
+              "minimum-norm steps, 10-20 iterations in all on the seed examples)",
               one_of("none", "nearest"), default="none"),
             F("seed_tolerance", "float", "-", "seed method: stop when V < this (the seed's 1e-6)", positive, default=1e-6),
             F("seed_max_iterations", "int", "-", "seed method: iteration limit", positive, default=100000),

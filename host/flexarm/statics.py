@@ -575,19 +575,24 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
     are handled; a step is shortened to at most `max_step` (rad, or length_scale units) per joint,
     and steps that do not lower V are halved. With secondary = "none" the answer is where these
     steps from Q0 end (quadratic convergence where G keeps its rank, linear near a workspace
-    boundary such as the seed's stretched arms). With secondary = "nearest", once
-    V < tolerance the iteration moves along the null space of G toward Q_ref (default Q0) and
-    restores V < tolerance with Gauss-Newton again, until the null-space part of (q_ref - q) is
-    below `q_tolerance`: the result is the solution nearest to Q_ref (first-order optimality of
-    |q - q_ref| on ^B w(q) = ^B w_d; linear convergence, so it needs more iterations).
+    boundary such as the seed's stretched arms). With secondary = "nearest" the answer is the
+    solution nearest to Q_ref (default Q0), found per problem by `solve_default_one` (its second
+    phase, `_nearest_one`, is not batched). Iterations count both phases.
     Returns (Q, E, V, G, iterations, status); status OK, STUCK_NULL, STUCK_DESCENT or
     NOT_CONVERGED per problem.
     """
     Q = np.array(np.atleast_2d(Q0), dtype=float)
     B = Q.shape[0]
-    Q_ref = Q.copy() if Q_ref is None else np.broadcast_to(np.asarray(Q_ref, dtype=float), Q.shape)
     W_E = np.broadcast_to(np.asarray(W_E, dtype=float), (B, 6))
     W_d = np.broadcast_to(np.asarray(W_d, dtype=float), (B, 6))
+    if secondary == "nearest":
+        Q_ref = Q if Q_ref is None else np.broadcast_to(np.asarray(Q_ref, dtype=float), Q.shape)
+        runs = [solve_default_one(arm, Q[b], W_E[b], W_d[b], P, tolerance=tolerance,
+                                  max_iterations=max_iterations, length_scale=length_scale,
+                                  secondary=secondary, q_ref=Q_ref[b], q_tolerance=q_tolerance,
+                                  max_step=max_step) for b in range(B)]
+        Q, E, V, G, iterations, status = (np.array(x) for x in zip(*runs))
+        return Q, E, V, G, iterations, status
     scale = _joint_scale(arm, length_scale)
     sp = np.sqrt(np.diag(P))
     st = wrench_recursion_batch(arm, Q, W_E, jacobian=True)
@@ -599,38 +604,23 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
     done = np.zeros(B, dtype=bool)
     for k in range(max_iterations + 1):
         act = np.nonzero(~done & (status == OK))[0]
-        if act.size == 0:
-            break
-        A = sp[:, None] * G[act] * scale
-        Uu, s, Vt = np.linalg.svd(A, full_matrices=False)
-        keep = s > s[:, :1] * 1e-9
-        feasible = V[act] < tolerance
-        if secondary == "nearest":
-            r = (Q_ref[act] - Q[act]) / scale
-            Nr = r - np.einsum("bkj,bk->bj", Vt, keep * np.einsum("bkj,bj->bk", Vt, r))
-            fin = feasible & (np.linalg.norm(Nr, axis=-1) <= q_tolerance)
-        else:
-            fin = feasible
+        fin = V[act] < tolerance
         done[act[fin]] = True
-        feasible = feasible[~fin]
-        if secondary == "nearest":
-            Nr = Nr[~fin]
-        act, Uu, s, Vt, keep = act[~fin], Uu[~fin], s[~fin], Vt[~fin], keep[~fin]
+        act = act[~fin]
         if act.size == 0:
             break
         if k == max_iterations:
             status[act] = NOT_CONVERGED
             break
-        # restoration (Gauss-Newton) where V >= tolerance, null-space moves elsewhere
-        rest = ~feasible
-        null = rest & _null_gradient(G[act], P, E[act])
+        null = _null_gradient(G[act], P, E[act])
         status[act[null]] = STUCK_NULL
+        act = act[~null]
+        if act.size == 0:
+            break
+        Uu, s, Vt = np.linalg.svd(sp[:, None] * G[act] * scale, full_matrices=False)
+        keep = s > s[:, :1] * 1e-9
         coef = np.where(keep, np.einsum("bik,bi->bk", Uu, sp * E[act]) / np.where(keep, s, 1.0), 0.0)
         dx = np.einsum("bkj,bk->bj", Vt, coef)
-        if secondary == "nearest":
-            dx[feasible] = Nr[feasible]
-        sel = ~null
-        act, dx, rest = act[sel], dx[sel], rest[sel]
         big = np.abs(dx).max(axis=-1, initial=0.0)
         dx *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))[:, None]
         step = np.ones(act.size)
@@ -641,7 +631,7 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
             stn = wrench_recursion_batch(arm, Qn, W_E[idx], jacobian=True)
             En = W_d[idx] - stn.wrench[:, 0]
             Vn = lyapunov_V_eq14(En, P)
-            ok = (Vn < V[idx]) | (Vn < tolerance) | ~rest[todo]
+            ok = (Vn < V[idx]) | (Vn < tolerance)
             good = idx[ok]
             Q[good], E[good], V[good], G[good] = Qn[ok], En[ok], Vn[ok], stn.G[ok]
             iterations[good] += 1
@@ -657,10 +647,10 @@ def solve_default_one(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterati
                       length_scale=1.0, secondary="none", q_ref=None, q_tolerance=1e-10,
                       max_step=0.5):
     """solve_default_batch for one problem (same steps, stopping rule and stuck detection), on the
-    scalar recursion _recursion_one. Returns (q, e, V, G, iterations, status) without the batch axis.
+    scalar recursion _recursion_one; with secondary = "nearest", `_nearest_one` follows from the
+    solution found. Returns (q, e, V, G, iterations, status) without the batch axis.
     """
     q = np.array(q0, dtype=float)
-    q_ref = q.copy() if q_ref is None else np.asarray(q_ref, dtype=float)
     w_d = np.asarray(w_d, dtype=float)
     scale = _joint_scale(arm, length_scale)
     sp = np.sqrt(np.diag(P))
@@ -668,28 +658,14 @@ def solve_default_one(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterati
     e = w_d - wB
     V = float(lyapunov_V_eq14(e, P))
     iterations, status = 0, OK
-    for k in range(max_iterations + 1):
-        feasible = V < tolerance
-        if feasible and secondary != "nearest":
-            break
+    while V >= tolerance:
+        if iterations == max_iterations:
+            return q, e, V, G, iterations, NOT_CONVERGED
+        if _null_gradient(G, P, e):
+            return q, e, V, G, iterations, STUCK_NULL
         Uu, s, Vt = np.linalg.svd(sp[:, None] * G * scale, full_matrices=False)
         keep = s > s[0] * 1e-9
-        if secondary == "nearest":
-            r = (q_ref - q) / scale
-            Nr = r - Vt.T @ (keep * (Vt @ r))
-            if feasible and np.linalg.norm(Nr) <= q_tolerance:
-                break
-        if k == max_iterations:
-            status = NOT_CONVERGED
-            break
-        # restoration (Gauss-Newton) while V >= tolerance, null-space moves after
-        if not feasible and _null_gradient(G, P, e):
-            status = STUCK_NULL
-            break
-        if feasible:
-            dx = Nr
-        else:
-            dx = Vt.T @ np.where(keep, (Uu.T @ (sp * e)) / np.where(keep, s, 1.0), 0.0)
+        dx = Vt.T @ np.where(keep, (Uu.T @ (sp * e)) / np.where(keep, s, 1.0), 0.0)
         big = float(np.abs(dx).max(initial=0.0))
         dx = dx * min(1.0, max_step / max(big, 1e-300))
         step = 1.0
@@ -698,17 +674,70 @@ def solve_default_one(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterati
             wB, Gn = _recursion_one(arm, qn, w_E)
             en = w_d - wB
             Vn = float(lyapunov_V_eq14(en, P))
-            if Vn < V or Vn < tolerance or feasible:
+            if Vn < V or Vn < tolerance:
                 q, e, V, G = qn, en, Vn, Gn
                 iterations += 1
                 break
             step *= 0.5
             if step < 1e-8:
-                status = STUCK_DESCENT
-                break
-        if status != OK:
-            break
-    return q, e, V, G, iterations, status
+                return q, e, V, G, iterations, STUCK_DESCENT
+    if secondary != "nearest":
+        return q, e, V, G, iterations, status
+    q_ref = np.array(q0, dtype=float) if q_ref is None else np.asarray(q_ref, dtype=float)
+    return _nearest_one(arm, q, e, V, G, w_E, w_d, P, q_ref, scale, tolerance=tolerance,
+                        q_tolerance=q_tolerance, max_step=max_step, iterations=iterations,
+                        max_iterations=max_iterations)
+
+
+def _nearest_one(arm: Arm, q, e, V, G, w_E, w_d, P, q_ref, scale, *, tolerance, q_tolerance,
+                 max_step, iterations, max_iterations, h=1e-7):
+    """Second phase of secondary = "nearest": from a solution, SQP steps to the solution nearest
+    q_ref, min |x - x_ref|^2 / 2 subject to c(x) = P^(1/2) e = 0 (x = q / scale).
+
+    Each step is Newton's step on the KKT conditions in the rank-k range of A = dc/dx = U S V^T:
+    a Gauss-Newton restoration p_y = -S^-1 U^T c along the range basis Y, and in the null-space
+    basis Z the minimiser of the quadratic model with the Lagrangian's Hessian
+    H = I + d(A^T mu)/dx (multipliers from x - x_ref + A^T mu = 0; the derivative by forward
+    differences of G, n more recursions per step). Z^T H Z is used with its eigenvalues replaced
+    by their absolute values (at least 1e-3), so that near a maximum of the distance along the
+    solution set the step still goes downhill, at Newton's pace. Stops at V < tolerance with |Z^T (x - x_ref)| <= q_tolerance (first-order
+    optimality), NOT_CONVERGED after max_iterations steps of both phases. Quadratic convergence
+    near a regular minimum. The earlier first-order version (null-space moves, then Gauss-Newton
+    restoration) converged linearly and from set-points away from 0 mostly not at all on the
+    seed's stretched-arm examples (README, solvers).
+    """
+    sp = np.sqrt(np.diag(P))
+    n = arm.n
+    while True:
+        A = -(sp[:, None] * G * scale)
+        U, s, Vt = np.linalg.svd(A)
+        k = int(np.sum(s > s[0] * 1e-9))
+        Y, Z, Uk, Sk = Vt[:k].T, Vt[k:].T, U[:, :k], s[:k]
+        d = (q - q_ref) / scale
+        if V < tolerance and np.linalg.norm(Z.T @ d) <= q_tolerance:
+            return q, e, V, G, iterations, OK
+        if iterations == max_iterations:
+            return q, e, V, G, iterations, NOT_CONVERGED
+        mu = -Uk @ ((Y.T @ d) / Sk)
+        base = A.T @ mu
+        D = np.empty((n, n))
+        for j in range(n):
+            qj = q.copy()
+            qj[j] += h * scale[j]
+            Gj = _recursion_one(arm, qj, w_E)[1]
+            D[:, j] = (-(sp[:, None] * Gj * scale).T @ mu - base) / h
+        H = np.eye(n) + 0.5 * (D + D.T)
+        py = -(Uk.T @ (sp * e)) / Sk
+        lam, Q = np.linalg.eigh(Z.T @ H @ Z)
+        lam = np.maximum(np.abs(lam), 1e-3)
+        pz = -Q @ ((Q.T @ (Z.T @ (d + H @ (Y @ py)))) / lam)
+        dx = Y @ py + Z @ pz
+        dx = dx * min(1.0, max_step / max(float(np.abs(dx).max(initial=0.0)), 1e-300))
+        q = q + dx * scale
+        wB, G = _recursion_one(arm, q, w_E)
+        e = w_d - wB
+        V = float(lyapunov_V_eq14(e, P))
+        iterations += 1
 
 
 def solve_default(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=20,

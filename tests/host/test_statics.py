@@ -296,6 +296,35 @@ def test_nearest_secondary_gives_the_nearest_solution():
     assert np.linalg.norm(near.q_final) < np.linalg.norm(paper)
 
 
+@pytest.mark.parametrize("n", [3, 5])
+def test_nearest_converges_from_set_points_away_from_zero(n):
+    # the seed's tasks put the arm on its stretched workspace boundary, where the solution set
+    # bends strongly: a first-order null-space iteration mostly failed from +-0.1 rad
+    cfg, arm = bicchi(n)
+    P = S.weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
+    w_E, w_d = np.array(cfg.load.wrench), np.array(cfg.task.wrench)
+    rng = np.random.default_rng(n)
+    for _ in range(8):
+        q0 = rng.uniform(-0.3, 0.3, n)
+        q, e, V, G, it, status = S.solve_default_one(arm, q0, w_E, w_d, P, secondary="nearest",
+                                                     max_iterations=40)
+        assert status == S.OK and V < 1e-12
+        # first-order optimality: q - q0 lies in the row space of P^(1/2) G (normal to the set)
+        A = np.sqrt(np.diag(P))[:, None] * G
+        _, s, Vt = np.linalg.svd(A)
+        row = Vt[: int(np.sum(s > s[0] * 1e-9))]
+        d = q - q0
+        assert np.linalg.norm(d - row.T @ (row @ d)) <= 1e-10
+        # a minimum, not a saddle: the plain method's solution and feasible neighbours (a step
+        # along the null space, restored by the plain method) are farther from q0
+        plain = S.solve_default_one(arm, q0, w_E, w_d, P)[0]
+        assert np.linalg.norm(d) <= np.linalg.norm(plain - q0) + 1e-9
+        for z in Vt[row.shape[0]:]:
+            for step in (-1e-2, 1e-2):
+                nb, _, Vn, _, _, st = S.solve_default_one(arm, q + step * z, w_E, w_d, P)
+                assert st == S.OK and np.linalg.norm(nb - q0) >= np.linalg.norm(d) - 1e-9
+
+
 def test_stuck_case_is_detected_not_returned():
     cfg, arm = bicchi(3)
     P = S.weighting_P(1.0, 1.0)

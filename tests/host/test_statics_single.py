@@ -68,9 +68,7 @@ def test_single_solver_equals_the_batched_one_on_the_seed_arms(n, secondary):
     kw = dict(tolerance=cfg.solver.tolerance, secondary=secondary,
               max_iterations=cfg.solver.max_iterations if secondary == "none" else 200)
     W_E, W_d = _problems(arm, np.array(cfg.load.wrench), np.array(cfg.task.wrench), 6, n)
-    # "nearest" from the encoder set-points 0, as in the examples (from arbitrary starts its
-    # undamped null-space moves can cycle with the restoration steps, in both paths alike)
-    Q0 = np.random.default_rng(n).uniform(-0.05, 0.05, (6, n)) if secondary == "none" else np.zeros((6, n))
+    Q0 = np.random.default_rng(n).uniform(-0.05, 0.05, (6, n))
     Q, E, V, G, it, status = S.solve_default_batch(arm, Q0, W_E, W_d, P, **kw)
     assert (status == S.OK).all()
     for b in range(6):
