@@ -64,7 +64,7 @@ def signals(name):
 
 def test_every_run_reports_the_required_fields_and_files(sil):
     _, top, runs = sil
-    assert set(runs) == {"both", "ff", "loop", "unstable", "drop", "stop", "garbage", "realtime"}
+    assert set(runs) == {"both", "ff", "loop", "unstable", "drop", "stop", "garbage", "realtime", "late"}
     for name, r in runs.items():
         assert all(k in r for k in REQUIRED), name
         assert "vcan0" in r["bus"] or "can0" in r["bus"]
@@ -158,3 +158,23 @@ def test_realtime_run_reports_its_deadline_misses(sil):
     assert r["timing"] == "realtime"
     assert isinstance(r["deadline_misses"], int) and r["real_time_factor"] is not None
     assert not failed(r), failed(r)
+
+
+def test_lockstep_runs_on_the_c_node_garbage_and_realtime_on_python(sil):
+    _, _, runs = sil
+    for name, r in runs.items():
+        want = "python" if name in ("garbage", "realtime") else "c"
+        assert r["plant_node"] == want, (name, r["plant_node"])
+    # garbage (Python node) and both (C node) drive the same firmware with the same plant: the
+    # volts are bit-identical (test_garbage_frames_are_counted_and_change_nothing), so the two
+    # nodes sent the same SENSORS frames all along
+
+
+def test_lockstep_run_does_not_depend_on_when_the_firmware_starts(sil):
+    _, _, runs = sil
+    r = runs["late"]
+    assert not failed(r), failed(r)
+    assert r["sync_frames"] > runs["both"]["sync_frames"]          # it did start later
+    clean, late = signals("both"), signals("late")
+    for col in ("volts", "tip", "y", "encoder", "strain", "force", "moment"):
+        assert np.array_equal(clean[col], late[col], equal_nan=True), col

@@ -62,9 +62,9 @@ def run(args) -> int:
             else:
                 raise UserError(f"--scenarios: unknown run {item!r} (have: main, all, {', '.join(known)})")
         names = list(dict.fromkeys(names))
-        # drop and garbage are judged against the clean run of the same law: run it first
+        # drop, garbage and late are judged against the clean run of the same law: run it first
         clean = s["mode"]
-        if any(n in ("drop", "garbage") for n in names) and clean not in names:
+        if any(n in ("drop", "garbage", "late") for n in names) and clean not in names:
             names.insert(0, clean)
     else:
         if args.lam is not None and not 0.0 <= args.lam <= 1.0:

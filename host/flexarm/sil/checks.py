@@ -101,6 +101,7 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
         "fault_step": run.fault_step, "final_state": run.final_state,
         "real_time_factor": (steps * T / run.wall_s) if run.wall_s > 0 else None,
         "wall_s": run.wall_s, "counters": cnt, "firmware_exit_status": run.firmware_rc,
+        "sync_frames": run.node.sync_step if run.node is not None else None,
         "error": run.error, "tables": ctx.get("tables"), "checks": [],
     }
     report["diagnosis"] = diagnosis(run, sig, T, ctx.get("plant_modes_hz"))
@@ -175,6 +176,19 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
             diff = float(np.max(np.abs(ref[:n] - mine[:n]))) if n else float("nan")
             checks.append(_check("output unchanged vs the clean run (max |dV|)", diff, 0.0,
                                  n == len(ref) == len(mine) and diff == 0.0))
+        else:
+            checks.append(_check("clean run for comparison", None, "present", False))
+    elif sc.expect == "late":
+        # Lockstep: the firmware's boot time must not show in the run (plant reset and noise
+        # re-seeded at ARM, observer seeded from the reading sent after the reset).
+        checks += clean
+        if nominal is not None and nominal.get("_volts") is not None:
+            same = all(len(nominal[k]) == len(sig[c]) and np.array_equal(nominal[k], sig[c])
+                       for k, c in (("_volts", "volts"), ("_tip", "tip")))
+            checks.append(_check("volts and tip bit-identical to the clean run", same, True, same))
+            late = report["sync_frames"] - (nominal.get("sync_frames") or 0)
+            checks.append(_check("firmware really started later (extra hand-shake SYNC frames)", late, "> 0",
+                                 late > 0))
         else:
             checks.append(_check("clean run for comparison", None, "present", False))
     elif sc.expect == "realtime":

@@ -37,6 +37,7 @@ REPEAT_EVERY = 25             # a request the firmware has not acted on is sent 
 AFTER_FAULT_STEPS = 20        # steps still run after a fault, to see that 0 V holds
 HANDSHAKE_WALL_S = 60.0       # wall time allowed for the whole hand-shake
 SILENT_STEPS_MAX = 20         # lockstep: consecutive steps without a COMMAND end the run
+LATE_START_S = 0.7            # "late": firmware started after the node (lockstep must not care)
 
 
 @dataclass(frozen=True)
@@ -47,8 +48,9 @@ class Scenario:
     timing: str = "lockstep"           # lockstep | realtime
     lam: float | None = None           # None: the config's loop.lambda
     faults: Faults = Faults()
-    expect: str = "nominal"            # nominal | divergence | drop | stop | garbage | realtime
+    expect: str = "nominal"            # nominal | divergence | drop | stop | garbage | realtime | late
     doc: str = ""
+    firmware_delay_s: float = 0.0      # the firmware process starts this long after the plant node
 
 
 MAIN_SCENARIOS = ("both", "ff", "loop")
@@ -82,6 +84,8 @@ def scenarios(cfg) -> dict[str, Scenario]:
                  expect="garbage", doc="invalid frames on the bus: rejected and counted, output unchanged"),
         Scenario("realtime", main, timing="realtime", expect="realtime",
                  doc="the default task on the wall clock at the loop rate"),
+        Scenario("late", main, expect="late", firmware_delay_s=LATE_START_S,
+                 doc=f"firmware started {LATE_START_S} s after the plant node: the same signals as the clean run"),
     ]
     return {sc.name: sc for sc in out}
 
@@ -104,8 +108,12 @@ class Firmware:
         return [*self.argv, "--iface", iface] + (["--lockstep"] if timing == "lockstep" else
                                                   list(self.realtime_args))
 
-    def start(self, iface: str, timing: str, log_path: Path) -> "FirmwareProcess":
-        return FirmwareProcess(self.command(iface, timing), log_path)
+    def start(self, iface: str, timing: str, log_path: Path, delay_s: float = 0.0) -> "FirmwareProcess":
+        """The process; with `delay_s` it sleeps that long first (the node is already stepping)."""
+        cmd = self.command(iface, timing)
+        if delay_s > 0:
+            cmd = ["sh", "-c", f'sleep {delay_s:g} && exec "$0" "$@"', *cmd]
+        return FirmwareProcess(cmd, log_path)
 
 
 class FirmwareProcess:
@@ -216,7 +224,8 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
     logger = sbus.logger(iface, out_dir / "frames.log")
     node = open_node(iface, plant, codec, period, lam, sc.faults, s["command_timeout"])
     run.node = node
-    firmware = fw.start(iface, sc.timing, out_dir / "firmware.log")
+    firmware = (fw.start(iface, sc.timing, out_dir / "firmware.log", sc.firmware_delay_s) if sc.firmware_delay_s
+                else fw.start(iface, sc.timing, out_dir / "firmware.log"))
     say = echo or (lambda text: None)
     handed_over = False
     try:

@@ -262,7 +262,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         ctx = {"bus": bus, "vm": in_vm, "lambda": lam, "lambda0": float(model["lambda0"]),
                "plant_modes_hz": plant.modes_hz(4),
                "consistency": _consistency(cfg_s, build, plant, model, run.heartbeat)}
-        nom = nominal.get(sc.mode) if sc.expect in ("drop", "garbage") else None
+        nom = nominal.get(sc.mode) if sc.expect in ("drop", "garbage", "late") else None
         r = checks.evaluate(run, cfg_s, sig, ctx, nom, task_steps(cfg_s, plan.get("duration")))
         r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log",
                       "plot": "plot.png"}
@@ -271,7 +271,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         (d / "signals.csv").write_text(sig.to_csv())
         rep.write_json(d / "report.json", r)
         if sc.expect == "nominal" and sc.timing == "lockstep" and sc.mode not in nominal:
-            nominal[sc.mode] = {**r, "_volts": sig["volts"].copy() if len(sig) else None}
+            nominal[sc.mode] = {**r, "_volts": sig["volts"].copy() if len(sig) else None,
+                                "_tip": sig["tip"].copy() if len(sig) else None}
         reports.append(r)
         ok = checks.passed(r)
         echo(f"sil: {sc.name}: {'pass' if ok else 'FAIL'} ({len(run.records)} steps, "
