@@ -355,6 +355,17 @@ def _rodrigues_coefficients_1(t2: float):
     return st / t, (1 - math.cos(t)) / t2, (t - st) / (t2 * t)
 
 
+def _rx_series(ca: float, sa: float, x: float, y: float, t0: float, t1: float, t2: float, tt: float):
+    """Rx(alpha) (I + x K + y (t t^T - tt I)), K = skew(t), as 9 floats row by row: R_flex
+    (x, y = ka, kb) and its tangent map J_flex (x, y = kb, kc) share this form."""
+    b01, b02, b12 = y * t0 * t1, y * t0 * t2, y * t1 * t2
+    r00, r01, r02 = 1 + y * (t0 * t0 - tt), b01 - x * t2, b02 + x * t1
+    r10, r11, r12 = b01 + x * t2, 1 + y * (t1 * t1 - tt), b12 - x * t0
+    r20, r21, r22 = b02 - x * t1, b12 + x * t0, 1 + y * (t2 * t2 - tt)
+    return (r00, r01, r02, ca * r10 - sa * r20, ca * r11 - sa * r21, ca * r12 - sa * r22,
+            sa * r10 + ca * r20, sa * r11 + ca * r21, sa * r12 + ca * r22)
+
+
 _EQ11_PATTERN = ((0, 0), (1, 1), (1, 5), (5, 1), (5, 5), (2, 2), (2, 4), (4, 2), (4, 4), (3, 3))
 
 
@@ -398,13 +409,8 @@ def _recursion_one(arm: Arm, q, w_E, jacobian: bool = True, full: bool = False):
         t0, t1, t2 = C33 * m0, C42 * f2 + C44 * m1, C51 * f1 + C55 * m2
         tt = t0 * t0 + t1 * t1 + t2 * t2
         ka, kb, kc = _rodrigues_coefficients_1(tt)
-        # R_flex = I + ka K + kb (t t^T - tt I), K = skew(t); then R_B = Rx(alpha) R_flex
-        b01, b02, b12 = kb * t0 * t1, kb * t0 * t2, kb * t1 * t2
-        r00, r01, r02 = 1 + kb * (t0 * t0 - tt), b01 - ka * t2, b02 + ka * t1
-        r10, r11, r12 = b01 + ka * t2, 1 + kb * (t1 * t1 - tt), b12 - ka * t0
-        r20, r21, r22 = b02 - ka * t1, b12 + ka * t0, 1 + kb * (t2 * t2 - tt)
-        r10, r11, r12, r20, r21, r22 = (ca * r10 - sa * r20, ca * r11 - sa * r21, ca * r12 - sa * r22,
-                                        sa * r10 + ca * r20, sa * r11 + ca * r21, sa * r12 + ca * r22)
+        # R_B = Rx(alpha) R_flex, R_flex = I + ka K + kb (t t^T - tt I), K = skew(t)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rx_series(ca, sa, ka, kb, t0, t1, t2, tt)
         p0, p1, p2 = a + u0, ca * u1 - sa * u2, sa * u1 + ca * u2          # p_B
         g0 = r00 * f0 + r01 * f1 + r02 * f2                                # f_J = R_B f
         g1 = r10 * f0 + r11 * f1 + r12 * f2
@@ -426,12 +432,7 @@ def _recursion_one(arm: Arm, q, w_E, jacobian: bool = True, full: bool = False):
         M0, M1 = cz * n0 - sz * n1, sz * n0 + cz * n1                      # R_J m_J
         if jacobian:
             # tangent of R_B: omega_B = Rx(alpha) J_flex dtheta, J_flex = I + kb K + kc (t t^T - tt I)
-            c01, c02, c12 = kc * t0 * t1, kc * t0 * t2, kc * t1 * t2
-            j00, j01, j02 = 1 + kc * (t0 * t0 - tt), c01 - kb * t2, c02 + kb * t1
-            j10, j11, j12 = c01 + kb * t2, 1 + kc * (t1 * t1 - tt), c12 - kb * t0
-            j20, j21, j22 = c02 - kb * t1, c12 + kb * t0, 1 + kc * (t2 * t2 - tt)
-            j10, j11, j12, j20, j21, j22 = (ca * j10 - sa * j20, ca * j11 - sa * j21, ca * j12 - sa * j22,
-                                            sa * j10 + ca * j20, sa * j11 + ca * j21, sa * j12 + ca * j22)
+            j00, j01, j02, j10, j11, j12, j20, j21, j22 = _rx_series(ca, sa, kb, kc, t0, t1, t2, tt)
             out = []
             for df0, df1, df2, dm0, dm1, dm2 in tangents:
                 du0, du1, du2 = C00 * df0, C11 * df1 + C15 * dm2, C22 * df2 + C24 * dm1
