@@ -136,6 +136,13 @@ static void load_plan(plan_t *pl, const char *path)
     free((void *)buf);
 }
 
+static void free_plan(plan_t *pl)
+{
+    double *arrays[] = {pl->x, pl->y, pl->Ad, pl->Bd, pl->C, pl->Ds, pl->F, pl->M, pl->noise, pl->xn};
+    for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) free(arrays[i]);
+    free(pl->drop);
+}
+
 /* ---- plant (SilArm) ---------------------------------------------------------------------- */
 
 typedef struct {
@@ -217,7 +224,10 @@ static double now_s(clockid_t c)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static void log_frame(bus_t *b, const struct can_frame *cf, uint8_t dir)
+/* t: the frame's time on the bus (CLOCK_REALTIME, s): the socket's receive time stamp for a
+ * received frame, the time `send` returned for a sent one (one vCPU, the firmware at the same
+ * SCHED_FIFO priority: nothing answers before the node waits). */
+static void log_frame(bus_t *b, const struct can_frame *cf, uint8_t dir, double t)
 {
     logged_t *e;
     if (b->nlog == b->caplog) {
@@ -231,7 +241,7 @@ static void log_frame(bus_t *b, const struct can_frame *cf, uint8_t dir)
     e->dlc = cf->can_dlc;
     e->dir = dir;
     memcpy(e->data, cf->data, cf->can_dlc > 8u ? 8u : cf->can_dlc);
-    e->t = now_s(CLOCK_REALTIME);
+    e->t = t;
     if (dir == 0u) b->nrx++;
 }
 
@@ -251,6 +261,10 @@ static void bus_open(bus_t *b, const char *ifname)
     addr.can_family = AF_CAN;
     addr.can_ifindex = ifr.ifr_ifindex;
     if (bind(b->fd, (struct sockaddr *)&addr, sizeof addr) < 0) die("bind");
+    {
+        const int on = 1;
+        if (setsockopt(b->fd, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on) < 0) die("SO_TIMESTAMPNS");
+    }
 }
 
 static void bus_send(bus_t *b, uint32_t id, const uint8_t *data, uint8_t dlc)
@@ -261,16 +275,38 @@ static void bus_send(bus_t *b, uint32_t id, const uint8_t *data, uint8_t dlc)
     cf.can_dlc = dlc;
     memcpy(cf.data, data, dlc);
     if (send(b->fd, &cf, sizeof cf, 0) != (ssize_t)sizeof cf) die("send");
-    log_frame(b, &cf, 1u);
+    log_frame(b, &cf, 1u, now_s(CLOCK_REALTIME));
 }
 
 /* One frame, waiting at most until `deadline` (CLOCK_MONOTONIC, s). 1 got one, 0 timeout. */
 static int bus_recv(bus_t *b, struct can_frame *cf, double deadline)
 {
     for (;;) {
-        ssize_t n = recv(b->fd, cf, sizeof *cf, MSG_DONTWAIT);
+        union {
+            char buf[CMSG_SPACE(sizeof(struct timespec))];
+            struct cmsghdr align;
+        } ctl;
+        struct iovec iov;
+        struct msghdr mh;
+        ssize_t n;
+        iov.iov_base = cf;
+        iov.iov_len = sizeof *cf;
+        memset(&mh, 0, sizeof mh);
+        mh.msg_iov = &iov;
+        mh.msg_iovlen = 1;
+        mh.msg_control = ctl.buf;
+        mh.msg_controllen = sizeof ctl.buf;
+        n = recvmsg(b->fd, &mh, MSG_DONTWAIT);
         if (n == (ssize_t)sizeof *cf) {
-            log_frame(b, cf, 0u);
+            double t = now_s(CLOCK_REALTIME);
+            for (struct cmsghdr *c = CMSG_FIRSTHDR(&mh); c != NULL; c = CMSG_NXTHDR(&mh, c)) {
+                if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_TIMESTAMPNS) {
+                    struct timespec ts;
+                    memcpy(&ts, CMSG_DATA(c), sizeof ts);
+                    t = (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+                }
+            }
+            log_frame(b, cf, 0u, t);
             return 1;
         }
         if (n >= 0) continue; /* not a classic frame */
@@ -520,15 +556,31 @@ static void write_outputs(const node_t *nd, const char *out, int end, int32_t er
     }
 }
 
-/* Every frame the node sent or received, in candump's log format (`candump -L`). */
+static const logged_t *sort_base;
+
+static int by_bus_time(const void *a, const void *b)
+{
+    const size_t i = *(const size_t *)a, j = *(const size_t *)b;
+    const double ti = sort_base[i].t, tj = sort_base[j].t;
+    if (ti != tj) return ti < tj ? -1 : 1;
+    return i < j ? -1 : (i > j); /* stable */
+}
+
+/* Every frame the node sent or received, in candump's log format (`candump -L`), in bus order
+ * (by time stamp: the node reads a frame that came in after its step's reply one step late). */
 static void write_log(const bus_t *b, const char *path)
 {
     FILE *f = fopen(path, "w");
     static char buf[1 << 20];
+    size_t *order = malloc(b->nlog * sizeof *order + 1u);
     if (f == NULL) die("cannot write the frame log");
+    if (order == NULL) die("out of memory");
+    for (size_t i = 0; i < b->nlog; ++i) order[i] = i;
+    sort_base = b->log;
+    qsort(order, b->nlog, sizeof *order, by_bus_time);
     setvbuf(f, buf, _IOFBF, sizeof buf);
     for (size_t i = 0; i < b->nlog; ++i) {
-        const logged_t *e = &b->log[i];
+        const logged_t *e = &b->log[order[i]];
         const double s = floor(e->t);
         fprintf(f, "(%010.0f.%06ld) %s %03X#", s, (long)((e->t - s) * 1e6), b->iface,
                 (unsigned)(e->id & CAN_SFF_MASK));
@@ -536,6 +588,7 @@ static void write_log(const bus_t *b, const char *path)
         fputc('\n', f);
     }
     if (fclose(f) != 0) die("cannot write the frame log");
+    free(order);
 }
 
 static int stepper_main(const char *plan_path, const char *volts_path, const char *out_path)
@@ -563,6 +616,8 @@ static int stepper_main(const char *plan_path, const char *volts_path, const cha
         if (fwrite(row, sizeof row, 1, f) != 1) die("cannot write the stepper output");
     }
     if (fclose(f) != 0) die("cannot write the stepper output");
+    free_plan(&pl);
+    free(v);
     return 0;
 }
 
@@ -606,5 +661,8 @@ int main(int argc, char **argv)
     write_outputs(&nd, out, end, err_step);
     if (log != NULL) write_log(&nd.bus, log);
     close(nd.bus.fd);
+    free_plan(&pl);
+    free(nd.rec);
+    free(nd.bus.log);
     return 0;
 }

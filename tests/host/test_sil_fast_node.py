@@ -65,3 +65,15 @@ def test_c_stepper_gives_silarm_readings_and_outputs(cfg, exe, tmp_path):
     # encoder counts exactly (a rack within ~1e-14 of a half count would flip one: not here)
     assert np.array_equal(c[:, 0], ref[:, 0])
     assert np.max(np.abs(ref[:, 4])) > 0.01          # the tip really moved
+
+
+def test_short_or_truncated_plan_fails_loudly(cfg, exe, tmp_path):
+    fast_node.write_plan(tmp_path / "plan", SilArm(cfg), None, 10, 3)     # 3 readings for 5 steps
+    (tmp_path / "volts").write_bytes(np.zeros(5).tobytes())
+    cmd = [str(exe), "--stepper", str(tmp_path / "plan"), "--volts", str(tmp_path / "volts"),
+           "--out", str(tmp_path / "out")]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 2 and "out of pre-drawn sensor noise" in r.stderr
+    (tmp_path / "plan").write_bytes((tmp_path / "plan").read_bytes()[:-10])
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 2 and "plan too short" in r.stderr

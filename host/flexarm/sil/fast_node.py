@@ -164,23 +164,26 @@ def replay(res: Result, node: PlantNode) -> list[StepRecord]:
     PlantNode._take, the counters added, one StepRecord per record (COMMAND and STATUS decoded
     by the Python codec)."""
     rx = [_message(fr) for fr in res.frames if fr["dir"] == 0]
+    ids = {node.codec.db.get_message_by_name(n).frame_id: n for n in ("COMMAND", "STATUS")}
+    newest = {"COMMAND": None, "STATUS": None}     # payload of the newest one taken
     out, done = [], 0
     for r in res.records:
         for msg in rx[done:int(r["nrx"])]:
-            node._take(msg)
+            if node._take(msg) in newest and msg.arbitration_id in ids:
+                newest[ids[msg.arbitration_id]] = bytes(msg.data)
         done = int(r["nrx"])
         flags = int(r["flags"])
         sensors = None
         if flags & F_READING:
             sensors = {"encoder_counts": int(r["encoder_counts"]), "root_strain": float(r["root_strain"]),
                        "tip_force": float(r["tip_force"]), "tip_moment": float(r["tip_moment"])}
-        cmd = st = None
-        if flags & F_COMMAND:
-            cmd = node.codec.decode(can.Message(arbitration_id=node.codec.db.get_message_by_name("COMMAND").frame_id,
-                                                is_extended_id=False, data=bytes(r["command"])))[1]
-        if flags & F_STATUS:
-            st = node.codec.decode(can.Message(arbitration_id=node.codec.db.get_message_by_name("STATUS").frame_id,
-                                               is_extended_id=False, data=bytes(r["status"])))[1]
+        # the step's COMMAND and STATUS are the newest ones taken when its wait ended (as in
+        # PlantNode.wait_reply); the record's copies of their payloads must say so
+        cmd = node.last_command if flags & F_COMMAND else None
+        st = node.status.last if flags & F_STATUS else None
+        if (cmd is not None and newest["COMMAND"] != bytes(r["command"])) or \
+                (st is not None and newest["STATUS"] != bytes(r["status"])):
+            raise RuntimeError(f"plant node (C): step {int(r['k'])}: COMMAND/STATUS differ from the frames received")
         out.append(StepRecord(int(r["k"]), {"tip": float(r["tip"]), "base": float(r["base"]), "y": float(r["y"])},
                               sensors, bool(flags & F_SENT), float(r["volts"]), cmd, st))
     for msg in rx[done:]:
@@ -193,17 +196,6 @@ def replay(res: Result, node: PlantNode) -> list[StepRecord]:
     node.sensor_seq, node.sync_step, node.control_seq = c["sensor_seq"], c["sync_step"], c["control_seq"]
     node.volts = res.volts
     return out
-
-
-def candump_lines(frames: np.ndarray, iface: str) -> str:
-    """The frames in candump's log format (what plant_node.c writes with --log)."""
-    lines = []
-    for fr in frames:
-        t = float(fr["t"])
-        s = np.floor(t)
-        data = bytes(fr["data"][:min(int(fr["dlc"]), 8)]).hex().upper()
-        lines.append(f"({int(s):010d}.{int((t - s) * 1e6):06d}) {iface} {int(fr['id']) & 0x7FF:03X}#{data}")
-    return "\n".join(lines) + ("\n" if lines else "")
 
 
 # Where the frame log comes from during the C node's run: the C node's own socket (every frame
