@@ -57,14 +57,16 @@ def run(args) -> int:
                 names += known
             elif item == "main":
                 names += list(harness.MAIN_SCENARIOS)
-            elif item in known:
+            elif item.partition("@")[0] in known:      # NAME@c / NAME@python: on that plant node
+                if item.partition("@")[2] not in ("", *runner.PLANT_NODES):
+                    raise UserError(f"--scenarios: {item!r}: the plant node after @ is one of {', '.join(runner.PLANT_NODES)}")
                 names.append(item)
             else:
-                raise UserError(f"--scenarios: unknown run {item!r} (have: main, all, {', '.join(known)})")
+                raise UserError(f"--scenarios: unknown run {item!r} (have: main, all, {', '.join(known)}; NAME@c, NAME@python)")
         names = list(dict.fromkeys(names))
         # drop, garbage and late are judged against the clean run of the same law: run it first
         clean = s["mode"]
-        if any(n in ("drop", "garbage", "late") for n in names) and clean not in names:
+        if any(n.partition("@")[0] in ("drop", "garbage", "late") for n in names) and clean not in names:
             names.insert(0, clean)
     else:
         if args.lam is not None and not 0.0 <= args.lam <= 1.0:
