@@ -204,9 +204,13 @@ LOG_IN_NODE = True
 
 
 def run_lockstep(argv, iface: str, node: PlantNode, run, n_steps: int, drop, out_dir: Path,
-                 logger, say=lambda text: None) -> None:
+                 logger, say=lambda text: None):
     """The task on the C node, from START to the still step after STOP (harness.run_scenario
-    after a good hand-shake). Fills `run` as harness._run_lockstep would and stops `logger`."""
+    after a good hand-shake). Fills `run` as harness._run_lockstep would and stops `logger`.
+    Returns `finish()`, to call once the firmware has stopped: the frames after the C node's
+    (the firmware's 0 V COMMAND and STATUS at SIGTERM), logged by a second candump, go to the
+    end of frames.log."""
+    from . import bus as sbus
     from . import harness as h
     out_dir = Path(out_dir)
     plan, result, log = out_dir / "plant-node.plan", out_dir / "plant-node.out", out_dir / "plant-node.log"
@@ -227,6 +231,27 @@ def run_lockstep(argv, iface: str, node: PlantNode, run, n_steps: int, drop, out
     finally:
         if logger_running:
             logger.stop()
+    tail_path = out_dir / "frames-tail.log"
+    tail = sbus.logger(iface, tail_path) if LOG_IN_NODE else None
+
+    def finish() -> None:
+        if tail is not None:
+            tail.stop()
+            with open(out_dir / "frames.log", "ab") as fh:
+                fh.write(tail_path.read_bytes())
+            tail_path.unlink()
+
+    try:
+        _collect(proc, result, log, plan, run, node, n_steps, h)
+    except BaseException:
+        finish()
+        raise
+    return finish
+
+
+def _collect(proc, result: Path, log: Path, plan: Path, run, node: PlantNode, n_steps: int, h) -> None:
+    """Fill `run` from the C node's records (harness._run_lockstep's outcome)."""
+    out_dir = result.parent
     if proc.returncode != 0:
         run.error = f"plant node (C) failed with exit status {proc.returncode}: {proc.stderr.strip()[-300:]}"
         return

@@ -228,6 +228,7 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
                 else fw.start(iface, sc.timing, out_dir / "firmware.log"))
     say = echo or (lambda text: None)
     handed_over = False
+    finish_c = None
     try:
         alive = getattr(firmware, "alive", lambda: True)
         if sc.timing == "lockstep":
@@ -235,8 +236,8 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
             if run.error is None and use_c:
                 handed_over = True
                 run.plant_node = "c"
-                fast_node.run_lockstep(plant_node, iface, node, run, n_steps, drop, out_dir,
-                                       logger, say)
+                finish_c = fast_node.run_lockstep(plant_node, iface, node, run, n_steps, drop, out_dir,
+                                                  logger, say)
             elif run.error is None:
                 say("loop-begin")
                 _run_lockstep(node, run, n_steps, drop, progress)
@@ -258,6 +259,8 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
         node.close()
         if not handed_over:
             logger.stop()
+        elif finish_c is not None:
+            finish_c()
     run.heartbeat = node.heartbeat
     run.final_state = STATE_NAMES.get(_state(node.status.last))
     return run
