@@ -18,6 +18,9 @@ def sil(*args, tmp):
 @pytest.mark.parametrize("args, code, phrase", [
     (["--scenarios", "both,warp"], 2, "unknown run 'warp'"),
     (["--scenarios", "all", "--mode", "ff"], 2, "--scenarios fixes mode"),
+    (["--scenarios", "ff@rust"], 2, "the plant node after @ is one of"),
+    (["--scenarios", "warp@python"], 2, "unknown run 'warp@python'"),
+    (["--plant-node", "rust"], 2, "invalid choice"),
     (["--lambda", "1.5"], 2, "--lambda: must be in [0, 1]"),
     (["--duration", "0"], 2, "--duration: must be > 0"),
     (["--firmware", "/nonexistent/flexarm-linux"], 2, "--firmware: no such file"),
@@ -38,3 +41,17 @@ def test_bad_config_is_a_config_error(tmp_path):
     res = subprocess.run([*FLEXARM, "sil", str(bad), "--out", str(tmp_path / "o")],
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "sil.timing" in res.stderr
+
+
+def test_scenario_names_pick_the_plant_node(tmp_path):
+    from flexarm import config
+    from flexarm.sil import runner
+    cfg = config.load(ROOT / "host" / "configs" / "default.toml")
+    plan = {"scenarios": ["ff", "ff@python", "garbage@c", "realtime"], "plant_node": "auto"}
+    runs = runner._scenario_list(plan, cfg)
+    assert [(sc.name, node) for sc, node in runs] == [("ff", "auto"), ("ff@python", "python"),
+                                                      ("garbage@c", "c"), ("realtime", "auto")]
+    assert runner.plant_node_command("python", runs[0][0], in_vm=True) is None
+    # garbage and real time stay on the Python node whatever was asked for
+    assert runner.plant_node_command("c", runs[2][0], in_vm=True) is None
+    assert runner.plant_node_command("c", runs[3][0], in_vm=True) is None

@@ -167,7 +167,13 @@ def test_lockstep_runs_on_the_c_node_garbage_and_realtime_on_python(sil):
         assert r["plant_node"] == want, (name, r["plant_node"])
     # garbage (Python node) and both (C node) drive the same firmware with the same plant: the
     # volts are bit-identical (test_garbage_frames_are_counted_and_change_nothing), so the two
-    # nodes sent the same SENSORS frames all along
+    # nodes sent the same SENSORS frames all along; the true tip and lambda-output agree to
+    # signals.csv's 9 digits (the C stepper is within 2e-14 of SilArm: test_sil_fast_node.py)
+    py, c = signals("garbage"), signals("both")
+    for col in ("tip", "y", "base", "strain", "force", "moment"):
+        scale = np.max(np.abs(py[col]))
+        assert np.max(np.abs(py[col] - c[col])) <= 1e-8 * scale, col
+    assert np.array_equal(py["encoder"], c["encoder"])
 
 
 def test_lockstep_run_does_not_depend_on_when_the_firmware_starts(sil):
