@@ -15,6 +15,7 @@ import pytest
 
 from flexarm import config
 from flexarm.sil import report as rep
+from flexarm.sil.harness import LATE_START_S
 from flexarm.sil.arm import desired_tip
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -180,7 +181,9 @@ def test_lockstep_run_does_not_depend_on_when_the_firmware_starts(sil):
     _, _, runs = sil
     r = runs["late"]
     assert not failed(r), failed(r)
-    assert r["sync_frames"] > runs["both"]["sync_frames"]          # it did start later
+    # it did start later: its first answer came after the delay, and later than an undelayed start
+    assert r["first_answer_s"] >= LATE_START_S
+    assert r["first_answer_s"] >= runs["ff"]["first_answer_s"] + 1.0
     clean, late = signals("both"), signals("late")
     for col in ("volts", "tip", "y", "encoder", "strain", "force", "moment"):
         assert np.array_equal(clean[col], late[col], equal_nan=True), col

@@ -12,6 +12,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <time.h>
 
 #include "controller.h"
@@ -32,6 +33,20 @@ static uint64_t now_us(void *user)
     (void)user;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+/* Real-time hygiene before the first step: lock every mapped page (code, the tables in .rodata)
+ * and every future one, and touch a stack reserve, so that no step waits on a page fault. In the
+ * SIL VM the executable lives on a 9p mount, where one demand-paged fault is a host round trip.
+ * Without the privilege (RLIMIT_MEMLOCK) it says so and runs on. */
+static void lock_memory(int quiet)
+{
+    volatile unsigned char stack[64 * 1024];
+    size_t i;
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0 && !quiet) {
+        fprintf(stderr, "flexarm-linux: mlockall: %s (steps may wait on page faults)\n", strerror(errno));
+    }
+    for (i = 0; i < sizeof stack; i += 4096u) stack[i] = 0u;
 }
 
 typedef struct {
@@ -187,6 +202,7 @@ int main(int argc, char **argv)
     int rc;
 
     if (parse(argc, argv, &a->opt) != 0) return 2;
+    lock_memory(a->opt.quiet);
     tables = fa_linux_tables(a->opt.fixture, &count);
 
     memset(&sa, 0, sizeof sa);

@@ -80,6 +80,14 @@ def evaluate(run: Run, cfg, sig: rep.Signals, ctx: dict, nominal: dict | None = 
     return report
 
 
+def _first_answer(run) -> float | None:
+    """Seconds from the firmware's launch to its first STATUS (the harness's monotonic clock)."""
+    node, t0 = run.node, run.firmware_started
+    if node is None or t0 is None or node.first_status_t is None:
+        return None
+    return node.first_status_t - t0
+
+
 def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
     s = sil_settings(cfg)
     sc = run.scenario
@@ -102,6 +110,7 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
         "real_time_factor": (steps * T / run.wall_s) if run.wall_s > 0 else None,
         "wall_s": run.wall_s, "counters": cnt, "firmware_exit_status": run.firmware_rc,
         "sync_frames": run.node.sync_step if run.node is not None else None,
+        "first_answer_s": _first_answer(run),
         "error": run.error, "tables": ctx.get("tables"), "checks": [],
     }
     report["diagnosis"] = diagnosis(run, sig, T, ctx.get("plant_modes_hz"))
@@ -186,9 +195,12 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
             same = all(len(nominal[k]) == len(sig[c]) and np.array_equal(nominal[k], sig[c])
                        for k, c in (("_volts", "volts"), ("_tip", "tip")))
             checks.append(_check("volts and tip bit-identical to the clean run", same, True, same))
-            late = report["sync_frames"] - (nominal.get("sync_frames") or 0)
-            checks.append(_check("firmware really started later (extra hand-shake SYNC frames)", late, "> 0",
-                                 late > 0))
+            # the firmware's start-up time varies (the first start in a VM boot pages its binary
+            # in from 9p), so the proof of the delay is the time to its first answer itself
+            first = report["first_answer_s"]
+            checks.append(_check("firmware really started later (s from its launch to its "
+                                 "first STATUS)", first, f">= {sc.firmware_delay_s:g}",
+                                 first is not None and first >= sc.firmware_delay_s))
         else:
             checks.append(_check("clean run for comparison", None, "present", False))
     elif sc.expect == "realtime":

@@ -37,7 +37,9 @@ REPEAT_EVERY = 25             # a request the firmware has not acted on is sent 
 AFTER_FAULT_STEPS = 20        # steps still run after a fault, to see that 0 V holds
 HANDSHAKE_WALL_S = 60.0       # wall time allowed for the whole hand-shake
 SILENT_STEPS_MAX = 20         # lockstep: consecutive steps without a COMMAND end the run
-LATE_START_S = 0.7            # "late": firmware started after the node (lockstep must not care)
+LATE_START_S = 2.0            # "late": firmware started after the node (lockstep must not care);
+                              # longer than a normal start-up in the VM (0.2-1.5 s), so that its
+                              # first answer tells a delayed start from a slow one
 
 
 @dataclass(frozen=True)
@@ -119,6 +121,7 @@ class Firmware:
 class FirmwareProcess:
     def __init__(self, argv: list[str], log_path: Path):
         self._log = open(log_path, "wb")
+        self.started = time.monotonic()     # the launch (any start delay comes after it)
         self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=self._log,
                                      stderr=subprocess.STDOUT)
 
@@ -154,6 +157,7 @@ class Run:
     node: PlantNode | None = None
     heartbeat: dict | None = None
     plant_node: str = "python"            # which node ran the task: "python" or "c" (fast_node)
+    firmware_started: float | None = None  # time.monotonic() at the firmware's launch
 
 
 def _state(st) -> int | None:
@@ -226,6 +230,7 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
     run.node = node
     firmware = (fw.start(iface, sc.timing, out_dir / "firmware.log", sc.firmware_delay_s) if sc.firmware_delay_s
                 else fw.start(iface, sc.timing, out_dir / "firmware.log"))
+    run.firmware_started = getattr(firmware, "started", None)
     say = echo or (lambda text: None)
     handed_over = False
     finish_c = None

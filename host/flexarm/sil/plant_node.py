@@ -106,6 +106,7 @@ class PlantNode:
         self.status = FirmwareStatus()
         self.heartbeat: dict | None = None
         self.sync_step = 0
+        self.first_status_t: float | None = None   # time.monotonic() of the firmware's first STATUS
         self.sensor_seq = 0
         self.control_seq = 0
         self.volts = 0.0
@@ -152,6 +153,8 @@ class PlantNode:
             self._cmd_seq = seq
             self.last_command = sig
         elif kind == "STATUS":
+            if self.first_status_t is None:
+                self.first_status_t = time.monotonic()
             self.status.update(sig)
         elif kind == "HEARTBEAT":
             self.heartbeat = sig
