@@ -1,6 +1,7 @@
 """flexarm.statics: the recursive compliance model against the seed's tables, finite differences,
 closed-form cantilevers and an independent finite-element frame model; the correction solvers."""
 
+import dataclasses
 import math
 import re
 from pathlib import Path
@@ -20,28 +21,84 @@ def bicchi(n):
 
 
 # ---------------------------------------------------------------------------------------------
-# Table 1.a and 2.a (initial data at the encoder set-points 0).
+# Table 1.a and 2.a (initial data at the encoder set-points 0), Table 2.b's rotations.
 #
-# Printed to 4 decimals. This model (EJ = 805 N m^2, k_c = 1e-3 rad/(N m)) lands within one unit
-# of the last printed digit on every entry of Table 1.a and on the pose, base wrench and wrench
-# error of Table 2.a. The three proximal equivalent rotations of Table 2.a (6.0317, 4.7724,
-# 3.4963 deg) sit 2.0e-4 .. 2.6e-4 deg above it; the paper is not self-consistent at that level
-# either (the same distal link is 3.4962 in Table 1.a and 3.4963 in Table 2.a).
+# Printed to 4 decimals. With EJ and the joint compliance of the configs (identified from these
+# very numbers, 2 parameters for 43 numbers: test_config_parameters_are_the_least_squares_fit)
+# every entry lands within one unit of its last printed digit (max 0.68).
 UNIT = 1e-4
 
 TABLE_1A = dict(
     pose=[[0.9933, -0.1156, 2.9885], [0.1156, 0.9933, 0.2513]],
     error=[1.1561, 0.0670, 0.0, 0.0, 0.0, 0.0251],
     rotation=[3.4962, 2.2134, 0.9288],
-    rotation_units=[1, 1, 1],
 )
 TABLE_2A = dict(
     pose=[[0.9540, -0.2998, 4.8719], [0.2998, 0.9540, 1.0526]],
     wrench=[-2.9975, 9.5402, 0.0, 0.0, 0.0, 49.6342],
     error=[2.9975, 0.4598, 0.0, 0.0, 0.0, 0.3657],
     rotation=[6.0317, 4.7724, 3.4963, 2.2134, 0.9288],
-    rotation_units=[3, 3, 3, 1, 1],
 )
+# Table 2.b: the paper's final set-points and the equivalent rotations there. (Table 1.b repeats
+# Table 1.a's rotations, 3.4962 ..., although its set-points bend the arm: at them this model
+# gives 3.4981 for link 1, as the paper's Table 2.b does for the same link, 3.4983.)
+TABLE_2B = dict(q_deg=[-2.7892, -5.4324, -4.5501, -2.9964, -1.7230],
+                rotation=[6.0674, 4.7829, 3.4983, 2.2136, 0.9288])
+
+
+def _printed_deviations(arm3, arm5, w3, w5, wd3, wd5):
+    """Model minus paper for every number of Tables 1.a, 2.a and the rotations of 2.b."""
+    out = []
+    for arm, w, wd, table in ((arm3, w3, wd3, TABLE_1A), (arm5, w5, wd5, TABLE_2A)):
+        st = S.wrench_recursion_eq19(arm, np.zeros(arm.n), w)
+        out.append((st.pose[np.ix_([0, 1], [0, 1, 3])] - table["pose"]).ravel())
+        if "wrench" in table:
+            out.append(st.wrench[0] - table["wrench"])
+        out.append(np.array(wd) - st.wrench[0] - table["error"])
+        out.append(np.degrees(st.equivalent_rotation) - table["rotation"])
+    st = S.wrench_recursion_eq19(arm5, np.radians(TABLE_2B["q_deg"]), w5)
+    out.append(np.degrees(st.equivalent_rotation) - TABLE_2B["rotation"])
+    return np.concatenate(out)
+
+
+def _seed_arms(EJ=None, compliance=None):
+    """Both seed arms, with EJ and the joint compliance replaced when given."""
+    arms = []
+    for n in (3, 5):
+        cfg, arm = bicchi(n)
+        if EJ is not None:
+            arm = S.Arm([dataclasses.replace(j, EJy=EJ, EJz=EJ, compliance=compliance) for j in arm.joints])
+        arms.append((arm, np.array(cfg.load.wrench), np.array(cfg.task.wrench)))
+    (a3, w3, d3), (a5, w5, d5) = arms
+    return a3, a5, w3, w5, d3, d5
+
+
+def test_every_printed_number_of_the_seed_tables_within_one_unit():
+    dev = _printed_deviations(*_seed_arms())
+    assert dev.size == 43          # 15 of Table 1.a, 23 of Table 2.a, 5 rotations of Table 2.b
+    assert np.abs(dev).max() <= UNIT, np.round(dev / UNIT, 2)
+
+
+def test_config_parameters_are_the_least_squares_fit():
+    # EJ and k_c identified from the printed numbers, started from the nominal 805 N m^2 and
+    # 1e-3 rad/(N m): the configs carry the result, rounded
+    from scipy.optimize import least_squares
+    fit = least_squares(lambda p: _printed_deviations(*_seed_arms(p[0], p[1] * 1e-3)) / UNIT, [805.0, 1.0])
+    _, arm = bicchi(5)
+    assert abs(fit.x[0] - arm.joints[0].EJz) < 0.005
+    assert abs(fit.x[1] * 1e-3 - arm.joints[0].compliance) < 5e-9
+    nominal = _printed_deviations(*_seed_arms(805.0, 1e-3))
+    assert np.abs(nominal).max() > 2 * UNIT           # why the nominal values are not used
+
+
+def test_no_recursive_model_can_print_both_tables_exactly():
+    # links 3..5 of the 5-DOF arm carry exactly the loads of links 1..3 of the 3-DOF arm at
+    # q = 0 (the recursion starts at the tip), yet the paper prints 3.4962 and 3.4963 for them
+    a3, a5, w3, w5, _, _ = _seed_arms()
+    r3 = S.wrench_recursion_eq19(a3, np.zeros(3), w3).equivalent_rotation
+    r5 = S.wrench_recursion_eq19(a5, np.zeros(5), w5).equivalent_rotation
+    assert np.array_equal(r3, r5[2:])
+    assert TABLE_1A["rotation"][0] != TABLE_2A["rotation"][2]
 
 
 @pytest.mark.parametrize("n, table", [(3, TABLE_1A), (5, TABLE_2A)])
@@ -52,11 +109,11 @@ def test_initial_tables_of_the_seed(n, table):
     assert np.abs(pose - table["pose"]).max() <= UNIT
     assert st.pose[2, 2] == pytest.approx(1.0) and abs(st.pose[2, 3]) < 1e-15
     if "wrench" in table:
-        assert np.abs(st.wrench[0] - table["wrench"]).max() <= 2 * UNIT
+        assert np.abs(st.wrench[0] - table["wrench"]).max() <= UNIT
     e = np.array(cfg.task.wrench) - st.wrench[0]
-    assert np.abs(e - table["error"]).max() <= 2 * UNIT
+    assert np.abs(e - table["error"]).max() <= UNIT
     dev = np.abs(np.degrees(st.equivalent_rotation) - table["rotation"])
-    assert np.all(dev <= np.array(table["rotation_units"]) * UNIT), dev
+    assert np.all(dev <= UNIT), dev
 
 
 def test_equivalent_rotation_is_joint_plus_link_end_rotation():
