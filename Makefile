@@ -88,6 +88,9 @@ lambda: $(STAMP)
 	$(FLEXARM) lambda $(CONFIG) --plot --out $(BUILD)/lambda
 
 # Firmware tables from the default config into tables/ (committed; a test checks they match).
+# The command computes in a pinned numeric environment (byte-identical on any x86-64 CPU) and
+# leaves tables/ untouched when it already holds those bytes, so `make sil` and friends change
+# it only when the default config or the code that produces the tables changed.
 .PHONY: tables cross
 tables: $(STAMP)
 	$(FLEXARM) tables host/configs/default.toml --out $(ROOT)/tables

@@ -317,8 +317,10 @@ def index_source(encs: list[Encoded], config_hash: str) -> str:
             + entries + "};\n")
 
 
-def manifest(encs: list[Encoded], config_hash: str, config_name: str) -> dict:
-    """Machine-readable summary: per table the header fields, source and quantisation error."""
+def manifest(encs: list[Encoded], config_hash: str, config_name: str,
+             numeric_env: dict | None = None) -> dict:
+    """Machine-readable summary: per table the header fields, source and quantisation error;
+    `numeric_env` (flexarm.numenv.describe) says how the values were computed."""
     tables = []
     for e in sorted(encs, key=lambda e: e.id):
         t = e.table
@@ -333,11 +335,15 @@ def manifest(encs: list[Encoded], config_hash: str, config_name: str) -> dict:
             "source": "stand-in" if t.source.startswith("stand-in") else t.source,
             "source_detail": t.source, "doc": t.doc, "notes": t.notes,
         })
-    return {"schema": SCHEMA, "magic": f"0x{MAGIC:08X}", "config": config_name,
-            "config_hash": config_hash, "section": ".fa_tables", "tables": tables}
+    out = {"schema": SCHEMA, "magic": f"0x{MAGIC:08X}", "config": config_name,
+           "config_hash": config_hash, "section": ".fa_tables", "tables": tables}
+    if numeric_env is not None:
+        out["numeric_environment"] = numeric_env
+    return out
 
 
-def render(encs: list[Encoded], config_hash: str, config_name: str) -> dict[str, str]:
+def render(encs: list[Encoded], config_hash: str, config_name: str,
+           numeric_env: dict | None = None) -> dict[str, str]:
     """Every file of a tables directory, name -> text."""
     files = {}
     for e in encs:
@@ -345,8 +351,8 @@ def render(encs: list[Encoded], config_hash: str, config_name: str) -> dict[str,
         files[f"fa_table_{e.table.name}.c"] = table_source(e, config_hash)
     files["fa_tables_index.h"] = index_header(encs, config_hash)
     files["fa_tables_index.c"] = index_source(encs, config_hash)
-    files["manifest.json"] = json.dumps(manifest(encs, config_hash, config_name), indent=2,
-                                        sort_keys=True) + "\n"
+    files["manifest.json"] = json.dumps(manifest(encs, config_hash, config_name, numeric_env),
+                                        indent=2, sort_keys=True) + "\n"
     return files
 
 

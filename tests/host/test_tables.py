@@ -2,14 +2,18 @@
 Q15 reporting, the sources of the tables."""
 
 import json
+import os
+import re
 import shutil
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from flexarm import cli, codegen, config, inversion, pipeline
+from flexarm import cli, codegen, config, inversion, numenv, pipeline
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
@@ -50,16 +54,124 @@ def _files(d: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(d.iterdir()) if p.is_file()}
 
 
-def test_committed_tables_are_what_make_tables_writes(tmp_path):
-    """Fails when tables/ drifts from the default config or the code: run `make tables`."""
+# Outer numeric environments of the matrix: numpy's AVX-512 and AVX2 paths switched off in
+# turn, older and newer OpenBLAS core types, 1 and 2 BLAS threads, libm without FMA. The tables
+# command computes in a child with the pin of flexarm.numenv, so each must give the same bytes.
+NUMERIC_ENVS = {
+    "as-is": {},
+    "no-avx512": {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_NUM_THREADS": "2"},
+    "no-avx2": {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
+                "OPENBLAS_NUM_THREADS": "1"},
+    "sandybridge-blas": {"OPENBLAS_CORETYPE": "Sandybridge", "OPENBLAS_NUM_THREADS": "2",
+                         "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-FMA"},
+}
+
+_FLOAT = re.compile(r"(?<![\w.])[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?f\b")
+_CRC = re.compile(r"0x[0-9A-Fa-f]{8}u?")
+
+
+def _float32_ulps(a: float, b: float) -> int:
+    """Distance of two float32 values in units in the last place."""
+    ia, ib = (int(np.array(x, np.float32).view(np.int32)) for x in (a, b))
+    ia, ib = (i if i >= 0 else -(i & 0x7FFFFFFF) for i in (ia, ib))   # monotone integer order
+    return abs(ia - ib)
+
+
+def _json_close(a, b, rel: float) -> bool:
+    if isinstance(a, dict) and isinstance(b, dict):
+        keys = set(a) - {"crc32", "numeric_environment"}
+        return keys == set(b) - {"crc32", "numeric_environment"} and all(
+            _json_close(a[k], b[k], rel) for k in keys)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_json_close(x, y, rel) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        return abs(a - b) <= rel * max(abs(a), abs(b))
+    return a == b
+
+
+def tables_close(fresh: dict[str, bytes], committed: dict[str, bytes]) -> list[str]:
+    """Files that differ by more than other numeric environments can explain (where byte
+    identity is not promised, e.g. aarch64). float64 results move by ~1e-11 relative across
+    environments (Hosono's round-off, about e^a eps), so: every stored float32 within 1 ulp,
+    every other character equal but the CRCs, manifest numbers within 1e-9 relative."""
+    bad = [n for n in set(fresh) ^ set(committed)]
+    for name in set(fresh) & set(committed):
+        a, b = fresh[name].decode(), committed[name].decode()
+        if name == "manifest.json":
+            ok = _json_close(json.loads(a), json.loads(b), 1e-9)
+        else:
+            fa, fb = _FLOAT.findall(a), _FLOAT.findall(b)
+            ok = (len(fa) == len(fb)
+                  and _CRC.sub("CRC", _FLOAT.sub("F", a)) == _CRC.sub("CRC", _FLOAT.sub("F", b))
+                  and all(_float32_ulps(float(x[:-1]), float(y[:-1])) <= 1 for x, y in zip(fa, fb)))
+        if not ok:
+            bad.append(name)
+    return sorted(bad)
+
+
+@pytest.mark.parametrize("env_name", NUMERIC_ENVS)
+def test_committed_tables_are_what_make_tables_writes(tmp_path, env_name):
+    """Fails when tables/ drifts from the default config or the code: run `make tables`.
+    Byte for byte on x86-64, in each outer numeric environment of the matrix."""
     out = tmp_path / "tables"
-    assert cli.main(["tables", str(DEFAULT), "--out", str(out)]) == 0
+    env = {**os.environ, **NUMERIC_ENVS[env_name]}
+    r = subprocess.run([sys.executable, "-m", "flexarm", "tables", str(DEFAULT), "--out", str(out)],
+                       env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
     fresh, committed = _files(out), _files(COMMITTED)
     assert sorted(fresh) == sorted(committed)
-    stale = [name for name in fresh if fresh[name] != committed[name]]
     why = ("the default config changed" if json.loads(fresh["manifest.json"])["config_hash"]
            != json.loads(committed["manifest.json"])["config_hash"] else "the producing code changed")
+    if numenv.is_x86_64():
+        stale = [name for name in fresh if fresh[name] != committed[name]]
+    else:
+        stale = tables_close(fresh, committed)
     assert not stale, f"tables/ is stale ({why}; {', '.join(stale)}): run `make tables` and commit"
+
+
+def test_tolerant_comparison_takes_one_ulp_and_nothing_more():
+    """The comparison used where byte identity is not promised: it must pass a 1-ulp move of
+    a stored float (and the CRC that changes with it) and refuse 2 ulps or a changed shape."""
+    committed = _files(COMMITTED)
+    assert tables_close(committed, committed) == []
+    src = committed["fa_table_y_ref.c"].decode()
+    value = _FLOAT.findall(src)[40]
+    x = np.float32(float(value[:-1]))
+
+    def moved(ulps: int) -> dict[str, bytes]:
+        y = x.view(np.int32) + np.int32(ulps)
+        text = src.replace(value, f"{np.array(y, np.int32).view(np.float32).item()!r}f", 1)
+        text = _CRC.sub("0x12345678u", text, count=1)
+        return {**committed, "fa_table_y_ref.c": text.encode()}
+
+    assert tables_close(moved(1), committed) == []
+    assert tables_close(moved(2), committed) == ["fa_table_y_ref.c"]
+    fewer = src.replace(value + ",", "", 1).encode()
+    assert tables_close({**committed, "fa_table_y_ref.c": fewer}, committed) == ["fa_table_y_ref.c"]
+    man = json.loads(committed["manifest.json"])
+    man["tables"][0]["max_abs"][0] *= 1 + 1e-8
+    assert tables_close({**committed, "manifest.json": json.dumps(man).encode()}, committed) == ["manifest.json"]
+
+
+def test_an_up_to_date_folder_is_left_untouched(tmp_path, small_config):
+    out = tmp_path / "t"
+    assert cli.main(["tables", str(small_config), "--out", str(out)]) == 0
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    for p in out.iterdir():
+        os.utime(p, ns=(1, 1))          # a time no rewrite would leave
+    assert cli.main(["tables", str(small_config), "--out", str(out)]) == 0
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == dict.fromkeys(before, 1)
+    # a changed file is not up to date: the run rewrites it
+    (out / "fa_table_u_ff.c").write_text("/* edited */\n")
+    assert cli.main(["tables", str(small_config), "--out", str(out)]) == 0
+    assert (out / "fa_table_u_ff.c").read_text() != "/* edited */\n"
+
+
+def test_native_numeric_environment_is_recorded_as_unpinned(tmp_path, small_config):
+    out = tmp_path / "t"
+    assert cli.main(["tables", str(small_config), "--out", str(out), "--numeric-env", "native"]) == 0
+    env = json.loads((out / "manifest.json").read_text())["numeric_environment"]
+    assert env["pinned"] == {} and env["numpy"] == np.__version__
 
 
 def test_same_config_gives_byte_identical_files(tmp_path, small_config):

@@ -4,6 +4,13 @@ With `--format q15` the time series are stored as int16 with one full scale per 
 MODEL table stays float32); the worst quantisation error of every column is printed and kept in
 the manifest. With `--hex ADDR` the tables are also linked for the Cortex-M4 with section
 .fa_tables at ADDR and that section is written as `fa_tables.hex` (needs arm-none-eabi-gcc).
+
+The computation runs in a child process with the pinned numeric environment of
+`flexarm.numenv` (the manifest records it), so equal inputs give byte-identical tables on any
+x86-64 machine; `--numeric-env native` computes in this process as it is. A folder that already
+holds exactly the bytes this run would write is left untouched (files, times and all), so
+`make tables` and the targets that depend on it change `tables/` only when the config or the
+code that produces it changed.
 """
 
 from __future__ import annotations
@@ -12,7 +19,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .. import codegen, config, pipeline
+from .. import codegen, config, numenv, pipeline
 from ..cli import UserError
 from ..outputs import staged
 from ..progress import Progress
@@ -29,6 +36,10 @@ def add_parser(sub):
     p.add_argument("--hex", metavar="ADDR", type=_address,
                    help="also write fa_tables.hex: section .fa_tables linked at ADDR, which must be "
                         "where the firmware's linker script puts it (stm32f4.ld: 0x08020000)")
+    p.add_argument("--numeric-env", choices=("pinned", "native"), default="pinned",
+                   help="pinned (default): compute in a fresh process on numpy's, OpenBLAS's and "
+                        "libm's baseline code paths, for tables that are byte-identical on any "
+                        "x86-64 CPU; native: in this process, with whatever the CPU selects")
     p.set_defaults(run=run)
     return p
 
@@ -54,8 +65,19 @@ def _remove_stale(out: Path, written: set[str]) -> None:
             path.unlink()
 
 
-def generate(cfg, fmt: str = "f32") -> tuple[list[codegen.Encoded], dict[str, str]]:
-    """Tables of a loaded config, encoded, and the text of every output file."""
+def _ours(out: Path) -> dict[str, bytes]:
+    """Our files already in `out` (the names _remove_stale would consider), name -> bytes."""
+    if not out.is_dir():
+        return {}
+    names = [*out.glob("fa_table_*.[ch]"), *out.glob("fa_tables_index.[ch]"),
+             out / "fa_tables.hex", out / "manifest.json"]
+    return {p.name: p.read_bytes() for p in names if p.is_file()}
+
+
+def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None
+             ) -> tuple[list[codegen.Encoded], dict[str, str]]:
+    """Tables of a loaded config, encoded, and the text of every output file.
+    `numeric_env` is what the manifest records about the numeric environment."""
     tables = pipeline.collect(cfg)
     with Progress("tables: encoding", len(tables)) as prog:
         encs = []
@@ -63,15 +85,31 @@ def generate(cfg, fmt: str = "f32") -> tuple[list[codegen.Encoded], dict[str, st
             encs.append(codegen.encode(t, fmt))
             prog.step(k + 1)
     name = Path(cfg.path).name if cfg.path is not None else "<memory>"
-    return encs, codegen.render(encs, cfg.hash, name)
+    return encs, codegen.render(encs, cfg.hash, name, numeric_env)
 
 
 def run(args) -> int:
+    pinned = args.numeric_env == "pinned"
+    if pinned and not numenv.is_active():
+        return numenv.run_pinned(args.argv)
     cfg = config.load(args.config)
+    if pinned:
+        try:
+            numenv.verify()
+        except RuntimeError as exc:
+            raise UserError(f"tables: numeric environment: {exc}", code=1) from None
+    env = numenv.describe()
+    if not pinned:
+        env["pinned"] = {}
     try:
-        encs, files = generate(cfg, args.format)
+        encs, files = generate(cfg, args.format, env)
     except codegen.CodegenError as exc:
         raise UserError(f"tables: {exc}") from None
+    out = Path(args.out)
+    if args.hex is None and _ours(out) == {k: v.encode() for k, v in files.items()}:
+        print(f"tables: {args.out} is up to date ({len(files)} files byte-identical, untouched)",
+              file=sys.stderr)
+        return 0
     include = FIRMWARE_INCLUDE
     with staged(args.out) as stage:
         for name, text in files.items():
