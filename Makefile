@@ -11,6 +11,7 @@
 #   make coverage line coverage of firmware/core/ by the Unity tests (fails below 90 %)
 #   make sil      main job: tables, Linux firmware, the default task in the loop on vcan (a
 #                 throwaway VM where the kernel has no CAN), build/sil/report.json
+#   make docs     docs/config.md from the config schemas (committed; a test checks it)
 #
 # Every target that needs the tools depends on the set-up stamp, so each command works by
 # itself on a fresh checkout.
@@ -95,12 +96,17 @@ lambda: $(STAMP)
 tables: $(STAMP)
 	$(FLEXARM) tables host/configs/default.toml --out $(ROOT)/tables
 
-# Software in the loop, the README's main job: feed-forward plus lambda-loop, feed-forward only
+# Software in the loop, the main job: feed-forward plus lambda-loop, feed-forward only
 # and loop only, lockstep, one report (build/sil/report.json, summary.txt, one folder per run).
 .PHONY: sil
 sil: tables
 	$(MAKE) --no-print-directory -C firmware linux plant-node BUILD=$(BUILD)/firmware
 	$(FLEXARM) sil $(CONFIG) --scenarios main --out $(BUILD)/sil
+
+# The config reference page (committed, like tables/; tests/host/test_docs.py checks it).
+.PHONY: docs
+docs: $(STAMP)
+	$(FLEXARM) config-doc --out $(ROOT)/docs/config.md
 
 # Cortex-M4 (STM32F4) image with the tables in flash; prints flash/RAM, fails over budget.
 cross: $(STAMP)

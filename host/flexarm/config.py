@@ -1,8 +1,8 @@
 """TOML configuration: one declarative schema per kind of system, strict validation.
 
 Every config file names its `kind` at the top. The schema of that kind lists every section and
-field with its type, SI unit, constraint and meaning; the README's field tables are generated
-from the same schema (`flexarm config-doc`), so documentation and validation cannot drift.
+field with its type, SI unit, constraint and meaning; docs/config.md is generated from the
+same schema (`flexarm config-doc`, `make docs`), so documentation and validation cannot drift.
 
 A bad config raises `ConfigError` naming one field and one problem; the CLI turns it into a
 single line on stderr and exit code 2 before any output is written.
@@ -532,7 +532,7 @@ def load(path: str | Path) -> Config:
 
 
 def markdown_reference() -> str:
-    """Field tables of every kind, for the README (`flexarm config-doc`)."""
+    """Field tables of every kind, for docs/config.md (`flexarm config-doc`)."""
     lines = []
     for schema in SCHEMAS.values():
         lines += [f"### kind = \"{schema.kind}\"", "", schema.doc, ""]

@@ -84,8 +84,3 @@ def test_cli_unreadable_and_not_toml(tmp_path):
     r = subprocess.run([sys.executable, "-m", "flexarm.cli", "check", str(junk)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "not valid TOML" in r.stderr
-
-
-def test_readme_documents_every_field():
-    readme = (ROOT / "README.md").read_text()
-    assert config.markdown_reference() in readme, "README config reference is stale: paste `flexarm config-doc`"
