@@ -748,7 +748,7 @@ def time_grid(cfg) -> np.ndarray:
 
 
 def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
-    """Pick how to evaluate the Bromwich integral from the RHP poles (DESIGN.md):
+    """Pick how to evaluate the Bromwich integral from the RHP poles (docs/design.md#the-tip-is-non-minimum-phase):
 
     Hosono's line sits at Re s = a/t. At times t < a / Re(s_k) it passes right of the pole s_k
     and adds a causal term of size up to |Res_k| e^a, absent from the bounded (two-sided)

@@ -60,7 +60,8 @@ class BeamScales:
 def reflected_carriage_mass(cfg) -> float:
     """J_bar = M_0 + J_m1/r_1^2 + J_m2/r_2^2 [kg]: carriage plus motor inertias seen at the rack.
 
-    The seed writes M_0 l^2 in J_bar; the dimensionally consistent form is this one (DESIGN.md).
+    The seed writes M_0 l^2 in J_bar; the dimensionally consistent form is this one
+    (docs/design.md#derive-dont-transcribe).
     """
     m = cfg.motor
     return cfg.carriage.mass + m.rotor_inertia / cfg.carriage.pinion_radius**2 + m.shaft_inertia / m.shaft_radius**2

@@ -705,7 +705,7 @@ def _nearest_one(arm: Arm, q, e, V, G, w_E, w_d, P, q_ref, scale, *, tolerance, 
     optimality), NOT_CONVERGED after max_iterations steps of both phases. Quadratic convergence
     near a regular minimum. The earlier first-order version (null-space moves, then Gauss-Newton
     restoration) converged linearly and from set-points away from 0 mostly not at all on the
-    seed's stretched-arm examples (README, solvers).
+    seed's stretched-arm examples (docs/statics.md#solvers).
     """
     sp = np.sqrt(np.diag(P))
     n = arm.n

@@ -55,7 +55,7 @@ typedef struct {
     const fa_table_t *list[FA_TABLE_COUNT];
 } fx_set_t;
 
-/* The default arm of DESIGN.md (aluminium strip 0.5 m x 20 x 2 mm with payload). */
+/* The default arm (docs/design.md#the-default-arm): aluminium strip 0.5 m x 20 x 2 mm, payload. */
 static inline void fx_default_params(fx_params_t *p)
 {
     memset(p, 0, sizeof *p);

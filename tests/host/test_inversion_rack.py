@@ -77,7 +77,7 @@ def test_default_first_mode_matches_design(cfg, bare):
 
 
 def test_lambda0_of_the_bare_beam_falls_with_modes_as_design_measured(bare):
-    """DESIGN.md: 0.74 with one mode, about 0.42 with two, 0.28 with three."""
+    """docs/design.md#truncated-models-misstate-lambda0: 0.74, 0.42, 0.28 with 1, 2, 3 modes."""
     l0 = [rack.lambda0(rack.rack_arm(bare, n)) for n in (1, 2, 3, 4, 8)]
     assert l0[:3] == pytest.approx([0.74, 0.42, 0.28], abs=0.005)
     assert all(a > b for a, b in zip(l0, l0[1:]))

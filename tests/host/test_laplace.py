@@ -118,7 +118,7 @@ def test_invert_delayed_corrected_accuracy(name, terms, f):
 
 
 def test_whole_delayed_transform_is_poor_and_splitting_fixes_it():
-    # DESIGN.md: Hosono/Euler converges slowly across e^{-tau s}; this is why invert_delayed exists
+    # docs/laplace.md#hosonos-method: Hosono/Euler converges slowly across e^{-tau s}; hence invert_delayed
     Ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
     assert rel_err(L.invert(Ws, T), seed_trajectory(T)) > 1e3 * TOL
 

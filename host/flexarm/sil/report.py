@@ -144,7 +144,7 @@ TABLE_COLUMNS = (
 
 
 def summary_table(reports: list[dict]) -> str:
-    """One line per run, fixed-width, for the terminal and the README."""
+    """One line per run, fixed-width, for the terminal and docs/sil.md."""
     def cell(r, key, fmt):
         v = r.get(key)
         if key == "pass":
