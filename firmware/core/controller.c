@@ -17,7 +17,8 @@ static int is_table_fault(fa_fault_t f)
 /* Check the tables and bind the streams and the model; on failure the model stays NULL. */
 static fa_fault_t bind_tables(fa_ctrl_t *c)
 {
-    fa_fault_t f = fa_tables_check(c->table_list, c->table_count, &c->tables);
+    fa_fault_t f = fa_tables_check(c->table_list, c->table_count,
+                                   c->region.start != NULL ? &c->region : NULL, &c->tables);
     float t_end;
     c->model = NULL;
     if (f != FA_FAULT_NONE) return f;
@@ -26,6 +27,8 @@ static fa_fault_t bind_tables(fa_ctrl_t *c)
     fa_stream_init(&c->s_corr, c->tables.by_id[FA_TABLE_CORRECTION]);
     c->model = (const fa_model_t *)c->tables.by_id[FA_TABLE_MODEL]->data;
     c->n = (uint32_t)c->model->n;
+    /* the check bounds the period to [FA_PERIOD_MIN_S, FA_PERIOD_MAX_S] (period_us <= 1e5) and
+     * t0 / period + rows to FA_RUN_STEPS_MAX, so both casts below are in range */
     c->period_s = c->tables.by_id[FA_TABLE_Y_REF]->period_s;
     c->period_us = (uint32_t)(c->period_s * 1e6f + 0.5f);
     t_end = c->s_yref.t_end;
@@ -38,8 +41,15 @@ static fa_fault_t bind_tables(fa_ctrl_t *c)
 void fa_init(fa_ctrl_t *c, const fa_port_t *port, const fa_table_t *const *tables,
              uint32_t count, int lockstep)
 {
+    fa_init_in(c, port, tables, count, lockstep, NULL);
+}
+
+void fa_init_in(fa_ctrl_t *c, const fa_port_t *port, const fa_table_t *const *tables,
+                uint32_t count, int lockstep, const fa_table_region_t *region)
+{
     memset(c, 0, sizeof *c);
     c->port = *port;
+    if (region != NULL) c->region = *region;
     c->table_list = tables;
     c->table_count = count;
     c->lockstep = (uint8_t)(lockstep != 0);

@@ -32,6 +32,7 @@ typedef struct {
     fa_port_t port;
     const fa_table_t *const *table_list;
     uint32_t table_count;
+    fa_table_region_t region;  /* where the tables may live (start NULL: no bound)      */
     fa_table_set_t tables;
     const fa_model_t *model;   /* NULL until the tables pass the check */
     uint32_t n;                /* generalized coordinates of the model */
@@ -69,9 +70,15 @@ typedef struct {
 } fa_ctrl_t;
 
 /* Bind the port and the tables (any order; the list must outlive c), check them and boot.
- * lockstep selects SYNC-triggered steps (SYNC frames are otherwise rejected as wrong state). */
+ * lockstep selects SYNC-triggered steps (SYNC frames are otherwise rejected as wrong state).
+ * The reason of a refused table set is in c->tables.reason / reason_id. */
 void fa_init(fa_ctrl_t *c, const fa_port_t *port, const fa_table_t *const *tables,
              uint32_t count, int lockstep);
+
+/* The same, with every table header and its data required to lie in region (a target's table
+ * section; NULL: no bound but FA_TABLE_MAX_BYTES). */
+void fa_init_in(fa_ctrl_t *c, const fa_port_t *port, const fa_table_t *const *tables,
+                uint32_t count, int lockstep, const fa_table_region_t *region);
 
 int fa_on_frame(fa_ctrl_t *c, const fa_frame_t *frame);
 

@@ -5,8 +5,15 @@
  * Change it only together with both sides and bump FA_TABLE_SCHEMA.
  *
  * Every table is one `const fa_table_t` in the linker section ".fa_tables" (with its data), so
- * a target can flash the tables apart from the code. At boot the firmware checks magic, schema,
- * format, shape and CRC-32 of each table and refuses to arm on any mismatch.
+ * a target can flash the tables apart from the code. At boot the firmware checks every header
+ * field, the CRC-32 over header and data (fa_table_crc below), that all tables share one sample
+ * period and start time and that the MODEL was discretised at that period, and refuses to arm on
+ * any mismatch (tablecheck.h).
+ *
+ * CRC (schema 2): fa_crc32 over the header fields serialised little-endian in declaration order
+ * without padding, crc32 and data left out (magic u32, schema u16, format u16, id, rows, cols
+ * u32, period_s, t0_s, scale as their float32 bits, units[16], config_hash[8]: 56 bytes),
+ * continued over the rows * cols data values as stored.
  */
 #ifndef FLEXARM_FA_TABLES_H
 #define FLEXARM_FA_TABLES_H
@@ -14,7 +21,7 @@
 #include <stdint.h>
 
 #define FA_TABLE_MAGIC  0x42415446u /* "FTAB" little-endian */
-#define FA_TABLE_SCHEMA 1u
+#define FA_TABLE_SCHEMA 2u
 
 #if defined(__GNUC__)
 #define FA_TABLE_SECTION __attribute__((section(".fa_tables"), used))
@@ -46,11 +53,11 @@ typedef struct {
     uint32_t id;             /* fa_table_id_t */
     uint32_t rows;           /* samples in time (FA_MODEL_FLOATS values for MODEL) */
     uint32_t cols;           /* values per sample, row-major (1 for MODEL) */
-    float period_s;          /* sample period (0 for MODEL) */
-    float t0_s;              /* time of the first sample */
+    float period_s;          /* sample period, the same in every table (the loop period) */
+    float t0_s;              /* time of the first sample, the same in every table */
     float scale;             /* Q15 full scale; 1 for F32 */
     char units[16];          /* comma-separated per column, NUL-padded, e.g. "m,m/s,m/s^2" */
-    uint32_t crc32;          /* CRC-32 (fa_crc32) of the rows*cols data values as stored */
+    uint32_t crc32;          /* CRC-32 of the header fields and the data (see above) */
     uint8_t config_hash[8];  /* first 8 bytes of the SHA-256 of the producing config */
     const void *data;        /* rows*cols values (in the same section) */
 } fa_table_t;
@@ -81,6 +88,8 @@ typedef struct {
 
 typedef struct {
     float n;                                           /* n = 1 + N (stored as float)    */
+    float period_s;                                    /* discretisation period of A, B, E
+                                                          (s): equals every table's period */
     float A[FA_MODEL_MAX_STATE * FA_MODEL_MAX_STATE];  /* row-major 2n x 2n in the top-left */
     float B[FA_MODEL_MAX_STATE];
     float E[FA_MODEL_MAX_STATE * FA_MODEL_LOADS];      /* row-major 2n x 2                */

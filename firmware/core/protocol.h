@@ -45,6 +45,10 @@ typedef struct {
     uint32_t rejected_dlc, rejected_id, rejected_stale, rejected_state;
 } fa_status_t;
 
+/* Range of the COMMAND frame's armature_voltage (V), the DBC's [-32.767|32.767]; the boot
+ * check refuses a supply above it. */
+#define FA_COMMAND_VOLTS_MAX 32.767f
+
 /* Classify and decode one received frame. */
 void fa_proto_decode(const fa_frame_t *frame, fa_rx_t *rx);
 

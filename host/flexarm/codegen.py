@@ -1,8 +1,12 @@
 """C code generation for the firmware tables (contract: firmware/core/fa_tables.h).
 
 Every table becomes one `.c`/`.h` pair: a `const` data array and a `const fa_table_t` header
-(magic, schema, format, id, shape, period, scale, units, CRC-32 of the stored data, config hash),
-both in the linker section `.fa_tables`. `fa_tables_index.c` adds the directory `fa_tables[]`
+(magic, schema, format, id, shape, period, start, scale, units, CRC-32, config hash), both in
+the linker section `.fa_tables`. The CRC-32 covers the header fields (serialised little-endian,
+`header_bytes`) and then the stored data, so the firmware trusts no header field the CRC does
+not vouch for. `check_set` refuses, before anything is written, a set the firmware's boot check
+(firmware/core/tablecheck.c) would refuse: periods or starts that differ, out of bounds, a
+MODEL discretised at another period, a supply above the COMMAND range, tables too large. `fa_tables_index.c` adds the directory `fa_tables[]`
 (pointers indexed by id - 1) in the input section `.fa_tables.index`, which the Cortex-M4
 linker scripts put first in the output section `.fa_tables`.
 
@@ -21,10 +25,11 @@ from __future__ import annotations
 
 import json
 import shutil
+import struct
 import subprocess
 import tempfile
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +37,7 @@ import numpy as np
 # --- the contract (fa_tables.h) -------------------------------------------------------------
 
 MAGIC = 0x42415446            # "FTAB" little-endian
-SCHEMA = 1
+SCHEMA = 2                    # 2: the CRC covers the header; MODEL carries period_s
 FORMAT_F32, FORMAT_Q15 = 0, 1
 FORMATS = {"f32": FORMAT_F32, "q15": FORMAT_Q15}
 UNITS_LEN = 16                # char units[16], NUL-padded (so at most 15 characters)
@@ -47,6 +52,12 @@ TABLE_IDS = {
     "model": (5, "FA_TABLE_MODEL"),
 }
 
+# Bounds of the firmware's boot check (tablecheck.h, protocol.h; a test compares them).
+PERIOD_MIN_S, PERIOD_MAX_S = 1e-5, 0.1      # FA_PERIOD_MIN_S, FA_PERIOD_MAX_S (as float32)
+RUN_STEPS_MAX = 1 << 24                     # FA_RUN_STEPS_MAX: t0 / period + rows <= this
+TABLE_MAX_BYTES = 4 << 20                   # FA_TABLE_MAX_BYTES of the host/Linux build
+COMMAND_VOLTS_MAX = 32.767                  # FA_COMMAND_VOLTS_MAX, the DBC's COMMAND range
+
 MODEL_MAX_N = 5
 MODEL_MAX_STATE = 2 * MODEL_MAX_N
 MODEL_SENSORS = 2
@@ -56,6 +67,7 @@ MODEL_LOADS = 2
 #: Matrices are row-major and sit in the top-left of their MAX-sized block.
 MODEL_FIELDS: tuple[tuple[str, tuple[int, ...]], ...] = (
     ("n", ()),
+    ("period_s", ()),
     ("A", (MODEL_MAX_STATE, MODEL_MAX_STATE)),
     ("B", (MODEL_MAX_STATE,)),
     ("E", (MODEL_MAX_STATE, MODEL_LOADS)),
@@ -104,8 +116,9 @@ class Encoded:
     format: int
     scale: float              # as stored (float32)
     raw: np.ndarray           # flat float32 or int16, row-major
-    crc32: int
+    crc32: int                # over header_bytes(self, config_hash) and raw
     max_error: np.ndarray     # per column, SI: worst |value - stored value|
+    config_hash: str = "0" * 16   # the hash crc32 was taken with (hex, first 16 digits used)
 
     @property
     def rows(self) -> int:
@@ -170,8 +183,19 @@ def quantise_q15(values: np.ndarray) -> tuple[np.ndarray, float]:
     return raw.astype("<i2"), float(scale)
 
 
-def encode(table: Table, fmt: str = "f32") -> Encoded:
-    """Check a table against the contract and convert it to its stored form."""
+def header_bytes(table: Table, fmt_code: int, scale: float, rows: int, cols: int,
+                 config_hash: str) -> bytes:
+    """The header fields under the CRC (fa_tables.h): magic u32, schema u16, format u16, id,
+    rows, cols u32, period, t0, scale float32, units[16] NUL-padded, config_hash[8]; 56 bytes."""
+    units = ",".join(table.units).encode()
+    return (struct.pack("<IHHIIIfff", MAGIC, SCHEMA, fmt_code, TABLE_IDS[table.name][0], rows, cols,
+                        np.float32(table.period_s), np.float32(table.t0_s), np.float32(scale))
+            + units.ljust(UNITS_LEN, b"\0") + bytes.fromhex(config_hash[:16]))
+
+
+def encode(table: Table, fmt: str = "f32", config_hash: str = "0" * 16) -> Encoded:
+    """Check a table against the contract and convert it to its stored form; the CRC is taken
+    with `config_hash` (render() takes it again with the set's hash when they differ)."""
     data = np.asarray(table.data, dtype=float)
     if table.name not in TABLE_IDS:
         raise CodegenError(f"unknown table {table.name!r}")
@@ -199,7 +223,55 @@ def encode(table: Table, fmt: str = "f32") -> Encoded:
     else:
         raise CodegenError(f"unknown format {fmt!r} (one of {', '.join(FORMATS)})")
     err = np.max(np.abs(data - stored), axis=0)
-    return Encoded(table, FORMATS[fmt], scale, raw, zlib.crc32(raw.tobytes()) & 0xFFFFFFFF, err)
+    head = header_bytes(table, FORMATS[fmt], scale, data.shape[0], data.shape[1], config_hash)
+    crc = zlib.crc32(raw.tobytes(), zlib.crc32(head)) & 0xFFFFFFFF
+    return Encoded(table, FORMATS[fmt], scale, raw, crc, err, config_hash)
+
+
+def _with_hash(enc: Encoded, config_hash: str) -> Encoded:
+    """The same table with its CRC taken over `config_hash`."""
+    if enc.config_hash[:16] == config_hash[:16]:
+        return enc
+    head = header_bytes(enc.table, enc.format, enc.scale, enc.rows, enc.cols, config_hash)
+    return replace(enc, crc32=zlib.crc32(enc.raw.tobytes(), zlib.crc32(head)) & 0xFFFFFFFF,
+                   config_hash=config_hash)
+
+
+def check_set(encs: list[Encoded]) -> None:
+    """Refuse a set that the firmware's boot check would refuse (CodegenError naming the table):
+    one table per id, one sample period for all (within [PERIOD_MIN_S, PERIOD_MAX_S], compared
+    as the float32 the firmware stores) and one start t0 >= 0 with t0 / period + rows <=
+    RUN_STEPS_MAX, data within TABLE_MAX_BYTES, the MODEL discretised at that period and its
+    supply within the COMMAND range."""
+    by_name = {e.table.name: e for e in encs}
+    missing = sorted(set(TABLE_IDS) - set(by_name))
+    if missing or len(by_name) != len(encs):
+        raise CodegenError(f"table set: need one table of each of {sorted(TABLE_IDS)}, missing {missing}")
+    f32 = np.float32
+    ref = by_name["y_ref"].table
+    period, t0 = f32(ref.period_s), f32(ref.t0_s)
+    if not f32(PERIOD_MIN_S) <= period <= f32(PERIOD_MAX_S):
+        raise CodegenError(f"y_ref: period {float(period):g} s outside the firmware's "
+                           f"[{PERIOD_MIN_S:g}, {PERIOD_MAX_S:g}] s")
+    for e in sorted(encs, key=lambda e: e.id):
+        t = e.table
+        if f32(t.period_s) != period:
+            raise CodegenError(f"{t.name}: period {t.period_s:g} s differs from y_ref's {ref.period_s:g} s "
+                               "(the firmware streams every table on the loop period)")
+        if f32(t.t0_s) != t0:
+            raise CodegenError(f"{t.name}: start t0 {t.t0_s:g} s differs from y_ref's {ref.t0_s:g} s")
+        if not (t0 >= 0 and float(t0) / float(period) + e.rows <= RUN_STEPS_MAX):
+            raise CodegenError(f"{t.name}: t0 {t.t0_s:g} s and {e.rows} rows exceed the firmware's "
+                               f"{RUN_STEPS_MAX} steps")
+        if e.raw.nbytes > TABLE_MAX_BYTES:
+            raise CodegenError(f"{t.name}: {e.raw.nbytes} bytes, the firmware takes at most {TABLE_MAX_BYTES}")
+    model = unpack_model(np.asarray(by_name["model"].raw, dtype=float))
+    if f32(model["period_s"]) != period:
+        raise CodegenError(f"model: discretised at {model['period_s']:g} s, the tables' period is "
+                           f"{ref.period_s:g} s")
+    if not model["supply_V"] <= f32(COMMAND_VOLTS_MAX):
+        raise CodegenError(f"model: supply_V = {model['supply_V']:g} V above the COMMAND range "
+                           f"(+/- {COMMAND_VOLTS_MAX} V)")
 
 
 # --- C text ---------------------------------------------------------------------------------
@@ -243,6 +315,7 @@ def table_header(enc: Encoded, config_hash: str) -> str:
 
 def table_source(enc: Encoded, config_hash: str) -> str:
     """The `.c` of one table: data array and header struct, both in section .fa_tables."""
+    enc = _with_hash(enc, config_hash)
     name, t = enc.table.name, enc.table
     hash_bytes = bytes.fromhex(config_hash[:16])
     units = ",".join(t.units)
@@ -322,7 +395,7 @@ def manifest(encs: list[Encoded], config_hash: str, config_name: str,
     """Machine-readable summary: per table the header fields, source and quantisation error;
     `numeric_env` (flexarm.numenv.describe) says how the values were computed."""
     tables = []
-    for e in sorted(encs, key=lambda e: e.id):
+    for e in sorted((_with_hash(e, config_hash) for e in encs), key=lambda e: e.id):
         t = e.table
         tables.append({
             "name": t.name, "id": e.id, "files": [f"fa_table_{t.name}.c", f"fa_table_{t.name}.h"],
@@ -344,7 +417,8 @@ def manifest(encs: list[Encoded], config_hash: str, config_name: str,
 
 def render(encs: list[Encoded], config_hash: str, config_name: str,
            numeric_env: dict | None = None) -> dict[str, str]:
-    """Every file of a tables directory, name -> text."""
+    """Every file of a tables directory, name -> text (CRCs taken with config_hash)."""
+    encs = [_with_hash(e, config_hash) for e in encs]
     files = {}
     for e in encs:
         files[f"fa_table_{e.table.name}.h"] = table_header(e, config_hash)

@@ -65,7 +65,7 @@ def _model_table(cfg) -> Table:
         model = inversion.firmware_model(cfg)
     except inversion.UnstableZeroDynamics as exc:
         raise codegen.CodegenError(str(exc)) from None
-    return Table("model", codegen.pack_model(model)[:, None], ("SI",), 0.0, 0.0,
+    return Table("model", codegen.pack_model(model)[:, None], ("SI",), cfg.loop.sample_period, 0.0,
                  "flexarm.inversion.firmware_model",
                  "Constants of the firmware model, gains and observer (fa_model_t).")
 
@@ -74,6 +74,9 @@ def collect(cfg) -> list[Table]:
     """Every table of the firmware for config `cfg`, in SI units."""
     lam = float(cfg.loop["lambda"])
     dt_inv, dt_loop = cfg.inverse.sample_period, cfg.loop.sample_period
+    if np.float32(dt_inv) != np.float32(dt_loop):   # before the slow parts (codegen.check_set)
+        raise codegen.CodegenError(f"inverse.sample_period = {dt_inv:g} s differs from loop.sample_period = "
+                                   f"{dt_loop:g} s: the firmware streams every table on the loop period")
     t_inv = time_grid(cfg.task.end_time, dt_inv)
     t_loop = time_grid(cfg.task.end_time, dt_loop)
     model = _model_table(cfg)  # first: it refuses lambda >= lambda0 before the slow parts

@@ -290,6 +290,7 @@ static inline void fx_build_model(fx_set_t *s)
         for (int i = 0; i < ns * 2; ++i) s->model.L[i] = (float)L[i];
     }
     s->model.n = (float)n;
+    s->model.period_s = (float)s->p.T;
     for (int i = 0; i < ns; ++i) {
         for (int j = 0; j < ns; ++j) s->model.A[i * FX_NS + j] = (float)s->Phi[i * FX_NS + j];
         s->model.B[i] = (float)s->Gam[i];
@@ -365,12 +366,33 @@ static inline void fx_header(fa_table_t *t, uint32_t id, uint32_t rows, uint32_t
     t->data = data;
 }
 
+/* CRC-32 of a table as fa_tables.h defines it, serialised here on its own (not with the
+ * core's fa_table_crc): header fields little-endian without padding, then the data. */
+static inline uint32_t fx_table_crc(const fa_table_t *t)
+{
+    uint8_t h[56];
+    uint32_t w[8];
+    size_t bytes = (size_t)t->rows * t->cols * (t->format == FA_FORMAT_Q15 ? 2u : 4u);
+    w[0] = t->magic;
+    w[1] = (uint32_t)t->schema | ((uint32_t)t->format << 16);
+    w[2] = t->id;
+    w[3] = t->rows;
+    w[4] = t->cols;
+    memcpy(&w[5], &t->period_s, 4);
+    memcpy(&w[6], &t->t0_s, 4);
+    memcpy(&w[7], &t->scale, 4);
+    for (int i = 0; i < 8; ++i) {
+        for (int b = 0; b < 4; ++b) h[4 * i + b] = (uint8_t)(w[i] >> (8 * b));
+    }
+    memcpy(h + 32, t->units, 16);
+    memcpy(h + 48, t->config_hash, 8);
+    return fa_crc32(fa_crc32(0u, h, sizeof h), t->data, bytes);
+}
+
 /* Recompute the CRC of table i after a test changed its data or header. */
 static inline void fx_recrc(fx_set_t *s, int i)
 {
-    fa_table_t *t = &s->t[i];
-    size_t bytes = (size_t)t->rows * t->cols * (t->format == FA_FORMAT_Q15 ? 2u : 4u);
-    t->crc32 = fa_crc32(0u, t->data, bytes);
+    s->t[i].crc32 = fx_table_crc(&s->t[i]);
 }
 
 /* Build the model, the references, the feed-forward and the five tables with their CRCs. */
@@ -388,9 +410,9 @@ static inline void fx_build(fx_set_t *s, const fx_params_t *p)
         s->corr[k] = (float)p->corr;
     }
     fx_generate_feedforward(s);
+    /* uff[k] is u* at t_k; the firmware reads U_FF at mid-step, between two samples (every
+     * table shares the grid t_k = k T, fa_tables.h) */
     fx_header(&s->t[0], FA_TABLE_U_FF, s->rows, 1, (float)p->T, s->uff, "V");
-    /* uff[k] is the volts to hold over step k; the firmware reads U_FF at mid-step. */
-    s->t[0].t0_s = (float)(0.5 * p->T);
     if (p->q15_uff > 0.0f) {
         for (uint32_t k = 0; k < s->rows; ++k) {
             double r = s->uff[k] / p->q15_uff * 32768.0;
@@ -403,7 +425,7 @@ static inline void fx_build(fx_set_t *s, const fx_params_t *p)
     fx_header(&s->t[1], FA_TABLE_W_B_REF, s->rows, 1, (float)p->T, s->wb, "m");
     fx_header(&s->t[2], FA_TABLE_Y_REF, s->rows, 3, (float)p->T, s->yref, "m,m/s,m/s^2");
     fx_header(&s->t[3], FA_TABLE_CORRECTION, s->rows, 1, (float)p->T, s->corr, "m");
-    fx_header(&s->t[4], FA_TABLE_MODEL, (uint32_t)FA_MODEL_FLOATS, 1, 0.0f, &s->model, "SI");
+    fx_header(&s->t[4], FA_TABLE_MODEL, (uint32_t)FA_MODEL_FLOATS, 1, (float)p->T, &s->model, "SI");
     for (int i = 0; i < FA_TABLE_COUNT; ++i) {
         fx_recrc(s, i);
         s->list[i] = &s->t[i];

@@ -1,6 +1,6 @@
 /* The generated tables (tables/, flexarm tables) against the contract fa_tables.h, as the
- * firmware sees them: header fields, shapes, units and the CRC-32 of every table's data
- * recomputed with fa_crc32. Runs on the host and on the Cortex-M4 (QEMU), where it also checks
+ * firmware sees them: header fields, shapes, units and the CRC-32 of every table's header and
+ * data recomputed with fa_crc32 (serialised here, apart from the core's fa_table_crc). Runs on the host and on the Cortex-M4 (QEMU), where it also checks
  * that the directory fa_tables[] sits at the start of section .fa_tables.
  *
  * The committed tables are compiled into this file (#include of their .c, found relative to
@@ -61,12 +61,35 @@ static void test_headers_match_the_contract(void)
     }
 }
 
-static void test_every_crc_matches_the_stored_data(void)
+/* fa_tables.h: the header fields little-endian without padding (crc32 and data left out). */
+static uint32_t header_crc(const fa_table_t *t)
+{
+    uint8_t h[56];
+    uint32_t w[8];
+    w[0] = t->magic;
+    w[1] = (uint32_t)t->schema | ((uint32_t)t->format << 16);
+    w[2] = t->id;
+    w[3] = t->rows;
+    w[4] = t->cols;
+    memcpy(&w[5], &t->period_s, 4);
+    memcpy(&w[6], &t->t0_s, 4);
+    memcpy(&w[7], &t->scale, 4);
+    for (unsigned i = 0; i < 8u; ++i) {
+        for (unsigned b = 0; b < 4u; ++b) h[4u * i + b] = (uint8_t)(w[i] >> (8u * b));
+    }
+    memcpy(h + 32, t->units, 16);
+    memcpy(h + 48, t->config_hash, 8);
+    return fa_crc32(0u, h, sizeof h);
+}
+
+static void test_every_crc_matches_the_stored_header_and_data(void)
 {
     for (uint32_t id = 1u; id <= FA_TABLE_COUNT; ++id) {
         const fa_table_t *t = fa_tables[id - 1u];
         size_t n = (size_t)t->rows * t->cols * element_size(t);
-        TEST_ASSERT_EQUAL_HEX32(t->crc32, fa_crc32(0u, t->data, n));
+        TEST_ASSERT_EQUAL_HEX32(t->crc32, fa_crc32(header_crc(t), t->data, n));
+        /* the data alone is not what the header carries: the header is under the CRC */
+        TEST_ASSERT_NOT_EQUAL(t->crc32, fa_crc32(0u, t->data, n));
     }
 }
 
@@ -85,6 +108,9 @@ static void test_time_series_share_grid_and_config(void)
     for (uint32_t id = 1u; id <= FA_TABLE_COUNT; ++id) {
         const fa_table_t *t = fa_tables[id - 1u];
         TEST_ASSERT_EQUAL_MEMORY(model->config_hash, t->config_hash, sizeof t->config_hash);
+        /* one period and one start for every table, MODEL included (fa_tables.h) */
+        TEST_ASSERT_EQUAL_FLOAT(fa_table_y_ref.period_s, t->period_s);
+        TEST_ASSERT_EQUAL_FLOAT(fa_table_y_ref.t0_s, t->t0_s);
         if (id == FA_TABLE_MODEL) continue;
         TEST_ASSERT_TRUE(t->period_s > 0.0f);
         TEST_ASSERT_TRUE(t->rows >= 2u);
@@ -100,7 +126,7 @@ static void test_model_table_is_an_fa_model_t(void)
     const fa_model_t *m = (const fa_model_t *)fa_table_model.data;
     TEST_ASSERT_EQUAL_UINT32(FA_FORMAT_F32, fa_table_model.format);
     TEST_ASSERT_EQUAL_UINT32((uint32_t)FA_MODEL_FLOATS, fa_table_model.rows);
-    TEST_ASSERT_EQUAL_FLOAT(0.0f, fa_table_model.period_s);
+    TEST_ASSERT_EQUAL_FLOAT(fa_table_model.period_s, m->period_s); /* discretised at it */
     TEST_ASSERT_TRUE(m->n >= 1.0f && m->n <= (float)FA_MODEL_MAX_N);
     TEST_ASSERT_EQUAL_FLOAT((float)(int)m->n, m->n);
     /* drive constants are physical (positive) */
@@ -133,7 +159,7 @@ int main(void)
     UNITY_BEGIN();
     RUN_TEST(test_directory_lists_every_id_in_order);
     RUN_TEST(test_headers_match_the_contract);
-    RUN_TEST(test_every_crc_matches_the_stored_data);
+    RUN_TEST(test_every_crc_matches_the_stored_header_and_data);
     RUN_TEST(test_a_flipped_bit_is_caught);
     RUN_TEST(test_time_series_share_grid_and_config);
     RUN_TEST(test_model_table_is_an_fa_model_t);

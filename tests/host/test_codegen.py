@@ -39,10 +39,22 @@ def test_c_float_literal_round_trips_every_kind_of_float32():
         assert back.view(np.uint32) == v.view(np.uint32), (v, lit)
 
 
-def test_f32_crc_is_zlib_crc_of_little_endian_bytes():
+def _header(enc, config_hash="0" * 16):
+    """fa_tables.h's CRC header, packed here field by field (schema 2)."""
+    t = enc.table
+    return (struct.pack("<IHHIII", 0x42415446, 2, enc.format, enc.id, enc.rows, enc.cols)
+            + struct.pack("<3f", t.period_s, t.t0_s, enc.scale)
+            + ",".join(t.units).encode().ljust(16, b"\0") + bytes.fromhex(config_hash[:16]))
+
+
+def test_f32_crc_is_zlib_crc_of_header_and_little_endian_bytes():
     enc = codegen.encode(_table(data=np.array([[1.0, 2.0], [3.0, -4.5]]), units=("m", "m/s")))
     packed = struct.pack("<4f", 1.0, 2.0, 3.0, -4.5)
-    assert enc.crc32 == zlib.crc32(packed)
+    assert len(_header(enc)) == 56
+    assert enc.crc32 == zlib.crc32(packed, zlib.crc32(_header(enc)))
+    assert enc.crc32 != zlib.crc32(packed)
+    with_hash = codegen.encode(enc.table, "f32", HASH)
+    assert with_hash.crc32 == zlib.crc32(packed, zlib.crc32(_header(enc, HASH))) != enc.crc32
     assert enc.raw.tobytes() == packed
     assert (enc.rows, enc.cols, enc.format, enc.scale) == (2, 2, codegen.FORMAT_F32, 1.0)
 
@@ -58,7 +70,7 @@ def test_q15_uses_full_range_and_reports_its_error():
     assert err == pytest.approx(enc.max_error[0], rel=1e-12)
     # rounding to nearest: within half a step (plus float32 evaluation of the scale)
     assert err <= 0.5 * enc.scale / 32768 * (1 + 1e-6) + 1e-7 * np.max(np.abs(x))
-    assert enc.crc32 == zlib.crc32(struct.pack(f"<{raw.size}h", *raw))
+    assert enc.crc32 == zlib.crc32(struct.pack(f"<{raw.size}h", *raw), zlib.crc32(_header(enc)))
 
 
 def test_q15_of_zeros_is_zero_with_unit_scale():
@@ -116,7 +128,7 @@ def _model(n=2):
     s = 2 * n
     rng = np.random.default_rng(n)
     return {
-        "n": n, "A": rng.normal(size=(s, s)), "B": rng.normal(size=s), "E": rng.normal(size=(s, 2)),
+        "n": n, "period_s": 1e-3, "A": rng.normal(size=(s, s)), "B": rng.normal(size=s), "E": rng.normal(size=(s, 2)),
         "C": rng.normal(size=(2, s)), "L": rng.normal(size=(s, 2)), "ay": rng.normal(size=s),
         "by": 2.0, "ew": [0.1, 0.2], "cy": rng.normal(size=n), "Kp": 100.0, "Kd": 20.0,
         "R": 2.0, "K_tau": 0.05, "K_b": 0.05, "r1": 0.01, "supply_V": 24.0, "slew_V_per_s": 1e4,
@@ -156,7 +168,7 @@ def test_pack_model_rejects_bad_models(change, problem):
 def test_table_source_carries_the_header_fields():
     enc = codegen.encode(_table())
     src = codegen.table_source(enc, HASH)
-    assert f".crc32 = 0x{enc.crc32:08X}u" in src
+    assert f".crc32 = 0x{codegen.encode(_table(), 'f32', HASH).crc32:08X}u" in src
     assert ".config_hash = {0x01u, 0x23u, 0x45u, 0x67u, 0x89u, 0xABu, 0xCDu, 0xEFu}" in src
     assert ".id = FA_TABLE_U_FF" in src and '.units = "V"' in src
     assert src.count("FA_TABLE_SECTION") == 2
@@ -221,7 +233,8 @@ def test_linked_hex_lies_at_address_and_its_crcs_hold(tmp_path, address):
         hdr = word(address + 4 * k)
         assert address <= hdr < end
         # fa_table_t on the M4: magic u32, schema u16, format u16, id, rows, cols u32,
-        # period, t0, scale f32, units[16], crc32 u32, hash[8], data pointer u32
+        # period, t0, scale f32, units[16], crc32 u32, hash[8], data pointer u32; the CRC is
+        # over the header without crc32 and pointer, then the data
         magic, schema, fmt, tid, rows, cols = struct.unpack_from("<IHHIII", image, hdr - address)
         crc, = struct.unpack_from("<I", image, hdr - address + 48)
         data = word(hdr + 60)
@@ -231,5 +244,6 @@ def test_linked_hex_lies_at_address_and_its_crcs_hold(tmp_path, address):
         size = e.raw.nbytes
         assert address <= data and data + size <= end
         blob = image[data - address:data - address + size]
-        assert crc == e.crc32 == zlib.crc32(blob)
+        header = image[hdr - address:hdr - address + 48] + image[hdr - address + 52:hdr - address + 60]
+        assert crc == e.crc32 == zlib.crc32(blob, zlib.crc32(header))
         assert bytes.fromhex(cfg.hash[:16]) == image[hdr - address + 52:hdr - address + 60]

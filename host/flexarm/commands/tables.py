@@ -82,8 +82,9 @@ def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None
     with Progress("tables: encoding", len(tables)) as prog:
         encs = []
         for k, t in enumerate(tables):
-            encs.append(codegen.encode(t, fmt))
+            encs.append(codegen.encode(t, fmt, cfg.hash))
             prog.step(k + 1)
+    codegen.check_set(encs)
     name = Path(cfg.path).name if cfg.path is not None else "<memory>"
     return encs, codegen.render(encs, cfg.hash, name, numeric_env)
 

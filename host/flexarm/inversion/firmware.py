@@ -107,7 +107,7 @@ def firmware_model(cfg):
     m, c = cfg.motor, cfg.carriage
     lp = cfg.loop
     return {
-        "n": n,
+        "n": n, "period_s": dt,
         "A": Ad, "B": Bd[:, 0], "E": Ed, "C": C, "L": L,
         "ay": ay, "by": by, "ew": ew, "cy": arm.cy.copy(),
         "Kp": Kp, "Kd": Kd,
