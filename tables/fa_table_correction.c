@@ -393,7 +393,7 @@ FA_TABLE_SECTION const fa_table_t fa_table_correction = {
     .t0_s = 0.0e+00f,
     .scale = 1.0e+00f,
     .units = "m",
-    .crc32 = 0xF9FC6BD8u,
+    .crc32 = 0x0B1D5F0Bu,
     .config_hash = {0x40u, 0x79u, 0x1Au, 0x7Fu, 0x3Fu, 0x9Du, 0x77u, 0x7Fu},
     .data = fa_table_correction_data,
 };

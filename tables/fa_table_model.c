@@ -3,10 +3,11 @@
  * Constants of the firmware model, gains and observer (fa_model_t). */
 #include "fa_table_model.h"
 
-typedef char fa_table_model_size_check[(sizeof(fa_model_t) == 212u * sizeof(float)) ? 1 : -1];
+typedef char fa_table_model_size_check[(sizeof(fa_model_t) == 213u * sizeof(float)) ? 1 : -1];
 
 FA_TABLE_SECTION static const fa_model_t fa_table_model_data = {
     .n = 3.0e+00f,
+    .period_s = 1.0e-03f,
     .A = {
         1.0e+00f, 6.319082e-05f, -1.353711e-03f, 9.980757e-04f, 5.140658e-08f, -1.1034311e-06f, 0.0e+00f, 0.0e+00f, 0.0e+00f, 0.0e+00f,
         0.0e+00f, 9.990962e-01f, 1.059501e-03f, 1.5060813e-06f, 9.992649e-04f, 8.6366106e-07f, 0.0e+00f, 0.0e+00f, 0.0e+00f, 0.0e+00f,
@@ -76,11 +77,11 @@ FA_TABLE_SECTION const fa_table_t fa_table_model = {
     .id = FA_TABLE_MODEL,
     .rows = FA_TABLE_MODEL_ROWS,
     .cols = FA_TABLE_MODEL_COLS,
-    .period_s = 0.0e+00f,
+    .period_s = 1.0e-03f,
     .t0_s = 0.0e+00f,
     .scale = 1.0e+00f,
     .units = "SI",
-    .crc32 = 0x08A17F8Eu,
+    .crc32 = 0xB112E17Cu,
     .config_hash = {0x40u, 0x79u, 0x1Au, 0x7Fu, 0x3Fu, 0x9Du, 0x77u, 0x7Fu},
     .data = &fa_table_model_data,
 };

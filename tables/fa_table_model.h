@@ -6,7 +6,7 @@
 
 #include "fa_tables.h"
 
-#define FA_TABLE_MODEL_ROWS 212u
+#define FA_TABLE_MODEL_ROWS 213u
 #define FA_TABLE_MODEL_COLS 1u
 
 extern const fa_table_t fa_table_model;

@@ -393,7 +393,7 @@ FA_TABLE_SECTION const fa_table_t fa_table_u_ff = {
     .t0_s = 0.0e+00f,
     .scale = 1.0e+00f,
     .units = "V",
-    .crc32 = 0x58A8E9B2u,
+    .crc32 = 0x6A178BE0u,
     .config_hash = {0x40u, 0x79u, 0x1Au, 0x7Fu, 0x3Fu, 0x9Du, 0x77u, 0x7Fu},
     .data = fa_table_u_ff_data,
 };

@@ -3018,7 +3018,7 @@ FA_TABLE_SECTION const fa_table_t fa_table_y_ref = {
     .t0_s = 0.0e+00f,
     .scale = 1.0e+00f,
     .units = "m,m/s,m/s^2",
-    .crc32 = 0x596005C9u,
+    .crc32 = 0x6CE8F167u,
     .config_hash = {0x40u, 0x79u, 0x1Au, 0x7Fu, 0x3Fu, 0x9Du, 0x77u, 0x7Fu},
     .data = fa_table_y_ref_data,
 };
