@@ -38,7 +38,8 @@ CORE_NAMES := $(notdir $(CORE_SRC:.c=)) flexarm
 # Three host builds of the same core and tests: plain, sanitized, instrumented for coverage.
 VARIANTS    := host asan cov
 host_FLAGS  := $(CFLAGS)
-asan_FLAGS  := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+asan_FLAGS  := -O1 -g -fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all \
+               -fno-omit-frame-pointer
 cov_FLAGS   := -O0 -g --coverage
 core_objs    = $(addprefix $(BUILD)/$(1)/obj/,$(addsuffix .o,$(CORE_NAMES)))
 test_bins    = $(patsubst $(TEST_DIR)/%.c,$(BUILD)/$(1)/tests/%,$(TEST_SRC))

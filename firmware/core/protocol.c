@@ -29,7 +29,9 @@ FA_SAME(FA_REQ_STOP, FLEXARM_CONTROL_REQUEST_STOP_CHOICE);
 FA_SAME(FA_REQ_CLEAR_FAULT, FLEXARM_CONTROL_REQUEST_CLEAR_FAULT_CHOICE);
 FA_SAME(FA_REQ_SET_MODE, FLEXARM_CONTROL_REQUEST_SET_MODE_CHOICE);
 
+
 #define FA_FLAGS (FA_FRAME_EXT | FA_FRAME_RTR | FA_FRAME_ERR)
+#define FA_STATUS_FAULT_MAX 10u /* the DBC's range of STATUS fault: [0|10] */
 
 static fa_rx_kind_t classify(const fa_frame_t *f)
 {
@@ -92,14 +94,23 @@ static void frame_out(fa_frame_t *frame, uint32_t id, uint8_t len)
     frame->dlc = len;
 }
 
-/* Nearest voltage code: the generated encoder truncates toward zero, a bias of half a count on
- * average; round with the codec's own resolution (decode(1) - decode(0)). |volts| is within
- * the supply, far inside the signal's range. */
-static int16_t volts_code(float volts)
+/* Nearest voltage code. The generated encoder is a bare cast, (int16_t)(volts / 0.001f): above
+ * 32.767 V undefined behaviour, in practice a wrapped code with the wrong sign. So: saturate to
+ * the signal's range first (NaN fails every compare and goes out as 0 V), then the cast cannot
+ * overflow (|v| / 0.001 < 32768); it truncates toward zero, a bias of half a count on average,
+ * so round with the codec's own resolution (decode(1) - decode(0)) within the codes the DBC
+ * allows (-32767 .. 32767). */
+int16_t fa_proto_volts_code(float volts)
 {
-    int16_t raw = flexarm_command_armature_voltage_encode(volts);
-    float lsb = flexarm_command_armature_voltage_decode(1) - flexarm_command_armature_voltage_decode(0);
-    float rest = volts - flexarm_command_armature_voltage_decode(raw);
+    float v, lsb, rest;
+    int16_t raw;
+    if (volts >= FA_COMMAND_VOLTS_MAX) v = FA_COMMAND_VOLTS_MAX;
+    else if (volts <= -FA_COMMAND_VOLTS_MAX) v = -FA_COMMAND_VOLTS_MAX;
+    else if (volts > -FA_COMMAND_VOLTS_MAX) v = volts;
+    else v = 0.0f; /* NaN */
+    raw = flexarm_command_armature_voltage_encode(v);
+    lsb = flexarm_command_armature_voltage_decode(1) - flexarm_command_armature_voltage_decode(0);
+    rest = v - flexarm_command_armature_voltage_decode(raw);
     if (rest >= 0.5f * lsb && raw < INT16_MAX) raw++;
     else if (rest <= -0.5f * lsb && raw > -INT16_MAX) raw--;
     return raw;
@@ -110,7 +121,7 @@ void fa_proto_command(fa_frame_t *frame, float volts, uint8_t seq, uint8_t senso
 {
     struct flexarm_command_t m;
     frame_out(frame, FLEXARM_COMMAND_FRAME_ID, FLEXARM_COMMAND_LENGTH);
-    m.armature_voltage = volts_code(volts);
+    m.armature_voltage = fa_proto_volts_code(volts);
     m.command_seq = seq;
     m.sensor_seq_used = sensor_seq;
     m.command_step = step;
@@ -122,13 +133,19 @@ static uint8_t wrap6(uint32_t count)
     return (uint8_t)(count & 0x3Fu);
 }
 
+/* A code into [lo, hi] (the DBC's range of an enumerated signal). */
+static uint8_t code_in(uint32_t code, uint8_t lo, uint8_t hi)
+{
+    return (uint8_t)(code < lo ? lo : (code > hi ? hi : code));
+}
+
 void fa_proto_status(fa_frame_t *frame, const fa_status_t *s)
 {
     struct flexarm_status_t m;
     frame_out(frame, FLEXARM_STATUS_FRAME_ID, FLEXARM_STATUS_LENGTH);
-    m.state = (uint8_t)s->state;
-    m.mode = (uint8_t)s->mode;
-    m.fault = (uint8_t)s->fault;
+    m.state = code_in((uint32_t)s->state, FA_STATE_BOOT, FA_STATE_FAULT);
+    m.mode = code_in((uint32_t)s->mode, FA_MODE_FEEDFORWARD, FA_MODE_BOTH);
+    m.fault = code_in((uint32_t)s->fault, 0u, FA_STATUS_FAULT_MAX);
     m.status_step = (uint16_t)(s->step & 0xFFFFu);
     m.deadline_misses = (uint8_t)(s->deadline_misses > 255u ? 255u : s->deadline_misses);
     m.rejected_dlc = wrap6(s->rejected_dlc);
@@ -151,7 +168,7 @@ void fa_proto_heartbeat(fa_frame_t *frame, fa_state_t state, uint8_t counter, fl
 {
     struct flexarm_heartbeat_t m;
     frame_out(frame, FLEXARM_HEARTBEAT_FRAME_ID, FLEXARM_HEARTBEAT_LENGTH);
-    m.hb_state = (uint8_t)state;
+    m.hb_state = code_in((uint32_t)state, FA_STATE_BOOT, FA_STATE_FAULT);
     m.hb_counter = counter;
     m.hb_lambda = ten_thousandths(lambda);
     m.hb_lambda0 = ten_thousandths(lambda0);

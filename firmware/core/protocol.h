@@ -45,8 +45,9 @@ typedef struct {
     uint32_t rejected_dlc, rejected_id, rejected_stale, rejected_state;
 } fa_status_t;
 
-/* Range of the COMMAND frame's armature_voltage (V), the DBC's [-32.767|32.767]; the boot
- * check refuses a supply above it. */
+/* Range of the COMMAND frame's armature_voltage (V), the DBC's [-32.767|32.767]; every value
+ * is saturated to it before encoding, and the boot check refuses a supply above it.
+ * test_command_range.c checks it against the generated codec's is_in_phys_range. */
 #define FA_COMMAND_VOLTS_MAX 32.767f
 
 /* Classify and decode one received frame. */
@@ -55,8 +56,17 @@ void fa_proto_decode(const fa_frame_t *frame, fa_rx_t *rx);
 /* An 8-bit sequence counter is fresh when it is 1..127 ahead of the last accepted one. */
 int fa_seq_is_fresh(uint8_t last, uint8_t now);
 
+/* Encoders: every signal is brought into its DBC range before the codec's cast. volts is
+ * saturated to +/- FA_COMMAND_VOLTS_MAX (+/-inf too) and rounded to the nearest code, NaN is
+ * sent as 0 V; STATUS codes above their range are sent as the range's top, counters run
+ * modulo their signal (the DBC says so) or saturate (deadline_misses); lambda and lambda0
+ * saturate to [0, 6.5535], NaN as 0. */
 void fa_proto_command(fa_frame_t *frame, float volts, uint8_t seq, uint8_t sensor_seq,
                       uint32_t step);
+
+/* The armature_voltage code of fa_proto_command (exposed for the tests). */
+int16_t fa_proto_volts_code(float volts);
+
 void fa_proto_status(fa_frame_t *frame, const fa_status_t *s);
 void fa_proto_heartbeat(fa_frame_t *frame, fa_state_t state, uint8_t counter, float lambda,
                         float lambda0, const uint8_t config_hash[2]);

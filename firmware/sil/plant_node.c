@@ -194,7 +194,11 @@ static void plant_sensors(plant_t *pt, reading_t *rd)
         die("out of pre-drawn sensor noise (the plan is too short for this run)");
     }
     g = pl->noise + 3u * (size_t)pt->draws++;
-    rd->encoder_counts = (int32_t)rint(pl->y[1] / pl->d[D_COUNT_LENGTH]);
+    {   /* the cast only in range (NaN fails the compare): else a count beyond the DBC's range,
+         * which send_sensors turns into the invalid code as Codec does */
+        double counts = rint(pl->y[1] / pl->d[D_COUNT_LENGTH]);
+        rd->encoder_counts = (counts >= -2147483647.0 && counts <= 2147483647.0) ? (int32_t)counts : INT32_MIN;
+    }
     rd->root_strain = pl->y[3] + pl->d[D_STRAIN_NOISE] * g[0];
     rd->tip_force = pl->y[4] + pl->d[D_FORCE_NOISE] * g[1];
     rd->tip_moment = pl->y[5] + pl->d[D_MOMENT_NOISE] * g[2];

@@ -470,7 +470,16 @@ def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
     return Config(out, path)
 
 
+# The firmware's COMMAND frame carries +/- 32.767 V (armature_voltage in
+# firmware/protocol/flexarm.dbc; test_config checks the two agree): a supply above it could
+# not be commanded, and the firmware's boot check refuses such tables.
+COMMAND_VOLTS_MAX = 32.767
+
+
 def _rack_arm_cross_checks(c: dict):
+    if c["motor"]["supply_voltage"] > COMMAND_VOLTS_MAX:
+        raise ConfigError("motor.supply_voltage", f"must be <= {COMMAND_VOLTS_MAX} V "
+                          "(the firmware's COMMAND frame range)")
     task = c["task"]
     if task["end_time"] <= task["move_start"] + task["move_duration"]:
         raise ConfigError("task.end_time", "must be after the end of the move "

@@ -3,10 +3,17 @@
 Everything about the frames comes from `firmware/protocol/flexarm.dbc` (through cantools);
 nothing here repeats an id, a length or a scaling. A received frame that the DBC does not allow
 (unknown id, wrong DLC, extended id, remote frame) decodes to (None, None): rejected.
+
+Every value is brought into its signal's DBC range before cantools scales and casts it
+(`saturate`), so no value can fail the encoding (cantools raises on an over-range value, strict
+or not) or leave with another value; the firmware's C glue does the same before the generated
+codec's casts. Sensor readings beyond their range, NaN or inf go out as the DBC's invalid code
+instead (the sensor's over-range mark).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import can
@@ -44,11 +51,38 @@ class Codec:
         return can.Message(arbitration_id=msg.frame_id, is_extended_id=False,
                            data=msg.encode(values, strict=strict))
 
+    @staticmethod
+    def saturate(msg, values: dict) -> dict:
+        """Every numeric value into its signal's [minimum, maximum]: beyond it (+-inf too) to the
+        bound, NaN to the in-range value nearest 0. Value-table names (str) pass unchanged."""
+        out = {}
+        for name, v in values.items():
+            s = msg.get_signal_by_name(name)
+            if isinstance(v, str):
+                out[name] = v
+                continue
+            lo = -math.inf if s.minimum is None else s.minimum
+            hi = math.inf if s.maximum is None else s.maximum
+            if isinstance(v, (int, np.integer)) and lo <= v <= hi:
+                out[name] = int(v)
+                continue
+            x = float(v)
+            if math.isnan(x):
+                x = 0.0
+            out[name] = min(max(x, lo), hi)
+        return out
+
+    def frame(self, name: str, values: dict) -> can.Message:
+        """Any DBC message from physical values, saturated to the signals' ranges."""
+        msg = self.db.get_message_by_name(name)
+        return self._frame(msg, self.saturate(msg, values))
+
     def sync(self, step: int) -> can.Message:
-        return self._frame(self.m_sync, {"sync_step": int(step) & 0xFFFFFFFF})
+        return self.frame("SYNC", {"sync_step": int(step) & 0xFFFFFFFF})
 
     def _raw_or_invalid(self, name: str, raw: float) -> float:
-        """Clamp nothing: an over-range value is sent as the DBC's 'invalid' code (most negative)."""
+        """Clamp nothing: an over-range, NaN or infinite value is sent as the DBC's 'invalid'
+        code (most negative)."""
         s = self._range[name]
         lo, hi = s.minimum, s.maximum
         if lo <= raw <= hi:
@@ -57,9 +91,11 @@ class Codec:
 
     def sensors(self, s: dict, seq: int) -> can.Message:
         """SENSORS from the plant's readings: encoder counts, strain (-), force (N), moment (N m)."""
-        strain_raw = float(np.round(s["root_strain"] / self.strain_per_unit))
+        with np.errstate(invalid="ignore", over="ignore"):
+            strain_raw = float(np.round(s["root_strain"] / self.strain_per_unit))
+        counts = float(s["encoder_counts"])
         values = {
-            "encoder_counts": self._raw_or_invalid("encoder_counts", int(s["encoder_counts"])),
+            "encoder_counts": self._raw_or_invalid("encoder_counts", int(counts) if counts.is_integer() else counts),
             "root_strain_raw": self._raw_or_invalid("root_strain_raw", strain_raw),
             "tip_force": self._raw_or_invalid("tip_force", float(s["tip_force"])),
             "tip_moment": self._raw_or_invalid("tip_moment", float(s["tip_moment"])),
@@ -68,8 +104,8 @@ class Codec:
         return self._frame(self.m_sensors, values, strict=False)
 
     def control(self, request: str, mode: str, seq: int) -> can.Message:
-        return self._frame(self.m_control, {"request": request, "control_mode": mode,
-                                            "control_seq": int(seq) % 256})
+        return self.frame("CONTROL", {"request": request, "control_mode": mode,
+                                      "control_seq": int(seq) % 256})
 
     def decode(self, msg: can.Message) -> tuple[str | None, dict | None]:
         if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
