@@ -174,7 +174,7 @@ $(M4_BUILD)/tests/test_m4_tables.elf $(foreach v,$(VARIANTS),$(BUILD)/$(v)/tests
 M4_FLASH_MAX := 262144
 M4_RAM_MAX   := 32768
 M4_ELF       := $(M4_BUILD)/flexarm-m4.elf
-M4_APP_OBJ   := $(patsubst %,$(M4_BUILD)/app/%.o,startup bxcan main)
+M4_APP_OBJ   := $(patsubst %,$(M4_BUILD)/app/%.o,startup bxcan iwdg main)
 M4_TABLE_OBJ := $(patsubst $(TABLES_DIR)/%.c,$(M4_BUILD)/tables/%.o,$(TABLES_SRC))
 M4_SIZE      ?= arm-none-eabi-size
 M4_OBJCOPY   ?= arm-none-eabi-objcopy
@@ -208,7 +208,8 @@ $(M4_BUILD)/tables/%.o: $(TABLES_DIR)/%.c $(wildcard $(TABLES_DIR)/*.h) core/fa_
 # Smoke build of the image itself (main.c with -DFA_M4_SMOKE_STEPS, smoke.c's Unity checks over
 # semihosting), run on QEMU's netduinoplus2 (STM32F405) as part of `make test`.
 M4_SMOKE_ELF := $(M4_BUILD)/flexarm-m4-smoke.elf
-M4_SMOKE_OBJ := $(M4_BUILD)/smoke/main.o $(M4_BUILD)/smoke/smoke.o $(M4_BUILD)/app/bxcan.o
+M4_SMOKE_OBJ := $(M4_BUILD)/smoke/main.o $(M4_BUILD)/smoke/smoke.o $(M4_BUILD)/app/bxcan.o \
+                $(M4_BUILD)/app/iwdg.o
 M4_SMOKE_RUN := 'env QEMU_MACHINE=netduinoplus2 sh $(M4_PORT)/qemu-run $(M4_SMOKE_ELF)'
 m4-test-bins: $(M4_SMOKE_ELF)
 

@@ -35,6 +35,7 @@ static fa_fault_t bind_tables(fa_ctrl_t *c)
     if (c->s_uff.t_end > t_end) t_end = c->s_uff.t_end;
     if (c->s_corr.t_end > t_end) t_end = c->s_corr.t_end;
     c->end_step = t_end > 0.0f ? (uint32_t)(t_end / c->period_s) + 1u : 1u;
+    c->watchdog_us = (uint64_t)FA_WATCHDOG_PERIODS * c->period_us;
     return FA_FAULT_NONE;
 }
 
@@ -117,6 +118,7 @@ static void handle_request(fa_ctrl_t *c, uint8_t req, uint8_t mode)
         c->command_over_bound = 0;
     } else if (c->sup.state == FA_STATE_RUNNING) {
         c->run_step = 0;
+        c->last_step_us = c->port.now_us(c->port.user); /* the watchdog counts from the start */
     }
     if (!fa_sup_driving(&c->sup)) fa_drive_off(&c->drive);
 }
@@ -138,7 +140,9 @@ int fa_on_frame(fa_ctrl_t *c, const fa_frame_t *frame)
             c->rejected_state++;
             return 0;
         }
-        if (c->have_sync && !after(rx.sync_step, c->sync_step)) {
+        if (c->have_sync && (!after(rx.sync_step, c->sync_step)
+                             || (rx.sync_step - c->sync_step > FA_SYNC_MAX_AHEAD
+                                 && fa_sup_active(&c->sup)))) {
             c->rejected_stale++;
             return 0;
         }
@@ -247,6 +251,7 @@ static void send_frames(fa_ctrl_t *c)
     static const uint8_t no_hash[2] = {0u, 0u};
     fa_proto_command(&f, c->volts, c->command_seq++, c->sensor_seq, c->step);
     (void)c->port.send(c->port.user, &f);
+    c->volts_sent = c->volts;
     s.state = c->sup.state;
     s.mode = c->sup.mode;
     s.fault = c->sup.fault;
@@ -271,6 +276,7 @@ static void send_frames(fa_ctrl_t *c)
 void fa_step(fa_ctrl_t *c, uint64_t release_us)
 {
     float volts = 0.0f;
+    uint64_t now;
     c->step++;
     if (fa_sup_active(&c->sup)) {
         if (c->sensors_fresh) {
@@ -296,7 +302,9 @@ void fa_step(fa_ctrl_t *c, uint64_t release_us)
     send_frames(c);
 
     if (c->period_us == 0u) return; /* no tables, no period */
-    if (c->port.now_us(c->port.user) - release_us > (uint64_t)c->period_us) {
+    now = c->port.now_us(c->port.user);
+    c->last_step_us = now;
+    if (now - release_us > (uint64_t)c->period_us) {
         c->deadline_misses++;
         if (++c->deadline_consecutive > c->deadline_misses_max && c->deadline_misses_max != 0u
             && fa_sup_active(&c->sup)) {
@@ -305,6 +313,23 @@ void fa_step(fa_ctrl_t *c, uint64_t release_us)
     } else {
         c->deadline_consecutive = 0;
     }
+}
+
+int fa_watchdog(fa_ctrl_t *c, uint64_t now_us)
+{
+    int newly = 0;
+    if (c->period_us == 0u) return 0; /* no tables: never driven */
+    if (now_us - c->last_step_us <= c->watchdog_us || now_us < c->last_step_us) return 0;
+    if (fa_sup_driving(&c->sup)) {
+        fault(c, FA_FAULT_WATCHDOG);
+        newly = 1;
+    }
+    if (!newly && c->volts_sent == 0.0f) return 0; /* 0 V is out already: nothing to do */
+    fa_drive_off(&c->drive);
+    c->volts = 0.0f;
+    send_frames(c);
+    c->watchdog_trips++;
+    return 1;
 }
 
 int fa_set_mode(fa_ctrl_t *c, fa_mode_t mode)

@@ -7,6 +7,8 @@
  *   fa_step(c, release_us)        one fixed control step, released at release_us (port clock):
  *                                 sensors -> streamer -> observer -> law -> drive -> COMMAND,
  *                                 STATUS (every step) and HEARTBEAT (every 100 steps)
+ *   fa_watchdog(c, now_us)        outside the step, from the port clock (timer, main loop):
+ *                                 faults and commands 0 V when no step has run for the bound
  *
  * Work per call is bounded: fa_step is O((2n)^2) with n <= 5, fa_poll O(max). */
 #ifndef FLEXARM_CONTROLLER_H
@@ -27,6 +29,12 @@
 #define FA_COMMAND_BOUND_FACTOR   2.0f /* |requested volts| > factor * supply_V is divergent  */
 #define FA_COMMAND_BOUND_STEPS    20u  /* ... when it lasts this many consecutive steps        */
 #define FA_HEARTBEAT_STEPS        100u
+/* Lockstep: a SYNC more than this many steps ahead of the last accepted one is stale (counted
+ * in rejected_stale, no step) while the observer runs (armed, running, done); in idle, boot and
+ * fault any newer SYNC is accepted (it re-anchors the count, nothing is driven). */
+#define FA_SYNC_MAX_AHEAD         8u
+/* Watchdog bound: watchdog_us = this many periods after fa_init (the port may change it). */
+#define FA_WATCHDOG_PERIODS       10u
 
 typedef struct {
     fa_port_t port;
@@ -65,6 +73,10 @@ typedef struct {
     uint32_t deadline_misses_max; /* consecutive misses tolerated (FA_DEADLINE_MISSES_MAX;
                                      the port may change it after fa_init, 0: never fault) */
     uint32_t command_over_bound;
+    uint64_t last_step_us;     /* port clock at the end of the last step, or at start     */
+    uint64_t watchdog_us;      /* no step for longer than this while running/done: fault */
+    float volts_sent;          /* armature voltage of the last COMMAND frame sent        */
+    uint32_t watchdog_trips;   /* times fa_watchdog acted                                */
     uint32_t rejected_dlc, rejected_id, rejected_stale, rejected_state;
     uint8_t command_seq, heartbeat_counter;
 } fa_ctrl_t;
@@ -86,6 +98,13 @@ int fa_on_frame(fa_ctrl_t *c, const fa_frame_t *frame);
 uint32_t fa_poll(fa_ctrl_t *c, uint32_t max_frames);
 
 void fa_step(fa_ctrl_t *c, uint64_t release_us);
+
+/* Watchdog, called outside fa_step from the port clock (a timer, or the main loop before each
+ * step), never concurrently with the other calls. When more than watchdog_us have passed
+ * since the end of the last step (or the start request): in running or done it latches
+ * FA_FAULT_WATCHDOG; if that fault is new or the last COMMAND sent was not 0 V, it sends a
+ * 0 V COMMAND and a STATUS at once. Returns 1 when it acted, else 0. O(1). */
+int fa_watchdog(fa_ctrl_t *c, uint64_t now_us);
 
 /* Choose the law mode locally (port start-up option); allowed in idle and armed only.
  * Returns 1 when applied. */

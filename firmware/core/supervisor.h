@@ -25,7 +25,8 @@ typedef enum {
     FA_FAULT_SENSOR_RANGE = 4,   /* invalid code or travel beyond state_max[0]       */
     FA_FAULT_DIVERGENCE = 5,     /* tracking error, state or command beyond bounds   */
     FA_FAULT_DEADLINE = 6,       /* too many consecutive deadline misses             */
-    FA_FAULT_NONFINITE = 7       /* NaN or inf in the sensors, state or command      */
+    FA_FAULT_NONFINITE = 7,      /* NaN or inf in the sensors, state or command      */
+    FA_FAULT_WATCHDOG = 8        /* no step for the watchdog bound while driving     */
 } fa_fault_t;
 
 typedef enum {

@@ -1,6 +1,7 @@
 /* The Linux binary (FA_LINUX_BIN) on its loopback double: a lockstep run to its step limit,
- * clean exit with status 0 on SIGTERM and SIGINT while stepping on the clock, usage errors,
- * and a clean error where the kernel has no CAN. Host only (fork/exec). */
+ * the watchdog's timer when the SYNCs stop while running, clean exit with status 0 on SIGTERM
+ * and SIGINT while stepping on the clock, usage errors, and a clean error where the kernel has
+ * no CAN. Host only (fork/exec). */
 #include "unity.h"
 
 #include <signal.h>
@@ -61,6 +62,45 @@ static void test_lockstep_loopback_runs_to_the_step_limit(void)
     TEST_ASSERT_NOT_NULL(strstr(output, "rejected=0,0,0,0"));
 }
 
+static double field(const char *name)
+{
+    const char *p = strstr(output, name);
+    TEST_ASSERT_NOT_NULL(p);
+    return atof(p + strlen(name));
+}
+
+/* Mid-move (step 1000 of the fixture's 0.5..1.5 s move) the double is driven ... */
+static void test_lockstep_drives_the_double_mid_move(void)
+{
+    const char *args[] = {FA_LINUX_BIN, "--loopback", "--lockstep", "--mode", "loop",
+                          "--tables", "fixture", "--steps", "1000", NULL};
+    TEST_ASSERT_EQUAL_INT(0, run(args, 0, 0, NULL));
+    TEST_ASSERT_NOT_NULL(strstr(output, "state=running fault=none"));
+    TEST_ASSERT_TRUE(field("loopback_volts=") != 0.0);
+}
+
+/* ... and when its SYNCs stop there, the timerfd wakes the loop, the watchdog faults and the
+ * double's last COMMAND is 0 V, no earlier than the bound (the default 100 ms, and 20 ms). */
+static void test_watchdog_faults_when_the_syncs_stop(void)
+{
+    const char *dflt[] = {FA_LINUX_BIN, "--loopback", "--lockstep", "--mode", "loop", "--tables",
+                          "fixture", "--loopback-sync-stop", "1000", NULL};
+    const char *short_bound[] = {FA_LINUX_BIN, "--loopback", "--lockstep", "--mode", "loop", "--tables",
+                                 "fixture", "--loopback-sync-stop", "1000", "--watchdog-ms", "20", NULL};
+    TEST_ASSERT_EQUAL_INT(0, run(dflt, 0, 0, NULL));
+    printf("%s", output);
+    TEST_ASSERT_NOT_NULL(strstr(output, "steps=1000 "));
+    TEST_ASSERT_NOT_NULL(strstr(output, "state=fault fault=watchdog"));
+    TEST_ASSERT_EQUAL_FLOAT(0.0f, (float)field("loopback_volts="));
+    TEST_ASSERT_EQUAL_FLOAT(100.0f, (float)field("watchdog_bound_ms="));
+    TEST_ASSERT_TRUE(field("watchdog_ms=") > 100.0);
+    TEST_ASSERT_EQUAL_INT(0, run(short_bound, 0, 0, NULL));
+    printf("%s", output);
+    TEST_ASSERT_NOT_NULL(strstr(output, "state=fault fault=watchdog"));
+    TEST_ASSERT_EQUAL_FLOAT(20.0f, (float)field("watchdog_bound_ms="));
+    TEST_ASSERT_TRUE(field("watchdog_ms=") > 20.0);
+}
+
 static void signal_ends_the_clock_run_cleanly(int sig)
 {
     /* a loaded machine wakes late: deadline faults off, the run must still end on the signal */
@@ -86,11 +126,15 @@ static void test_usage_errors_exit_2(void)
     const char *steps[] = {FA_LINUX_BIN, "--loopback", "--steps", "-3", NULL};
     const char *unknown[] = {FA_LINUX_BIN, "--loopback", "--bogus", "1", NULL};
     const char *misses[] = {FA_LINUX_BIN, "--loopback", "--deadline-misses", "x", NULL};
+    const char *wd0[] = {FA_LINUX_BIN, "--loopback", "--watchdog-ms", "0", NULL};
+    const char *stop_clock[] = {FA_LINUX_BIN, "--loopback", "--loopback-sync-stop", "5", NULL};
     TEST_ASSERT_EQUAL_INT(2, run(none, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(both, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(mode, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(steps, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(misses, 0, 0, NULL));
+    TEST_ASSERT_EQUAL_INT(2, run(wd0, 0, 0, NULL));
+    TEST_ASSERT_EQUAL_INT(2, run(stop_clock, 0, 0, NULL));
     TEST_ASSERT_EQUAL_INT(2, run(unknown, 0, 0, NULL));
     TEST_ASSERT_NOT_NULL(strstr(output, "usage:"));
 }
@@ -106,6 +150,8 @@ int main(void)
 {
     UNITY_BEGIN();
     RUN_TEST(test_lockstep_loopback_runs_to_the_step_limit);
+    RUN_TEST(test_lockstep_drives_the_double_mid_move);
+    RUN_TEST(test_watchdog_faults_when_the_syncs_stop);
     RUN_TEST(test_sigterm_ends_the_run_cleanly);
     RUN_TEST(test_sigint_ends_the_run_cleanly);
     RUN_TEST(test_usage_errors_exit_2);

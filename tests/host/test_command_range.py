@@ -185,3 +185,12 @@ def test_committed_model_table_carries_the_loop_period():
     assert man["schema"] == 2
     assert {t["period_s"] for t in man["tables"]} == {float(np.float32(1e-3))}
     assert tbl.read_model(ROOT / "tables")["period_s"] == float(np.float32(1e-3))
+
+
+def test_watchdog_fault_code_is_in_the_dbc_and_the_harness():
+    from flexarm.sil import harness
+    faults = protocol.choices("STATUS", "fault")
+    assert faults[8] == "WATCHDOG" == harness.FAULT_NAMES[8]
+    assert {k: v for k, v in faults.items() if k} == {k: v for k, v in harness.FAULT_NAMES.items() if k}
+    sup = (CORE / "supervisor.h").read_text()
+    assert re.search(r"FA_FAULT_WATCHDOG = 8\b", sup)

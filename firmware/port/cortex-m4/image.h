@@ -14,6 +14,9 @@ typedef struct {
     uint32_t ticks;           /* SysTick periods elapsed */
     uint64_t now_us;          /* the port clock at the report */
     uint32_t last_step_counts; /* SysTick counts of the last poll + step (0: it overran) */
+    int iwdg_reset;           /* this boot followed an IWDG reset */
+    int iwdg_rc;              /* iwdg_timing / iwdg_start: 0 or -1 */
+    uint32_t iwdg_pr, iwdg_rlr; /* the IWDG timing programmed */
 } fa_m4_status_t;
 
 /* Smoke build only (-DFA_M4_SMOKE_STEPS=N, smoke.c). A scripted host stands in for the bus

@@ -7,13 +7,24 @@
  *
  * The tables are read through the directory at the start of section .fa_tables (address fixed
  * by stm32f4.ld), so a table sector flashed from `flexarm tables --hex` replaces them without
- * relinking the code; the core checks every CRC at boot and will not arm on a mismatch. */
+ * relinking the code; the core checks every CRC at boot and will not arm on a mismatch, and
+ * every header and its data must lie inside that section (an erased sector's 0xFFFFFFFF
+ * pointers are a table fault, not a bus fault).
+ *
+ * Watchdogs: fa_watchdog runs after every SysTick wake-up, before the step (a step later than
+ * the core's bound, 10 periods, faults and sends 0 V); the IWDG, refreshed after every step,
+ * resets the MCU when the loop stops stepping for FA_M4_IWDG_US or more (200 ms at the
+ * fastest LSI, 47 kHz; at most 553 ms at the slowest, 17 kHz). That bound lies above the
+ * longest legitimate gap between two steps, the table check a CLEAR_FAULT of a table fault
+ * re-runs (0.88 M instructions on the default tables, 55 ms at one cycle each on the 16 MHz
+ * HSI: smoke.c measures it). After an IWDG reset the firmware boots into FA_FAULT_WATCHDOG. */
 #include <stdint.h>
 
 #include "bxcan.h"
 #include "controller.h"
 #include "flexarm.h" /* generated CAN codec: frame ids */
 #include "image.h"
+#include "iwdg.h"
 #include "stm32f4.h"
 
 #ifndef FA_HSE_HZ
@@ -24,8 +35,12 @@
 #endif
 #define FA_HSI_HZ 16000000u
 #define FA_SPIN 1000000u /* bound of every busy wait on the hardware */
+#ifndef FA_M4_IWDG_US
+#define FA_M4_IWDG_US 200000u
+#endif
 
 extern const fa_table_t *const fa_tables[FA_TABLE_COUNT];
+extern const char __fa_tables_start[], __fa_tables_end[];
 
 static fa_ctrl_t ctrl;
 static bxcan_ring_t can_rx;
@@ -147,11 +162,20 @@ static int port_recv(void *user, fa_frame_t *f)
 int main(void)
 {
     static const fa_port_t port = {NULL, port_send, port_recv, now_us};
-    fa_m4_status_t status = {0, 0u, 0u, 0u, 0u, 0u, 0u};
+    const fa_table_region_t region = {__fa_tables_start, __fa_tables_end};
+    fa_m4_status_t status = {0, 0u, 0u, 0u, 0u, 0u, 0u, 0, 0, 0u, 0u};
+    iwdg_timing_t wd;
     clock_init();
     status.can_rc = can_init(); /* a CAN that does not start shows as missing sensors */
-    fa_init(&ctrl, &port, fa_tables, FA_TABLE_COUNT, 0);
+    fa_init_in(&ctrl, &port, fa_tables, FA_TABLE_COUNT, 0, &region);
+    status.iwdg_reset = (RCC_CSR & RCC_CSR_IWDGRSTF) != 0u;
+    RCC_CSR |= RCC_CSR_RMVF; /* clear the reset flags for the next boot */
+    if (status.iwdg_reset) fa_sup_fault(&ctrl.sup, FA_FAULT_WATCHDOG);
     systick_init(ctrl.period_us != 0u ? ctrl.period_us : 1000u);
+    status.iwdg_rc = iwdg_timing(FA_M4_IWDG_US, IWDG_LSI_MAX_HZ, &wd);
+    if (status.iwdg_rc == 0) status.iwdg_rc = iwdg_start(IWDG, &wd, FA_SPIN);
+    status.iwdg_pr = wd.pr;
+    status.iwdg_rlr = wd.rlr;
     status.core_hz = core_hz;
     status.apb1_hz = apb1_hz;
     uint32_t done = ticks;
@@ -162,8 +186,10 @@ int main(void)
         fa_m4_smoke_step(status.steps);
 #endif
         uint32_t cvr0 = CM4_SYST_CVR;
+        (void)fa_watchdog(&ctrl, now_us(NULL));
         (void)fa_poll(&ctrl, BXCAN_RING);
         fa_step(&ctrl, (uint64_t)done * tick_us);
+        iwdg_refresh(IWDG);
         uint32_t cvr1 = CM4_SYST_CVR;
         /* SysTick counts down; a step that fits its period did not wrap */
         status.last_step_counts = ticks == done ? cvr0 - cvr1 : 0u;

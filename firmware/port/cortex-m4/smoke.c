@@ -9,7 +9,9 @@
  * set-mode feed-forward, arm and start. What this shows on the target: vector table and reset
  * path (FPU, .data, .bss), the tables read through the directory in their flash sector and
  * accepted by the core's boot check, SysTick at the tables' period, the feed-forward streamed
- * from flash into COMMAND frames, and the stack's high-water mark on that path. */
+ * from flash into COMMAND frames, the stack's high-water mark on that path, the IWDG's timing
+ * and that the longest legitimate gap between two steps (a CLEAR_FAULT's table check, on the
+ * HSI) stays below it. QEMU has no IWDG (its writes are ignored, its status reads 0). */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,6 +20,7 @@
 #include "fa_tables.h"
 #include "flexarm.h"
 #include "image.h"
+#include "iwdg.h"
 #include "unity.h"
 
 #define SMOKE_MODE_STEP 3u  /* CONTROL set_mode feed-forward */
@@ -25,6 +28,7 @@
 #define SMOKE_START_STEP 5u /* CONTROL start: run step 0 is this step */
 
 extern const fa_table_t *const fa_tables[FA_TABLE_COUNT];
+extern const char __fa_tables_start[], __fa_tables_end[];
 
 static const fa_ctrl_t *ctrl;
 static const fa_m4_status_t *status;
@@ -180,6 +184,38 @@ static void test_a_step_fits_the_period_even_on_the_hsi(void)
     TEST_ASSERT_TRUE(instructions < 0.5f * 16000.0f);
 }
 
+static void test_iwdg_timing_brackets_its_bound(void)
+{
+    iwdg_timing_t t = {status->iwdg_pr, status->iwdg_rlr};
+    uint32_t shortest = iwdg_timeout_us(&t, IWDG_LSI_MAX_HZ), longest = iwdg_timeout_us(&t, IWDG_LSI_MIN_HZ);
+    printf("smoke: IWDG /%lu, reload %lu: %lu us at 47 kHz .. %lu us at 17 kHz\n",
+           (unsigned long)(4u << t.pr), (unsigned long)t.rlr, (unsigned long)shortest, (unsigned long)longest);
+    TEST_ASSERT_EQUAL_INT(0, status->iwdg_rc);
+    TEST_ASSERT_EQUAL_INT(0, status->iwdg_reset);
+    TEST_ASSERT_TRUE(shortest >= 200000u && shortest < 201000u);
+    TEST_ASSERT_TRUE(longest < 560000u);
+}
+
+static void test_table_check_fits_under_the_iwdg_on_the_hsi(void)
+{
+    /* a CLEAR_FAULT of a table fault re-runs the boot check inside the loop: instructions of
+     * one full check of the flash tables, at up to two cycles each (byte and word loads of the
+     * CRC loop from flash at 0 wait states), within the IWDG's shortest timeout on the HSI */
+    static fa_table_set_t set;
+    const fa_table_region_t region = {__fa_tables_start, __fa_tables_end};
+    float cpi = counts_per_instruction();
+    uint64_t t0 = ctrl->port.now_us(NULL), t1;
+    TEST_ASSERT_EQUAL_INT(FA_FAULT_NONE, fa_tables_check(fa_tables, FA_TABLE_COUNT, &region, &set));
+    t1 = ctrl->port.now_us(NULL);
+    float counts = (float)(t1 - t0) * (float)(CM4_SYST_RVR + 1u) / (float)ctrl->period_us;
+    float instructions = counts / cpi;
+    printf("smoke: table check = %.0f instructions (%.1f ms at the 16 MHz HSI)\n",
+           (double)instructions, (double)(instructions / 16000.0f));
+    TEST_ASSERT_TRUE(instructions > 1000.0f);
+    iwdg_timing_t t = {status->iwdg_pr, status->iwdg_rlr};
+    TEST_ASSERT_TRUE(2.0f * instructions < (float)iwdg_timeout_us(&t, IWDG_LSI_MAX_HZ) * 16.0f);
+}
+
 static void test_clock_fallback_and_can_without_acknowledge(void)
 {
     TEST_ASSERT_EQUAL_UINT32(16000000u, status->core_hz); /* HSI: QEMU has no PLL */
@@ -198,6 +234,8 @@ void fa_m4_smoke(const fa_ctrl_t *c, const fa_m4_status_t *s)
     RUN_TEST(test_systick_runs_at_the_table_period);
     RUN_TEST(test_stack_stays_within_a_quarter_of_its_reserve);
     RUN_TEST(test_a_step_fits_the_period_even_on_the_hsi);
+    RUN_TEST(test_iwdg_timing_brackets_its_bound);
+    RUN_TEST(test_table_check_fits_under_the_iwdg_on_the_hsi);
     RUN_TEST(test_clock_fallback_and_can_without_acknowledge);
     exit(UNITY_END());
 }

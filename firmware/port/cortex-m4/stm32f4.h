@@ -1,5 +1,5 @@
 /* STM32F405/407 peripheral registers the port uses (RM0090 rev 19): RCC, FLASH, PWR, GPIO.
- * bxCAN has its own register block in bxcan.h. */
+ * bxCAN and the IWDG have their own register blocks in bxcan.h and iwdg.h. */
 #ifndef FLEXARM_STM32F4_H
 #define FLEXARM_STM32F4_H
 
@@ -13,6 +13,7 @@
 #define RCC_CFGR     CM4_REG(RCC_BASE + 0x08u)
 #define RCC_AHB1ENR  CM4_REG(RCC_BASE + 0x30u)
 #define RCC_APB1ENR  CM4_REG(RCC_BASE + 0x40u)
+#define RCC_CSR      CM4_REG(RCC_BASE + 0x74u)
 
 #define RCC_CR_HSEON   (1u << 16)
 #define RCC_CR_HSERDY  (1u << 17)
@@ -26,6 +27,8 @@
 #define RCC_AHB1ENR_GPIOBEN (1u << 1)
 #define RCC_APB1ENR_CAN1EN  (1u << 25)
 #define RCC_APB1ENR_PWREN   (1u << 28)
+#define RCC_CSR_RMVF        (1u << 24)  /* remove the reset flags */
+#define RCC_CSR_IWDGRSTF    (1u << 29)  /* the last reset came from the IWDG */
 
 #define FLASH_ACR    CM4_REG(0x40023C00u)
 #define FLASH_ACR_LATENCY_5WS 5u

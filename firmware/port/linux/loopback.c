@@ -128,6 +128,11 @@ static void advance_plant(fa_loopback_t *lb)
     memcpy(lb->x, xn, sizeof(float) * ns);
 }
 
+void fa_loopback_read(fa_loopback_t *lb)
+{
+    read_firmware(lb);
+}
+
 void fa_loopback_host_tick(fa_loopback_t *lb, int lockstep)
 {
     read_firmware(lb);
@@ -137,7 +142,7 @@ void fa_loopback_host_tick(fa_loopback_t *lb, int lockstep)
     if (lb->host_step == 1u) send_request(lb, FLEXARM_CONTROL_REQUEST_SET_MODE_CHOICE);
     if (lb->host_step == 2u) send_request(lb, FLEXARM_CONTROL_REQUEST_ARM_CHOICE);
     if (lb->host_step == 3u) send_request(lb, FLEXARM_CONTROL_REQUEST_START_CHOICE);
-    if (lockstep) send_sync(lb);
+    if (lockstep && (lb->sync_stop == 0u || lb->host_step <= lb->sync_stop)) send_sync(lb);
 }
 
 float fa_loopback_output(const fa_loopback_t *lb)

@@ -25,6 +25,7 @@ typedef struct {
     float x[FA_MODEL_MAX_STATE]; /* plant state */
     float volts;                 /* last COMMAND */
     uint32_t host_step;
+    uint32_t sync_stop;          /* lockstep: no SYNC after the sync_stop-th (0: never stop) */
     uint8_t mode;
     uint8_t sensor_seq, control_seq;
     uint32_t commands, statuses, heartbeats;
@@ -38,8 +39,11 @@ int fa_loopback_send(void *user, const fa_frame_t *frame);
 int fa_loopback_recv(void *user, fa_frame_t *frame);
 
 /* One host-double period: read the firmware's frames, advance the plant under the last
- * command, send sensors (and requests, and SYNC when lockstep). */
+ * command, send sensors (and requests, and SYNC when lockstep, up to sync_stop). */
 void fa_loopback_host_tick(fa_loopback_t *lb, int lockstep);
+
+/* Only read the firmware's frames (the last COMMAND's volts into lb->volts). */
+void fa_loopback_read(fa_loopback_t *lb);
 
 /* True lambda-output of the plant double. */
 float fa_loopback_output(const fa_loopback_t *lb);

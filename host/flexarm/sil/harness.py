@@ -30,7 +30,7 @@ MODE_NAMES = {"ff": "FEEDFORWARD", "loop": "LOOP", "both": "BOTH"}
 MODE_IDS = {"ff": 1, "loop": 2, "both": 3}
 STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ARMED", 3: "RUNNING", 4: "DONE", 5: "FAULT"}
 FAULT_NAMES = {0: None, 1: "TABLE_CRC", 2: "TABLE_SCHEMA", 3: "SENSOR_TIMEOUT", 4: "SENSOR_RANGE",
-               5: "DIVERGENCE", 6: "DEADLINE", 7: "NONFINITE"}
+               5: "DIVERGENCE", 6: "DEADLINE", 7: "NONFINITE", 8: "WATCHDOG"}
 RUNNING, DONE, FAULT = 3, 4, 5
 HANDSHAKE_STEPS_MAX = 300     # steps allowed for each of boot -> idle, set mode, arm, start
 REPEAT_EVERY = 25             # a request the firmware has not acted on is sent again
