@@ -2,7 +2,8 @@
 
 A deliberately small Python controller that speaks the DBC like the firmware does (SYNC-driven
 lockstep or its own clock, CONTROL requests, COMMAND/STATUS every step, HEARTBEAT, rejected
-frames counted by kind, sensor timeout after 5 steps, divergence bound), so that the plant
+frames counted by kind, sensor timeout after 5 steps, divergence bound, a 100 ms watchdog on
+missing steps in lockstep), so that the plant
 node and the harness can be tested on python-can's in-process virtual bus where the kernel has
 no CAN. Its law is a PD on the carriage encoder around the task's bang-bang move, nothing more.
 """
@@ -19,7 +20,8 @@ from flexarm.sil import bus as sbus
 from flexarm.sil.codec import load_db
 
 IDLE, ARMED, RUNNING, DONE, FAULT = 1, 2, 3, 4, 5
-SENSOR_TIMEOUT, DIVERGENCE = 3, 5
+SENSOR_TIMEOUT, DIVERGENCE, WATCHDOG = 3, 5, 8
+WATCHDOG_S = 0.1                         # as flexarm-linux in lockstep
 
 
 class StandIn:
@@ -48,6 +50,7 @@ class StandIn:
         self.seq = 0
         self.last_x = 0.0
         self.volts = 0.0
+        self.last_step_t = time.monotonic()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._main, daemon=True)
         self._thread.start()
@@ -120,8 +123,18 @@ class StandIn:
             self.run_step += 1
             if self.run_step > self.end_step:
                 self.state = DONE
-        self.seq = (self.seq + 1) % 256
         self.step_no += 1
+        self.last_step_t = time.monotonic()
+        self._report(volts)
+
+    def _watchdog(self):
+        """No step for WATCHDOG_S while running or done: fault, 0 V and STATUS at once."""
+        if self.state in (RUNNING, DONE) and time.monotonic() - self.last_step_t > WATCHDOG_S:
+            self.state, self.fault = FAULT, WATCHDOG
+            self._report(0.0)
+
+    def _report(self, volts):
+        self.seq = (self.seq + 1) % 256
         self._send("COMMAND", {"armature_voltage": round(volts, 3), "command_seq": self.seq,
                                "sensor_seq_used": self.sensor["sensor_seq"] if self.sensor else 0,
                                "command_step": self.step_no})
@@ -136,9 +149,11 @@ class StandIn:
         next_t = time.monotonic()
         while not self._stop.is_set():
             if self.lockstep:
-                msg = self.bus.recv(timeout=0.05)
+                msg = self.bus.recv(timeout=0.005)
                 if msg is not None and self._on(msg):
                     self._step()
+                elif msg is None:
+                    self._watchdog()
             else:
                 while (msg := self.bus.recv(timeout=0.0)) is not None:
                     self._on(msg)

@@ -194,3 +194,10 @@ def test_watchdog_fault_code_is_in_the_dbc_and_the_harness():
     assert {k: v for k, v in faults.items() if k} == {k: v for k, v in harness.FAULT_NAMES.items() if k}
     sup = (CORE / "supervisor.h").read_text()
     assert re.search(r"FA_FAULT_WATCHDOG = 8\b", sup)
+
+
+def test_harness_watchdog_bound_is_the_linux_ports():
+    from flexarm.sil import harness
+    text = (ROOT / "firmware" / "port" / "linux" / "main.c").read_text()
+    us = int(re.search(r"#define WATCHDOG_LOCKSTEP_US (\d+)u", text).group(1))
+    assert us == round(harness.SYNC_WATCHDOG_S * 1e6)

@@ -94,6 +94,18 @@ def test_plant_stop_ends_in_sensor_timeout_and_zero_volts(cfg, tmp_path):
     assert len(tips) == 1
 
 
+def test_syncs_stopped_mid_run_end_in_the_watchdog_fault_and_zero_volts(cfg, tmp_path):
+    sc = harness.scenarios(cfg)["nosync"]
+    r, _ = run(cfg, sc, tmp_path)
+    stop = sc.faults.sync_stop_at_step
+    assert r.fault == "WATCHDOG" and r.fault_step == stop
+    assert max(abs(x.volts) for x in r.records if x.k < stop) > 0.01
+    assert all(x.volts == 0.0 for x in r.records if x.k >= stop)
+    judged = checks._nosync_checks(r, sc)
+    assert all(c.passed for c in judged), [(c.name, c.value, c.bound) for c in judged]
+    assert harness.SYNC_WATCHDOG_S <= r.node.counters.sync_silence_s
+
+
 def test_dropped_sensor_frames_follow_the_seeded_mask(cfg, tmp_path):
     sc = replace(harness.scenarios(cfg)["drop"], faults=Faults(drop_sensor_fraction=0.05, seed=3))
     r, _ = run(cfg, sc, tmp_path)
@@ -156,6 +168,9 @@ class MuteAfter(StandIn):
         if self.state == 3 and self.run_step >= self.after:
             return
         super()._step()
+
+    def _watchdog(self):
+        """A hung process: its watchdog hangs with it."""
 
 
 def test_a_dead_firmware_fails_the_run_at_once(cfg, tmp_path):

@@ -65,7 +65,8 @@ def signals(name):
 
 def test_every_run_reports_the_required_fields_and_files(sil):
     _, top, runs = sil
-    assert set(runs) == {"both", "ff", "loop", "unstable", "drop", "stop", "garbage", "realtime", "late"}
+    assert set(runs) == {"both", "ff", "loop", "unstable", "drop", "stop", "garbage", "realtime", "nosync",
+                         "late"}
     for name, r in runs.items():
         assert all(k in r for k in REQUIRED), name
         assert "vcan0" in r["bus"] or "can0" in r["bus"]
@@ -140,6 +141,22 @@ def test_plant_stopped_mid_run_is_a_sensor_timeout_at_zero_volts(sil, cfg):
     sig = signals("stop")
     assert np.all(sig["volts"][r["fault_step"] + cfg.sil.fault_zero_steps:] == 0.0)
     assert not failed(r)
+
+
+def test_syncs_stopped_mid_run_are_a_watchdog_fault_at_zero_volts(sil, cfg):
+    """No SYNC from stop_time on, sensors go on: no step runs, the firmware's watchdog answers
+    with the fault and 0 V within its lockstep bound (flexarm-linux: 100 ms)."""
+    _, _, runs = sil
+    r = runs["nosync"]
+    stop = int(round(cfg.sil.stop_time / cfg.loop.sample_period))
+    assert r["fault"] == "WATCHDOG", failed(r)
+    assert r["fault_step"] == stop
+    sig = signals("nosync")
+    assert np.max(np.abs(sig["volts"][:stop])) > 0.01               # it was driving
+    assert np.all(sig["volts"][stop:] == 0.0)
+    silence = r["counters"]["sync_silence_s"]
+    assert 0.1 <= silence <= 0.13, silence
+    assert not failed(r), failed(r)
 
 
 def test_garbage_frames_are_counted_and_change_nothing(sil):

@@ -12,7 +12,7 @@ import numpy as np
 
 from . import report as rep
 from .arm import desired_tip
-from .harness import FAULT, Run, sil_settings
+from .harness import FAULT, SYNC_WATCHDOG_S, Run, sil_settings
 
 
 def signals(run: Run, cfg, y_ref: np.ndarray, correction: np.ndarray | None = None) -> rep.Signals:
@@ -66,6 +66,7 @@ def counters(run: Run) -> dict:
         "rejected_by_plant_node": c.garbage_seen,
         "garbage_injected": c.garbage_sent,
         "sensors_dropped": c.sensors_dropped,
+        "sync_silence_s": c.sync_silence_s,
         "status_frames": st.frames,
     }
 
@@ -167,6 +168,8 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
                    late is not None and 0 <= late <= s["stop_fault_time"]),
             _check("0 V after the fault (max |V|)", worst, 0.0, zero),
         ]
+    elif sc.expect == "nosync":
+        checks += _nosync_checks(run, sc)
     elif sc.expect == "garbage":
         checks += clean
         inj = cnt["garbage_injected"]
@@ -214,6 +217,23 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
         if not vm_run or s["vm_clock"] == "icount":
             checks += [c for c in clean if c.name not in ("no missed deadline", "no frame lost")]
     return report
+
+
+def _nosync_checks(run: Run, sc) -> list:
+    """SYNCs stop while running: no step runs, so only the firmware's watchdog can answer, with
+    the fault and a 0 V COMMAND, between its bound and 1.1 x it (its timer ticks every tenth)
+    after the last SYNC; 0 V from then on (the node sends SYNC again once it saw the fault)."""
+    zero, worst = zero_after_fault(run, 0)
+    silence = run.node.counters.sync_silence_s if run.node is not None else None
+    lo, hi = SYNC_WATCHDOG_S, 1.1 * SYNC_WATCHDOG_S + 0.02     # + 20 ms: the node's own latency
+    return [
+        _check("watchdog fault", run.fault, "WATCHDOG", run.fault == "WATCHDOG"),
+        _check("at the first step without SYNC", run.fault_step, sc.faults.sync_stop_at_step,
+               run.fault_step == sc.faults.sync_stop_at_step),
+        _check("last SYNC to the fault (s)", silence, f"[{lo:g}, {hi:g}]",
+               silence is not None and lo <= silence <= hi),
+        _check("0 V from the fault on (max |V|)", worst, 0.0, zero),
+    ]
 
 
 def diagnosis(run: Run, sig: rep.Signals, T: float, plant_modes_hz=None, window_s: float = 0.3) -> dict:

@@ -57,8 +57,9 @@ assert RECORD.itemsize == 88 and FRAME.itemsize == 24
 
 
 def eligible(scenario) -> bool:
-    """Runs the C node does: lockstep, without garbage injection."""
-    return scenario.timing == "lockstep" and not scenario.faults.garbage_per_step
+    """Runs the C node does: lockstep, without garbage injection or a SYNC stop."""
+    return (scenario.timing == "lockstep" and not scenario.faults.garbage_per_step
+            and scenario.faults.sync_stop_at_step is None)
 
 
 def available(exe: Path = EXECUTABLE) -> bool:

@@ -37,6 +37,7 @@ REPEAT_EVERY = 25             # a request the firmware has not acted on is sent 
 AFTER_FAULT_STEPS = 20        # steps still run after a fault, to see that 0 V holds
 HANDSHAKE_WALL_S = 60.0       # wall time allowed for the whole hand-shake
 SILENT_STEPS_MAX = 20         # lockstep: consecutive steps without a COMMAND end the run
+SYNC_WATCHDOG_S = 0.1         # flexarm-linux's watchdog bound in lockstep (WATCHDOG_LOCKSTEP_US)
 LATE_START_S = 2.0            # "late": firmware started after the node (lockstep must not care);
                               # longer than a normal start-up in the VM (0.2-1.5 s), so that its
                               # first answer tells a delayed start from a slow one
@@ -51,6 +52,7 @@ class Scenario:
     lam: float | None = None           # None: the config's loop.lambda
     faults: Faults = Faults()
     expect: str = "nominal"            # nominal | divergence | drop | stop | garbage | realtime | late
+                                       # | nosync
     doc: str = ""
     firmware_delay_s: float = 0.0      # the firmware process starts this long after the plant node
 
@@ -86,6 +88,8 @@ def scenarios(cfg) -> dict[str, Scenario]:
                  expect="garbage", doc="invalid frames on the bus: rejected and counted, output unchanged"),
         Scenario("realtime", main, timing="realtime", expect="realtime",
                  doc="the default task on the wall clock at the loop rate"),
+        Scenario("nosync", main, faults=Faults(sync_stop_at_step=stop_step, seed=seed), expect="nosync",
+                 doc="the SYNC frames stop mid-run (sensors go on): watchdog fault and 0 V within its bound"),
         Scenario("late", main, expect="late", firmware_delay_s=LATE_START_S,
                  doc=f"firmware started {LATE_START_S} s after the plant node: the same signals as the clean run"),
     ]

@@ -39,6 +39,8 @@ class Faults:
     drop_sensor_fraction: float = 0.0   # SENSORS frames not sent (per step, random)
     stop_at_step: int | None = None     # the plant goes silent from this running step on
     garbage_per_step: float = 0.0       # mean garbage frames injected per step (Poisson)
+    sync_stop_at_step: int | None = None  # lockstep: no SYNC from this running step on until
+                                          # the firmware reports a fault (sensors go on)
     seed: int = 0
 
 
@@ -46,6 +48,7 @@ class Faults:
 class Counters:
     steps: int = 0
     commands_missing: int = 0           # lockstep: no COMMAND within the timeout
+    sync_silence_s: float | None = None  # sync_stop_at_step: last SYNC to the fault's STATUS
     commands_late: int = 0              # real time: no new COMMAND since the previous tick
     commands_lost: int = 0              # gaps in command_seq
     status_missing: int = 0             # lockstep: no STATUS within the timeout
@@ -112,6 +115,7 @@ class PlantNode:
         self.volts = 0.0
         self.last_command: dict | None = None
         self._cmd_seq: int | None = None
+        self._last_sync_t = self._sync_t = None      # sync_stop_at_step: SYNC times
 
     # -- frames out ---------------------------------------------------------------------------
     def send_sensors(self, reading: dict | None) -> bool:
@@ -198,13 +202,22 @@ class PlantNode:
         """One lockstep control step. advance=False keeps the plant still (hand-shake steps);
         a stopped plant (faults.stop_at_step) sends no sensors and does not move."""
         stopped = self.faults.stop_at_step is not None and k >= self.faults.stop_at_step and advance
+        silent = (self.faults.sync_stop_at_step is not None and k >= self.faults.sync_stop_at_step
+                  and advance and not (self.status.last and int(self.status.last["fault"])))
         truth = self.truth()
         reading = None if stopped else self.plant.sensors()
         sent = False if stopped else self.send_sensors(None if drop else reading)
         if advance:                     # garbage only while the task runs (counted per run)
             self.inject_garbage()
-        self.send_sync()
-        command, status = self.wait_reply(count=advance)
+        if silent:                      # no SYNC: only the firmware's watchdog can answer
+            if self._sync_t is None:
+                self._sync_t = self._last_sync_t
+        else:
+            self.send_sync()
+            self._last_sync_t = time.monotonic()
+        command, status = self.wait_reply(count=advance and not silent)
+        if silent and status is not None and int(status["fault"]) and self.counters.sync_silence_s is None:
+            self.counters.sync_silence_s = time.monotonic() - self._sync_t
         if command is not None:
             self.volts = float(command["armature_voltage"])
         if advance and not stopped:
