@@ -9,6 +9,8 @@
 #   make tables   firmware tables (C arrays, manifest) from the default config into tables/
 #   make cross    Cortex-M4 (STM32F4) image with the tables in flash, flash/RAM use printed
 #   make coverage line coverage of firmware/core/ by the Unity tests (fails below 90 %)
+#   make fuzz     libFuzzer on the firmware core (ASan + UBSan) until 10 M frames, then the
+#                 line coverage of firmware/core/ its corpus reaches; `make test` runs 30 s of it
 #   make sil      main job: tables, Linux firmware, the default task in the loop on vcan (a
 #                 throwaway VM where the kernel has no CAN), build/sil/report.json
 #   make docs     docs/config.md from the config schemas (committed; a test checks it)
@@ -33,9 +35,11 @@ UNITY_DIR   = $(shell ls -d $(VENV)/lib/python3*/site-packages/vyperling/c 2>/de
 
 # Debian packages the project uses: cross compiler and newlib (Cortex-M4 image), QEMU for the
 # Cortex-M4 tests and for the throwaway VM that gives SIL a vcan bus, a kernel and busybox for
-# that VM, can-utils, valgrind (instruction counts), iproute2 (ip link for vcan).
+# that VM, can-utils, valgrind (instruction counts), iproute2 (ip link for vcan), clang and its
+# compiler-rt (libFuzzer and the sanitizer runtimes, `make fuzz`).
 DEBS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm qemu-system-x86 \
-        linux-image-amd64 busybox-static kmod can-utils valgrind iproute2 python3-venv
+        linux-image-amd64 busybox-static kmod can-utils valgrind iproute2 python3-venv \
+        clang libclang-rt-14-dev
 
 .PHONY: setup test test-host test-firmware bench invert lock clean distclean
 
@@ -58,10 +62,12 @@ $(STAMP): host/requirements.lock host/pyproject.toml Makefile
 	@mkdir -p $(BUILD) && touch $@
 	@echo "setup: done"
 
-# Both suites run even when the first fails; the exit status is non-zero if either failed.
+# The suites run even when one fails; the exit status is non-zero if any failed. The fuzz
+# run comes first so that the Unity suite's summary stays the closing line.
 test: $(STAMP)
 	@status=0; \
 	$(MAKE) --no-print-directory test-host || status=1; \
+	$(MAKE) --no-print-directory fuzz-short || status=1; \
 	$(MAKE) --no-print-directory test-firmware || status=1; \
 	exit $$status
 
@@ -70,6 +76,15 @@ test-host: $(STAMP)
 
 test-firmware: $(STAMP)
 	$(MAKE) --no-print-directory -C firmware test UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
+
+# libFuzzer on the core (tests/firmware/fuzz_core.c): FUZZ_FRAMES frames (10 M) within
+# FUZZ_MAX_S, no finding, then the coverage of core/ by its corpus. fuzz-short: 30 s of it.
+.PHONY: fuzz fuzz-short
+fuzz: $(STAMP)
+	$(MAKE) --no-print-directory -C firmware fuzz UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
+
+fuzz-short: $(STAMP)
+	$(MAKE) --no-print-directory -C firmware fuzz-short UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
 
 # Line coverage of firmware/core/ by the Unity tests (gcovr), fails below 90 %.
 .PHONY: coverage

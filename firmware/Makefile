@@ -8,6 +8,9 @@
 #   make -C firmware linux                          $(BUILD)/flexarm-linux (SocketCAN port)
 #   make -C firmware plant-node                     $(BUILD)/flexarm-plant-node (SIL plant node, C)
 #   make -C firmware callgrind                      instructions per control step (valgrind)
+#   make -C firmware fuzz                           libFuzzer on the core (clang), >= FUZZ_FRAMES
+#                                                   frames under ASan + UBSan, then coverage of core/
+#   make -C firmware fuzz-short                     the same for FUZZ_SHORT_S seconds (make test)
 #
 # The CAN codec is generated from protocol/flexarm.dbc by cantools into $(BUILD)/gen (never
 # committed) and compiled with the core's warning flags.
@@ -243,3 +246,54 @@ $(M4_CODEC_O): $(CODEC_C) $(CODEC_H)
 # test_tables_loop #includes the committed tables (tables/*.c): rebuild it when they change.
 $(foreach v,$(VARIANTS),$(BUILD)/$(v)/tests/test_tables_loop) $(M4_BUILD)/tests/test_tables_loop.elf: \
     $(HOST_TABLES) $(wildcard $(ROOT)/tables/*.h)
+
+# --- fuzz ---
+# libFuzzer target tests/firmware/fuzz_core.c (frames into fa_on_frame / fa_poll, fa_step,
+# fa_watchdog, on the committed tables, the fixture's and corrupted copies; the invariants are
+# assertions), built by clang with ASan + UBSan (float-cast-overflow included). `fuzz` runs it
+# in FUZZ_CHUNK_S chunks until FUZZ_FRAMES frames have gone in (fails beyond FUZZ_MAX_S or on a
+# finding), corpus in $(BUILD)/fuzz/corpus on top of the committed seeds, then replays the
+# corpus through a gcc --coverage build for the line coverage of core/ (gcovr).
+FUZZ_CC      ?= clang
+FUZZ_DIR     := $(BUILD)/fuzz
+FUZZ_BIN     := $(FUZZ_DIR)/fuzz_core
+FUZZ_SEEDS   := $(TEST_DIR)/fuzz_seeds
+FUZZ_CORPUS  ?= $(FUZZ_DIR)/corpus
+FUZZ_SRC     := $(TEST_DIR)/fuzz_core.c $(CORE_SRC) $(CODEC_C)
+FUZZ_DEPS    := $(FUZZ_SRC) $(CORE_HDR) $(TEST_HDR) $(HOST_TABLES) $(wildcard $(ROOT)/tables/*.h)
+FUZZ_INC     := -D_POSIX_C_SOURCE=200809L -Icore -I$(GEN_DIR) -I$(TEST_DIR)
+FUZZ_FLAGS   := -std=c99 -g -O1 -fsanitize=fuzzer,address,undefined,float-cast-overflow \
+                -fno-sanitize-recover=all -fno-omit-frame-pointer -Wall -Wextra -Werror
+FUZZ_FRAMES  ?= 10000000
+FUZZ_MAX_S   ?= 1200
+FUZZ_CHUNK_S ?= 60
+FUZZ_SHORT_S ?= 30
+FUZZ_COV_BIN := $(FUZZ_DIR)/cov/fuzz_replay
+.PHONY: fuzz fuzz-short fuzz-coverage fuzz-bin
+
+fuzz-bin: $(FUZZ_BIN)
+
+$(FUZZ_BIN): $(FUZZ_DEPS)
+	@mkdir -p $(FUZZ_DIR) $(FUZZ_CORPUS)
+	$(FUZZ_CC) $(FUZZ_FLAGS) $(FUZZ_INC) -o $@ $(FUZZ_SRC) -lm
+
+fuzz: $(FUZZ_BIN)
+	@mkdir -p $(FUZZ_CORPUS)
+	sh $(TEST_DIR)/run-fuzz $(FUZZ_BIN) $(FUZZ_CORPUS) $(FUZZ_SEEDS) $(FUZZ_FRAMES) $(FUZZ_MAX_S) $(FUZZ_CHUNK_S)
+	@$(MAKE) --no-print-directory fuzz-coverage
+
+# Short run for `make test`: a fresh corpus from the seeds, FUZZ_SHORT_S seconds, no frame goal.
+fuzz-short: $(FUZZ_BIN)
+	@rm -rf $(FUZZ_DIR)/short && mkdir -p $(FUZZ_DIR)/short
+	sh $(TEST_DIR)/run-fuzz $(FUZZ_BIN) $(FUZZ_DIR)/short $(FUZZ_SEEDS) 0 $(FUZZ_SHORT_S) $(FUZZ_SHORT_S)
+
+$(FUZZ_COV_BIN): $(FUZZ_DEPS)
+	@mkdir -p $(dir $@)
+	cd $(dir $@) && $(CC) -std=c99 -O0 -g --coverage -DFA_FUZZ_REPLAY $(addprefix -I$(CURDIR)/,core) \
+	    -I$(GEN_DIR) -I$(TEST_DIR) -D_POSIX_C_SOURCE=200809L -o $@ \
+	    $(abspath $(FUZZ_SRC)) -lm
+
+fuzz-coverage: $(FUZZ_COV_BIN)
+	@rm -f $(dir $(FUZZ_COV_BIN))*.gcda
+	$(FUZZ_COV_BIN) $(FUZZ_CORPUS) $(FUZZ_SEEDS)
+	cd $(dir $(FUZZ_COV_BIN)) && $(ROOT)/.venv/bin/gcovr --root $(CURDIR) --filter '$(CURDIR)/core/' .
