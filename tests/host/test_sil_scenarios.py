@@ -181,7 +181,7 @@ def test_realtime_run_reports_its_deadline_misses(sil):
 def test_lockstep_runs_on_the_c_node_garbage_and_realtime_on_python(sil):
     _, _, runs = sil
     for name, r in runs.items():
-        want = "python" if name in ("garbage", "realtime") else "c"
+        want = "python" if name in ("garbage", "realtime", "nosync") else "c"
         assert r["plant_node"] == want, (name, r["plant_node"])
     # garbage (Python node) and both (C node) drive the same firmware with the same plant: the
     # volts are bit-identical (test_garbage_frames_are_counted_and_change_nothing), so the two
