@@ -217,7 +217,7 @@ static void frame(fa_frame_t *f, uint32_t id, uint8_t dlc)
     f->dlc = dlc;
 }
 
-static void sensors(fa_frame_t *f, int32_t dx_counts, int16_t force, int16_t moment, int stale)
+static void sensors(fa_frame_t *f, int32_t dx_counts, int16_t force, int16_t moment, int stale, int invalid)
 {
     const fa_model_t *m = fz.c.model;
     struct flexarm_sensors_t s;
@@ -233,6 +233,7 @@ static void sensors(fa_frame_t *f, int32_t dx_counts, int16_t force, int16_t mom
     s.tip_force = (int16_t)(force % 2048);
     s.tip_moment = (int16_t)(moment % 2048);
     s.sensor_seq = stale ? fz.sensor_seq : ++fz.sensor_seq;
+    if (invalid) s.encoder_counts = -131072; /* the sensor's invalid mark */
     frame(f, FLEXARM_SENSORS_FRAME_ID, FLEXARM_SENSORS_LENGTH);
     (void)flexarm_sensors_pack(f->data, &s, sizeof f->data);
 }
@@ -330,7 +331,8 @@ static void run_op(in_t *in, int lockstep)
     case 0: raw(in, &f); if (feed(&f) && lockstep) step(0u); break;
     case 1: { /* sensors: offset counts, loads, stale or not */
         uint8_t a = byte(in), b = byte(in), d = byte(in);
-        sensors(&f, (int32_t)(int8_t)a * ((b & 0x80u) ? 1000 : 1), (int16_t)(int8_t)b * 16, (int16_t)(int8_t)d * 16, (a & 1u) && (d & 1u));
+        sensors(&f, (int32_t)(int8_t)a * ((b & 0x80u) ? 1000 : 1), (int16_t)(int8_t)b * 16, (int16_t)(int8_t)d * 16, (a & 1u) && (d & 1u),
+                (b & 0x41u) == 0x41u);
         (void)feed(&f);
         break;
     }
@@ -358,7 +360,7 @@ static void run_op(in_t *in, int lockstep)
     case 7: { /* run: sensors (sometimes dropped), SYNC in lockstep, a step, n times */
         uint8_t n = byte(in), drop = byte(in);
         for (uint32_t k = 0; k < (uint32_t)n * 8u; ++k) {
-            if (drop == 0u || (k % (drop | 1u)) != 0u) { sensors(&f, 0, 0, 0, 0); (void)feed(&f); }
+            if (drop == 0u || (k % (drop | 1u)) != 0u) { sensors(&f, 0, 0, 0, 0, 0); (void)feed(&f); }
             if (lockstep) {
                 sync_frame(&f, ++fz.sync);
                 if (feed(&f)) step(0u);
@@ -372,7 +374,7 @@ static void run_op(in_t *in, int lockstep)
     case 9: (void)fa_set_mode(&fz.c, (fa_mode_t)(byte(in) % 5u)); break;
     case 10: { /* arm and start with a fresh sample (the quick way into running) */
         uint8_t mode = byte(in) % 4u;
-        sensors(&f, 0, 0, 0, 0); (void)feed(&f);
+        sensors(&f, 0, 0, 0, 0, 0); (void)feed(&f);
         control(&f, FA_REQ_SET_MODE, mode, 0); (void)feed(&f);
         control(&f, FA_REQ_ARM, 0, 0); (void)feed(&f);
         control(&f, FA_REQ_START, 0, 0); (void)feed(&f);
