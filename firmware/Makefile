@@ -252,12 +252,14 @@ $(foreach v,$(VARIANTS),$(BUILD)/$(v)/tests/test_tables_loop) $(M4_BUILD)/tests/
 # fa_watchdog, on the committed tables, the fixture's and corrupted copies; the invariants are
 # assertions), built by clang with ASan + UBSan (float-cast-overflow included). `fuzz` runs it
 # in FUZZ_CHUNK_S chunks until FUZZ_FRAMES frames have gone in (fails beyond FUZZ_MAX_S or on a
-# finding), corpus in $(BUILD)/fuzz/corpus on top of the committed seeds, then replays the
+# finding), corpus in $(BUILD)/fuzz/corpus on top of the committed seeds (fuzz_seeds.txt,
+# expanded into $(BUILD)/fuzz/seeds), then replays the
 # corpus through a gcc --coverage build for the line coverage of core/ (gcovr).
 FUZZ_CC      ?= clang
 FUZZ_DIR     := $(BUILD)/fuzz
 FUZZ_BIN     := $(FUZZ_DIR)/fuzz_core
-FUZZ_SEEDS   := $(TEST_DIR)/fuzz_seeds
+FUZZ_SEEDS   := $(FUZZ_DIR)/seeds
+FUZZ_SEED_TXT := $(TEST_DIR)/fuzz_seeds.txt
 FUZZ_CORPUS  ?= $(FUZZ_DIR)/corpus
 FUZZ_SRC     := $(TEST_DIR)/fuzz_core.c $(CORE_SRC) $(CODEC_C)
 FUZZ_DEPS    := $(FUZZ_SRC) $(CORE_HDR) $(TEST_HDR) $(HOST_TABLES) $(wildcard $(ROOT)/tables/*.h)
@@ -271,19 +273,25 @@ FUZZ_SHORT_S ?= 30
 FUZZ_COV_BIN := $(FUZZ_DIR)/cov/fuzz_replay
 .PHONY: fuzz fuzz-short fuzz-coverage fuzz-bin
 
-fuzz-bin: $(FUZZ_BIN)
+fuzz-bin: $(FUZZ_BIN) $(FUZZ_SEEDS)/.expanded
+
+# The committed seeds (one line each in fuzz_seeds.txt) as files for libFuzzer.
+$(FUZZ_SEEDS)/.expanded: $(FUZZ_SEED_TXT) $(TEST_DIR)/make_fuzz_seeds.py
+	@rm -rf $(FUZZ_SEEDS)
+	$(PY) $(TEST_DIR)/make_fuzz_seeds.py --expand $(FUZZ_SEEDS)
+	@touch $@
 
 $(FUZZ_BIN): $(FUZZ_DEPS)
 	@mkdir -p $(FUZZ_DIR) $(FUZZ_CORPUS)
 	$(FUZZ_CC) $(FUZZ_FLAGS) $(FUZZ_INC) -o $@ $(FUZZ_SRC) -lm
 
-fuzz: $(FUZZ_BIN)
+fuzz: $(FUZZ_BIN) $(FUZZ_SEEDS)/.expanded
 	@mkdir -p $(FUZZ_CORPUS)
 	sh $(TEST_DIR)/run-fuzz $(FUZZ_BIN) $(FUZZ_CORPUS) $(FUZZ_SEEDS) $(FUZZ_FRAMES) $(FUZZ_MAX_S) $(FUZZ_CHUNK_S)
 	@$(MAKE) --no-print-directory fuzz-coverage
 
 # Short run for `make test`: a fresh corpus from the seeds, FUZZ_SHORT_S seconds, no frame goal.
-fuzz-short: $(FUZZ_BIN)
+fuzz-short: $(FUZZ_BIN) $(FUZZ_SEEDS)/.expanded
 	@rm -rf $(FUZZ_DIR)/short && mkdir -p $(FUZZ_DIR)/short
 	sh $(TEST_DIR)/run-fuzz $(FUZZ_BIN) $(FUZZ_DIR)/short $(FUZZ_SEEDS) 0 $(FUZZ_SHORT_S) $(FUZZ_SHORT_S)
 
@@ -293,7 +301,7 @@ $(FUZZ_COV_BIN): $(FUZZ_DEPS)
 	    -I$(GEN_DIR) -I$(TEST_DIR) -D_POSIX_C_SOURCE=200809L -o $@ \
 	    $(abspath $(FUZZ_SRC)) -lm
 
-fuzz-coverage: $(FUZZ_COV_BIN)
+fuzz-coverage: $(FUZZ_COV_BIN) $(FUZZ_SEEDS)/.expanded
 	@rm -f $(dir $(FUZZ_COV_BIN))*.gcda
 	$(FUZZ_COV_BIN) $(FUZZ_CORPUS) $(FUZZ_SEEDS)
 	cd $(dir $(FUZZ_COV_BIN)) && $(ROOT)/.venv/bin/gcovr --root $(CURDIR) --filter '$(CURDIR)/core/' .

@@ -1,11 +1,15 @@
-"""Write the committed seed corpus of tests/firmware/fuzz_core.c (tests/firmware/fuzz_seeds/):
-one short script per path the fuzzer should start from. Run from the repository root:
-python3 tests/firmware/make_fuzz_seeds.py (the files are deterministic)."""
+"""The seed corpus of tests/firmware/fuzz_core.c: one short script per path the fuzzer should
+start from, committed as tests/firmware/fuzz_seeds.txt (one seed per line: name, hex bytes).
+
+    python3 tests/firmware/make_fuzz_seeds.py               write fuzz_seeds.txt (deterministic)
+    python3 tests/firmware/make_fuzz_seeds.py --expand DIR  one file per seed into DIR (make fuzz)
+"""
 
 import struct
+import sys
 from pathlib import Path
 
-OUT = Path(__file__).resolve().parent / "fuzz_seeds"
+TEXT = Path(__file__).resolve().parent / "fuzz_seeds.txt"
 REAL, FIX1, FIX2, CORRUPT, LOCKSTEP, Q15 = 0, 1, 2, 3, 4, 8
 FF, LOOP, BOTH = 1, 2, 3
 
@@ -70,12 +74,23 @@ SEEDS = {
 }
 
 
-def main():
-    OUT.mkdir(exist_ok=True)
-    for name, data in SEEDS.items():
-        (OUT / name).write_bytes(data)
-    print(f"{len(SEEDS)} seeds in {OUT}")
+def main(argv):
+    if argv[:1] == ["--expand"] and len(argv) == 2:
+        out = Path(argv[1])
+        out.mkdir(parents=True, exist_ok=True)
+        lines = [ln.split() for ln in TEXT.read_text().splitlines() if ln and not ln.startswith("#")]
+        for name, hexdata in lines:
+            (out / name).write_bytes(bytes.fromhex(hexdata))
+        return 0
+    if argv:
+        print(__doc__, file=sys.stderr)
+        return 2
+    text = "# seeds of tests/firmware/fuzz_core.c, written by make_fuzz_seeds.py: name, hex bytes\n"
+    text += "".join(f"{name} {data.hex()}\n" for name, data in SEEDS.items())
+    TEXT.write_text(text)
+    print(f"{len(SEEDS)} seeds in {TEXT}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main(sys.argv[1:]))
