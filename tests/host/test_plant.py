@@ -22,13 +22,35 @@ UNDAMPED = dict(beam__kelvin_voigt=0.0, carriage__rack_damping=0.0, motor__rotor
 PAYLOADS = [dict(), dict(payload__mass=0.0, payload__inertia=0.0), dict(payload__mass=0.2, payload__inertia=1e-3)]
 
 
+def _frequency_resolution(p, count, beta):
+    """Relative error bound of the computed FE frequencies omega_k, and of the exact ones.
+
+    FE: scipy.linalg.eigh(K, M) (LAPACK dsygv) is backward stable: lambda_k is exact for
+    (K + E, M + F) with |E| <= n eps |K|, |F| <= n eps |M| (2-norms, n the order). To first order
+    d lambda = x^T (E - lambda F) x for the M-normalised eigenvector x, so
+    |d lambda| / lambda <= n eps (|K| / lambda + |M|) |x|^2, and omega = sqrt(lambda) gets half.
+    On the default arm with the 0.2 kg payload that is 1.7e-8 for mode 1 (|K| / lambda_1 ~ 1e8
+    after the payload's mass): below its discretisation error (1.8e-10), so 'from above' cannot
+    be resolved there; 2e-9 and 8e-10 for modes 2, 3, far below theirs (3e-8, 2e-6).
+    Exact: modes' brentq stops within xtol + rtol |beta| (1e-14, 1e-15), omega ~ beta^2."""
+    n = p.K.shape[0]
+    lam, x = p._lam[:count], p._Phi[:, :count]
+    eps = np.finfo(float).eps
+    fe = 0.5 * n * eps * (np.linalg.norm(p.K, 2) / lam + np.linalg.norm(p.M, 2)) * np.sum(x**2, axis=0)
+    return fe + 2 * (1e-14 / beta + 1e-15)
+
+
 @pytest.mark.parametrize("payload", PAYLOADS)
 def test_clamped_frequencies_match_the_exact_equation(payload):
     cfg = variant(**payload)
-    fe = plant.Plant.from_config(cfg, input="base_motion").natural_frequencies()[:3]
-    exact = modes.clamped_free_modes(cfg, 3).omega
+    p = plant.Plant.from_config(cfg, input="base_motion")
+    fe = p.natural_frequencies()[:3]
+    ex = modes.clamped_free_modes(cfg, 3)
+    exact = ex.omega
     assert np.all(np.abs(fe / exact - 1) < 5e-3)
-    assert np.all(fe >= exact * (1 - 1e-12))          # consistent mass: FE frequencies from above
+    # consistent mass (Rayleigh-Ritz): FE frequencies from above, within what the two
+    # computations resolve (measured 5.5e-10 below with the 0.2 kg payload, OpenBLAS Haswell kernel)
+    assert np.all(fe >= exact * (1 - _frequency_resolution(p, 3, ex.beta)))
 
 
 @pytest.mark.parametrize("payload", PAYLOADS)
