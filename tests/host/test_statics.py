@@ -371,7 +371,11 @@ def test_nearest_converges_from_set_points_away_from_zero(n):
         _, s, Vt = np.linalg.svd(A)
         row = Vt[: int(np.sum(s > s[0] * 1e-9))]
         d = q - q0
-        assert np.linalg.norm(d - row.T @ (row @ d)) <= 1e-10
+        # the solver stops once its own |Z^T d| <= q_tolerance (1e-10, solve_default_one's default)
+        # with Z from the SVD of the same matrix; the complementary projector here gives that
+        # number again up to the round-off of two products with orthonormal rows, n eps |d|
+        # (measured up to 0.87e-10: the stop is what decides, not the recomputation)
+        assert np.linalg.norm(d - row.T @ (row @ d)) <= 1e-10 + n * np.finfo(float).eps * np.linalg.norm(d)
         # a minimum, not a saddle: the plain method's solution and feasible neighbours (a step
         # along the null space, restored by the plain method) are farther from q0
         plain = S.solve_default_one(arm, q0, w_E, w_d, P)[0]
