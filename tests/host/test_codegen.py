@@ -68,8 +68,9 @@ def test_q15_uses_full_range_and_reports_its_error():
     stored = np.float32(enc.scale) * raw.astype(np.float32) / np.float32(32768)
     err = np.max(np.abs(x[:, 0] - stored))
     assert err == pytest.approx(enc.max_error[0], rel=1e-12)
-    # rounding to nearest: within half a step (plus float32 evaluation of the scale)
-    assert err <= 0.5 * enc.scale / 32768 * (1 + 1e-6) + 1e-7 * np.max(np.abs(x))
+    # rounding to nearest: within half a step, plus the float32 evaluation of stored: f32(scale)
+    # and the product each round by at most 2^-24 relative (raw and / 32768 are exact)
+    assert err <= 0.5 * enc.scale / 32768 * (1 + 1e-6) + 2 * 2.0**-24 * np.max(np.abs(stored))
     assert enc.crc32 == zlib.crc32(struct.pack(f"<{raw.size}h", *raw), zlib.crc32(_header(enc)))
 
 
