@@ -62,8 +62,14 @@ def test_c_stepper_gives_silarm_readings_and_outputs(cfg, exe, tmp_path):
     assert np.all(scale[4:] > 0)
     rel = np.max(np.abs(c - ref), axis=0) / scale
     assert np.all(rel[1:] <= 1e-12), rel
-    # encoder counts exactly (a rack within ~1e-14 of a half count would flip one: not here)
-    assert np.array_equal(c[:, 0], ref[:, 0])
+    # encoder counts exactly, but rint(base / count) of two bases that differ by dy can differ
+    # where base / count lies within dy / count of a half count (none seen: dy ~ 1e-14 m); each
+    # reading sees the base before its step (column 5 of the row before; the rest state first)
+    count = ref_plant.encoder_m_per_count
+    base_read = np.r_[SilArm(cfg).base(), ref[:-1, 5]] / count
+    dy = np.max(np.abs(c[:, 5] - ref[:, 5])) / count
+    tie = np.abs(base_read - np.floor(base_read) - 0.5) <= dy
+    assert np.array_equal(c[~tie, 0], ref[~tie, 0]) and np.all(np.abs(c[tie, 0] - ref[tie, 0]) <= 1)
     assert np.max(np.abs(ref[:, 4])) > 0.01          # the tip really moved
 
 
