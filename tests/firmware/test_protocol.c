@@ -5,10 +5,22 @@
 #include "protocol.h"
 #include "flexarm.h"
 
+#include <math.h>
 #include <string.h>
 
 void setUp(void) {}
 void tearDown(void) {}
+
+/* The command's volts come back within half a count plus what the float codec resolves: the
+ * decode raw * 0.001f rounds (half an ulp of v) and carries |raw| |0.001f - 1e-3| <= 24000 *
+ * 4.8e-11 = 1.1e-6 (under one ulp of 24 V); volts_code's rest v - decode(raw) carries the same
+ * again, which can tip a near-tie to the other count. Bound: lsb / 2 + 3 ulp(v). */
+static float command_resolution(float volts)
+{
+    float lsb = flexarm_command_armature_voltage_decode(1) - flexarm_command_armature_voltage_decode(0);
+    float a = fabsf(volts);
+    return 0.5f * lsb + 3.0f * (nextafterf(a, INFINITY) - a);
+}
 
 static fa_frame_t frame(uint32_t id, uint8_t dlc)
 {
@@ -97,7 +109,8 @@ static void test_command_encoding(void)
         TEST_ASSERT_EQUAL_HEX32(FLEXARM_COMMAND_FRAME_ID, f.id);
         TEST_ASSERT_EQUAL_UINT8(FLEXARM_COMMAND_LENGTH, f.dlc);
         (void)flexarm_command_unpack(&m, f.data, f.dlc);
-        TEST_ASSERT_FLOAT_WITHIN(0.5e-3f + 1e-6f, volts[i], flexarm_command_armature_voltage_decode(m.armature_voltage));
+        TEST_ASSERT_FLOAT_WITHIN(command_resolution(volts[i]), volts[i],
+                                 flexarm_command_armature_voltage_decode(m.armature_voltage));
         TEST_ASSERT_EQUAL_UINT8(250u + i, m.command_seq);
         TEST_ASSERT_EQUAL_UINT8(9, m.sensor_seq_used);
         TEST_ASSERT_EQUAL_HEX32(0xFFFFFFF0u + i, m.command_step);

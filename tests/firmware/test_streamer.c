@@ -3,11 +3,24 @@
 #include "unity.h"
 #include "streamer.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
 void setUp(void) {}
 void tearDown(void) {}
+
+/* What fa_stream_sample resolves at time t on the segment a -> b (period T from t0): the float
+ * t is the asked time to half an ulp, and (t - t0) / T rounds twice more (2 eps relative to the
+ * position), each unit of position moves the value by |b - a|; a + frac (b - a) rounds three
+ * times (3 eps of the larger end). E.g. 0.52f is 1.9e-8 s early, 7.6e-6 on a 4-per-10-ms segment. */
+static float resolution(float t, float t0, float period, float a, float b)
+{
+    float half_ulp_t = 0.5f * (nextafterf(t, INFINITY) - t);
+    float pos = (t - t0) / period;
+    float big = fabsf(a) > fabsf(b) ? fabsf(a) : fabsf(b);
+    return fabsf(b - a) * (half_ulp_t / period + 2.0f * FLT_EPSILON * pos) + 3.0f * FLT_EPSILON * big;
+}
 
 static fa_table_t make(const void *data, uint32_t rows, uint32_t cols, uint16_t format, float scale)
 {
@@ -34,10 +47,15 @@ static void test_interpolates_between_samples(void)
     float out;
     fa_stream_init(&s, &t);
     fa_stream_sample(&s, 0.5f, &out);    TEST_ASSERT_EQUAL_FLOAT(1.0f, out);
-    fa_stream_sample(&s, 0.5025f, &out); TEST_ASSERT_FLOAT_WITHIN(1e-5f, 1.5f, out);
-    fa_stream_sample(&s, 0.515f, &out);  TEST_ASSERT_FLOAT_WITHIN(1e-5f, 1.0f, out);
-    fa_stream_sample(&s, 0.52f, &out);   TEST_ASSERT_FLOAT_WITHIN(1e-5f, -1.0f, out);
-    fa_stream_sample(&s, 0.525f, &out);  TEST_ASSERT_FLOAT_WITHIN(1e-5f, -0.5f, out);
+    /* at 0.52 s the float time may fall on either side of the sample: the steeper segment */
+    fa_stream_sample(&s, 0.5025f, &out);
+    TEST_ASSERT_FLOAT_WITHIN(resolution(0.5025f, 0.5f, 0.01f, 1.0f, 3.0f), 1.5f, out);
+    fa_stream_sample(&s, 0.515f, &out);
+    TEST_ASSERT_FLOAT_WITHIN(resolution(0.515f, 0.5f, 0.01f, 3.0f, -1.0f), 1.0f, out);
+    fa_stream_sample(&s, 0.52f, &out);
+    TEST_ASSERT_FLOAT_WITHIN(resolution(0.52f, 0.5f, 0.01f, 3.0f, -1.0f), -1.0f, out);
+    fa_stream_sample(&s, 0.525f, &out);
+    TEST_ASSERT_FLOAT_WITHIN(resolution(0.525f, 0.5f, 0.01f, -1.0f, 0.0f), -0.5f, out);
     TEST_ASSERT_FLOAT_WITHIN(1e-6f, 0.53f, s.t_end);
 }
 
@@ -51,7 +69,8 @@ static void test_holds_first_before_and_last_after(void)
     fa_stream_sample(&s, -10.0f, &out); TEST_ASSERT_EQUAL_FLOAT(2.0f, out);
     fa_stream_sample(&s, 0.0f, &out);   TEST_ASSERT_EQUAL_FLOAT(2.0f, out);
     fa_stream_sample(&s, NAN, &out);    TEST_ASSERT_EQUAL_FLOAT(2.0f, out);
-    fa_stream_sample(&s, 0.52f, &out);  TEST_ASSERT_FLOAT_WITHIN(1e-5f, 7.0f, out);
+    fa_stream_sample(&s, 0.52f, &out);  /* the end, or a hair before it on the last segment */
+    TEST_ASSERT_FLOAT_WITHIN(resolution(0.52f, 0.5f, 0.01f, 4.0f, 7.0f), 7.0f, out);
     fa_stream_sample(&s, 99.0f, &out);  TEST_ASSERT_EQUAL_FLOAT(7.0f, out);
     fa_stream_sample(&s, INFINITY, &out); TEST_ASSERT_EQUAL_FLOAT(7.0f, out);
 }
