@@ -49,11 +49,27 @@ def test_single_recursion_equals_the_batched_one(name):
     assert S.wrench_recursion_eq19(arm, Q[0], Wt[0]).G is None
 
 
+def _rodrigues_resolution(t2):
+    """Relative tolerance between the scalar (math) and array (numpy) Rodrigues coefficients.
+
+    The series branch is the same arithmetic in both (a few roundings: 1e-15). Above it numpy's
+    sin and cos need not be glibc's: with AVX-512 numpy takes SVML's (up to 4 ulp, glibc's < 1),
+    so the two may differ by 5 ulp of sin t and cos t, which 1 - cos t and t - sin t cancel down
+    to: at t^2 = 1e-6 that is 5 ulp(1) / 5e-7 = 1.1e-9 for (1 - cos t) / t^2."""
+    t = np.sqrt(t2)
+    series = t2 < 1e-6
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ulp_s, ulp_c = 5 * np.spacing(np.abs(np.sin(t))), 5 * np.spacing(np.abs(np.cos(t)))
+        trig = np.stack([ulp_s / np.abs(np.sin(t)), ulp_c / np.abs(1 - np.cos(t)),
+                         ulp_s / np.abs(t - np.sin(t))], -1)
+    return 1e-15 + np.where(series[:, None], 0.0, trig)
+
+
 def test_scalar_rodrigues_coefficients_equal_the_array_ones():
     t2 = np.array([0.0, 1e-12, 3e-7, 9.99e-7, 1e-6, 2e-6, 0.01, 1.0, 4.0])
     ref = np.stack(S._rodrigues_coefficients(t2), -1)
     one = np.array([S._rodrigues_coefficients_1(float(x)) for x in t2])
-    assert np.allclose(one, ref, rtol=1e-15, atol=0)
+    assert np.all(np.abs(one - ref) <= _rodrigues_resolution(t2) * np.abs(ref))
 
 
 def _problems(arm, w_E, w_d, count, seed):
