@@ -106,15 +106,40 @@ def test_invert_delayed_default_accuracy(name, terms, f):
     assert rel_err(L.invert_delayed(terms, T), f(T)) <= TOL
 
 
+def corrected_resolution(terms, f, t):
+    """What the corrected Hosono sum resolves, relative to max|f(t)|, for F = sum e^{-tau s} G.
+
+    Bias: the next term of eq. 22 once its leading one is cancelled, e^{-4a} (f(9t) - f(5t)).
+    Round-off, which e^a amplifies: f_ec(t) = e^a / t sum_n w_n Im G(s_n) over the l + m nodes,
+    each G(s_n) good to a few ulps (10 eps: the pairs' few operations and the weighted sum), for
+    the times t and 3t (the latter weighted e^{-2a}), per delayed piece at t - tau > 0."""
+    a, l, m = L.CORRECTED_A, L.CORRECTED_L, L.CORRECTED_M
+    w = np.abs(L.euler_weights(l, m))
+    roundoff = np.zeros_like(t)
+    for tau, G in terms:
+        tt = t - tau
+        on = tt > 0
+        for k, weight in ((1.0, 1.0), (3.0, np.exp(-2 * a))):
+            G_n = np.abs(L._evaluate(G, L.hosono_nodes(k * tt[on], a, l + m)))
+            roundoff[on] += weight * np.exp(a) / (k * tt[on]) * 10 * np.finfo(float).eps * (G_n @ w)
+    bias = np.exp(-4 * a) * np.abs(f(9 * t) - f(5 * t))
+    return np.max(1.1 * bias + roundoff) / np.abs(f(t)).max()
+
+
 @pytest.mark.parametrize("name,F,f", PAIRS, ids=[p[0] for p in PAIRS])
 def test_hosono_corrected_accuracy(name, F, f):
-    # eq. 22's bias cancelled: a = 9 and 100x less error than the plain default
-    assert rel_err(L.invert(F, T, correct=True), f(T)) <= 1e-11
+    # eq. 22's bias cancelled: a = 9 and far less error than the plain default; what is left is
+    # mostly round-off (measured 3e-14..3.8e-12 of max|f|, moving by 7 % with numpy's SIMD level)
+    tol = corrected_resolution([(0.0, F)], f, T)
+    assert tol <= 0.1 * TOL
+    assert rel_err(L.invert(F, T, correct=True), f(T)) <= tol
 
 
 @pytest.mark.parametrize("name,terms,f", DELAYED, ids=[p[0] for p in DELAYED])
 def test_invert_delayed_corrected_accuracy(name, terms, f):
-    assert rel_err(L.invert_delayed(terms, T, correct=True), f(T)) <= 1e-11
+    tol = corrected_resolution(terms, f, T)
+    assert tol <= 0.1 * TOL
+    assert rel_err(L.invert_delayed(terms, T, correct=True), f(T)) <= tol
 
 
 def test_whole_delayed_transform_is_poor_and_splitting_fixes_it():
