@@ -181,7 +181,10 @@ def test_task_transforms_match_their_time_functions(cfg):
     t = np.linspace(0, 3, 301)
     x, xd, xdd = beam.tip_move(task, t)
     assert x[-1] == pytest.approx(task.stroke)
-    assert np.all(np.diff(x) >= -1e-15)
+    # monotone, up to the round-off of x = sum_j c_j (t - tau_j)_+^2: after the move the terms
+    # (up to 6.6 here) cancel to the stroke (0.1), each sample good to 3 eps of sum_j |c_j| (t - tau_j)^2
+    terms = sum(abs(p.coef) * np.maximum(t - p.delay, 0.0) ** 2 for p in beam.tip_move_pieces(task))
+    assert np.all(np.diff(x) >= -3 * np.finfo(float).eps * (terms[1:] + terms[:-1]))
     # numerical Laplace transform of x(t) against the closed form at a real s
     sr = 3.0
     tt = np.linspace(0, 40, 400001)
