@@ -9,11 +9,12 @@ raw sensor counts (encoder, strain gauge) are converted with the MODEL table's f
 from __future__ import annotations
 
 from functools import lru_cache
-from pathlib import Path
 
 import cantools
 
-DBC_PATH = Path(__file__).resolve().parents[2] / "firmware" / "protocol" / "flexarm.dbc"
+from .paths import DBC
+
+DBC_PATH = DBC
 
 
 @lru_cache(maxsize=None)

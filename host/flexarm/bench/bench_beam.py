@@ -8,13 +8,13 @@ CPU time (process time: the shared machine's load stays out; wall time is printe
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 
 from flexarm import beam, config
+from flexarm.paths import DEFAULT_CONFIG
 
-DEFAULT = Path(__file__).resolve().parents[2] / "configs" / "default.toml"
+DEFAULT = DEFAULT_CONFIG
 TARGET_S = 15.0
 
 

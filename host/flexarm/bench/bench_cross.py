@@ -11,8 +11,9 @@ import shutil
 import subprocess
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[3]
-BUILD = ROOT / "build" / "firmware"
+from ..paths import FIRMWARE_BUILD, ROOT
+
+BUILD = FIRMWARE_BUILD
 ELF = BUILD / "m4" / "flexarm-m4.elf"
 FLASH_MAX, RAM_MAX = 256 * 1024, 32 * 1024
 RAM_BASE = 0x20000000

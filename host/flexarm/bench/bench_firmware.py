@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import re
 import subprocess
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[3]
-FIRMWARE = ROOT / "firmware"
-BUILD = ROOT / "build" / "firmware"
-LINUX_BIN = BUILD / "flexarm-linux"
+from ..paths import FIRMWARE, FIRMWARE_BUILD, FIRMWARE_LINUX
+
+BUILD = FIRMWARE_BUILD
+LINUX_BIN = FIRMWARE_LINUX
 INSTR_GOAL = 2000
 RATE_GOAL = 100_000
 LOCKSTEP_STEPS = 300_000

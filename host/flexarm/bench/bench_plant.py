@@ -6,13 +6,13 @@ Target (issue 2 section 4): a 3000-step run of the default plant (about 80 state
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 
 from flexarm import config, modes, plant
+from flexarm.paths import DEFAULT_CONFIG
 
-DEFAULT = Path(__file__).resolve().parents[2] / "configs" / "default.toml"
+DEFAULT = DEFAULT_CONFIG
 TARGET_S = 1.0
 
 

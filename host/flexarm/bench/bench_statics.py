@@ -13,13 +13,12 @@ Goal: >= 500 corrections/s on one core, one at a time and batched: met by both.
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 
 from flexarm import config, statics
+from flexarm.paths import CONFIGS
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 GOAL = 500.0
 PAPER_ITERATIONS = {3: 335, 5: 1427}
 

@@ -18,9 +18,9 @@ import numpy as np
 
 from .. import beam, config
 from ..outputs import staged
+from ..paths import CONFIGS
 from ..progress import Progress
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
 
 # figure number -> (config file, what the seed plots, signal)
 FIGURES = {
@@ -166,7 +166,7 @@ def run(args) -> int:
     figure_cfgs = {}
     if args.figures:        # validate every figure config before any work or output
         for number, (name, _, _) in FIGURES.items():
-            figure_cfgs[number] = config.load(CONFIG_DIR / name)
+            figure_cfgs[number] = config.load(CONFIGS / name)
 
     try:
         res, lam = _solve(cfg, "invert")

@@ -12,8 +12,8 @@ from pathlib import Path
 
 from .. import config
 from ..cli import UserError
+from ..paths import DEFAULT_CONFIG
 
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "default.toml"
 
 
 def add_parser(sub):

@@ -21,10 +21,11 @@ from pathlib import Path
 
 from .. import codegen, config, numenv, pipeline
 from ..cli import UserError
+from ..paths import FIRMWARE_CORE
 from ..outputs import staged
 from ..progress import Progress
 
-FIRMWARE_INCLUDE = Path(__file__).resolve().parents[3] / "firmware" / "core"
+FIRMWARE_INCLUDE = FIRMWARE_CORE
 
 
 def add_parser(sub):

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import config
+from ..paths import CONFIGS
 from . import spring_link
 
-CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 # figure -> (config file, lambda)
 FIGURES = {

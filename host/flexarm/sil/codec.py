@@ -20,7 +20,8 @@ import can
 import cantools
 import numpy as np
 
-DBC = Path(__file__).resolve().parents[3] / "firmware" / "protocol" / "flexarm.dbc"
+from ..paths import DBC
+
 
 
 def load_db(path: Path = DBC):

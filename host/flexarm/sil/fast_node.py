@@ -33,10 +33,10 @@ from pathlib import Path
 import can
 import numpy as np
 
+from ..paths import PLANT_NODE
 from .plant_node import PlantNode, StepRecord
 
-ROOT = Path(__file__).resolve().parents[3]
-EXECUTABLE = ROOT / "build" / "firmware" / "flexarm-plant-node"
+EXECUTABLE = PLANT_NODE
 MAGIC, VERSION = b"FAPN", 1
 HEADER_INTS = ("n", "nloads", "nnoise", "nsteps", "ndrop", "stop_at", "sensor_seq", "sync_step",
                "control_seq", "handshake_max", "after_fault", "silent_max", "k", "enc_invalid",

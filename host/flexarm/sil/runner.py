@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import config
+from ..paths import FIRMWARE_LINUX, ROOT, TABLES
 from . import bus as sbus
 from . import fast_node
 from . import checks
@@ -34,11 +35,10 @@ from . import vm
 from .arm import SilArm
 from .harness import MAIN_SCENARIOS, Firmware, Scenario, run_scenario, scenarios, sil_settings, task_steps
 
-ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_TABLES = ROOT / "tables"
+DEFAULT_TABLES = TABLES
 # The CLI by import (under `python -m flexarm.cli` its UserError would be another class).
 FLEXARM = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.exit(main(sys.argv[1:]))")
-DEFAULT_FIRMWARE = ROOT / "build" / "firmware" / "flexarm-linux"
+DEFAULT_FIRMWARE = FIRMWARE_LINUX
 
 
 # ---------------------------------------------------------------------------------------------
