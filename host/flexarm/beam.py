@@ -65,6 +65,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .section import beam_section
+from .timegrid import inverse_grid
+
 # Fourth roots of unity: the four exponents lam_i = beta * _ROOTS.
 _ROOTS = np.array([1.0, -1.0, 1.0j, -1.0j])
 _KRYLOV_BELOW = 1.0       # |beta| below which the Krylov series basis is used
@@ -107,9 +110,9 @@ class RackArm:
     def from_config(cls, cfg, input: str | None = None) -> "RackArm":
         """From a `rack_arm` config (SI); `input` overrides `cfg.inverse.input`."""
         b, p, c, m = cfg.beam, cfg.payload, cfg.carriage, cfg.motor
+        sec = beam_section(b)
         return cls(
-            length=b.length, EI=b.youngs_modulus * b.width * b.thickness**3 / 12.0,
-            rhoA=b.density * b.width * b.thickness, kelvin_voigt=b.kelvin_voigt,
+            length=sec.length, EI=sec.EI, rhoA=sec.rhoA, kelvin_voigt=b.kelvin_voigt,
             thickness=b.thickness, payload_mass=p.mass, payload_inertia=p.inertia,
             carriage_mass=c.mass, rack_damping=c.rack_damping, pinion_radius=c.pinion_radius,
             resistance=m.resistance, inductance=m.inductance, torque_constant=m.torque_constant,
@@ -741,12 +744,6 @@ def _residues(fun: Callable, poles, radius_rel: float = 1e-4, n: int = 32):
     return np.mean(fun(poles[:, None] + r) * r, axis=1)
 
 
-def time_grid(cfg) -> np.ndarray:
-    """Sample times 0, dt, ..., end_time of `cfg.inverse`."""
-    dt = cfg.inverse.sample_period
-    return np.arange(int(round(cfg.task.end_time / dt)) + 1) * dt
-
-
 def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
     """Pick how to evaluate the Bromwich integral from the RHP poles (docs/design.md#the-tip-is-non-minimum-phase):
 
@@ -809,7 +806,7 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
 
     arm = RackArm.from_config(cfg)
     task = cfg.task
-    t = time_grid(cfg) if t is None else np.asarray(t, dtype=float)
+    t = inverse_grid(cfg) if t is None else np.asarray(t, dtype=float)
     a = cfg.inverse.hosono_a
     wc = band_limit(cfg)
     lambdas = tuple(float(x) for x in lambdas)

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from .section import beam_section
+
 # Gauss-Legendre nodes on [0, 1]: exact for the modal integrals to double precision for k <= 10.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(256)
 _GL_X = 0.5 * (_GL_X + 1.0)
@@ -70,9 +72,8 @@ def reflected_carriage_mass(cfg) -> float:
 def scales(cfg) -> BeamScales:
     """Nondimensional groups of a rack_arm config."""
     b = cfg.beam
-    EI = b.youngs_modulus * b.width * b.thickness**3 / 12.0
-    rhoA = b.density * b.width * b.thickness
-    l = b.length
+    sec = beam_section(b)
+    EI, rhoA, l = sec.EI, sec.rhoA, sec.length
     T0 = np.sqrt(rhoA * l**4 / EI)
     return BeamScales(length=l, EI=EI, rhoA=rhoA, T0=float(T0), mu=cfg.payload.mass / (rhoA * l),
                       j=cfg.payload.inertia / (rhoA * l**3), m0=reflected_carriage_mass(cfg) / (rhoA * l),

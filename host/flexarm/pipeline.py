@@ -31,11 +31,7 @@ import numpy as np
 from . import beam, codegen, inversion, statics
 from .codegen import Table
 from .progress import Progress
-
-
-def time_grid(end_time: float, period: float) -> np.ndarray:
-    """Sample times 0, period, ..., end_time (inclusive, rounded to whole periods)."""
-    return np.arange(int(round(end_time / period)) + 1) * period
+from .timegrid import time_grid
 
 
 def _jsonable(x):

@@ -28,6 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .loads import task_loads
+from .section import beam_section
+from .timegrid import loop_grid, time_grid
+
 REVOLUTE = "revolute"
 PRISMATIC = "prismatic"
 
@@ -868,7 +872,7 @@ def dh_joint_corrections(cfg) -> ScheduleCorrection:
     wps = cfg.waypoint
     tw = np.array([w.time for w in wps])
     dt = cfg.schedule.sample_period
-    t = tw[0] + dt * np.arange(int(math.floor((tw[-1] - tw[0]) / dt + 1e-9)) + 1)
+    t = time_grid(tw[-1], dt, start=tw[0])
 
     def interp(key):
         vals = np.array([w[key] for w in wps])
@@ -887,11 +891,6 @@ def dh_joint_corrections(cfg) -> ScheduleCorrection:
     return ScheduleCorrection(t=t, q_nominal=Qn, q_corrected=Q, V=V, iterations=it, units=units)
 
 
-def load_ramp(t, amplitude: float, onset: float, rise: float):
-    """amplitude * ramp: 0 before `onset`, linear over `rise`, then constant (cfg.task profiles)."""
-    return amplitude * np.clip((np.asarray(t, dtype=float) - onset) / rise, 0.0, 1.0)
-
-
 def rack_arm_as_dh(cfg, length: float | None = None, drive: bool = True) -> Arm:
     """The rack arm of a rack_arm config as a DH chain: a prismatic joint along the rack (z_0 is
     the travel), then the beam along x_1, bending in the travel direction (EJ_y = E w t^3/12).
@@ -899,12 +898,10 @@ def rack_arm_as_dh(cfg, length: float | None = None, drive: bool = True) -> Arm:
     The joint compliance is the drive's ([drive] compliance, 0 if absent). Out-of-plane
     bending and torsion are taken rigid: the tip load lies in the travel plane.
     """
-    b = cfg.beam
-    EI = b.youngs_modulus * b.width * b.thickness**3 / 12.0
-    EA = b.youngs_modulus * b.width * b.thickness
+    sec = beam_section(cfg.beam)
     c = cfg.drive.compliance if (drive and "drive" in cfg) else 0.0
-    L = b.length if length is None else length
-    return Arm((Joint(PRISMATIC, a=L, alpha=0.0, d=0.0, theta=0.0, compliance=c, EA=EA, EJy=EI,
+    L = sec.length if length is None else length
+    return Arm((Joint(PRISMATIC, a=L, alpha=0.0, d=0.0, theta=0.0, compliance=c, EA=sec.EA, EJy=sec.EI,
                       EJz=math.inf, GJo=math.inf),))
 
 
@@ -929,11 +926,8 @@ def rack_base_correction(cfg):
     conditions a shift of the reference moves the base by the same amount, so dx_b is the base
     set-point correction. Computed with the recursive compliance model (eq. 11, 19).
     """
-    dt, T = cfg.loop.sample_period, cfg.task.end_time
-    t = dt * np.arange(int(math.floor(T / dt + 1e-9)) + 1)
-    task = cfg.task
-    F = load_ramp(t, task.force_amplitude, task.force_onset, task.force_rise)
-    M = load_ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise)
+    t = loop_grid(cfg)
+    F, M = task_loads(cfg.task, t)
     W = rack_tip_wrench(F, M)
     tip = wrench_recursion_batch(rack_arm_as_dh(cfg), np.zeros((t.size, 1)), W).pose[:, 2, 3]
     lam = cfg.loop["lambda"]

@@ -9,6 +9,7 @@ import pytest
 from default_config import variant  # tests/host helper module
 from flexarm import config
 from flexarm.inversion import exact, firmware as fw, rack
+from flexarm.section import beam_section
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
@@ -98,7 +99,7 @@ def test_root_strain_row_converges_to_beam_theory(cfg):
     arm = rack.rack_arm(cfg, 4)
     F = 0.1
     q = np.linalg.solve(arm.K[1:, 1:], arm.Gw[1:, 0] * F)
-    EI, _, l = rack.beam_constants(cfg)
+    EI, l = beam_section(cfg.beam).EI, cfg.beam.length
     theory = F * l * cfg.beam.thickness / 2 / EI
     assert arm.strain[1:] @ q == pytest.approx(theory, rel=0.03)
 
@@ -151,7 +152,7 @@ def test_reference_agrees_with_beam_inverse_dynamics(cfg, refs, beam_refs):
 
 
 def test_reference_ends_on_the_static_shape_and_pre_actuates(cfg, refs):
-    EI, _, l = rack.beam_constants(cfg)
+    EI, l = beam_section(cfg.beam).EI, cfg.beam.length
     k = cfg.task
     lam = cfg.loop["lambda"]
     static = exact._static_point(lam, EI, l) @ [k.stroke, k.force_amplitude, k.moment_amplitude]

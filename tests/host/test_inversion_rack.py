@@ -10,6 +10,7 @@ from scipy.optimize import brentq
 from default_config import variant  # tests/host helper module
 from flexarm import config
 from flexarm.inversion import _modes, exact, rack
+from flexarm.section import beam_section
 
 DEFAULT = Path(__file__).resolve().parents[2] / "host" / "configs" / "default.toml"
 
@@ -31,7 +32,8 @@ def bare():
 
 def fe_clamped_free(cfg, elements=60):
     """Independent check: Hermite-cubic finite elements of the clamped beam with the tip payload."""
-    EI, rhoA, l = rack.beam_constants(cfg)
+    sec = beam_section(cfg.beam)
+    EI, rhoA, l = sec.EI, sec.rhoA, sec.length
     le = l / elements
     k = EI / le**3 * np.array([[12, 6 * le, -12, 6 * le], [6 * le, 4 * le**2, -6 * le, 2 * le**2],
                                [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
@@ -58,7 +60,8 @@ def test_modes_are_orthogonal_and_match_finite_elements(payload, source):
     # orthogonality holds only with the right tip conditions (signs of the payload terms)
     assert md.mass_matrix() == pytest.approx(np.eye(4), abs=1e-10)
     assert md.stiffness_matrix() / np.outer(md.beta**2, md.beta**2) == pytest.approx(np.eye(4), abs=1e-9)
-    EI, rhoA, l = rack.beam_constants(c)
+    sec = beam_section(c.beam)
+    EI, rhoA, l = sec.EI, sec.rhoA, sec.length
     omega = md.beta**2 * np.sqrt(EI / (rhoA * l**4))
     assert omega == pytest.approx(fe_clamped_free(c)[:4], rel=2e-5)
 
@@ -71,7 +74,8 @@ def test_bare_modes_solve_the_textbook_frequency_equation():
 
 def test_default_first_mode_matches_design(cfg, bare):
     for c, hz in ((bare, 6.6), (cfg, 3.0)):
-        EI, rhoA, l = rack.beam_constants(c)
+        sec = beam_section(c.beam)
+        EI, rhoA, l = sec.EI, sec.rhoA, sec.length
         f1 = rack.rack_arm(c, 1).modes.beta[0] ** 2 * np.sqrt(EI / (rhoA * l**4)) / (2 * np.pi)
         assert f1 == pytest.approx(hz, abs=0.05)
 
@@ -107,7 +111,8 @@ def test_zero_dynamics_eigenvalues_are_the_transmission_zeros(cfg, n, lam):
 
 def test_bare_tip_zeros_are_the_closed_form_ones(bare):
     """tip/base = (cos b + cosh b)/(1 + cos b cosh b): real zeros at |beta| = (pi/2 + k pi) sqrt 2."""
-    EI, rhoA, l = rack.beam_constants(bare)
+    sec = beam_section(bare.beam)
+    EI, rhoA, l = sec.EI, sec.rhoA, sec.length
     T0 = np.sqrt(rhoA * l**4 / EI)
     z = exact.point_zeros(bare, 1.0, "real", beta_max=12.0)
     beta = np.sqrt(z * T0)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from flexarm import beam, config
+from flexarm.timegrid import inverse_grid
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
@@ -31,7 +32,7 @@ def make_cfg(**changes):
 
 def mid_grid(cfg):
     """Step grid t_k and the mid-step times where the held inputs are sampled."""
-    t = beam.time_grid(cfg)
+    t = inverse_grid(cfg)
     return t, t + 0.5 * cfg.inverse.sample_period
 
 
@@ -136,7 +137,7 @@ def test_stiff_beam_needs_the_rigid_body_voltage():
     """E x 1e6 arm: u(t) within 1 % (RMS over the move, of the peak) of the hand-derived rigid
     input u = (R r1/K_tau)(M_t x'' + c x' - F) + K_b x'/r1 along the band-limited path."""
     cfg = make_cfg(beam__youngs_modulus=70e15)
-    t = beam.time_grid(cfg) + DT / 2
+    t = inverse_grid(cfg) + DT / 2
     res = beam.inverse_dynamics(cfg, t=t)
     arm = beam.RackArm.from_config(cfg)
     x, xd, xdd = beam.tip_move(cfg.task, t, beam.band_limit(cfg))
@@ -205,7 +206,7 @@ def test_cli_writes_csv_summary_and_plot(tmp_path):
     assert rows[0][:4] == ["t", "u", "w_b", "w_tip"]
     data = np.array(rows[1:], dtype=float)
     cfg = config.load(cfg_path)
-    np.testing.assert_allclose(data[:, 0], beam.time_grid(cfg))
+    np.testing.assert_allclose(data[:, 0], inverse_grid(cfg))
     np.testing.assert_allclose(data[:, 3], beam.tip_move(cfg.task, data[:, 0], beam.band_limit(cfg))[0],
                                atol=1e-12)
     summary = json.loads((out / "summary.json").read_text())

@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import config, statics
 from ..cli import EXIT_STUCK, EXIT_USAGE, UserError
+from ..section import beam_section
 
 
 def add_parser(sub):
@@ -109,7 +110,7 @@ def print_human(out: dict):
 def run_rack(cfg, args) -> int:
     t, dx = statics.rack_base_correction(cfg)
     b = cfg.beam
-    EI = b.youngs_modulus * b.width * b.thickness**3 / 12.0
+    EI = beam_section(b).EI
     l, x = b.length, cfg.loop["lambda"] * b.length
     F, M = cfg.task.force_amplitude, cfg.task.moment_amplitude
     cd = cfg.drive.compliance if "drive" in cfg else 0.0

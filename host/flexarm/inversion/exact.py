@@ -20,7 +20,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-from .rack import beam_constants
+from ..loads import load_ramp, load_ramp_rate
+from ..section import beam_section
 
 
 def _kappas(beta):
@@ -81,7 +82,8 @@ def point_zeros(cfg, lam, kind="real", beta_max=40.0, step=0.01):
     kind "real": s > 0 (the non-minimum-phase zeros; -s is a zero too); kind "imaginary":
     s = i omega, omega > 0. Returns the zeros in rad/s (real s, or omega).
     """
-    EI, rhoA, l = beam_constants(cfg)
+    sec = beam_section(cfg.beam)
+    EI, rhoA, l = sec.EI, sec.rhoA, sec.length
     mu = cfg.payload.mass / (rhoA * l)
     j = cfg.payload.inertia / (rhoA * l**3)
     sign = -1.0 if kind == "real" else 1.0
@@ -125,7 +127,8 @@ def _static_point(lam, EI, l):
 
 def _dynamic_point(s, lams, cfg):
     """W(lam_k, s) per unit tip displacement, F and M (arrays (len(s), len(lams), 3))."""
-    EI, rhoA, l = beam_constants(cfg)
+    sec = beam_section(cfg.beam)
+    EI, rhoA, l = sec.EI, sec.rhoA, sec.length
     c = cfg.beam.kelvin_voigt
     Mp, Jp = cfg.payload.mass, cfg.payload.inertia
     EIs = EI * (1 + c * s)
@@ -169,7 +172,8 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     in time (standard deviation sqrt 2 / w_c).
     """
     from .profiles import bang_bang
-    EI, rhoA, l = beam_constants(cfg)
+    sec = beam_section(cfg.beam)
+    EI, l = sec.EI, sec.length
     lams = np.atleast_1d(np.asarray(lams, dtype=float))
     k, accel = _task_signals(cfg)
     if bandwidth is None:
@@ -213,7 +217,7 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     tip = bang_bang(t, t0, T, accel)
 
     def ramp(on, rise):
-        return np.clip((t - on) / rise, 0, 1), ((t >= on) & (t < on + rise)) / rise
+        return load_ramp(t, 1.0, on, rise), load_ramp_rate(t, 1.0, on, rise)
 
     Fr, Mr = ramp(k.force_onset, k.force_rise), ramp(k.moment_onset, k.moment_rise)
     res = []

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from .. import loads
+from ..timegrid import loop_grid
 from . import exact, profiles, rack
 
 
@@ -124,10 +126,6 @@ def firmware_model(cfg):
 # ---------------------------------------------------------------------------------------------
 # References.
 
-def loop_grid(cfg):
-    dt = cfg.loop.sample_period
-    return dt * np.arange(int(round(cfg.task.end_time / dt)) + 1)
-
 
 def _exact_reference(cfg, lam, t, source="beam"):
     """y, y', y'' at r = lam l of the exact inverse: beam.inverse_dynamics when it exists, else the
@@ -183,9 +181,7 @@ def reduced_order_generator(cfg, y, yd, ydd, t, n_modes=None):
 
 def task_loads(cfg, t):
     """w(t) = [F_tip, M_tip]: the task's ramps."""
-    k = cfg.task
-    F = k.force_amplitude * np.clip((t - k.force_onset) / k.force_rise, 0, 1)
-    M = k.moment_amplitude * np.clip((t - k.moment_onset) / k.moment_rise, 0, 1)
+    F, M = loads.task_loads(cfg.task, t)
     return np.c_[F, M]
 
 

@@ -21,13 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..section import beam_section
 from . import _modes
-
-
-def beam_constants(cfg):
-    """EI (N m^2), rho A (kg/m), l (m) of the config's beam."""
-    b = cfg.beam
-    return b.youngs_modulus * b.width * b.thickness**3 / 12, b.density * b.width * b.thickness, b.length
 
 
 class SharedModes(_modes.QuadratureMatrices):
@@ -56,7 +51,8 @@ def clamped_free_modes(cfg, n, source="shared"):
     """The first n exact modes of the config's beam with its payload: flexarm.modes ("shared"),
     or this package's own solution of the frequency equation ("private", the cross-check).
     Cached per (beam and payload, n, source)."""
-    EI, rhoA, l = beam_constants(cfg)
+    sec = beam_section(cfg.beam)
+    rhoA, l = sec.rhoA, sec.length
     mu = cfg.payload.mass / (rhoA * l)
     j = cfg.payload.inertia / (rhoA * l**3)
     key = (tuple(sorted(cfg.beam.to_dict().items())), mu, j, int(n), source)
@@ -152,7 +148,8 @@ def rack_arm(cfg, n_modes=None, lam=None, modes_source="shared", payload="modes"
         raise ValueError(f"payload must be one of {PAYLOAD_MODELS}, not {payload!r}")
     N = int(cfg.loop.modes if n_modes is None else n_modes)
     lam = float(cfg.loop["lambda"] if lam is None else lam)
-    EI, rhoA, l = beam_constants(cfg)
+    sec = beam_section(cfg.beam)
+    EI, rhoA, l = sec.EI, sec.rhoA, sec.length
     md = clamped_free_modes(cfg if payload == "modes" else _bare(cfg), N, modes_source)
     c, m = cfg.carriage, cfg.motor
     Mp, Jp = (0.0, 0.0) if payload == "wrist" else (cfg.payload.mass, cfg.payload.inertia)

@@ -12,6 +12,7 @@ import numpy as np
 
 from .. import plant as fe
 from .. import beam
+from ..timegrid import steps
 
 
 class SilArm:
@@ -46,7 +47,7 @@ class SilArm:
         self._Ad = self.stepper.Ad
         self._supply = self.model.drive.supply if self.model.saturate else np.inf
         task = cfg.task
-        t = np.arange(int(round(task.end_time / self.period)) + 200) * self.period   # the loads, once
+        t = np.arange(steps(task.end_time, self.period) + 200) * self.period   # the loads, once
         self._F = beam.ramp(task.force_amplitude, task.force_onset, task.force_rise, t).tolist()
         self._M = beam.ramp(task.moment_amplitude, task.moment_onset, task.moment_rise, t).tolist()
         self.reset()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import timegrid
 from . import report as rep
 from .arm import desired_tip
 from .harness import FAULT, SYNC_WATCHDOG_S, Run, sil_settings
@@ -101,7 +102,7 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
     deadline = cnt["firmware_deadline_misses"] + cnt["node_deadline_misses"]
     steps = len(run.records)
     if n_steps is None:
-        n_steps = int(round(cfg.task.end_time / T))
+        n_steps = timegrid.steps(cfg.task.end_time, T)
     report = {
         "scenario": sc.name, "doc": sc.doc, "bus": ctx["bus"], "timing": sc.timing, "mode": sc.mode,
         "lambda": ctx["lambda"], "lambda0": ctx["lambda0"], "steps": steps, **metrics,

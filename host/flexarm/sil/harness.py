@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..timegrid import steps
 from . import bus as sbus
 from . import fast_node
 from .codec import Codec
@@ -73,7 +74,7 @@ def scenarios(cfg) -> dict[str, Scenario]:
     s = sil_settings(cfg)
     seed = cfg.sensors.seed
     main = s["mode"]
-    stop_step = int(round(s["stop_time"] / cfg.loop.sample_period))
+    stop_step = steps(s["stop_time"], cfg.loop.sample_period)
     out = [
         Scenario("both", "both", doc="default task, feed-forward plus lambda-loop"),
         Scenario("ff", "ff", doc="default task, feed-forward only"),
@@ -208,7 +209,7 @@ def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | No
 def task_steps(cfg, duration: float | None = None) -> int:
     """Control steps of the task (or of its first `duration` seconds)."""
     end = cfg.task.end_time if duration is None else min(duration, cfg.task.end_time)
-    return int(round(end / cfg.loop.sample_period))
+    return steps(end, cfg.loop.sample_period)
 
 
 def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
