@@ -87,13 +87,13 @@ def test_coriolis_terms_follow_from_the_inertia_matrix(uniform):
         assert arm.bias(q, qd) == pytest.approx(c + elastic, rel=1e-7, abs=1e-10)
 
 
-def test_eq10_matches_the_general_inversion_law_and_gives_the_output_acceleration(uniform):
+def test_inversion_torque_matches_the_general_inversion_law_and_gives_the_output_acceleration(uniform):
     arm = sl.SpringLink.from_config(uniform, 0.45)
     rng = np.random.default_rng(2)
     for _ in range(5):
         q, qd, v = rng.normal(size=2), rng.normal(size=2), rng.normal()
         u = general.inversion_input(arm, q, qd, v)[0]
-        assert sl.inversion_torque_eq10(arm, q, qd, v) == pytest.approx(u, rel=1e-10)
+        assert sl.inversion_torque(arm, q, qd, v) == pytest.approx(u, rel=1e-10)
         qdd = general.forward_acceleration(arm, q, qd, u)
         assert arm.output_jacobian(q) @ qdd == pytest.approx([v], rel=1e-10)
 

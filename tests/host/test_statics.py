@@ -50,13 +50,13 @@ def _printed_deviations(arm3, arm5, w3, w5, wd3, wd5):
     """Model minus paper for every number of Tables 1.a, 2.a and the rotations of 2.b."""
     out = []
     for arm, w, wd, table in ((arm3, w3, wd3, TABLE_1A), (arm5, w5, wd5, TABLE_2A)):
-        st = S.wrench_recursion_eq19(arm, np.zeros(arm.n), w)
+        st = S.wrench_recursion(arm, np.zeros(arm.n), w)
         out.append((st.pose[np.ix_([0, 1], [0, 1, 3])] - table["pose"]).ravel())
         if "wrench" in table:
             out.append(st.wrench[0] - table["wrench"])
         out.append(np.array(wd) - st.wrench[0] - table["error"])
         out.append(np.degrees(st.equivalent_rotation) - table["rotation"])
-    st = S.wrench_recursion_eq19(arm5, np.radians(TABLE_2B["q_deg"]), w5)
+    st = S.wrench_recursion(arm5, np.radians(TABLE_2B["q_deg"]), w5)
     out.append(np.degrees(st.equivalent_rotation) - TABLE_2B["rotation"])
     return np.concatenate(out)
 
@@ -95,8 +95,8 @@ def test_no_recursive_model_can_print_both_tables_exactly():
     # links 3..5 of the 5-DOF arm carry exactly the loads of links 1..3 of the 3-DOF arm at
     # q = 0 (the recursion starts at the tip), yet the paper prints 3.4962 and 3.4963 for them
     a3, a5, w3, w5, _, _ = _seed_arms()
-    r3 = S.wrench_recursion_eq19(a3, np.zeros(3), w3).equivalent_rotation
-    r5 = S.wrench_recursion_eq19(a5, np.zeros(5), w5).equivalent_rotation
+    r3 = S.wrench_recursion(a3, np.zeros(3), w3).equivalent_rotation
+    r5 = S.wrench_recursion(a5, np.zeros(5), w5).equivalent_rotation
     assert np.array_equal(r3, r5[2:])
     assert TABLE_1A["rotation"][0] != TABLE_2A["rotation"][2]
 
@@ -104,7 +104,7 @@ def test_no_recursive_model_can_print_both_tables_exactly():
 @pytest.mark.parametrize("n, table", [(3, TABLE_1A), (5, TABLE_2A)])
 def test_initial_tables_of_the_seed(n, table):
     cfg, arm = bicchi(n)
-    st = S.wrench_recursion_eq19(arm, np.zeros(n), cfg.load.wrench)
+    st = S.wrench_recursion(arm, np.zeros(n), cfg.load.wrench)
     pose = st.pose[np.ix_([0, 1], [0, 1, 3])]
     assert np.abs(pose - table["pose"]).max() <= UNIT
     assert st.pose[2, 2] == pytest.approx(1.0) and abs(st.pose[2, 3]) < 1e-15
@@ -118,7 +118,7 @@ def test_initial_tables_of_the_seed(n, table):
 
 def test_equivalent_rotation_is_joint_plus_link_end_rotation():
     cfg, arm = bicchi(3)
-    st = S.wrench_recursion_eq19(arm, np.radians([3.0, -7.0, 11.0]), cfg.load.wrench)
+    st = S.wrench_recursion(arm, np.radians([3.0, -7.0, 11.0]), cfg.load.wrench)
     # planar, z-axes parallel: the rotations add up to the tip orientation minus the set-points
     tip = math.atan2(st.pose[1, 0], st.pose[0, 0])
     assert tip == pytest.approx(np.radians(7.0) + st.equivalent_rotation.sum(), abs=1e-14)
@@ -152,7 +152,7 @@ def central_G(arm, q, w, h):
     for k in range(arm.n):
         dq = np.zeros(arm.n)
         dq[k] = h
-        cols.append((S.base_wrench_eq13(arm, q + dq, w) - S.base_wrench_eq13(arm, q - dq, w)) / (2 * h))
+        cols.append((S.base_wrench(arm, q + dq, w) - S.base_wrench(arm, q - dq, w)) / (2 * h))
     return np.array(cols).T
 
 
@@ -169,15 +169,15 @@ def test_analytic_G_matches_central_differences(case):
     # the seed's sec. 4.2 approximation (dK_kin/dq only) is measurably different: the
     # deflection terms matter, so a test that confused the two would fail
     rigid = S.Arm(tuple(S.Joint(j.type, j.a, j.alpha, j.d, j.theta) for j in arm.joints))
-    st = S.wrench_recursion_eq19(arm, q, w)
+    st = S.wrench_recursion(arm, q, w)
     assert np.linalg.norm(S.jacobian_G(rigid, q, st.wrench[-1]) - G) / np.linalg.norm(G) > 1e-4
 
 
 def test_K_BE_product_is_the_wrench_transform_of_the_deformed_pose():
     arm = spatial_arm()
-    st = S.wrench_recursion_eq19(arm, Q_SPATIAL, W_SPATIAL)
+    st = S.wrench_recursion(arm, Q_SPATIAL, W_SPATIAL)
     K = st.K_BE
-    assert np.allclose(K, S.wrench_transform_eq12(st.pose[:3, :3], st.pose[:3, 3]), atol=1e-13)
+    assert np.allclose(K, S.wrench_transform(st.pose[:3, :3], st.pose[:3, 3]), atol=1e-13)
     assert np.allclose(K @ W_SPATIAL, st.wrench[0], atol=1e-12)
     R, p = st.pose[:3, :3], st.pose[:3, 3]
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-14) and np.linalg.det(R) == pytest.approx(1.0)
@@ -192,7 +192,7 @@ def test_single_cantilever_loaded_along_each_axis(axis):
                          EA=EA, EJy=EJy, EJz=EJz, GJo=GJ),))
     w = np.zeros(6)
     w[axis] = 1e-3                      # small: the model's rotation is exact, the textbook linear
-    st = S.wrench_recursion_eq19(arm, [0.0], w)
+    st = S.wrench_recursion(arm, [0.0], w)
     f, m = w[:3], w[3:]
     expect_d = [L * f[0] / EA, L**3 * f[1] / (3 * EJz) + L**2 * m[2] / (2 * EJz),
                 L**3 * f[2] / (3 * EJy) - L**2 * m[1] / (2 * EJy)]
@@ -271,7 +271,7 @@ def fe_tip_displacement(arm, q, w_E):
 
 
 def model_tip_displacement(arm, q, w_E):
-    st = S.wrench_recursion_eq19(arm, q, w_E)
+    st = S.wrench_recursion(arm, q, w_E)
     rigid = arm.rigid_pose(q)
     return st.pose[:3, 3] - rigid[:3, 3], S.rotation_vector(st.pose[:3, :3] @ rigid[:3, :3].T)
 
@@ -306,7 +306,7 @@ def test_default_solver_reaches_the_task_in_few_iterations(n):
     assert abs(p[0] - n) < 5e-5                                 # x = 3.0000 / 5.0000
     assert c.family_dimension == n - 2                          # planar: orientation and x fixed
     # it is a real solution of the forward model, not just a small V in the solver's bookkeeping
-    st = S.wrench_recursion_eq19(arm, c.q_final, cfg.load.wrench)
+    st = S.wrench_recursion(arm, c.q_final, cfg.load.wrench)
     assert np.abs(np.array(cfg.task.wrench) - st.wrench[0]).max() < 1e-5
 
 
@@ -326,7 +326,7 @@ def test_seed_solver_converges_and_is_slower(n):
                                       (5, [-2.7892, -5.4324, -4.5501, -2.9964, -1.7230])])
 def test_papers_final_setpoints_lie_on_the_solution_set(n, q_deg):
     cfg, arm = bicchi(n)
-    st = S.wrench_recursion_eq19(arm, np.radians(q_deg), cfg.load.wrench)
+    st = S.wrench_recursion(arm, np.radians(q_deg), cfg.load.wrench)
     e = np.array(cfg.task.wrench) - st.wrench[0]
     assert np.abs(e).max() < 2e-4
     # ...and they are not our solution: the family has other members
@@ -392,7 +392,7 @@ def test_stuck_case_is_detected_not_returned():
     w_E = np.array(cfg.load.wrench)
     q0 = np.zeros(3)
     # a planar arm cannot change the out-of-plane force: P e in Null(G^T), e != 0
-    w_d = S.base_wrench_eq13(arm, q0, w_E) + [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    w_d = S.base_wrench(arm, q0, w_E) + [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
     for method in ("default", "seed"):
         with pytest.raises(S.StuckError, match="Null") as info:
             S.correct(arm, q0, w_E, w_d, P, method)
@@ -425,7 +425,7 @@ def test_schedule_corrections_solve_every_sample():
     assert np.allclose(sc.q_corrected[0], 0.0)                  # no load, no correction
     for k in (13, 50, 100):
         s = sc.t[k]
-        st = S.wrench_recursion_eq19(arm, sc.q_corrected[k], s * np.array(cfg.load.wrench))
+        st = S.wrench_recursion(arm, sc.q_corrected[k], s * np.array(cfg.load.wrench))
         assert np.abs(s * np.array(cfg.task.wrench) - st.wrench[0]).max() < 1e-5
     assert np.allclose(sc.q_corrected[-1], S.correct_config(cfg).q_final, atol=1e-9)
 
@@ -481,7 +481,7 @@ def test_default_solver_on_the_spatial_arm_with_a_prismatic_joint():
     P = S.weighting_P(5.0, 2.0)
     w_E = 20 * W_SPATIAL
     q_goal = Q_SPATIAL + np.array([0.05, -0.02, 0.04, -0.03])
-    w_d = S.base_wrench_eq13(arm, q_goal, w_E)
+    w_d = S.base_wrench(arm, q_goal, w_E)
     c = S.solve_default(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
     assert c.V_final < 1e-12 and c.iterations <= 8
     # 4 joints, rank 4: locally unique, so the goal itself is found

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from flexarm import statics as S
+from flexarm.statics import scalar, so3
 
 from test_statics import Q_SPATIAL, W_SPATIAL, bicchi, spatial_arm
 
@@ -37,16 +38,16 @@ def test_single_recursion_equals_the_batched_one(name):
     Wt = scales[:, None] * w * rng.uniform(0.5, 1.5, (scales.size, 6))
     batch = S.wrench_recursion_batch(arm, Q, Wt, jacobian=True)
     for b in range(scales.size):
-        one = S.wrench_recursion_eq19(arm, Q[b], Wt[b], jacobian=True)
+        one = S.wrench_recursion(arm, Q[b], Wt[b], jacobian=True)
         ref = batch[b]
         for f in FIELDS:
             assert getattr(one, f).shape == getattr(ref, f).shape, f
             assert rel(getattr(one, f), getattr(ref, f)) <= 1e-12, (f, b)
-        wB, G = S._recursion_one(arm, Q[b], Wt[b])
+        wB, G = scalar._recursion_one(arm, Q[b], Wt[b])
         assert rel(wB, ref.wrench[0]) <= 1e-12 and rel(G, ref.G) <= 1e-12
-    small = S.wrench_recursion_eq19(arm, Q[-1], Wt[-1]).link_deflection[:, 3:]
+    small = S.wrench_recursion(arm, Q[-1], Wt[-1]).link_deflection[:, 3:]
     assert (small**2).sum(-1).max() < 1e-6                   # the series branch was exercised
-    assert S.wrench_recursion_eq19(arm, Q[0], Wt[0]).G is None
+    assert S.wrench_recursion(arm, Q[0], Wt[0]).G is None
 
 
 def _rodrigues_resolution(t2):
@@ -67,8 +68,8 @@ def _rodrigues_resolution(t2):
 
 def test_scalar_rodrigues_coefficients_equal_the_array_ones():
     t2 = np.array([0.0, 1e-12, 3e-7, 9.99e-7, 1e-6, 2e-6, 0.01, 1.0, 4.0])
-    ref = np.stack(S._rodrigues_coefficients(t2), -1)
-    one = np.array([S._rodrigues_coefficients_1(float(x)) for x in t2])
+    ref = np.stack(so3._rodrigues_coefficients(t2), -1)
+    one = np.array([scalar._rodrigues_coefficients_1(float(x)) for x in t2])
     assert np.all(np.abs(one - ref) <= _rodrigues_resolution(t2) * np.abs(ref))
 
 
@@ -101,7 +102,7 @@ def test_single_solver_equals_the_batched_one_on_the_spatial_arm():
     for _ in range(4):
         w_E = 20 * W_SPATIAL * rng.uniform(0.5, 1.5, 6)
         q_goal = Q_SPATIAL + rng.uniform(-0.05, 0.05, 4)
-        w_d = S.base_wrench_eq13(arm, q_goal, w_E)
+        w_d = S.base_wrench(arm, q_goal, w_E)
         Q, E, V, G, it, status = S.solve_default_batch(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
         q, e, v, g, k, st = S.solve_default_one(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
         assert st == status[0] == S.OK and k == it[0]
@@ -115,7 +116,7 @@ def test_single_solver_reports_the_same_stuck_and_unconverged_cases():
     w_E = np.array(cfg.load.wrench)
     q0 = np.zeros(3)
     cases = [
-        (S.base_wrench_eq13(arm, q0, w_E) + [0.0, 0.0, 1.0, 0.0, 0.0, 0.0], {}),      # null
+        (S.base_wrench(arm, q0, w_E) + [0.0, 0.0, 1.0, 0.0, 0.0, 0.0], {}),      # null
         (np.array(cfg.task.wrench) + [0.0, 0.0, 1.0, 0.0, 0.0, 0.0], {}),             # descent
         (np.array(cfg.task.wrench), dict(max_iterations=2)),                          # limit
     ]

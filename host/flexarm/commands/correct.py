@@ -168,9 +168,9 @@ def run(args) -> int:
     w_E, w_d = np.array(cfg.load.wrench), np.array(cfg.task.wrench)
     if args.at_deg is not None:
         q = parse_setpoints(args.at_deg, arm)
-        st = statics.wrench_recursion_eq19(arm, q, w_E, jacobian=True)
+        st = statics.wrench_recursion(arm, q, w_E, jacobian=True)
         e = w_d - st.wrench[0]
-        V = float(statics.lyapunov_V_eq14(e, P))
+        V = float(statics.lyapunov_V(e, P))
         c = statics.Correction(method="at", q_initial=q, q_final=q, initial=st, final=st, e_initial=e,
                                e_final=e, V_initial=V, V_final=V, iterations=0,
                                family_dimension=statics.family_dimension(arm, st.G, P, cfg.solver.length_scale),

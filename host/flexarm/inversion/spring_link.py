@@ -97,7 +97,7 @@ def tip_angle_exact(arm, q):
     return q[..., 0] + np.arctan2(arm.l2 * np.sin(q[..., 1]), arm.l1 + arm.l2 * np.cos(q[..., 1]))
 
 
-def inversion_torque_eq10(arm, q, qd, v):
+def inversion_torque(arm, q, qd, v):
     """Eq. 10 written out: u* = c1 + f1 q1' + [v + (d12 + p d22)(c2 + k q2 + f2 q2')] / (d11 + p d12)."""
     D = np.linalg.inv(arm.inertia(q))
     n = arm.bias(q, qd)

@@ -1,0 +1,179 @@
+"""Time-domain inverse dynamics of a rack_arm config: u(t), w_b(t) and the lambda-outputs."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .. import laplace
+from ..timegrid import inverse_grid
+from .contour import choose_contour, pole_residues, hosono_terms_for
+from .model import RackArm
+from .task import band_limit, task_delays, task_transforms, tip_move
+
+__all__ = ["InverseDynamics", "inverse_dynamics"]
+
+
+@dataclass
+class InverseDynamics:
+    """Result of `inverse_dynamics` (SI). `lambdas[k]` -> (y, y', y'') at r = lambda l."""
+
+    t: np.ndarray                      # s
+    u: np.ndarray                      # V, armature voltage
+    w_b: np.ndarray                    # m, base (carriage) displacement
+    w_tip: np.ndarray                  # m, desired tip position, band-limited (what u tracks)
+    outputs: dict                      # lambda -> (y m, y' m/s, y'' m/s^2), absolute
+    contour: dict                      # how the Bromwich integral was evaluated
+    poles: np.ndarray                  # RHP poles of u(s), W_b(s) (1/s), sorted by real part
+    residues: np.ndarray               # residue of U(s) (V) at each pole
+    peak_voltage_V: float
+    preactuation_start_s: float | None  # first time |u| >= threshold before the task starts
+    error_estimate: dict
+    input: str = "voltage"
+
+    def summary(self) -> dict:
+        """JSON-ready summary (poles as [re, im] pairs)."""
+        return {
+            "input": self.input,
+            "contour": self.contour,
+            "poles_per_s": [[float(p.real), float(p.imag)] for p in self.poles],
+            "pole_residues_V": [[float(r.real), float(r.imag)] for r in self.residues],
+            "peak_voltage_V": self.peak_voltage_V,
+            "peak_base_displacement_m": float(np.max(np.abs(self.w_b))),
+            "preactuation_start_s": self.preactuation_start_s,
+            "error_estimate": self.error_estimate,
+            "samples": int(self.t.size),
+            "sample_period_s": float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0,
+        }
+
+
+class _Memo:
+    """Evaluate the inverse solution once per s array and serve each output from it: the
+    inversion routine calls one transform at a time on the same nodes."""
+
+    def __init__(self, arm: RackArm, task, fractions, omega_c: float | None, chunk: int = 40000):
+        self.arm, self.task, self.fractions, self.chunk = arm, task, tuple(fractions), chunk
+        self.omega_c = omega_c
+        self.key = None
+        self.value = None
+
+    def _evaluate(self, s):
+        flat = s.reshape(-1)
+        n = len(self.fractions)
+        out = np.empty((flat.size, 3 + n), dtype=complex)
+        for i in range(0, flat.size, self.chunk):
+            z = flat[i:i + self.chunk]
+            tip, force, moment = task_transforms(self.task, z, self.omega_c)
+            with np.errstate(over="ignore", invalid="ignore"):
+                sol = self.arm.inverse(z, tip, force, moment, self.fractions)
+            out[i:i + self.chunk, 0] = sol.u
+            out[i:i + self.chunk, 1] = sol.w_b
+            out[i:i + self.chunk, 2] = tip
+            out[i:i + self.chunk, 3:] = sol.w_at
+        return out.reshape(s.shape + (3 + n,))
+
+    def get(self, s, column: int, power: int = 0):
+        s = np.asarray(s, dtype=complex)
+        if self.key is None or self.key.shape != s.shape or not np.array_equal(self.key, s):
+            self.key = s.copy()
+            self.value = self._evaluate(s)
+        v = self.value[..., column]
+        return v * s**power if power else v
+
+    def function(self, column: int, power: int = 0) -> Callable:
+        return lambda s: self.get(s, column, power)
+
+
+def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) -> InverseDynamics:
+    """Inverse dynamics of the config's arm and task in the time domain (SI).
+
+    On the grid 0, dt, ..., end_time (dt = cfg.inverse.sample_period) or on `t`: armature
+    voltage u, base displacement w_b and the desired tip w_tip, and for each lambda in
+    `lambdas` the absolute displacement y, y', y'' at r = lambda l (inverting Y, s Y, s^2 Y of
+    the same solution). The task is band-limited by `cfg.inverse.bandwidth` (see `band_limit`).
+    The contour follows `cfg.inverse.contour` ("auto" picks it from the RHP poles, see
+    `choose_contour`); Hosono's series is lengthened with t so that it covers the band
+    (`hosono_terms_for`). `progress(done, total)` is called as the pieces finish.
+    Stable signature: used by the tables and inversion code.
+    """
+    arm = RackArm.from_config(cfg)
+    task = cfg.task
+    t = inverse_grid(cfg) if t is None else np.asarray(t, dtype=float)
+    a = cfg.inverse.hosono_a
+    wc = band_limit(cfg)
+    lambdas = tuple(float(x) for x in lambdas)
+    memo = _Memo(arm, task, lambdas, wc)
+
+    tpos = t[t > 0]
+    sig_max = a / (tpos.min() if tpos.size else cfg.inverse.sample_period)
+    report = arm.rhp_poles(sig_max, sig_max)
+    poles = report.poles
+
+    def u_of_s(s):
+        with np.errstate(over="ignore", invalid="ignore"):
+            tip, force, moment = task_transforms(task, s, wc)
+            return arm.inverse(s, tip, force, moment).u
+
+    residues = pole_residues(u_of_s, poles)
+    contour = choose_contour(cfg, poles, residues)
+    contour["poles_counted"] = report.count
+    contour["pole_box_per_s"] = [float(x) for x in report.box]
+
+    jobs = [(0, 0), (1, 0), (2, 0)] + [(3 + k, p) for k in range(len(lambdas)) for p in (0, 1, 2)]
+    results = np.zeros((len(jobs), t.size))
+    done, total = 0, len(jobs)
+    try:
+        if contour["kind"] == "hosono":
+            m = min(20, cfg.inverse.terms // 2)
+            pos = np.nonzero(t > 0)[0]
+            terms = hosono_terms_for(t[pos], wc, cfg.inverse.terms)
+            groups = sorted(set(terms.tolist()))
+            contour["euler_m"] = m
+            contour["terms_range"] = [int(terms.min()), int(terms.max())] if terms.size else [0, 0]
+            total = len(jobs) * len(groups)
+            for n in groups:
+                idx = pos[terms == n]
+                for j, (col, power) in enumerate(jobs):
+                    results[j, idx] = np.real(laplace.invert(memo.function(col, power), t[idx],
+                                                             a=a, l=n - m, m=m,
+                                                             times_per_call=idx.size))
+                    done += 1
+                    if progress is not None:
+                        progress(done, total)
+            if pos.size and pos.size < t.size:     # t = 0: nodes at infinity; hold the limit 0+
+                results[:, t <= 0] = results[:, [pos[np.argmin(t[pos])]]]
+        else:
+            sigma = contour["sigma_per_s"]
+            for j, (col, power) in enumerate(jobs):
+                results[j] = np.real(laplace.invert_line(memo.function(col, power), t, sigma,
+                                                         delays=task_delays(task), tol=1e-8))
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+    except ValueError as exc:          # flexarm.laplace: transform not finite on the nodes
+        raise ValueError(f"inverse_dynamics ({contour['kind']} contour): {exc}") from exc
+
+    u, w_b, tip_inv = results[:3]
+    outputs = {lam: tuple(results[3 + 3 * k: 6 + 3 * k]) for k, lam in enumerate(lambdas)}
+    w_tip = tip_move(task, t, wc)[0]
+
+    peak = float(np.max(np.abs(u))) if u.size else 0.0
+    start = min(task.move_start, task.force_onset if task.force_amplitude else math.inf,
+                task.moment_onset if task.moment_amplitude else math.inf)
+    threshold = 1e-3 * peak
+    early = np.nonzero((np.abs(u) >= threshold) & (t < start))[0] if peak > 0 else []
+    pre = float(t[early[0]]) if len(early) else None
+    error = {
+        "tip_inversion_max_m": float(np.max(np.abs(tip_inv - w_tip))) if t.size else 0.0,
+        "band_limit_tip_max_m": float(np.max(np.abs(w_tip - tip_move(task, t)[0]))) if t.size else 0.0,
+        "pole_crossing_bound_V": contour["pole_crossing_bound_V"],
+        "hosono_alias_V": math.exp(-2 * a) * peak if contour["kind"] == "hosono" else None,
+        "preactuation_threshold_V": threshold,
+        "u_at_first_sample_V": float(u[0]) if u.size else 0.0,
+    }
+    return InverseDynamics(t=t, u=u, w_b=w_b, w_tip=w_tip, outputs=outputs, contour=contour,
+                           poles=poles, residues=residues, peak_voltage_V=peak,
+                           preactuation_start_s=pre, error_estimate=error, input=arm.input)
