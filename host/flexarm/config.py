@@ -421,7 +421,8 @@ def _check_value(where: str, f: Field, value: Any):
     return value
 
 
-def _check_table(where: str, section: Section, table: Any) -> dict:
+def check_table(where: str, section: Section, table: Any) -> dict:
+    """One TOML table checked against `section` (ConfigError naming `where`), defaults filled in."""
     if not isinstance(table, dict):
         raise ConfigError(where, "expected a table")
     for key in table:
@@ -461,9 +462,9 @@ def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
             items = data[s.name]
             if not isinstance(items, list) or not items:
                 raise ConfigError(s.name, f"expected one or more [[{s.name}]] tables")
-            out[s.name] = [_check_table(f"{s.name}[{i}]", s, t) for i, t in enumerate(items)]
+            out[s.name] = [check_table(f"{s.name}[{i}]", s, t) for i, t in enumerate(items)]
         else:
-            out[s.name] = _check_table(s.name, s, data[s.name])
+            out[s.name] = check_table(s.name, s, data[s.name])
     check = CROSS_CHECKS.get(kind)
     if check is not None:
         check(out)

@@ -72,3 +72,13 @@ def invalid_value(message_name: str, signal_name: str) -> float:
 def choices(message_name: str, signal_name: str) -> dict[int, str]:
     """Value table of the signal, code -> name."""
     return {int(k): str(v) for k, v in (signal(message_name, signal_name).choices or {}).items()}
+
+
+def code(message_name: str, signal_name: str, name: str) -> int:
+    """The code of value-table entry `name` of a signal; KeyError naming the DBC when there is none
+    (callers resolve their names at import, so a renamed or missing entry fails at once)."""
+    table = {v: k for k, v in choices(message_name, signal_name).items()}
+    if name not in table:
+        raise KeyError(f"{DBC.name}: {message_name}.{signal_name} has no value {name!r} "
+                       f"(it has {', '.join(sorted(table))})")
+    return table[name]

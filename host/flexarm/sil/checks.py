@@ -8,12 +8,19 @@ the frames it rejected), and those are cross-checked against what the harness in
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from .. import timegrid
 from . import report as rep
 from .arm import desired_tip
-from .harness import FAULT, SYNC_WATCHDOG_S, Run, sil_settings
+from .harness import SYNC_WATCHDOG_S, sil_settings
+from .run import Run, Scenario, fault_name
+
+DIVERGENCE = fault_name("DIVERGENCE")
+SENSOR_TIMEOUT = fault_name("SENSOR_TIMEOUT")
+WATCHDOG = fault_name("WATCHDOG")
 
 
 def signals(run: Run, cfg, y_ref: np.ndarray, correction: np.ndarray | None = None) -> rep.Signals:
@@ -122,119 +129,168 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
         checks.append(_check(name, value, bound, ok))
     if run.error is not None or steps == 0:
         return report
-    rms_tip = metrics["rms_tip_error_m"]
-    peak = metrics["peak_voltage_V"]
-    bound_tip = s["tip_rms_bound"] * stroke
-    clean = [
+    j = _Judge(run=run, sc=sc, s=s, T=T, supply=supply, stroke=stroke, metrics=metrics, cnt=cnt, deadline=deadline,
+               sig=sig, ctx=ctx, nominal=nominal, report=report)
+    j.clean = [
         _check("no fault", run.fault, None, run.fault is None),
         _check("no missed deadline", deadline, 0, deadline == 0),
         _check("no frame lost", cnt["frames_lost"], 0, cnt["frames_lost"] == 0),
-        _check("peak voltage within the supply (V)", peak, supply, peak <= supply),
+        _check("peak voltage within the supply (V)", metrics["peak_voltage_V"], supply,
+               metrics["peak_voltage_V"] <= supply),
         _check("task completed (steps)", steps, n_steps, steps >= n_steps),
     ]
-    if sc.expect == "nominal":
-        checks += clean
-        if sc.mode == s["mode"]:
-            checks.append(_check("RMS tip error (m)", rms_tip, bound_tip, rms_tip <= bound_tip))
-    elif sc.expect == "divergence":
-        # The run must end in the supervisor's fault at 0 V, not sit at the supply; how many
-        # steps the drive spent at the supply on the way is reported beside.
-        zero, worst = zero_after_fault(run, s["fault_zero_steps"])
-        report["saturated_steps_before_fault"] = sum(
-            1 for r in run.records if (run.fault_step is None or r.k < run.fault_step) and abs(r.volts) >= supply)
-        checks += [
-            _check("divergence fault", run.fault, "DIVERGENCE", run.fault == "DIVERGENCE"),
-            _check("fault within steps", run.fault_step, s["divergence_steps_max"],
-                   run.fault_step is not None and run.fault_step <= s["divergence_steps_max"]),
-            _check("ends at 0 V, not at the supply (max |V| after the fault)", worst, 0.0, zero),
-        ]
-    elif sc.expect == "drop":
-        if nominal is None or nominal.get("rms_tip_error_m") is None:
-            checks.append(_check("nominal run for comparison", None, "present", False))
-        elif run.fault is None:
-            bound = s["drop_error_factor"] * nominal["rms_tip_error_m"]
-            checks += [c for c in clean if c.name != "no frame lost"]
-            checks.append(_check("RMS tip error within factor x nominal (m)", rms_tip, bound, rms_tip <= bound))
-        else:
-            zero, worst = zero_after_fault(run, s["fault_zero_steps"])
-            checks += [_check("clean sensor-timeout fault", run.fault, "SENSOR_TIMEOUT", run.fault == "SENSOR_TIMEOUT"),
-                       _check("0 V after the fault (max |V|)", worst, 0.0, zero)]
-    elif sc.expect == "stop":
-        zero, worst = zero_after_fault(run, s["fault_zero_steps"])
-        stop = sc.faults.stop_at_step
-        late = (run.fault_step - stop) * T if run.fault_step is not None else None
-        checks += [
-            _check("sensor-timeout fault", run.fault, "SENSOR_TIMEOUT", run.fault == "SENSOR_TIMEOUT"),
-            _check("fault after the stop within (s)", late, s["stop_fault_time"],
-                   late is not None and 0 <= late <= s["stop_fault_time"]),
-            _check("0 V after the fault (max |V|)", worst, 0.0, zero),
-        ]
-    elif sc.expect == "nosync":
-        checks += _nosync_checks(run, sc)
-    elif sc.expect == "garbage":
-        checks += clean
-        inj = cnt["garbage_injected"]
-        fw = cnt["rejected_by_firmware"]
-        checks += [
-            _check("garbage injected", inj, "> 0", inj > 0),
-            _check("firmware rejected every garbage frame", fw["rejected_dlc"] + fw["rejected_id"], inj,
-                   fw["rejected_dlc"] + fw["rejected_id"] == inj),
-            _check("plant node rejected every garbage frame", cnt["rejected_by_plant_node"], inj,
-                   cnt["rejected_by_plant_node"] == inj),
-        ]
-        if nominal is not None and nominal.get("_volts") is not None:
-            ref = np.asarray(nominal["_volts"])
-            mine = sig["volts"]
-            n = min(len(ref), len(mine))
-            diff = float(np.max(np.abs(ref[:n] - mine[:n]))) if n else float("nan")
-            checks.append(_check("output unchanged vs the clean run (max |dV|)", diff, 0.0,
-                                 n == len(ref) == len(mine) and diff == 0.0))
-        else:
-            checks.append(_check("clean run for comparison", None, "present", False))
-    elif sc.expect == "late":
-        # Lockstep: the firmware's boot time must not show in the run (plant reset and noise
-        # re-seeded at ARM, observer seeded from the reading sent after the reset).
-        checks += clean
-        if nominal is not None and nominal.get("_volts") is not None:
-            same = all(len(nominal[k]) == len(sig[c]) and np.array_equal(nominal[k], sig[c])
-                       for k, c in (("_volts", "volts"), ("_tip", "tip")))
-            checks.append(_check("volts and tip bit-identical to the clean run", same, True, same))
-            # the firmware's start-up time varies (the first start in a VM boot pages its binary
-            # in from 9p), so the proof of the delay is the time to its first answer itself
-            first = report["first_answer_s"]
-            checks.append(_check("firmware really started later (s from its launch to its "
-                                 "first STATUS)", first, f">= {sc.firmware_delay_s:g}",
-                                 first is not None and first >= sc.firmware_delay_s))
-        else:
-            checks.append(_check("clean run for comparison", None, "present", False))
-    elif sc.expect == "realtime":
-        # Deadline misses are judged on a native bus; in a VM they are reported (the issue's
-        # "report what the VM gives"). The other clean checks hold on the icount clock (a
-        # deterministic 1 GIPS machine); on the host's clock nothing about timing is judged.
-        frac = deadline / max(steps, 1)
-        vm_run = ctx.get("vm", False)
-        checks.append(_check("deadline misses per step" + (" (VM: reported, not judged)" if vm_run else ""),
-                             frac, s["realtime_miss_fraction"], frac <= s["realtime_miss_fraction"] or vm_run))
-        if not vm_run or s["vm_clock"] == "icount":
-            checks += [c for c in clean if c.name not in ("no missed deadline", "no frame lost")]
+    judge = EXPECT.get(sc.expect)
+    if judge is not None:
+        checks += judge(j)
     return report
 
 
-def _nosync_checks(run: Run, sc) -> list:
+@dataclass
+class _Judge:
+    """What every scenario's checks may look at (one run, its settings and its report)."""
+    run: Run
+    sc: Scenario
+    s: dict                       # the [sil] settings
+    T: float
+    supply: float
+    stroke: float                 # |task.stroke|, m
+    metrics: dict
+    cnt: dict
+    deadline: int
+    sig: rep.Signals
+    ctx: dict
+    nominal: dict | None
+    report: dict
+    clean: list = field(default_factory=list)   # the checks of a clean run
+
+
+def _nominal(j: _Judge) -> list:
+    out = list(j.clean)
+    if j.sc.mode == j.s["mode"]:
+        rms_tip, bound_tip = j.metrics["rms_tip_error_m"], j.s["tip_rms_bound"] * j.stroke
+        out.append(_check("RMS tip error (m)", rms_tip, bound_tip, rms_tip <= bound_tip))
+    return out
+
+
+def _divergence(j: _Judge) -> list:
+    # The run must end in the supervisor's fault at 0 V, not sit at the supply; how many
+    # steps the drive spent at the supply on the way is reported beside.
+    run = j.run
+    zero, worst = zero_after_fault(run, j.s["fault_zero_steps"])
+    j.report["saturated_steps_before_fault"] = sum(
+        1 for r in run.records if (run.fault_step is None or r.k < run.fault_step) and abs(r.volts) >= j.supply)
+    return [
+        _check("divergence fault", run.fault, DIVERGENCE, run.fault == DIVERGENCE),
+        _check("fault within steps", run.fault_step, j.s["divergence_steps_max"],
+               run.fault_step is not None and run.fault_step <= j.s["divergence_steps_max"]),
+        _check("ends at 0 V, not at the supply (max |V| after the fault)", worst, 0.0, zero),
+    ]
+
+
+def _drop(j: _Judge) -> list:
+    run, nominal = j.run, j.nominal
+    if nominal is None or nominal.get("rms_tip_error_m") is None:
+        return [_check("nominal run for comparison", None, "present", False)]
+    if run.fault is None:
+        rms_tip = j.metrics["rms_tip_error_m"]
+        bound = j.s["drop_error_factor"] * nominal["rms_tip_error_m"]
+        return [c for c in j.clean if c.name != "no frame lost"] + [
+            _check("RMS tip error within factor x nominal (m)", rms_tip, bound, rms_tip <= bound)]
+    zero, worst = zero_after_fault(run, j.s["fault_zero_steps"])
+    return [_check("clean sensor-timeout fault", run.fault, SENSOR_TIMEOUT, run.fault == SENSOR_TIMEOUT),
+            _check("0 V after the fault (max |V|)", worst, 0.0, zero)]
+
+
+def _stop(j: _Judge) -> list:
+    run = j.run
+    zero, worst = zero_after_fault(run, j.s["fault_zero_steps"])
+    stop = j.sc.faults.stop_at_step
+    late = (run.fault_step - stop) * j.T if run.fault_step is not None else None
+    return [
+        _check("sensor-timeout fault", run.fault, SENSOR_TIMEOUT, run.fault == SENSOR_TIMEOUT),
+        _check("fault after the stop within (s)", late, j.s["stop_fault_time"],
+               late is not None and 0 <= late <= j.s["stop_fault_time"]),
+        _check("0 V after the fault (max |V|)", worst, 0.0, zero),
+    ]
+
+
+def _nosync(j: _Judge) -> list:
     """SYNCs stop while running: no step runs, so only the firmware's watchdog can answer, with
     the fault and a 0 V COMMAND, between its bound and 1.1 x it (its timer ticks every tenth)
     after the last SYNC; 0 V from then on (the node sends SYNC again once it saw the fault)."""
+    run, sc = j.run, j.sc
     zero, worst = zero_after_fault(run, 0)
     silence = run.node.counters.sync_silence_s if run.node is not None else None
     lo, hi = SYNC_WATCHDOG_S, 1.1 * SYNC_WATCHDOG_S + 0.02     # + 20 ms: the node's own latency
     return [
-        _check("watchdog fault", run.fault, "WATCHDOG", run.fault == "WATCHDOG"),
+        _check("watchdog fault", run.fault, WATCHDOG, run.fault == WATCHDOG),
         _check("at the first step without SYNC", run.fault_step, sc.faults.sync_stop_at_step,
                run.fault_step == sc.faults.sync_stop_at_step),
         _check("last SYNC to the fault (s)", silence, f"[{lo:g}, {hi:g}]",
                silence is not None and lo <= silence <= hi),
         _check("0 V from the fault on (max |V|)", worst, 0.0, zero),
     ]
+
+
+def _garbage(j: _Judge) -> list:
+    cnt, nominal = j.cnt, j.nominal
+    inj = cnt["garbage_injected"]
+    fw = cnt["rejected_by_firmware"]
+    out = list(j.clean) + [
+        _check("garbage injected", inj, "> 0", inj > 0),
+        _check("firmware rejected every garbage frame", fw["rejected_dlc"] + fw["rejected_id"], inj,
+               fw["rejected_dlc"] + fw["rejected_id"] == inj),
+        _check("plant node rejected every garbage frame", cnt["rejected_by_plant_node"], inj,
+               cnt["rejected_by_plant_node"] == inj),
+    ]
+    if nominal is not None and nominal.get("_volts") is not None:
+        ref = np.asarray(nominal["_volts"])
+        mine = j.sig["volts"]
+        n = min(len(ref), len(mine))
+        diff = float(np.max(np.abs(ref[:n] - mine[:n]))) if n else float("nan")
+        out.append(_check("output unchanged vs the clean run (max |dV|)", diff, 0.0,
+                          n == len(ref) == len(mine) and diff == 0.0))
+    else:
+        out.append(_check("clean run for comparison", None, "present", False))
+    return out
+
+
+def _late(j: _Judge) -> list:
+    # Lockstep: the firmware's boot time must not show in the run (plant reset and noise
+    # re-seeded at ARM, observer seeded from the reading sent after the reset).
+    nominal, sig = j.nominal, j.sig
+    out = list(j.clean)
+    if nominal is not None and nominal.get("_volts") is not None:
+        same = all(len(nominal[k]) == len(sig[c]) and np.array_equal(nominal[k], sig[c])
+                   for k, c in (("_volts", "volts"), ("_tip", "tip")))
+        out.append(_check("volts and tip bit-identical to the clean run", same, True, same))
+        # the firmware's start-up time varies (the first start in a VM boot pages its binary
+        # in from 9p), so the proof of the delay is the time to its first answer itself
+        first = j.report["first_answer_s"]
+        out.append(_check("firmware really started later (s from its launch to its "
+                          "first STATUS)", first, f">= {j.sc.firmware_delay_s:g}",
+                          first is not None and first >= j.sc.firmware_delay_s))
+    else:
+        out.append(_check("clean run for comparison", None, "present", False))
+    return out
+
+
+def _realtime(j: _Judge) -> list:
+    # Deadline misses are judged on a native bus; in a VM they are reported, not judged. The
+    # other clean checks hold on the icount clock (a deterministic 1 GIPS machine); on the
+    # host's clock nothing about timing is judged.
+    frac = j.deadline / max(len(j.run.records), 1)
+    vm_run = j.ctx.get("vm", False)
+    out = [_check("deadline misses per step" + (" (VM: reported, not judged)" if vm_run else ""),
+                  frac, j.s["realtime_miss_fraction"], frac <= j.s["realtime_miss_fraction"] or vm_run)]
+    if not vm_run or j.s["vm_clock"] == "icount":
+        out += [c for c in j.clean if c.name not in ("no missed deadline", "no frame lost")]
+    return out
+
+
+# The checks of each kind of scenario (Scenario.expect), beside the ones every run gets.
+EXPECT = {"nominal": _nominal, "divergence": _divergence, "drop": _drop, "stop": _stop,
+          "nosync": _nosync, "garbage": _garbage, "late": _late, "realtime": _realtime}
 
 
 def diagnosis(run: Run, sig: rep.Signals, T: float, plant_modes_hz=None, window_s: float = 0.3) -> dict:

@@ -16,7 +16,7 @@ itself it hands over to the C program:
   PlantNode.lockstep do, and writes one record per step and every frame it sent or received.
 * `read_results` turns those into the same Run: StepRecords with the COMMAND and STATUS decoded
   by the Python codec, every received frame replayed through PlantNode._take (rejections,
-  lost commands, status counters, heartbeat), and the fault found by harness._observe.
+  lost commands, status counters, heartbeat), and the fault found by run.observe.
 
 Garbage injection (random frames from a second socket) and the real-time run stay on the
 Python node (`eligible`). `tests/host/test_sil_fast_node.py` ties the C stepper to SilArm.
@@ -34,6 +34,8 @@ import can
 import numpy as np
 
 from ..paths import PLANT_NODE
+from . import bus as sbus
+from . import run as h
 from .plant_node import PlantNode, StepRecord
 
 EXECUTABLE = PLANT_NODE
@@ -211,8 +213,6 @@ def run_lockstep(argv, iface: str, node: PlantNode, run, n_steps: int, drop, out
     Returns `finish()`, to call once the firmware has stopped: the frames after the C node's
     (the firmware's 0 V COMMAND and STATUS at SIGTERM), logged by a second candump, go to the
     end of frames.log."""
-    from . import bus as sbus
-    from . import harness as h
     out_dir = Path(out_dir)
     plan, result, log = out_dir / "plant-node.plan", out_dir / "plant-node.out", out_dir / "plant-node.log"
     readings = n_steps + h.AFTER_FAULT_STEPS + h.HANDSHAKE_STEPS_MAX + NOISE_MARGIN
@@ -265,7 +265,7 @@ def _collect(proc, result: Path, log: Path, plan: Path, run, node: PlantNode, n_
     for rec in replay(res, node):
         if over:
             raise RuntimeError("plant node (C): records after the end of the run")
-        over = h._observe(run, rec, n_steps)
+        over = h.observe(run, rec, n_steps)
     run.wall_s = res.loop_s
     if res.end == END_START:
         run.error = f"START: not running after {h.HANDSHAKE_STEPS_MAX} steps"

@@ -12,7 +12,6 @@ All scenarios share one bus, so in a VM the whole acceptance list runs in one bo
 
 from __future__ import annotations
 
-import dataclasses
 import signal
 import subprocess
 import time
@@ -22,40 +21,20 @@ from pathlib import Path
 import numpy as np
 
 from ..timegrid import steps
+from ..config import RACK_ARM, check_table
 from . import bus as sbus
 from . import fast_node
 from .codec import Codec
 from .plant_node import Faults, PlantNode, StepRecord, open_node
+from .run import (AFTER_FAULT_STEPS, ARMED, FAULT, FAULT_NAMES, HANDSHAKE_STEPS_MAX, IDLE, MODE_IDS,
+                  MODE_NAMES, RUNNING, SILENT_STEPS_MAX, STATE_NAMES, Run, Scenario, observe, state_code)
 
-MODE_NAMES = {"ff": "FEEDFORWARD", "loop": "LOOP", "both": "BOTH"}
-MODE_IDS = {"ff": 1, "loop": 2, "both": 3}
-STATE_NAMES = {0: "BOOT", 1: "IDLE", 2: "ARMED", 3: "RUNNING", 4: "DONE", 5: "FAULT"}
-FAULT_NAMES = {0: None, 1: "TABLE_CRC", 2: "TABLE_SCHEMA", 3: "SENSOR_TIMEOUT", 4: "SENSOR_RANGE",
-               5: "DIVERGENCE", 6: "DEADLINE", 7: "NONFINITE", 8: "WATCHDOG"}
-RUNNING, DONE, FAULT = 3, 4, 5
-HANDSHAKE_STEPS_MAX = 300     # steps allowed for each of boot -> idle, set mode, arm, start
 REPEAT_EVERY = 25             # a request the firmware has not acted on is sent again
-AFTER_FAULT_STEPS = 20        # steps still run after a fault, to see that 0 V holds
 HANDSHAKE_WALL_S = 60.0       # wall time allowed for the whole hand-shake
-SILENT_STEPS_MAX = 20         # lockstep: consecutive steps without a COMMAND end the run
 SYNC_WATCHDOG_S = 0.1         # flexarm-linux's watchdog bound in lockstep (WATCHDOG_LOCKSTEP_US)
 LATE_START_S = 2.0            # "late": firmware started after the node (lockstep must not care);
                               # longer than a normal start-up in the VM (0.2-1.5 s), so that its
                               # first answer tells a delayed start from a slow one
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One SIL run. `expect` names the set of checks the run is judged by."""
-    name: str
-    mode: str = "both"                 # ff | loop | both
-    timing: str = "lockstep"           # lockstep | realtime
-    lam: float | None = None           # None: the config's loop.lambda
-    faults: Faults = Faults()
-    expect: str = "nominal"            # nominal | divergence | drop | stop | garbage | realtime | late
-                                       # | nosync
-    doc: str = ""
-    firmware_delay_s: float = 0.0      # the firmware process starts this long after the plant node
 
 
 MAIN_SCENARIOS = ("both", "ff", "loop")
@@ -63,10 +42,9 @@ MAIN_SCENARIOS = ("both", "ff", "loop")
 
 def sil_settings(cfg) -> dict:
     """The [sil] section with its defaults filled in (the section is optional)."""
-    from ..config import RACK_ARM, _check_table
     section = next(s for s in RACK_ARM.sections if s.name == "sil")
     given = cfg.sil.to_dict() if "sil" in cfg else {}
-    return _check_table("sil", section, given)
+    return check_table("sil", section, given)
 
 
 def scenarios(cfg) -> dict[str, Scenario]:
@@ -148,27 +126,6 @@ class FirmwareProcess:
 # ---------------------------------------------------------------------------------------------
 # One run.
 
-@dataclass
-class Run:
-    """What the harness collected in one scenario."""
-    scenario: Scenario
-    records: list = dataclasses.field(default_factory=list)     # StepRecord per running step
-    fault: str | None = None
-    fault_step: int | None = None
-    final_state: str | None = None
-    wall_s: float = 0.0
-    error: str | None = None              # hand-shake or process failure, None when clean
-    firmware_rc: int | None = None
-    node: PlantNode | None = None
-    heartbeat: dict | None = None
-    plant_node: str = "python"            # which node ran the task: "python" or "c" (fast_node)
-    firmware_started: float | None = None  # time.monotonic() at the firmware's launch
-
-
-def _state(st) -> int | None:
-    return int(st["state"]) if st is not None else None
-
-
 def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | None:
     """Boot -> idle, set mode, arm. Returns an error text, or None when armed. Gives up at
     once when the firmware process has ended, and after HANDSHAKE_WALL_S of wall time."""
@@ -184,11 +141,11 @@ def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | No
                 return f"{request or 'boot'}: no answer within {HANDSHAKE_WALL_S:.0f} s"
             step()
             st = node.status.last
-            if _state(st) == FAULT:
+            if state_code(st) == FAULT:
                 return f"{request or 'boot'}: firmware in FAULT ({FAULT_NAMES.get(int(st['fault']))})"
             if want(st):
                 return None
-        last = STATE_NAMES.get(_state(node.status.last), "no STATUS")
+        last = STATE_NAMES.get(state_code(node.status.last), "no STATUS")
         return f"{request or 'boot'}: not done after {HANDSHAKE_STEPS_MAX} steps (firmware state {last})"
 
     def arm():
@@ -199,10 +156,10 @@ def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | No
         # before the reset (its noise depends on the boot time) leaked into the run.
         node.plant.reset()
         step()
-        return until(lambda st: _state(st) == 2, "ARM")
+        return until(lambda st: state_code(st) == ARMED, "ARM")
 
-    return (until(lambda st: _state(st) == 1)
-            or until(lambda st: _state(st) == 1 and int(st["mode"]) == MODE_IDS[mode], "SET_MODE", MODE_NAMES[mode])
+    return (until(lambda st: state_code(st) == IDLE)
+            or until(lambda st: state_code(st) == IDLE and int(st["mode"]) == MODE_IDS[mode], "SET_MODE", MODE_NAMES[mode])
             or arm())
 
 
@@ -272,7 +229,7 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
         elif finish_c is not None:
             finish_c()
     run.heartbeat = node.heartbeat
-    run.final_state = STATE_NAMES.get(_state(node.status.last))
+    run.final_state = STATE_NAMES.get(state_code(node.status.last))
     return run
 
 
@@ -281,18 +238,6 @@ def _rt_idle(node: PlantNode, period: float) -> None:
     node.send_sensors(node.plant.sensors())
     time.sleep(period)
     node.drain()
-
-
-def _observe(run: Run, rec: StepRecord, n_steps: int) -> bool:
-    """Keep the record; note a fault; True when the run is over."""
-    run.records.append(rec)
-    st = rec.status
-    if _state(st) == FAULT and run.fault_step is None:
-        run.fault = FAULT_NAMES.get(int(st["fault"]), f"code {int(st['fault'])}")
-        run.fault_step = rec.k
-    if run.fault_step is not None:
-        return rec.k - run.fault_step >= AFTER_FAULT_STEPS
-    return rec.k >= n_steps - 1
 
 
 def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> None:
@@ -307,7 +252,7 @@ def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> No
         command, status = node.wait_reply(count=False)
         if command is not None:
             node.volts = float(command["armature_voltage"])
-        if _state(status) in (RUNNING, FAULT):
+        if state_code(status) in (RUNNING, FAULT):
             node.plant.step(node.volts)
             rec = StepRecord(0, truth, reading, True, node.volts, command, status)
             break
@@ -315,12 +260,12 @@ def _run_lockstep(node: PlantNode, run: Run, n_steps: int, drop, progress) -> No
         run.error = f"START: not running after {HANDSHAKE_STEPS_MAX} steps"
         return
     t0 = time.monotonic()
-    over = _observe(run, rec, n_steps)
+    over = observe(run, rec, n_steps)
     k = 1
     silent = 0
     while not over:
         rec = node.lockstep(k, drop=bool(drop[k]) if k < len(drop) else False)
-        over = _observe(run, rec, n_steps)
+        over = observe(run, rec, n_steps)
         silent = 0 if rec.command is not None else silent + 1
         if silent >= SILENT_STEPS_MAX:
             run.error = f"the firmware stopped answering at step {k - silent + 1}"
@@ -335,7 +280,7 @@ def _run_realtime(node: PlantNode, run: Run, n_steps: int, drop, progress) -> No
     node.send_control("START")
     for _ in range(HANDSHAKE_STEPS_MAX):
         _rt_idle(node, node.period)
-        if _state(node.status.last) in (RUNNING, FAULT):
+        if state_code(node.status.last) in (RUNNING, FAULT):
             break
     else:
         run.error = f"START: not running after {HANDSHAKE_STEPS_MAX} ticks"
@@ -345,7 +290,7 @@ def _run_realtime(node: PlantNode, run: Run, n_steps: int, drop, progress) -> No
     def on_step(rec: StepRecord) -> bool:
         if progress:
             progress(rec.k)
-        return _observe(run, rec, n_steps)
+        return observe(run, rec, n_steps)
 
     node.realtime(n_steps + AFTER_FAULT_STEPS, on_step, drop)
     run.wall_s = time.monotonic() - t0
