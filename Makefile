@@ -5,7 +5,7 @@
 #   make invert   main job on the default arm: inverse dynamics, tables of u(t), w_b(t), plots
 #   make test     every test: pytest (tests/host) and Unity (tests/firmware)
 #   make bench    every benchmark, printed as tables
-#   make lambda   the lambda-output seed's Fig. 4-8 into build/figures, lambda0 and zero loci
+#   make lambda   De Luca, Lucibello & Ulivi's Fig. 4-8 into build/figures, lambda0 and zero loci
 #   make tables   firmware tables (C arrays, manifest) from the default config into tables/
 #   make cross    Cortex-M4 (STM32F4) image with the tables in flash, flash/RAM use printed
 #   make coverage line coverage of firmware/core/ by the Unity tests (fails below 90 %)
@@ -100,7 +100,7 @@ invert: $(STAMP)
 # De Luca, Lucibello & Ulivi's Fig. 4-8 (and lambda > lambda0) as PNGs, the zero-dynamics loci.
 .PHONY: lambda
 lambda: $(STAMP)
-	$(PY) -m flexarm.inversion.seed $(BUILD)/figures
+	$(PY) -m flexarm.inversion.deluca $(BUILD)/figures
 	$(FLEXARM) lambda $(CONFIG) --plot --out $(BUILD)/lambda
 
 # Firmware tables from the default config into tables/ (committed; a test checks they match).

@@ -26,8 +26,8 @@ typedef struct {
 /* The tracking feedback Kd (y'_d - y'^) + Kp (y_d + corr - y^) (m/s^2). */
 float fa_law_feedback(const fa_model_t *m, const fa_ref_t *r, float y_hat, float yd_hat);
 
-/* u*: the carriage force that gives the output acceleration v (eq. 1 of the seed for the
- * linear model y'' = ay . x + by f + ew . w). */
+/* u*: the carriage force that gives the output acceleration v (De Luca, Lucibello & Ulivi's
+ * eq. 1 for the linear model y'' = ay . x + by f + ew . w). */
 float fa_law_u_star(const fa_model_t *m, const fa_observer_t *o, float v,
                     const float w[FA_MODEL_LOADS]);
 

@@ -1,4 +1,4 @@
-"""Exact natural frequencies and mode shapes of the beam of Sasaki & Inooka's arm (seed 000).
+"""Exact natural frequencies and mode shapes of the beam of Sasaki & Inooka's arm .
 
 Two systems, both the undamped Euler-Bernoulli beam of eq. (1) with the tip payload of
 eq. (4), (5) (mass M_p, rotary inertia J_p):
@@ -36,7 +36,7 @@ _GL_W = 0.5 * _GL_W
 
 @dataclass(frozen=True)
 class BeamScales:
-    """Nondimensional groups of the rack arm (seed eq. 15, re-derived), with the SI scales."""
+    """Nondimensional groups of the rack arm (Sasaki & Inooka eq. 15, re-derived), with the SI scales."""
 
     length: float          # l [m]
     EI: float              # bending stiffness [N m^2]
@@ -62,7 +62,7 @@ class BeamScales:
 def reflected_carriage_mass(cfg) -> float:
     """J_bar = M_0 + J_m1/r_1^2 + J_m2/r_2^2 [kg]: carriage plus motor inertias seen at the rack.
 
-    The seed writes M_0 l^2 in J_bar; the dimensionally consistent form is this one
+    Sasaki & Inooka write M_0 l^2 in J_bar; the dimensionally consistent form is this one
     (docs/design.md#derive-dont-transcribe).
     """
     m = cfg.motor
@@ -92,7 +92,7 @@ def _basis(beta, x, n):
 
 
 def _tip_rows(beta, mu, j):
-    """Tip conditions of seed eq. (4), (5), free vibration (F = M = 0), divided by beta^2, beta^3.
+    """Tip conditions of Sasaki & Inooka eq. (4), (5), free vibration (F = M = 0), divided by beta^2, beta^3.
 
     eq. (4): J_p W_tt'(l) = -EI W''(l)   ->  phi''(1) = j beta^4 phi'(1)
     eq. (5): M_p W_tt(l)  =  EI W'''(l)  ->  phi'''(1) = -mu beta^4 phi(1)
@@ -102,12 +102,12 @@ def _tip_rows(beta, mu, j):
 
 
 def _clamped_rows(beta):
-    """Seed eq. (2), (3): no deflection and no slope at the root."""
+    """Sasaki & Inooka eq. (2), (3): no deflection and no slope at the root."""
     return np.array([_basis(beta, 0.0, 0), _basis(beta, 0.0, 1)])
 
 
 def _carriage_rows(beta, m0):
-    """Root held in slope by the carriage, which translates (seed eq. 3 and 6, free vibration).
+    """Root held in slope by the carriage, which translates (Sasaki & Inooka eq. 3 and 6, free vibration).
 
     eq. (6) with u = 0 and no damping: J_bar W_tt(0) = -EI W'''(0)  ->  phi'''(0) = m0 beta^4 phi(0).
     """
@@ -137,7 +137,7 @@ def frequency_determinant(beta, mu, j, m0=None):
     """Determinant of the boundary conditions in the bounded basis (clamped root if m0 is None).
 
     With m0 it is the frequency equation of the whole rack system: the denominator Delta of the
-    seed's eq. (17)-(19) at zero damping, in a basis where it cannot overflow.
+    Sasaki & Inooka's eq. (17)-(19) at zero damping, in a basis where it cannot overflow.
     """
     return float(np.linalg.det(_boundary_matrix(float(beta), mu, j, m0)))
 

@@ -1,4 +1,4 @@
-"""Finite-element time-domain plant of Sasaki & Inooka's arm (seed 000, eq. 1-6), with sensors.
+"""Finite-element time-domain plant of Sasaki & Inooka's arm (eq. 1-6), with sensors.
 
 Model
 -----
@@ -15,7 +15,7 @@ Two drives of the base (`input`):
   carriage, with the reflected mass J_bar = M_0 + J_m1/r_1^2 + J_m2/r_2^2 and the damping
   c_s + eps_1/r_1^2 + eps_2/r_2^2. The motor pushes the carriage with K_tau i / r_1 and
   (R + L d/dt) i = u - K_b v_b / r_1; with L = 0 the current is algebraic and the back-EMF is the
-  positive damping K_tau K_b / (R r_1^2) (the seed prints it with the wrong sign). With L > 0 the
+  positive damping K_tau K_b / (R r_1^2) (the paper prints it with the wrong sign). With L > 0 the
   armature current is a state. The commanded voltage is clipped at +/- the supply.
 * ``"base_motion"``: the base displacement is prescribed. The state is the nodal deflection
   relative to the base, a "momentum" velocity (below) and the base position; the input is the

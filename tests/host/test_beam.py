@@ -61,7 +61,7 @@ def test_forward_static_and_low_frequency_limits(arm):
 
 
 def test_bases_agree_where_all_are_finite(arm):
-    """Bounded, Krylov and the seed's cos/cosh basis give the same physics at moderate s."""
+    """Bounded, Krylov and the paper's cos/cosh basis give the same physics at moderate s."""
     s = np.array([0.3, 2 + 5j, 30j, 1 + 80j, 10 + 300j, 500j])
     ref = arm.inverse_tf(s, fractions=[0.3, 0.7], basis="bounded")
     for other in ("trig", "krylov"):
@@ -77,7 +77,7 @@ def test_bases_agree_where_all_are_finite(arm):
 
 @pytest.mark.parametrize("scale", [1e3, 1e4, 1e6])
 def test_trig_basis_breaks_down_where_the_bounded_one_does_not(arm, scale):
-    """The seed's basis loses accuracy by |s| T0 ~ 1e3 and is singular or wrong beyond; the
+    """Sasaki & Inooka's basis loses accuracy by |s| T0 ~ 1e3 and is singular or wrong beyond; the
     bounded basis still satisfies forward(inverse) = 1 there."""
     s = scale / arm.T0 * np.array([1j, 1.0])
     good = arm.inverse_tf(s).u

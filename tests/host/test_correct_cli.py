@@ -36,7 +36,7 @@ def test_json_has_the_keys_and_solves_the_task(capsys, n):
     assert len(d["wrench_base_initial"]) == 6 and len(d["q_setpoint_deg_final"]) == n
     assert d["family_dimension"] == n - 2
     assert f"{n - 2}-parameter family" in d["note"] and "minimum-norm" in d["note"]
-    # the initial wrench error is the seed's Table 1.a / 2.a (to about a unit of the 4th digit)
+    # the initial wrench error is the paper's Table 1.a / 2.a (to about a unit of the 4th digit)
     paper = {3: [1.1561, 0.0670, 0.0251], 5: [2.9975, 0.4598, 0.3657]}[n]
     assert np.allclose(np.array(d["wrench_error_initial"])[[0, 1, 5]], paper, atol=2e-4)
 

@@ -1,5 +1,5 @@
 """Model 1 (De Luca, Lucibello & Ulivi's spring link): equations, lambda0, zero dynamics, and the
-key numbers of the seed's Fig. 4-8 (closed loop, RK2 at 1 ms), checked by independent routes."""
+key numbers of De Luca, Lucibello & Ulivi's Fig. 4-8 (closed loop, RK2 at 1 ms), checked by independent routes."""
 
 from pathlib import Path
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flexarm import config
-from flexarm.inversion import general, seed, spring_link as sl
+from flexarm.inversion import deluca, general, spring_link as sl
 
 CONFIGS = Path(__file__).resolve().parents[2] / "host" / "configs"
 
@@ -24,12 +24,12 @@ def heavy():
 
 @pytest.fixture(scope="module")
 def runs(uniform, heavy):
-    """The seed's cases, RK2 at 1 ms, run once for the module."""
+    """De Luca's cases, RK2 at 1 ms, run once for the module."""
     out = {}
-    for name, (file, lam) in seed.FIGURES.items():
+    for name, (file, lam) in deluca.FIGURES.items():
         cfg = uniform if file == "deluca_uniform.toml" else heavy
-        arm, run = seed.run_case(cfg, lam)
-        out[name] = (cfg, arm, run, seed.key_numbers(cfg, arm, run))
+        arm, run = deluca.run_case(cfg, lam)
+        out[name] = (cfg, arm, run, deluca.key_numbers(cfg, arm, run))
     return out
 
 
@@ -99,7 +99,7 @@ def test_inversion_torque_matches_the_general_inversion_law_and_gives_the_output
 
 
 def test_zero_dynamics_three_ways(uniform):
-    """Closed form of the seed, eq. 7's second row with y = y' = v = 0, and the general law."""
+    """Closed form of De Luca, Lucibello & Ulivi, eq. 7's second row with y = y' = v = 0, and the general law."""
     arm = sl.SpringLink.from_config(uniform, 0.5)
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -130,8 +130,8 @@ def test_generators_and_closed_loop_give_the_same_motion_in_nominal_conditions(u
 @pytest.mark.parametrize("lam", [0.0, 0.6])
 def test_rk2_at_1ms_agrees_with_the_dop853_reference(uniform, lam):
     """The step size does not change the figures: torque within 2 % of its peak, tip within 1e-4 rad."""
-    arm, rk2 = seed.run_case(uniform, lam)
-    _, ref = seed.run_case(uniform, lam, method="reference")
+    arm, rk2 = deluca.run_case(uniform, lam)
+    _, ref = deluca.run_case(uniform, lam, method="reference")
     assert np.max(np.abs(rk2.u - ref.u)) < 0.02 * np.max(np.abs(ref.u))
     assert np.max(np.abs(rk2.output(arm, 1.0) - ref.output(arm, 1.0))) < 1e-4
 
@@ -150,7 +150,7 @@ def test_output_follows_the_profile_and_tip_error_falls_as_lambda_grows(runs):
 
 
 def test_torque_oscillates_about_the_rigid_arm_torque(runs):
-    """Seed: the torque oscillates about +-0.27 N m, the rigid arm's (a + 2c) * 4 rad/s^2."""
+    """De Luca: the torque oscillates about +-0.27 N m, the rigid arm's (a + 2c) * 4 rad/s^2."""
     for name in ("fig4", "fig5", "fig6"):
         cfg, arm, run, n = runs[name]
         assert (arm.a + 2 * arm.c) * cfg.task.accel == pytest.approx(0.27, abs=0.005)
@@ -186,10 +186,10 @@ def test_lambda0_one_and_a_half_tracks_the_tip_exactly_and_lambda_06_saves_torqu
     assert np.corrcoef(run.q[move, 1], run.q[move, 0])[0, 1] < 0
 
 
-def test_seed_figure_is_written(tmp_path, runs):
+def test_deluca_figure_is_written(tmp_path, runs):
     from flexarm.inversion import plots
     _, arm, run, _ = runs["fig6"]
-    plots.seed_figure(arm, run, tmp_path / "fig6.png", "Fig. 6")
+    plots.deluca_figure(arm, run, tmp_path / "fig6.png", "Fig. 6")
     assert (tmp_path / "fig6.png").stat().st_size > 10_000
 
 
@@ -209,7 +209,7 @@ def test_exact_angle_output_needs_and_gets_the_curvature_term(uniform):
         qdd = general.forward_acceleration(arm, q, qd, u)
         ydd = arm.output_jacobian(q) @ qdd + arm.output_curvature(q, qd)
         assert ydd == pytest.approx([v], rel=1e-9)
-    # and on the seed's task the exact tip angle follows the profile
+    # and on De Luca's task the exact tip angle follows the profile
     arm1 = arm.with_lambda(0.5)
     run = sl.simulate(arm1, sl.task_from_config(uniform), "closed", kp=400.0, kd=40.0)
     alpha = run.q[:, 0] + arm1._g(run.q[:, 1])[0]
@@ -217,7 +217,7 @@ def test_exact_angle_output_needs_and_gets_the_curvature_term(uniform):
 
 
 def test_remark5_one_parabolic_mode_gives_lambda0_four_fifths():
-    """Seed, Remark 5: a uniform flexible link (rotating about its hub) with one parabolic mode
+    """De Luca, Remark 5: a uniform flexible link (rotating about its hub) with one parabolic mode
     w = l xi^2 q has lambda0 = 4/5. Built in the general form and solved by the inversion law."""
     rhoA, l, k = 0.2, 0.5, 3.0
     xi, wq = np.polynomial.legendre.leggauss(40)
@@ -251,7 +251,7 @@ def test_remark5_one_parabolic_mode_gives_lambda0_four_fifths():
 
     lo, hi = 0.1, 0.99
     assert stiffening(lo) < 0 < stiffening(hi)
-    for _ in range(34):          # to ~5e-11: at lambda0 itself A = J D G vanishes (seed, eq. 10)
+    for _ in range(34):          # to ~5e-11: at lambda0 itself A = J D G vanishes (De Luca, eq. 10)
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if stiffening(mid) < 0 else (lo, mid)
     assert lo == pytest.approx(4 / 5, rel=1e-9)

@@ -43,12 +43,12 @@ PAIRS = [
 ]
 
 
-def seed_trajectory(t):
+def sasaki_trajectory(t):
     """Inverse of W_s(s) = e^{-0.5s}(1 - e^{-0.5s})^2 / (0.25 s^3): 2 sum_j c_j (t - tau_j)_+^2."""
     return 2 * (np.maximum(t - 0.5, 0) ** 2 - 2 * np.maximum(t - 1, 0) ** 2 + np.maximum(t - 1.5, 0) ** 2)
 
 
-def seed_terms(G=lambda s: 1.0):
+def sasaki_terms(G=lambda s: 1.0):
     """W_s(s) G(s) expanded: (1 - 2e^{-0.5s} + e^{-s}) e^{-0.5s} * 4/s^3 * G(s)."""
     return [(tau, (lambda s, c=c: c * 4 / s ** 3 * G(s))) for tau, c in ((0.5, 1.0), (1.0, -2.0), (1.5, 1.0))]
 
@@ -58,7 +58,7 @@ DELAYED = [
     ("e^{-0.7s}/s^2", [(0.7, lambda s: 1 / s ** 2)], lambda t: np.maximum(t - 0.7, 0)),
     ("(e^{-0.3s} - e^{-1.3s})/s", [(0.3, lambda s: 1 / s), (1.3, lambda s: -1 / s)],
      lambda t: H(t - 0.3) - H(t - 1.3)),
-    ("seed W_s", seed_terms(), seed_trajectory),
+    ("Sasaki W_s", sasaki_terms(), sasaki_trajectory),
 ]
 
 
@@ -145,7 +145,7 @@ def test_invert_delayed_corrected_accuracy(name, terms, f):
 def test_whole_delayed_transform_is_poor_and_splitting_fixes_it():
     # docs/laplace.md#hosonos-method: Hosono/Euler converges slowly across e^{-tau s}; hence invert_delayed
     Ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
-    assert rel_err(L.invert(Ws, T), seed_trajectory(T)) > 1e3 * TOL
+    assert rel_err(L.invert(Ws, T), sasaki_trajectory(T)) > 1e3 * TOL
 
 
 # residues 0 or |r| >= 1e-6: a relative bound means nothing once f is subnormal (r = 5e-324)
@@ -236,7 +236,7 @@ def test_error_estimate_tracks_the_bias(a, name, F, f):
 def test_error_estimate_of_delayed_terms():
     t = np.linspace(0.05, 3.0, 200)
     terms = DELAYED[3][1]
-    err = L.invert_delayed(terms, t, a=5.0) - seed_trajectory(t)
+    err = L.invert_delayed(terms, t, a=5.0) - sasaki_trajectory(t)
     est = L.hosono_error_estimate(terms, t, a=5.0)
     assert np.abs(est - err).max() <= 0.01 * np.abs(err).max()
 
@@ -346,11 +346,11 @@ def kernel(x):
 
 
 def seed_convolution(t):
-    """(w * k)(t) by adaptive quadrature: w the seed trajectory, k the two-sided kernel."""
+    """(w * k)(t) by adaptive quadrature: w Sasaki's tip trajectory, k the two-sided kernel."""
     out = []
     for ti in t:
         pts = sorted({0.5, 1.0, 1.5, min(max(ti, 0.5), 1.5)})
-        acc = sum(quad(lambda u: seed_trajectory(u) * kernel(ti - u), a, b, epsabs=1e-15, epsrel=1e-13)[0]
+        acc = sum(quad(lambda u: sasaki_trajectory(u) * kernel(ti - u), a, b, epsabs=1e-15, epsrel=1e-13)[0]
                   for a, b in zip(pts[:-1], pts[1:]) if b > a)
         out.append(acc + kernel_step(ti - 1.5))          # w = 1 beyond 1.5 s
     return np.array(out)
@@ -361,9 +361,9 @@ WS = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
 TS = np.linspace(-2.0, 4.0, 241)
 
 
-def test_line_seed_trajectory_through_two_sided_kernel():
+def test_line_sasaki_trajectory_through_two_sided_kernel():
     want = seed_convolution(TS)
-    split = L.invert_delayed(seed_terms(K), TS, method="line", sigma=1.0)
+    split = L.invert_delayed(sasaki_terms(K), TS, method="line", sigma=1.0)
     whole = L.invert_line(lambda s: WS(s) * K(s), TS, 1.0, delays=(0.5, 1.0, 1.5), strip=(0, 2))
     assert rel_err(split, want) <= 1e-9
     assert rel_err(whole, want) <= 1e-9

@@ -1,4 +1,4 @@
-"""flexarm.statics: the recursive compliance model against the seed's tables, finite differences,
+"""flexarm.statics: the recursive compliance model against Bicchi & Melchiorri's tables, finite differences,
 closed-form cantilevers and an independent finite-element frame model; the correction solvers."""
 
 import dataclasses
@@ -62,7 +62,7 @@ def _printed_deviations(arm3, arm5, w3, w5, wd3, wd5):
 
 
 def _seed_arms(EJ=None, compliance=None):
-    """Both seed arms, with EJ and the joint compliance replaced when given."""
+    """Both of Bicchi & Melchiorri's arms, with EJ and the joint compliance replaced when given."""
     arms = []
     for n in (3, 5):
         cfg, arm = bicchi(n)
@@ -166,7 +166,7 @@ def test_analytic_G_matches_central_differences(case):
     G = S.jacobian_G(arm, q, w)
     Gfd = central_G(arm, q, w, 1e-5)
     assert np.linalg.norm(G - Gfd) / np.linalg.norm(G) <= 1e-6
-    # the seed's sec. 4.2 approximation (dK_kin/dq only) is measurably different: the
+    # the paper's sec. 4.2 approximation (dK_kin/dq only) is measurably different: the
     # deflection terms matter, so a test that confused the two would fail
     rigid = S.Arm(tuple(S.Joint(j.type, j.a, j.alpha, j.d, j.theta) for j in arm.joints))
     st = S.wrench_recursion(arm, q, w)
@@ -311,15 +311,15 @@ def test_default_solver_reaches_the_task_in_few_iterations(n):
 
 
 @pytest.mark.parametrize("n", [3, 5])
-def test_seed_solver_converges_and_is_slower(n):
+def test_bicchi_solver_converges_and_is_slower(n):
     cfg, arm = bicchi(n)
-    seed = S.correct_config(cfg, "seed")
+    descent = S.correct_config(cfg, "seed")
     default = S.correct_config(cfg)
-    assert seed.V_final < cfg.solver.seed_tolerance
-    assert seed.iterations >= default.iterations - 2
-    assert abs(seed.final.pose[0, 3] - n) < 1e-2
+    assert descent.V_final < cfg.solver.seed_tolerance
+    assert descent.iterations >= default.iterations - 2
+    assert abs(descent.final.pose[0, 3] - n) < 1e-2
     if n == 5:
-        assert seed.iterations > 5 * default.iterations
+        assert descent.iterations > 5 * default.iterations
 
 
 @pytest.mark.parametrize("n, q_deg", [(3, [-1.9043, -2.4893, -2.2469]),
@@ -355,7 +355,7 @@ def test_nearest_secondary_gives_the_nearest_solution():
 
 @pytest.mark.parametrize("n", [3, 5])
 def test_nearest_converges_from_set_points_away_from_zero(n):
-    # the seed's tasks put the arm on its stretched workspace boundary, where the solution set
+    # the paper's tasks put the arm on its stretched workspace boundary, where the solution set
     # bends strongly: a first-order null-space iteration mostly failed from +-0.1 rad
     cfg, arm = bicchi(n)
     P = S.weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)

@@ -1,5 +1,5 @@
 """flexarm.statics: the scalar single-problem path (_recursion_one, solve_default_one) against the
-batched numpy path it duplicates for speed: recursion, G and solved set-points on both seed arms
+batched numpy path it duplicates for speed: recursion, G and solved set-points on both of Bicchi & Melchiorri's arms
 and a spatial arm with twists, offsets and a prismatic joint."""
 
 import math

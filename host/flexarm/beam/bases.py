@@ -1,7 +1,7 @@
 """Bases of the beam equation w'''' = beta^4 w: derivative tables d[..., k, i] = k-th derivative
 of basis function i at a point.
 
-Basis. The seed's cos/sin/cosh/sinh basis overflows and, long before that, makes the matrix
+Basis. Sasaki & Inooka's cos/sin/cosh/sinh basis overflows and, long before that, makes the matrix
 singular in double precision. The default "bounded" basis is w = sum_i c_i exp(lam_i (x - rho_i))
 with lam_i = beta {1, -1, i, -i} and rho_i = 1 where Re lam_i > 0, else 0: every entry is O(1).
 For |beta| < 1, where the exponentials become nearly dependent, the Krylov (Duncan) functions
@@ -57,7 +57,7 @@ def _krylov_derivs(b4, x: float):
 
 
 def _trig_derivs(beta, x):
-    """The seed's basis cos, sin, cosh, sinh of beta x (eq. 16) and derivatives; overflows and
+    """Sasaki & Inooka's basis cos, sin, cosh, sinh of beta x (eq. 16) and derivatives; overflows and
     loses conditioning for large |beta| (kept to cross-check the bounded basis)."""
     bx = beta * x
     c, s_, ch, sh = np.cos(bx), np.sin(bx), np.cosh(bx), np.sinh(bx)

@@ -1,7 +1,7 @@
 """Exact Laplace-domain model of a flexible beam on a DC-motor-driven rack (Sasaki & Inooka),
 re-derived, with its inverse dynamics in the time domain.
 
-Derivation (seed eq. 1-19, redone; the seed's typos are noted)
+Derivation (Sasaki & Inooka eq. 1-19, redone; the paper's typos are noted)
 ------------------------------------------------------------------
 Let W_s(r, t) be the absolute displacement of the beam, W_b(t) = W_s(0, t) the carriage, and
 EI(1 + c d/dt) the Kelvin-Voigt bending stiffness. Hamilton's principle gives
@@ -13,12 +13,12 @@ EI(1 + c d/dt) the Kelvin-Voigt bending stiffness. Hamilton's principle gives
     M_e W_b.. + c_e W_b. = -EI(1 + c d/dt) W_s'''(0) + (K_tau / r_1) i          (6)
     (R + L d/dt) i = u - (K_b / r_1) W_b.
 
-with M_e = M_0 + J_m1/r_1^2 + J_m2/r_2^2 (a mass: the seed's J-bar mixes M_0 l^2 with J/r^2) and
+with M_e = M_0 + J_m1/r_1^2 + J_m2/r_2^2 (a mass: the paper's J-bar mixes M_0 l^2 with J/r^2) and
 c_e = c_s + eps_1/r_1^2 + eps_2/r_2^2. The back-EMF is positive damping K_tau K_b/(R r_1^2)
-(the seed prints it with the sign of negative damping); L = 0 gives the seed's model.
+(the paper prints it with the sign of negative damping); L = 0 gives the paper's model.
 
 Nondimensional form: r = l x, W_s = l w, time scale T0 = sqrt(rho A l^4 / EI), alpha = s T0,
-eta = c / T0, gamma = 1 + eta alpha (the seed's a13 lost the alpha). The Laplace transform of (1)
+eta = c / T0, gamma = 1 + eta alpha (the paper's a13 lost the alpha). The Laplace transform of (1)
 is w'''' = beta^4 w with beta^4 = -alpha^2 / gamma. Conditions, all divided by EI/l^2 (forces) or
 EI/l (moments):
 
@@ -29,7 +29,7 @@ EI/l (moments):
 
 with Je = M_e/(rho A l), eps = c_e l^3/(EI T0), K1 = K_tau l^2/(EI R r_1) (per volt),
 kb = K_b l/(r_1 T0), tau_e = L/(R T0). With base-motion input, (14) is replaced by w(0) = w_b
-(the seed's a31 = a32 = 0, a33 = 1).
+(the paper's a31 = a32 = 0, a33 = 1).
 
 Inverse problem: the desired tip w(1) together with the slope, (12) and (13) are four linear
 equations in the four coefficients of w; W_b = l w(0) follows, and (14) gives u in one line.

@@ -1,5 +1,5 @@
-"""Closed-loop simulation of the seed's spring link (lambda = 0.6, PD on y): wall time per
-simulated second with the seed's RK2 at 1 ms beside scipy's solve_ivp (DOP853, rtol 1e-11, and
+"""Closed-loop simulation of De Luca's spring link (lambda = 0.6, PD on y): wall time per
+simulated second with De Luca's RK2 at 1 ms beside scipy's solve_ivp (DOP853, rtol 1e-11, and
 RK45 at rtol 1e-6) on the same equations; plus the rack arm's firmware-law pre-check.
 """
 
@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from .. import config
-from ..inversion import firmware, seed, spring_link
+from ..inversion import deluca, firmware, spring_link
 
 
 def _time(fn, repeat=3):
@@ -24,7 +24,7 @@ def _time(fn, repeat=3):
 
 
 def main() -> int:
-    cfg = config.load(seed.CONFIGS / "deluca_uniform.toml")
+    cfg = config.load(deluca.CONFIGS / "deluca_uniform.toml")
     arm = spring_link.SpringLink.from_config(cfg, 0.6)
     kp, kd = spring_link.pd_gains(cfg.loop.pd_natural_frequency, cfg.loop.pd_damping_ratio)
     task = spring_link.task_from_config(cfg)
@@ -56,7 +56,7 @@ def main() -> int:
         return x, nfev
 
     t45, (x45, nfev45) = _time(rk45, repeat=1)
-    print(f"seed's closed loop (spring link, lambda = 0.6, lambda0 = {spring_link.lambda0(arm):.3f}), "
+    print(f"De Luca's closed loop (spring link, lambda = 0.6, lambda0 = {spring_link.lambda0(arm):.3f}), "
           f"{horizon:g} s simulated")
     print(f"{'integrator':32s} {'wall s / sim s':>15s} {'q2 error at end (rad)':>22s}")
     q_ref = ref.q[-1]
@@ -65,7 +65,7 @@ def main() -> int:
     print(f"{'solve_ivp RK45, rtol 1e-6':32s} {t45 / horizon:15.4f} {abs(x45[1] - q_ref[1]):22.3e}"
           f"   ({nfev45} rhs evaluations)")
 
-    rack_cfg = config.load(seed.CONFIGS / "default.toml")
+    rack_cfg = config.load(deluca.CONFIGS / "default.toml")
     refs = firmware.firmware_references(rack_cfg, source="fft")
     print(f"\nrack arm: firmware law ({rack_cfg.loop.modes}-mode Kalman model), "
           f"{refs['t'][-1]:g} s at {rack_cfg.loop.sample_period * 1e3:g} ms")

@@ -4,7 +4,7 @@ Same transforms, same error measure (max |error| / max |f| on the points used). 
 3000 points in [0.01, 3] s, mpmath (slow, arbitrary precision) on 30 of them; times are per
 point, each the best of several runs (flexarm 7, mpmath 3), measured side by side in one run.
 Goals: on smooth transforms, equal or better accuracy than Talbot at >= 1000x less time per
-point; on the delayed seed trajectory, better accuracy than every mpmath method.
+point; on the delayed Sasaki tip trajectory, better accuracy than every mpmath method.
 
 "Equal or better accuracy" is made concrete with a ladder of Talbot working precisions
 (TALBOT_DPS): per transform, the reference is the most accurate Talbot rung that flexarm's
@@ -35,7 +35,7 @@ TALBOT_DPS = (5, 6, 7, 8, 10)
 GOAL = 1000.0
 
 
-def _seed_f(t):
+def _sasaki_f(t):
     return 2 * (np.maximum(t - 0.5, 0) ** 2 - 2 * np.maximum(t - 1, 0) ** 2 + np.maximum(t - 1.5, 0) ** 2)
 
 
@@ -53,8 +53,8 @@ CASES = [
     ("arctan(1/s)", lambda s: np.arctan(1 / s), lambda s: mpmath.atan(1 / s), lambda t: np.sin(t) / t, True),
     ("1/sqrt(s^2+1)", lambda s: 1 / np.sqrt(s ** 2 + 1), lambda s: 1 / mpmath.sqrt(s ** 2 + 1),
      lambda t: special.j0(t), True),
-    ("seed W_s (delayed)", None,
-     lambda s: mpmath.exp(-0.5 * s) * (1 - mpmath.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3), _seed_f, False),
+    ("Sasaki W_s (delayed)", None,
+     lambda s: mpmath.exp(-0.5 * s) * (1 - mpmath.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3), _sasaki_f, False),
 ]
 
 
@@ -136,7 +136,7 @@ def _two_sided_seed():
 
     def conv(t):
         pts = sorted({0.5, 1.0, 1.5, min(max(t, 0.5), 1.5)})
-        return tail(t - 1.5) + sum(quad(lambda u: _seed_f(u) * k(t - u), a, b, epsabs=1e-15,
+        return tail(t - 1.5) + sum(quad(lambda u: _sasaki_f(u) * k(t - u), a, b, epsabs=1e-15,
                                         epsrel=1e-13)[0] for a, b in zip(pts[:-1], pts[1:]) if b > a)
 
     t = np.linspace(-2.0, 4.0, 601)
@@ -192,13 +192,13 @@ def main() -> int:
             at_rung.append(ref[3])
         if above is not None and above[3] is not None:
             next_rung.append(above[3])
-    # the same seed trajectory on the line (causal, sigma = 1) and un-split on Hosono's line
+    # the same Sasaki trajectory on the line (causal, sigma = 1) and un-split on Hosono's line
     ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
     got, dt = _timed(lambda: laplace.invert_delayed(SEED_TERMS, t, method="line", sigma=1.0), repeat=1)
-    print(f"{'seed W_s, line':20s} {_rel(got, _seed_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
+    print(f"{'Sasaki W_s, line':20s} {_rel(got, _sasaki_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
           "(invert_delayed method='line', sigma=1)")
     got, dt = _timed(lambda: laplace.invert(ws, t))
-    print(f"{'seed W_s, unsplit':20s} {_rel(got, _seed_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
+    print(f"{'Sasaki W_s, unsplit':20s} {_rel(got, _sasaki_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
           "(Hosono on the whole transform: why invert_delayed splits)")
     _two_sided_seed()
     if at_rung:
@@ -210,7 +210,7 @@ def main() -> int:
     print(f"goal >= {GOAL:.0f}x at equal or better accuracy: "
           + ("met on all smooth transforms" if not misses else "missed on " + ", ".join(misses))
           + "; at 15 digits Talbot is more accurate (~1e-16) than double-precision Hosono")
-    print("goal better than every mpmath method on the delayed seed trajectory: "
+    print("goal better than every mpmath method on the delayed Sasaki tip trajectory: "
           + ("met" if seed_ok else "NOT met"))
     return 0
 

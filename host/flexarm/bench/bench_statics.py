@@ -1,6 +1,6 @@
-"""Benchmark of flexarm.statics: set-point corrections per second on the seed's 5-DOF example with
+"""Benchmark of flexarm.statics: set-point corrections per second on Bicchi & Melchiorri's 5-DOF example with
 the default solver (one at a time, and batched as for a schedule table), and the iterations of
-the default and the seed solver side by side on both seed examples.
+the default and Bicchi & Melchiorri's solver side by side on both of their examples.
 
 A correction is a full solve from the encoder set-points to V < tolerance (without the report
 that `flexarm correct` adds; solve_default with it is shown too). One at a time runs
@@ -101,7 +101,7 @@ def main() -> int:
     print(f"goal >= {GOAL:g}/s on one core: {'met' if met else 'MISSED'} (one at a time {single:.0f}, "
           f"batched best {best:.0f} per wall s)")
     print("\niterations to the stopping rule, from the encoder set-points")
-    print(f"{'example':<8} {'default':>8} {'nearest':>8} {'seed':>8} {'paper (seed)':>13} "
+    print(f"{'example':<8} {'default':>8} {'nearest':>8} {'seed':>8} {'paper':>13} "
           f"{'seed time s':>12}")
     for n in (3, 5):
         cfg = config.load(CONFIGS / f"bicchi_{n}dof.toml")

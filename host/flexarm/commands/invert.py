@@ -2,7 +2,7 @@
 
 Writes DIR/inverse.csv (t, u, w_b, w_tip, then y, y', y'' at r = lambda l of cfg.loop), DIR/
 summary.json (contour, RHP poles, peak voltage, pre-actuation start, error estimate) and
-DIR/inverse.png. `--figures` also recomputes the seed's Fig. 4-10 from host/configs/sasaki_*.toml
+DIR/inverse.png. `--figures` also recomputes Sasaki & Inooka's Fig. 4-10 from host/configs/sasaki_*.toml
 into build/figures/ (one PNG and JSON summary each, and overview.png).
 """
 
@@ -22,7 +22,7 @@ from ..paths import CONFIGS
 from ..progress import Progress
 
 
-# figure number -> (config file, what the seed plots, signal)
+# figure number -> (config file, what the paper plots, signal)
 FIGURES = {
     4: ("sasaki_fig4_voltage.toml", "input voltage, with payload", "u"),
     5: ("sasaki_fig5_base_motion.toml", "base displacement input", "w_b"),
@@ -39,7 +39,7 @@ def add_parser(sub):
     p.add_argument("config", help="rack_arm TOML config")
     p.add_argument("--out", default="build/invert", help="output directory (default build/invert)")
     p.add_argument("--figures", action="store_true",
-                   help="also reproduce the seed's Fig. 4-10 into --figures-dir")
+                   help="also reproduce Sasaki & Inooka's Fig. 4-10 into --figures-dir")
     p.add_argument("--figures-dir", default="build/figures", help="default build/figures")
     p.set_defaults(run=run)
     return p

@@ -1,7 +1,7 @@
 """`flexarm simulate CONFIG --lambda L [--open-loop|--closed-loop]`: run a lambda-output inversion.
 
 spring_link (model 1): the closed loop (eq. 6-7, PD on y) or an open-loop generator (eq. 2-3 full
-order, eq. 5 reduced order) on the seed's task; RK2 at loop.sample_period or the DOP853 reference.
+order, eq. 5 reduced order) on De Luca's task; RK2 at loop.sample_period or the DOP853 reference.
 rack_arm (model 2): closed loop = the firmware's law (Kalman observer of the N-mode model, drive,
 saturation, divergence fault) against a loop.plant_modes-mode plant, with the exact reference;
 open loop = the reduced-order generator (eq. 5) on the N-mode model driven by that reference,
@@ -32,7 +32,7 @@ def add_parser(sub):
     p.add_argument("--generator", choices=("full", "reduced"), default="reduced",
                    help="open-loop generator of model 1: full order (eq. 2-3) or reduced order (eq. 5)")
     p.add_argument("--method", choices=("rk2", "reference"), default="rk2",
-                   help="model 1 integrator: the seed's RK2 or a DOP853 reference")
+                   help="model 1 integrator: De Luca's RK2 or a DOP853 reference")
     p.add_argument("--reference", choices=("beam", "fft"), default="beam",
                    help="rack_arm: exact reference from beam.inverse_dynamics (default) or our FFT solution")
     p.add_argument("--plant", choices=("modal", "fe"), default="modal",
@@ -66,7 +66,7 @@ def _write_csv(path, columns):
 
 def _spring_link(cfg, args, stage):
     from ..cli import UserError
-    from ..inversion import plots, seed, spring_link
+    from ..inversion import deluca, plots, spring_link
 
     arm = spring_link.SpringLink.from_config(cfg)
     lam0 = spring_link.lambda0(arm)
@@ -74,14 +74,14 @@ def _spring_link(cfg, args, stage):
         raise UserError(f"lambda = {arm.lam:g} is not below lambda0 = {lam0:.4f}: the zero dynamics is unstable "
                         "(set loop.allow_unstable = true to watch it diverge)")
     mode = "closed" if args.loop == "closed" else args.generator
-    arm, run = seed.run_case(cfg, arm.lam, method=args.method, mode=mode)
+    arm, run = deluca.run_case(cfg, arm.lam, method=args.method, mode=mode)
     y_lam, y_tip = run.output(arm, arm.lam), run.output(arm, 1.0)
     _write_csv(stage / "simulate.csv", {"t_s": run.t, "y_des_rad": run.y_des, "y_lambda_rad": y_lam,
                                          "y_tip_rad": y_tip, "d_rad": y_lam - y_tip, "u_Nm": run.u,
                                          "q1_rad": run.q[:, 0], "q2_rad": run.q[:, 1]})
-    plots.seed_figure(arm, run, stage / "simulate.png", f"{mode}, {args.method}: lambda = {arm.lam:g}, "
+    plots.deluca_figure(arm, run, stage / "simulate.png", f"{mode}, {args.method}: lambda = {arm.lam:g}, "
                       f"lambda0 = {lam0:.3g}")
-    summary = seed.key_numbers(cfg, arm, run)
+    summary = deluca.key_numbers(cfg, arm, run)
     summary.update(model="spring_link", mode=mode, method=args.method)
     return summary
 

@@ -3,7 +3,7 @@
 Absolute lateral displacement W(xi, s), xi = r/l, of the Euler-Bernoulli beam with Kelvin-Voigt
 damping, EI* = EI (1 + c s): W'''' = beta^4 W (xi-derivatives), beta^4 = -rho A l^4 s^2 / EI*.
 Conditions: W'(0) = 0 (clamped on the carriage), tip moment EI*/l^2 W''(1) + J_p s^2/l W'(1) = M,
-tip shear EI*/l^3 W'''(1) - M_p s^2 W(1) = -F (seed 000 eq. 4-5). Written in the bounded basis
+tip shear EI*/l^3 W'''(1) - M_p s^2 W(1) = -F (Sasaki & Inooka eq. 4-5). Written in the bounded basis
 e^{kappa_i (xi - rho_i)}, kappa_i = beta {1, -1, i, -i}, rho_i = 1 where Re kappa_i > 0, so that
 every entry is O(1).
 

@@ -194,7 +194,7 @@ def firmware_references(cfg, source="beam"):
     """The lambda-output reference on the loop grid, for the tip move of the task.
 
     t, y, yd, ydd: the exact inverse's absolute displacement at r = lambda l (the same solution
-    that gives the feed-forward voltage); y_reduced, yd_reduced, ydd_reduced: the seed's way, the
+    that gives the feed-forward voltage); y_reduced, yd_reduced, ydd_reduced: De Luca's way, the
     task's tip profile imposed on the lambda-point, with tip_reduced, the tip motion the N-mode
     reduced-order generator (eq. 5) then predicts; rms_difference = RMS(y - y_reduced);
     u_ff: the same inverse's armature voltage on the grid (None from the FFT source).

@@ -6,7 +6,7 @@ A model is any object with the methods below (all numpy, one configuration at a 
     output(q) -> y (m)               output_jacobian(q) -> J (m x n)
     output_curvature(q, qd) -> J'(q, q') q' = h_{k,ij} q'_i q'_j (m)
 
-Every function here is one equation of the seed, named after it; the generators (eq. 2, 5) and
+Every function here is one equation of De Luca, Lucibello & Ulivi, named after it; the generators (eq. 2, 5) and
 the closed loop (eq. 6-7) are right-hand sides that the integrators in `flexarm.inversion.integrate`
 step.
 """

@@ -1,4 +1,4 @@
-"""Fixed-step integration as in the seed (second-order Runge-Kutta, 1 ms) and a tight reference.
+"""Fixed-step integration as in De Luca, Lucibello & Ulivi (second-order Runge-Kutta, 1 ms) and a tight reference.
 
 Right-hand sides have the form rhs(t, x) -> (x', aux), where aux (e.g. the torque) is recorded
 at the grid points. Desired profiles are piecewise smooth (bang-bang acceleration), so the RK2 is

@@ -1,4 +1,4 @@
-"""Figures (Agg): the seed's Fig. 4-8 layout, zero-dynamics loci, the rack loop's pre-check."""
+"""Figures (Agg): De Luca, Lucibello & Ulivi's Fig. 4-8 layout, zero-dynamics loci, the rack loop's pre-check."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np  # noqa: E402
 from . import exact, rack, spring_link  # noqa: E402
 
 
-def seed_figure(arm, run, path, title):
-    """(a) y(lambda), y(1) and 5 d; (b) torque u, q1 and 5 q2 - the layout of the seed's figures."""
+def deluca_figure(arm, run, path, title):
+    """(a) y(lambda), y(1) and 5 d; (b) torque u, q1 and 5 q2 - the layout of the paper's figures."""
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
     y_lam, y_tip = run.output(arm, run.lam), run.output(arm, 1.0)
     a.plot(run.t, run.y_des, "k:", lw=1, label="desired")
@@ -87,7 +87,7 @@ def spring_locus_figure(arm, path):
 def references_figure(refs, path):
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     a.plot(refs["t"], refs["y"], label=f"exact y at lambda = {refs['lambda']:g} ({refs['source']})")
-    a.plot(refs["t"], refs["y_reduced"], "--", label="task profile imposed at lambda (seed's way)")
+    a.plot(refs["t"], refs["y_reduced"], "--", label="task profile imposed at lambda (De Luca's way)")
     a.plot(refs["t"], refs["tip_reduced"], ":", label="tip predicted by the reduced generator")
     a.set_ylabel("m")
     a.legend(fontsize=8)

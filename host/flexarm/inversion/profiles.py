@@ -1,4 +1,4 @@
-"""Desired output profiles: the bang-bang acceleration move of both the seed and Sasaki's task."""
+"""Desired output profiles: the bang-bang acceleration move of both De Luca's and Sasaki's task."""
 
 from __future__ import annotations
 

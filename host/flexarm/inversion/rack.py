@@ -22,10 +22,44 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..section import beam_section
-from . import _modes
 
 
-class SharedModes(_modes.QuadratureMatrices):
+_GAUSS = {}
+
+
+def gauss(n=240):
+    """Gauss-Legendre nodes and weights on [0, 1] (cached: computing them costs an eigensolve)."""
+    if n not in _GAUSS:
+        x, w = np.polynomial.legendre.leggauss(n)
+        _GAUSS[n] = (0.5 * (x + 1), 0.5 * w)
+    return _GAUSS[n]
+
+
+class QuadratureMatrices:
+    """Modal integrals by Gauss quadrature over the beam, for any class with `phi(xi, k)`,
+    `mu`, `j` and the nodes `_xg`, `_wg`."""
+
+    def integral(self):
+        """int_0^1 phi_i d xi."""
+        return self._wg @ self.phi(self._xg)
+
+    def beam_mass_matrix(self):
+        """int phi_i phi_j over the beam alone (the payload left out)."""
+        P = self.phi(self._xg)
+        return (P.T * self._wg) @ P
+
+    def mass_matrix(self):
+        """int phi_i phi_j + mu phi_i(1) phi_j(1) + j phi_i'(1) phi_j'(1) (identity for exact modes)."""
+        P, t, d = self.phi(self._xg), self.phi(1.0), self.phi(1.0, 1)
+        return (P.T * self._wg) @ P + self.mu * np.outer(t, t) + self.j * np.outer(d, d)
+
+    def stiffness_matrix(self):
+        """int phi_i'' phi_j'' (diag(beta^4) for exact modes)."""
+        P2 = self.phi(self._xg, 2)
+        return (P2.T * self._wg) @ P2
+
+
+class SharedModes(QuadratureMatrices):
     """flexarm.modes' clamped-free modes in this module's convention: xi = r/l, xi-derivatives,
     modal mass rho A l (phi_here = phi_modes * sqrt(rho A l)), tip value positive."""
 
@@ -33,7 +67,7 @@ class SharedModes(_modes.QuadratureMatrices):
         self._m, self._scale, self._l = m, np.sqrt(rhoA * l), l
         self.mu, self.j = mu, j
         self.beta = np.asarray(m.beta)
-        self._xg, self._wg = _modes.gauss()
+        self._xg, self._wg = gauss()
         tip = m.phi(np.array([l]))[:, 0]
         self._sign = np.where(tip >= 0, 1.0, -1.0)
 
@@ -47,18 +81,18 @@ class SharedModes(_modes.QuadratureMatrices):
 _MODE_CACHE: dict = {}
 
 
-def clamped_free_modes(cfg, n, source="shared"):
-    """The first n exact modes of the config's beam with its payload: flexarm.modes ("shared"),
-    or this package's own solution of the frequency equation ("private", the cross-check).
-    Cached per (beam and payload, n, source)."""
+def clamped_free_modes(cfg, n, reference=None):
+    """The first n exact modes of the config's beam with its payload, from flexarm.modes; or, for
+    a cross-check, from `reference(n, mu, j)` (a class like SharedModes in xi = r/l: the tests'
+    own solution of the frequency equation). Cached per (beam and payload, n, reference)."""
     sec = beam_section(cfg.beam)
     rhoA, l = sec.rhoA, sec.length
     mu = cfg.payload.mass / (rhoA * l)
     j = cfg.payload.inertia / (rhoA * l**3)
-    key = (tuple(sorted(cfg.beam.to_dict().items())), mu, j, int(n), source)
+    key = (tuple(sorted(cfg.beam.to_dict().items())), mu, j, int(n), reference)
     if key not in _MODE_CACHE:
-        if source == "private":
-            _MODE_CACHE[key] = _modes.Modes(int(n), mu, j)
+        if reference is not None:
+            _MODE_CACHE[key] = reference(int(n), mu, j)
         else:
             from .. import modes
             _MODE_CACHE[key] = SharedModes(modes.clamped_free_modes(cfg, int(n)), rhoA, l, mu, j)
@@ -66,7 +100,7 @@ def clamped_free_modes(cfg, n, source="shared"):
 
 
 @dataclass(frozen=True)
-class RackArm:
+class ModalRackArm:
     """Matrices of the N-mode model (SI). Coordinates q = [x_b, q_1..q_N]."""
 
     M: np.ndarray         # inertia (n x n)
@@ -135,7 +169,7 @@ def _bare(cfg):
     return config_mod.validate(d, cfg.path)
 
 
-def rack_arm(cfg, n_modes=None, lam=None, modes_source="shared", payload="modes"):
+def rack_arm(cfg, n_modes=None, lam=None, modes_reference=None, payload="modes"):
     """Model 2 from a rack_arm config (n_modes defaults to loop.modes, lam to loop.lambda).
 
     payload: "modes" - exact modes of the beam with its payload, payload in the inertia, loads
@@ -150,7 +184,7 @@ def rack_arm(cfg, n_modes=None, lam=None, modes_source="shared", payload="modes"
     lam = float(cfg.loop["lambda"] if lam is None else lam)
     sec = beam_section(cfg.beam)
     EI, rhoA, l = sec.EI, sec.rhoA, sec.length
-    md = clamped_free_modes(cfg if payload == "modes" else _bare(cfg), N, modes_source)
+    md = clamped_free_modes(cfg if payload == "modes" else _bare(cfg), N, modes_reference)
     c, m = cfg.carriage, cfg.motor
     Mp, Jp = (0.0, 0.0) if payload == "wrist" else (cfg.payload.mass, cfg.payload.inertia)
     mx = c.mass + m.rotor_inertia / c.pinion_radius**2 + m.shaft_inertia / m.shaft_radius**2 + rhoA * l + Mp
@@ -173,7 +207,7 @@ def rack_arm(cfg, n_modes=None, lam=None, modes_source="shared", payload="modes"
     cy = np.r_[1.0, md.phi(lam)]
     strain = np.r_[0.0, cfg.beam.thickness / 2 * md.phi(0.0, 2) / l**2]
     back_emf = m.torque_constant * m.back_emf_constant / (m.resistance * c.pinion_radius**2)
-    return RackArm(M, D, K, G, Gw, cy, strain, back_emf, m.torque_constant / (m.resistance * c.pinion_radius),
+    return ModalRackArm(M, D, K, G, Gw, cy, strain, back_emf, m.torque_constant / (m.resistance * c.pinion_radius),
                    lam, md, l)
 
 

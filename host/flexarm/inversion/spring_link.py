@@ -1,9 +1,9 @@
-"""Model 1, the seed's case study: one link in two rigid parts joined by a torsional spring.
+"""Model 1, De Luca, Lucibello & Ulivi's case study: one link in two rigid parts joined by a torsional spring.
 
 q = [q1 (motor hub angle), q2 (spring angle)], torque u at the hub (eq. 8). Output (eq. 9)
 y = q1 + p(lambda) q2, the linearised angle from the hub to the point at fraction lambda of the
 distal part. Derived from the geometry (angle to a point lambda*l2 along part 2):
-p(lambda) = lambda l2 / (l1 + lambda l2). (The seed prints lambda l1 in one place; with
+p(lambda) = lambda l2 / (l1 + lambda l2). (The paper prints lambda l1 in one place; with
 l1 = l2 both agree, and only the l2 form makes lambda0 = b l1 / (c l2) come out.)
 """
 
@@ -140,7 +140,7 @@ def rigid_torque(arm, qdd, qd):
 
 
 # ---------------------------------------------------------------------------------------------
-# Generators and closed loop on the seed's task.
+# Generators and closed loop on De Luca's task.
 
 @dataclass
 class Run:

@@ -11,7 +11,7 @@ def link_compliance(length: float, EA: float, EJy: float, EJz: float, GJo: float
     """6x6 compliance of a cantilever of `length` along x: (dd, dtheta) = C (f, m) at its free end
     (Bicchi & Melchiorri eq. 11).
 
-    EJz governs bending in the x-y plane (deflection along y), EJy bending in x-z. The seed's
+    EJz governs bending in the x-y plane (deflection along y), EJy bending in x-z. The paper's
     first entry 1/EA lacks the length (OCR); it is L/EA. Infinite stiffness means rigid.
     """
     L = length

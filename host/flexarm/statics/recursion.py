@@ -64,7 +64,7 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
     Tr = np.zeros((B, n, 4, 4))
     Tr[..., 3, 3] = 1.0
     dW = np.zeros((B, n, 6)) if jacobian else None
-    for i in range(n - 1, -1, -1):                    # link i + 1 in the seed's 1-based count
+    for i in range(n - 1, -1, -1):                    # link i + 1 in the paper's 1-based count
         jt, rev, c = arm.joints[i], arm.revolute[i], arm.cj[i]
         wk = W[:, i + 1]
         u = wk @ arm.C[i].T                           # eq. 11: (dd, dtheta) of the link end

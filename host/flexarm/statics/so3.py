@@ -81,7 +81,7 @@ _I3 = np.eye(3)
 
 
 def rotation_flex(dtheta: np.ndarray) -> np.ndarray:
-    """R_flex: rotation about the axis of dtheta by |dtheta| (seed sec. 4.1, Rodrigues)."""
+    """R_flex: rotation about the axis of dtheta by |dtheta| (Bicchi & Melchiorri sec. 4.1, Rodrigues)."""
     return _rotation_and_jacobian(np.asarray(dtheta, dtype=float))[0]
 
 

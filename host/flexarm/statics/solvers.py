@@ -15,7 +15,7 @@ from .scalar import _recursion_one, wrench_recursion
 
 __all__ = ["StuckError", "weighting_P", "lyapunov_V", "OK", "STUCK_NULL", "STUCK_DESCENT", "NOT_CONVERGED",
            "STATUS_TEXT", "Correction", "family_dimension", "solve_default_batch", "solve_default_one",
-           "solve_default", "solve_seed", "correct"]
+           "solve_default", "solve_bicchi", "correct"]
 
 
 class StuckError(RuntimeError):
@@ -29,7 +29,7 @@ class StuckError(RuntimeError):
 
 
 def weighting_P(force_scale: float, moment_scale: float) -> np.ndarray:
-    """P = diag(1/F^2 (x3), 1/M^2 (x3)): makes V dimensionless. The seed's "identity with proper
+    """P = diag(1/F^2 (x3), 1/M^2 (x3)): makes V dimensionless. Bicchi & Melchiorri's "identity with proper
     units" is force_scale = 1 N, moment_scale = 1 N m."""
     return np.diag([force_scale**-2] * 3 + [moment_scale**-2] * 3)
 
@@ -102,7 +102,7 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
     are handled; a step is shortened to at most `max_step` (rad, or length_scale units) per joint,
     and steps that do not lower V are halved. With secondary = "none" the answer is where these
     steps from Q0 end (quadratic convergence where G keeps its rank, linear near a workspace
-    boundary such as the seed's stretched arms). With secondary = "nearest" the answer is the
+    boundary such as the paper's stretched arms). With secondary = "nearest" the answer is the
     solution nearest to Q_ref (default Q0), found per problem by `solve_default_one` (its second
     phase, `_nearest_one`, is not batched). Iterations count both phases.
     Returns (Q, E, V, G, iterations, status); status OK, STUCK_NULL, STUCK_DESCENT or
@@ -231,7 +231,7 @@ def _nearest_one(arm: Arm, q, e, V, G, w_E, w_d, P, q_ref, scale, *, tolerance, 
     optimality), NOT_CONVERGED after max_iterations steps of both phases. Quadratic convergence
     near a regular minimum. The earlier first-order version (null-space moves, then Gauss-Newton
     restoration) converged linearly and from set-points away from 0 mostly not at all on the
-    seed's stretched-arm examples (docs/statics.md#solvers).
+    paper's stretched-arm examples (docs/statics.md#solvers).
     """
     sp = np.sqrt(np.diag(P))
     n = arm.n
@@ -284,9 +284,9 @@ def solve_default(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=
                    _choice_text(secondary, length_scale))
 
 
-def solve_seed(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=100000,
+def solve_bicchi(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=100000,
                max_step=math.radians(1.0), length_scale=1.0) -> Correction:
-    """The seed's discrete algorithm: q_{n+1} = q_n + T lambda_n S_n G_n^T P e_n.
+    """Bicchi & Melchiorri's discrete algorithm: q_{n+1} = q_n + T lambda_n S_n G_n^T P e_n.
 
     T lambda_n = (g^T S g) / ((G S g)^T P (G S g)), g = G^T P e, is the exact minimiser of the
     linearised V along S_n g (Das, Slotine & Sheridan). S_n = sigma_n I (joint units as in
@@ -306,7 +306,7 @@ def solve_seed(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=1000
         V = float(lyapunov_V(e, P))
         if V < tolerance:
             return _finish("seed", arm, q0, q, w_E, w_d, P, it, length_scale,
-                           "where the seed's steepest descent from the encoder set-points ends")
+                           "where Bicchi & Melchiorri's steepest descent from the encoder set-points ends")
         if it == max_iterations:
             raise StuckError(f"seed method {STATUS_TEXT[NOT_CONVERGED]}; V = {V:.3g} after {it} "
                              "iterations", q, V, it)
@@ -342,5 +342,5 @@ def correct(arm: Arm, q0, w_E, w_d, P, method="default", **kw) -> Correction:
     if method == "default":
         return solve_default(arm, q0, w_E, w_d, P, **kw)
     if method == "seed":
-        return solve_seed(arm, q0, w_E, w_d, P, **kw)
+        return solve_bicchi(arm, q0, w_E, w_d, P, **kw)
     raise ValueError(f"unknown method {method!r}")

@@ -1,6 +1,6 @@
-"""The seed's simulations (De Luca, Lucibello & Ulivi, Fig. 4-8) and their key numbers.
+"""De Luca, Lucibello & Ulivi's simulations (Fig. 4-8) and their key numbers.
 
-    python -m flexarm.inversion.seed [OUT_DIR]      (default build/figures)
+    python -m flexarm.inversion.deluca [OUT_DIR]      (default build/figures)
 
 writes deluca_fig4.png .. deluca_fig8.png (closed loop, RK2 at 1 ms), deluca_unstable.png (a lambda
 above lambda0: the torque explodes within the move), deluca_zero_dynamics.png, and prints the
@@ -78,7 +78,7 @@ def write_figures(out):
         numbers[name] = key_numbers(cfg, arm, run)
         title = f"{'Fig. ' + name[3:] if name.startswith('fig') else 'lambda > lambda0'}: lambda = {lam:g}, " \
                 f"lambda0 = {spring_link.lambda0(arm):.3g}"
-        plots.seed_figure(arm, run, out / f"deluca_{name}.png", title)
+        plots.deluca_figure(arm, run, out / f"deluca_{name}.png", title)
     cfg = config.load(CONFIGS / "deluca_uniform.toml")
     plots.spring_locus_figure(spring_link.SpringLink.from_config(cfg), out / "deluca_zero_dynamics.png")
     return numbers

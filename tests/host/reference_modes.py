@@ -1,4 +1,5 @@
-"""Private stand-in for flexarm.modes: exact clamped-free modes with tip mass and inertia.
+"""Test-only reference: our own solution of the clamped-free frequency equation with tip mass and
+inertia, the independent cross-check of flexarm.modes (through flexarm.inversion.rack).
 
 Nondimensional: xi = r/l, beta = (rho A omega^2 l^4 / EI)^(1/4), mu = M_p/(rho A l),
 j = J_p/(rho A l^3). Tip conditions (derivatives in xi):
@@ -11,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import brentq
+
+from flexarm.inversion.rack import QuadratureMatrices, gauss
 
 
 def _basis(beta, xi, k):
@@ -59,41 +62,6 @@ def shape_coefficients(beta, mu, j):
 def shape(beta, coef, xi, k=0):
     """k-th xi-derivative of the mode at xi (not divided by beta^k)."""
     return _basis(beta, xi, k) @ coef * beta**k
-
-
-_GAUSS = {}
-
-
-def gauss(n=240):
-    """Gauss-Legendre nodes and weights on [0, 1] (cached: computing them costs an eigensolve)."""
-    if n not in _GAUSS:
-        x, w = np.polynomial.legendre.leggauss(n)
-        _GAUSS[n] = (0.5 * (x + 1), 0.5 * w)
-    return _GAUSS[n]
-
-
-class QuadratureMatrices:
-    """Modal integrals by Gauss quadrature over the beam, for any class with `phi(xi, k)`,
-    `mu`, `j` and the nodes `_xg`, `_wg`."""
-
-    def integral(self):
-        """int_0^1 phi_i d xi."""
-        return self._wg @ self.phi(self._xg)
-
-    def beam_mass_matrix(self):
-        """int phi_i phi_j over the beam alone (the payload left out)."""
-        P = self.phi(self._xg)
-        return (P.T * self._wg) @ P
-
-    def mass_matrix(self):
-        """int phi_i phi_j + mu phi_i(1) phi_j(1) + j phi_i'(1) phi_j'(1) (identity for exact modes)."""
-        P, t, d = self.phi(self._xg), self.phi(1.0), self.phi(1.0, 1)
-        return (P.T * self._wg) @ P + self.mu * np.outer(t, t) + self.j * np.outer(d, d)
-
-    def stiffness_matrix(self):
-        """int phi_i'' phi_j'' (diag(beta^4) for exact modes)."""
-        P2 = self.phi(self._xg, 2)
-        return (P2.T * self._wg) @ P2
 
 
 class Modes(QuadratureMatrices):
