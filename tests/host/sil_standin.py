@@ -17,17 +17,21 @@ import numpy as np
 
 from flexarm import beam
 from flexarm.sil import bus as sbus
+from flexarm import protocol
 from flexarm.sil.codec import load_db
+from flexarm.sil.run import ARMED, DONE, FAULT, IDLE, RUNNING
 
-IDLE, ARMED, RUNNING, DONE, FAULT = 1, 2, 3, 4, 5
-SENSOR_TIMEOUT, DIVERGENCE, WATCHDOG = 3, 5, 8
+SENSOR_TIMEOUT, DIVERGENCE, WATCHDOG = (protocol.code("STATUS", "fault", n)
+                                       for n in ("SENSOR_TIMEOUT", "DIVERGENCE", "WATCHDOG"))
 WATCHDOG_S = 0.1                         # as flexarm-linux in lockstep
 
 
 class StandIn:
     """Start with `start(iface, timing, log_path)` like harness.Firmware; `stop()` -> 0."""
 
-    def __init__(self, cfg, m_per_count: float, config_hash: str, kp=400.0, kd=40.0, y_err_max=0.02):
+    def __init__(self, cfg, m_per_count: float, config_hash: str, kp=400.0, kd=40.0, y_err_max=0.02,
+                 mute_after: int | None = None):
+        self.mute_after = mute_after   # silent from this running step on, watchdog included (a hung process)
         self.cfg, self.m_per_count = cfg, m_per_count
         self.hash2 = bytes.fromhex(config_hash)[0] | bytes.fromhex(config_hash)[1] << 8
         self.kp, self.kd, self.y_err_max = kp, kd, y_err_max
@@ -102,6 +106,8 @@ class StandIn:
         self.bus.send(can.Message(arbitration_id=m.frame_id, is_extended_id=False, data=m.encode(values)))
 
     def _step(self):
+        if self.mute_after is not None and self.state == RUNNING and self.run_step >= self.mute_after:
+            return
         if self.state == 0:
             self.state = IDLE
         if self.state in (ARMED, RUNNING, DONE):
@@ -129,6 +135,8 @@ class StandIn:
 
     def _watchdog(self):
         """No step for WATCHDOG_S while running or done: fault, 0 V and STATUS at once."""
+        if self.mute_after is not None:      # a hung process: its watchdog hangs with it
+            return
         if self.state in (RUNNING, DONE) and time.monotonic() - self.last_step_t > WATCHDOG_S:
             self.state, self.fault = FAULT, WATCHDOG
             self._report(0.0)

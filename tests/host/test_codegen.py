@@ -4,15 +4,15 @@ import re
 import shutil
 import struct
 import zlib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexarm import codegen
 from flexarm.codegen import Table
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 HEADER = ROOT / "firmware" / "core" / "fa_tables.h"
 HASH = "0123456789abcdef" + "0" * 48
 

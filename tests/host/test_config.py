@@ -4,13 +4,13 @@ import copy
 import subprocess
 import sys
 import tomllib
-from pathlib import Path
 
 import pytest
 
 from flexarm import config
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
 
 

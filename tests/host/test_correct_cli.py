@@ -3,14 +3,14 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexarm import cli
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 CONFIGS = ROOT / "host" / "configs"
 KEYS = ("tip_pose_initial", "tip_pose_final", "q_setpoint_deg_final", "wrench_base_initial",
         "wrench_error_initial", "wrench_error_final", "V_final", "iterations", "method",

@@ -1,22 +1,21 @@
 """The firmware's model (fa_model_t), its references and the closed-loop pre-check."""
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from default_config import variant  # tests/host helper module
 from flexarm import config
 from flexarm.inversion import exact, firmware as fw, rack
 from flexarm.section import beam_section
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
 HEADER = ROOT / "firmware" / "core" / "fa_tables.h"
 
 
-def _cfg(**loop):
+def _cfg(variant, **loop):
     """Default config with [loop] fields changed."""
     return variant(**{f"loop__{k}": v for k, v in loop.items()})
 
@@ -132,13 +131,13 @@ def test_drive_constants_and_bounds_come_from_the_config(cfg, model):
     assert model["lambda0"] == pytest.approx(rack.lambda0(rack.rack_arm(cfg, payload=fw.LAMBDA0_PAYLOAD)))
 
 
-def test_lambda_at_or_above_lambda0_is_refused_unless_allowed(cfg, model):
+def test_lambda_at_or_above_lambda0_is_refused_unless_allowed(variant, cfg, model):
     lam0 = model["lambda0"]
-    bad = _cfg(**{"lambda": round(lam0 + 0.01, 3)})
+    bad = _cfg(variant, **{"lambda": round(lam0 + 0.01, 3)})
     with pytest.raises(fw.UnstableZeroDynamics, match="lambda0") as exc:
         fw.firmware_model(bad)
     assert isinstance(exc.value, ValueError)
-    allowed = fw.firmware_model(_cfg(**{"lambda": round(lam0 + 0.01, 3), "allow_unstable": True}))
+    allowed = fw.firmware_model(_cfg(variant, **{"lambda": round(lam0 + 0.01, 3), "allow_unstable": True}))
     assert allowed["lambda"] > allowed["lambda0"]
 
 
@@ -192,18 +191,18 @@ def test_closed_loop_tracks_the_tip_on_the_default_config(cfg, refs, plant):
     assert res["peak_volts"] < cfg.motor.supply_voltage
 
 
-def test_closed_loop_above_lambda0_trips_the_divergence_fault(cfg):
-    bad = _cfg(**{"lambda": 0.7, "allow_unstable": True})
+def test_closed_loop_above_lambda0_trips_the_divergence_fault(variant, cfg):
+    bad = _cfg(variant, **{"lambda": 0.7, "allow_unstable": True})
     res = fw.closed_loop_check(bad, refs=fw.firmware_references(bad, source="fft"))
     assert res["fault_at"] is not None and res["fault_at"] < bad.task.end_time
     after = res["t"] > res["fault_at"]
     assert np.all(res["volts"][after] == 0.0)
 
 
-def test_both_law_diverges_at_lambda_03_and_holds_at_015(cfg, beam_refs):
+def test_both_law_diverges_at_lambda_03_and_holds_at_015(variant, cfg, beam_refs):
     """BOTH = u_ff + PD(y)/by has no inversion of the modes: PD on a point past the second mode's
     reach destabilises it. The eigenvalue check and a run against the FE plant agree."""
-    high = _cfg(**{"lambda": 0.3})
+    high = _cfg(variant, **{"lambda": 0.3})
     assert fw.both_mode_stability(high) > 1.0
     assert cfg.loop["lambda"] == 0.15                            # the default is the stable one
     assert fw.both_mode_stability(cfg) < 0.0

@@ -1,22 +1,20 @@
 """Model 2 (rack arm, N assumed modes): modes, lambda0 per N, zero dynamics, the exact beam's zeros."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
-from default_config import variant  # tests/host helper module
-from reference_modes import Modes as ReferenceModes  # tests/host helper module
 from flexarm import config
 from flexarm.inversion import exact, rack
 from flexarm.section import beam_section
+from flexarm import paths
 
-DEFAULT = Path(__file__).resolve().parents[2] / "host" / "configs" / "default.toml"
+DEFAULT = paths.ROOT / "host" / "configs" / "default.toml"
 
 
-def _cfg(**payload):
+def _cfg(variant, **payload):
     """Default config with [payload] fields changed."""
     return variant(**{f"payload__{k}": v for k, v in payload.items()})
 
@@ -27,8 +25,8 @@ def cfg():
 
 
 @pytest.fixture(scope="module")
-def bare():
-    return _cfg(mass=0.0, inertia=0.0)
+def bare(variant):
+    return _cfg(variant, mass=0.0, inertia=0.0)
 
 
 def fe_clamped_free(cfg, elements=60):
@@ -53,10 +51,10 @@ def fe_clamped_free(cfg, elements=60):
 
 @pytest.mark.parametrize("payload", [dict(mass=0.0, inertia=0.0), dict(mass=0.05, inertia=1e-5),
                                      dict(mass=0.2, inertia=1e-3)])
-@pytest.mark.parametrize("source", [None, ReferenceModes], ids=["shared", "reference"])
-def test_modes_are_orthogonal_and_match_finite_elements(payload, source):
-    c = _cfg(**payload)
-    arm = rack.rack_arm(c, 4, modes_reference=source)
+@pytest.mark.parametrize("source", ["shared", "reference"])
+def test_modes_are_orthogonal_and_match_finite_elements(reference_modes, variant, payload, source):
+    c = _cfg(variant, **payload)
+    arm = rack.rack_arm(c, 4, modes_reference=None if source == "shared" else reference_modes)
     md = arm.modes
     # orthogonality holds only with the right tip conditions (signs of the payload terms)
     assert md.mass_matrix() == pytest.approx(np.eye(4), abs=1e-10)
@@ -67,8 +65,8 @@ def test_modes_are_orthogonal_and_match_finite_elements(payload, source):
     assert omega == pytest.approx(fe_clamped_free(c)[:4], rel=2e-5)
 
 
-def test_bare_modes_solve_the_textbook_frequency_equation():
-    md = ReferenceModes(3, 0.0, 0.0)
+def test_bare_modes_solve_the_textbook_frequency_equation(reference_modes):
+    md = reference_modes(3, 0.0, 0.0)
     textbook = [brentq(lambda b: 1 + np.cos(b) * np.cosh(b), a, a + 3) for a in (1.0, 4.0, 7.0)]
     assert md.beta == pytest.approx(textbook, rel=1e-12)
 
@@ -146,9 +144,9 @@ def test_exact_beam_has_a_real_zero_at_every_lambda_that_truncation_hides(cfg, b
 
 
 @pytest.mark.parametrize("payload", [dict(mass=0.0, inertia=0.0), dict(mass=0.05, inertia=1e-5)])
-def test_flexarm_modes_and_our_own_frequency_equation_give_the_same_model(payload):
-    c = _cfg(**payload)
-    shared, private = rack.rack_arm(c, 6), rack.rack_arm(c, 6, modes_reference=ReferenceModes)
+def test_flexarm_modes_and_our_own_frequency_equation_give_the_same_model(reference_modes, variant, payload):
+    c = _cfg(variant, **payload)
+    shared, private = rack.rack_arm(c, 6), rack.rack_arm(c, 6, modes_reference=reference_modes)
     for name in ("M", "K", "D", "Gw", "cy", "strain"):
         a, b = getattr(shared, name), getattr(private, name)
         assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b)), name
@@ -170,8 +168,8 @@ def test_exact_zeros_are_zeros_of_beams_voltage_transfer_function(cfg, lam):
     assert np.abs(g[1]) < 1e-6 * np.abs(g[0])
 
 
-def test_a_payload_pushes_lambda0_toward_the_tip():
+def test_a_payload_pushes_lambda0_toward_the_tip(variant):
     """De Luca: adding a payload raises lambda0 (here for the one- and two-mode models)."""
     for n in (1, 2):
-        l0 = [rack.lambda0(rack.rack_arm(_cfg(mass=m, inertia=0.0), n)) for m in (0.0, 0.02, 0.05, 0.1)]
+        l0 = [rack.lambda0(rack.rack_arm(_cfg(variant, mass=m, inertia=0.0), n)) for m in (0.0, 0.02, 0.05, 0.1)]
         assert all(a < b for a, b in zip(l0, l0[1:])), (n, l0)

@@ -1,15 +1,15 @@
 """Model 1 (De Luca, Lucibello & Ulivi's spring link): equations, lambda0, zero dynamics, and the
 key numbers of De Luca, Lucibello & Ulivi's Fig. 4-8 (closed loop, RK2 at 1 ms), checked by independent routes."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexarm import config
 from flexarm.inversion import deluca, general, spring_link as sl
+from flexarm import paths
 
-CONFIGS = Path(__file__).resolve().parents[2] / "host" / "configs"
+CONFIGS = paths.ROOT / "host" / "configs"
 
 
 @pytest.fixture(scope="module")

@@ -1,21 +1,20 @@
 """Time-domain inverse dynamics (beam.inverse_dynamics) and `flexarm invert`, verified by forward
 finite-element simulation (flexarm.plant)."""
 
-import copy
 import csv
 import json
 import subprocess
 import sys
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexarm import beam, config
 from flexarm.timegrid import inverse_grid
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
 DT = 2e-3          # coarser than the default 1 ms: keeps the suite fast, the checks are the same
 

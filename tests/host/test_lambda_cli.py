@@ -1,14 +1,14 @@
 """`flexarm lambda`: JSON report of both models, consistent with the library; plot; errors."""
 
 import json
-from pathlib import Path
 
 import pytest
 
 from flexarm import cli, config
 from flexarm.inversion import rack
+from flexarm import paths
 
-CONFIGS = Path(__file__).resolve().parents[2] / "host" / "configs"
+CONFIGS = paths.ROOT / "host" / "configs"
 
 
 def run_json(capsys, *argv):

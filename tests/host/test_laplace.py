@@ -1,7 +1,6 @@
 """Tests of flexarm.laplace against analytic transform pairs and independent references."""
 
 import math
-import warnings
 
 import numpy as np
 import pytest

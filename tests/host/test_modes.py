@@ -9,14 +9,13 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from default_config import variant  # tests/host helper module
 from flexarm import modes
 
 
 
 
 
-def test_bare_cantilever_roots_are_the_classical_ones():
+def test_bare_cantilever_roots_are_the_classical_ones(variant):
     cfg = variant(payload__mass=0.0, payload__inertia=0.0)
     m = modes.clamped_free_modes(cfg, 10)
     # classical clamped-free roots of 1 + cos b cosh b = 0 (e.g. Blevins, Table 8-1)
@@ -35,7 +34,7 @@ def test_closed_form_and_bounded_determinant_share_their_roots(mu, j):
     assert det == pytest.approx(closed, rel=1e-10)
 
 
-def test_heavy_payload_limits():
+def test_heavy_payload_limits(variant):
     # Rayleigh with the beam's 33/140 effective mass: omega1^2 = 3 EI / ((M_p + 33/140 rho A l) l^3)
     cfg = variant(payload__mass=5.4, payload__inertia=0.0)      # mu = 100
     s = modes.scales(cfg)
@@ -48,7 +47,7 @@ def test_heavy_payload_limits():
     assert big[1:] == pytest.approx(pinned, rel=1e-6)
 
 
-def test_rack_system_limits():
+def test_rack_system_limits(variant):
     # a carriage of huge mass is a clamp
     heavy = variant(carriage__mass=1e7)
     assert modes.rack_natural_frequencies(heavy, 4) == pytest.approx(
@@ -79,7 +78,7 @@ def _modal_mass_matrix(m, cfg, with_carriage=False):
 
 
 @pytest.mark.parametrize("payload", [(0.05, 1e-5), (0.02, 2e-4), (0.0, 0.0)])
-def test_modes_are_mass_orthonormal_up_to_k10(payload):
+def test_modes_are_mass_orthonormal_up_to_k10(variant, payload):
     cfg = variant(payload__mass=payload[0], payload__inertia=payload[1])
     m = modes.clamped_free_modes(cfg, 10)
     G = _modal_mass_matrix(m, cfg)
@@ -88,7 +87,7 @@ def test_modes_are_mass_orthonormal_up_to_k10(payload):
     assert np.abs(_modal_mass_matrix(r, cfg, with_carriage=True) - np.eye(6)).max() < 1e-6
 
 
-def test_shapes_satisfy_the_boundary_conditions_and_the_beam_equation():
+def test_shapes_satisfy_the_boundary_conditions_and_the_beam_equation(variant):
     cfg = variant()
     s = modes.scales(cfg)
     m = modes.clamped_free_modes(cfg, 10)
@@ -115,7 +114,7 @@ def test_shapes_satisfy_the_boundary_conditions_and_the_beam_equation():
     assert close((m.dphi(r + d) - m.dphi(r - d)) / (2 * d), m.ddphi(r), 1e-6 * k2 * amp)
 
 
-def test_participation_factors():
+def test_participation_factors(variant):
     cfg = variant()
     s = modes.scales(cfg)
     m = modes.clamped_free_modes(cfg, 10)
@@ -132,7 +131,7 @@ def test_participation_factors():
     assert np.abs(modes.rack_modes(cfg, 6).participation).max() < 1e-9
 
 
-def test_moment_participation_balances_the_root_moment():
+def test_moment_participation_balances_the_root_moment(variant):
     cfg = variant(payload__mass=0.05, payload__inertia=2e-4)
     s = modes.scales(cfg)
     m = modes.clamped_free_modes(cfg, 8)

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from scipy.signal import lsim
 
-from default_config import variant  # tests/host helper module
 from flexarm import beam, modes, plant
 
 
@@ -41,7 +40,7 @@ def _frequency_resolution(p, count, beta):
 
 
 @pytest.mark.parametrize("payload", PAYLOADS)
-def test_clamped_frequencies_match_the_exact_equation(payload):
+def test_clamped_frequencies_match_the_exact_equation(variant, payload):
     cfg = variant(**payload)
     p = plant.Plant.from_config(cfg, input="base_motion")
     fe = p.natural_frequencies()[:3]
@@ -54,7 +53,7 @@ def test_clamped_frequencies_match_the_exact_equation(payload):
 
 
 @pytest.mark.parametrize("payload", PAYLOADS)
-def test_rack_frequencies_match_the_exact_equation(payload):
+def test_rack_frequencies_match_the_exact_equation(variant, payload):
     cfg = variant(**payload, **UNDAMPED)
     p = plant.Plant.from_config(cfg, input="voltage")
     exact = modes.rack_natural_frequencies(cfg, 3)
@@ -67,7 +66,7 @@ def test_rack_frequencies_match_the_exact_equation(payload):
     assert np.all(np.abs(ev.real) < 1e-6 * np.abs(ev).max() + 1e-6)
 
 
-def test_frequency_error_falls_with_elements():
+def test_frequency_error_falls_with_elements(variant):
     cfg = variant()
     exact = modes.clamped_free_modes(cfg, 3).omega
     errors = np.array([plant.Plant.from_config(cfg, input="base_motion", elements=n).natural_frequencies()[:3]
@@ -77,7 +76,7 @@ def test_frequency_error_falls_with_elements():
     assert np.all(errors[-2] / errors[-1] > 10)
 
 
-def test_static_tip_deflection_and_slope():
+def test_static_tip_deflection_and_slope(variant):
     cfg = variant()
     s = modes.scales(cfg)
     l, EI = s.length, s.EI
@@ -90,7 +89,7 @@ def test_static_tip_deflection_and_slope():
     assert st["root_strain"] == pytest.approx(cfg.beam.thickness / 2 * (F * l + M) / EI, rel=1e-6)
 
 
-def test_dynamic_response_settles_on_the_static_deflection():
+def test_dynamic_response_settles_on_the_static_deflection(variant):
     cfg = variant(beam__kelvin_voigt=0.05)       # heavy internal damping: settles within 3 s
     s = modes.scales(cfg)
     l, EI = s.length, s.EI
@@ -133,7 +132,7 @@ def _rigid_response(cfg, u, t):
 
 
 @pytest.mark.parametrize("inductance", [0.0, 5e-3])
-def test_stiff_beam_follows_the_rigid_rack_model(inductance):
+def test_stiff_beam_follows_the_rigid_rack_model(variant, inductance):
     t = np.arange(2000) * 1e-3
     u = 3.0 * np.sin(2 * np.pi * 2 * t)
     errors = []
@@ -155,7 +154,7 @@ def _voltage_profile(t):
 
 
 @pytest.mark.parametrize("input", ["voltage", "base_motion"])
-def test_result_does_not_depend_on_substeps(input):
+def test_result_does_not_depend_on_substeps(variant, input):
     cfg = variant(motor__inductance=2e-3)
     t = np.arange(1500) * 1e-3
     rng = np.random.default_rng(3)
@@ -168,7 +167,7 @@ def test_result_does_not_depend_on_substeps(input):
         assert np.abs(a - b).max() <= 1e-8 * np.abs(a).max(), name
 
 
-def test_base_motion_plant_replays_a_voltage_run():
+def test_base_motion_plant_replays_a_voltage_run(variant):
     # drive with voltage, then prescribe the carriage path it produced: the beam must respond the
     # same, up to the linear interpolation of the base between samples (O(dt^2) in position)
     cfg = variant()
@@ -183,7 +182,7 @@ def test_base_motion_plant_replays_a_voltage_run():
         assert np.abs(rb[name] - rv[name]).max() < tol * np.abs(rv[name]).max(), name
 
 
-def test_stepper_matches_simulate():
+def test_stepper_matches_simulate(variant):
     cfg = variant(motor__inductance=1e-3)
     t = np.arange(400) * 1e-3
     u = _voltage_profile(t)
@@ -205,7 +204,7 @@ def test_stepper_matches_simulate():
         assert st.t == pytest.approx(0.399)
 
 
-def test_supply_saturates_the_command():
+def test_supply_saturates_the_command(variant):
     cfg = variant()
     t = np.arange(300) * 1e-3
     p = plant.Plant.from_config(cfg, input="voltage")
@@ -216,7 +215,7 @@ def test_supply_saturates_the_command():
     assert free.base[-1] > 3 * b.base[-1]
 
 
-def test_fe_modes_match_exact_shapes_curvature_and_participation():
+def test_fe_modes_match_exact_shapes_curvature_and_participation(variant):
     cfg = variant()
     p = plant.Plant.from_config(cfg, input="base_motion")
     omega, shapes, curv = p.modes(3)
@@ -234,7 +233,7 @@ def test_fe_modes_match_exact_shapes_curvature_and_participation():
 
 
 @pytest.mark.parametrize("inductance", [0.0, 5e-3])
-def test_frequency_response_matches_the_exact_transfer_functions(inductance):
+def test_frequency_response_matches_the_exact_transfer_functions(variant, inductance):
     """FE vs the exact Laplace-domain model of flexarm.beam, within 1 % up to past the third mode."""
     cfg = variant(motor__inductance=inductance)
     for input in ("voltage", "base_motion"):
@@ -264,7 +263,7 @@ def test_frequency_response_matches_the_exact_transfer_functions(inductance):
             assert np.all(err < 1e-3), (input, name, err.max(axis=0))   # brief: 1 %; measured 7e-5
 
 
-def test_displacement_at_any_fraction_interpolates_the_beam():
+def test_displacement_at_any_fraction_interpolates_the_beam(variant):
     cfg = variant(beam__kelvin_voigt=0.05)
     s = modes.scales(cfg)
     l, EI, F = s.length, s.EI, 0.2
@@ -298,7 +297,7 @@ def _energy_balance(cfg, dt):
     return E, E - np.r_[0.0, np.cumsum(work - emf)]
 
 
-def test_energy_balance_of_the_voltage_drive():
+def test_energy_balance_of_the_voltage_drive(variant):
     # no friction, no internal damping: the only loss is the back-EMF, positive damping
     lossless = variant(beam__kelvin_voigt=0.0, carriage__rack_damping=0.0,
                        motor__rotor_friction=0.0, motor__shaft_friction=0.0)
@@ -312,7 +311,7 @@ def test_energy_balance_of_the_voltage_drive():
 
 
 @pytest.mark.parametrize("input", ["voltage", "base_motion"])
-def test_undamped_beam_transfer_functions_off_the_axis(input):
+def test_undamped_beam_transfer_functions_off_the_axis(variant, input):
     """Without Kelvin-Voigt damping the root strain is the root moment over EI (no filter state):
     check it, and the tip, against the exact model on the line Re s = 20/s. The FE's third pole
     sits 9e-6 x 572 rad/s off the exact one, which costs about 5e-3/20 = 2.6e-4 relative there."""
@@ -326,7 +325,7 @@ def test_undamped_beam_transfer_functions_off_the_axis(input):
         assert np.all(np.abs(fe[name] - exact) < 1e-3 * np.abs(exact)), name
 
 
-def test_stepper_reset_and_outputs_at_rest():
+def test_stepper_reset_and_outputs_at_rest(variant):
     cfg = variant()
     st = plant.Plant.from_config(cfg, input="voltage").stepper(1e-3, base=0.02)
     rest = st.outputs()

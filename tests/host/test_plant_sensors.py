@@ -4,7 +4,6 @@
 import numpy as np
 import pytest
 
-from default_config import variant  # tests/host helper module
 from flexarm import plant
 
 
@@ -18,7 +17,7 @@ def _outputs(n=20000):
             "current": rng.normal(0, 1.0, n)}
 
 
-def test_equal_seeds_repeat_and_different_seeds_differ():
+def test_equal_seeds_repeat_and_different_seeds_differ(variant):
     out = _outputs(1000)
     a = plant.Sensors(variant()).read(out)
     b = plant.Sensors(variant()).read(out)
@@ -29,7 +28,7 @@ def test_equal_seeds_repeat_and_different_seeds_differ():
     assert np.array_equal(a["encoder_counts"], c["encoder_counts"])     # the encoder has no noise
 
 
-def test_encoder_quantisation():
+def test_encoder_quantisation(variant):
     cfg = variant()
     sens = plant.Sensors(cfg)
     step = 2 * np.pi * cfg.carriage.pinion_radius / cfg.sensors.encoder_cpr
@@ -46,7 +45,7 @@ def test_encoder_quantisation():
     assert one_turn["encoder_counts"][0] == cfg.sensors.encoder_cpr
 
 
-def test_noise_levels_match_the_config():
+def test_noise_levels_match_the_config(variant):
     cfg = variant(sensors__strain_noise=2e-7, sensors__force_noise=0.02, sensors__moment_noise=3e-4)
     out = _outputs()
     rd = plant.Sensors(cfg).read(out)
@@ -59,7 +58,7 @@ def test_noise_levels_match_the_config():
     assert np.array_equal(rd["current"], out["current"])
 
 
-def test_scalar_readings_from_the_stepper():
+def test_scalar_readings_from_the_stepper(variant):
     cfg = variant()
     p = plant.Plant.from_config(cfg, input="voltage")
     st = p.stepper(cfg.loop.sample_period)
@@ -72,7 +71,7 @@ def test_scalar_readings_from_the_stepper():
     assert np.isnan(sens.read(bm.step(0.001))["current"])
 
 
-def test_readings_of_a_whole_simulation():
+def test_readings_of_a_whole_simulation(variant):
     cfg = variant()
     t = np.arange(500) * 1e-3
     r = plant.Plant.from_config(cfg, input="voltage").simulate(t, np.full_like(t, 2.0))

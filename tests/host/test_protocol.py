@@ -5,15 +5,15 @@ cover the default arm's physics (travel, strain, loads, supply) at or below its 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from flexarm import config, protocol
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 CFG = config.load(ROOT / "host" / "configs" / "default.toml")
 NAMES = [m.name for m in protocol.load_database().messages]
 

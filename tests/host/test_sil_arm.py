@@ -1,7 +1,6 @@
 """The SIL plant (sil.arm.SilArm) is flexarm.plant's stepper and sensors, only faster: checked
 step by step against plant.Stepper and plant.Sensors, saturation and environment loads included."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,8 +8,9 @@ import pytest
 from flexarm import beam, config
 from flexarm import plant as fe
 from flexarm.sil.arm import SilArm, desired_tip
+from flexarm import paths
 
-DEFAULT = Path(__file__).resolve().parents[2] / "host" / "configs" / "default.toml"
+DEFAULT = paths.ROOT / "host" / "configs" / "default.toml"
 
 
 @pytest.fixture(scope="module")

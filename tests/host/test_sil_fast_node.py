@@ -3,7 +3,6 @@ the same plan, the same volts, the same readings and outputs as SilArm step by s
 lockstep run on vcan is in test_sil_scenarios.py, one VM boot.)"""
 
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,8 +10,9 @@ import pytest
 from flexarm import config
 from flexarm.sil import fast_node
 from flexarm.sil.arm import SilArm
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
 
 

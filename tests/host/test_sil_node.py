@@ -3,7 +3,6 @@ TEST DOUBLE of the firmware (tests/host/sil_standin.py), so they run where the k
 CAN. The real firmware on vcan is tested in test_sil_scenarios.py (one VM boot)."""
 
 import itertools
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,11 +13,9 @@ from flexarm import config
 from flexarm.sil import checks, harness
 from flexarm.sil.arm import SilArm
 from flexarm.sil.plant_node import Faults
+from flexarm import paths
 
-sys.path.insert(0, str(Path(__file__).parent))
-from sil_standin import StandIn  # noqa: E402
-
-DEFAULT = Path(__file__).resolve().parents[2] / "host" / "configs" / "default.toml"
+DEFAULT = paths.ROOT / "host" / "configs" / "default.toml"
 DURATION = 1.2                       # s of the task: the move is under way, the stop at 1.0 s happens
 _bus_names = itertools.count()
 
@@ -28,17 +25,17 @@ def cfg():
     return config.load(DEFAULT)
 
 
-def run(cfg, sc, tmp_path, duration=DURATION):
+def run(standin, cfg, sc, tmp_path, duration=DURATION):
     plant = SilArm(cfg)
-    fw = StandIn(cfg, plant.encoder_m_per_count, cfg.hash)
+    fw = standin(cfg, plant.encoder_m_per_count, cfg.hash)
     r = harness.run_scenario(sc, cfg, fw, f"virtual:t{next(_bus_names)}", plant, tmp_path / sc.name,
                              duration=duration)
     return r, fw
 
 
 @pytest.fixture(scope="module")
-def clean(cfg, tmp_path_factory):
-    return run(cfg, harness.scenarios(cfg)["both"], tmp_path_factory.mktemp("clean"))
+def clean(standin, cfg, tmp_path_factory):
+    return run(standin, cfg, harness.scenarios(cfg)["both"], tmp_path_factory.mktemp("clean"))
 
 
 def test_lockstep_clean_run_is_complete(cfg, clean):
@@ -67,9 +64,9 @@ def test_frames_log_is_candump_format(clean, tmp_path_factory):
         assert ts.startswith("(") and ts.endswith(")") and "#" in frame
 
 
-def test_garbage_is_rejected_counted_and_changes_nothing(cfg, clean, tmp_path):
+def test_garbage_is_rejected_counted_and_changes_nothing(standin, cfg, clean, tmp_path):
     sc = harness.scenarios(cfg)["garbage"]
-    r, fw = run(cfg, sc, tmp_path)
+    r, fw = run(standin, cfg, sc, tmp_path)
     cnt = checks.counters(r)
     assert cnt["garbage_injected"] > 100
     assert cnt["rejected_by_plant_node"] == cnt["garbage_injected"]
@@ -80,9 +77,9 @@ def test_garbage_is_rejected_counted_and_changes_nothing(cfg, clean, tmp_path):
     assert same.all()
 
 
-def test_plant_stop_ends_in_sensor_timeout_and_zero_volts(cfg, tmp_path):
+def test_plant_stop_ends_in_sensor_timeout_and_zero_volts(standin, cfg, tmp_path):
     sc = harness.scenarios(cfg)["stop"]
-    r, _ = run(cfg, sc, tmp_path)
+    r, _ = run(standin, cfg, sc, tmp_path)
     stop = sc.faults.stop_at_step
     assert r.fault == "SENSOR_TIMEOUT"
     assert stop < r.fault_step <= stop + 5                  # the double's timeout: 5 steps
@@ -94,9 +91,9 @@ def test_plant_stop_ends_in_sensor_timeout_and_zero_volts(cfg, tmp_path):
     assert len(tips) == 1
 
 
-def test_syncs_stopped_mid_run_end_in_the_watchdog_fault_and_zero_volts(cfg, tmp_path):
+def test_syncs_stopped_mid_run_end_in_the_watchdog_fault_and_zero_volts(standin, cfg, tmp_path):
     sc = harness.scenarios(cfg)["nosync"]
-    r, _ = run(cfg, sc, tmp_path)
+    r, _ = run(standin, cfg, sc, tmp_path)
     stop = sc.faults.sync_stop_at_step
     assert r.fault == "WATCHDOG" and r.fault_step == stop
     assert max(abs(x.volts) for x in r.records if x.k < stop) > 0.01
@@ -106,9 +103,9 @@ def test_syncs_stopped_mid_run_end_in_the_watchdog_fault_and_zero_volts(cfg, tmp
     assert harness.SYNC_WATCHDOG_S <= r.node.counters.sync_silence_s
 
 
-def test_dropped_sensor_frames_follow_the_seeded_mask(cfg, tmp_path):
+def test_dropped_sensor_frames_follow_the_seeded_mask(standin, cfg, tmp_path):
     sc = replace(harness.scenarios(cfg)["drop"], faults=Faults(drop_sensor_fraction=0.05, seed=3))
-    r, _ = run(cfg, sc, tmp_path)
+    r, _ = run(standin, cfg, sc, tmp_path)
     n = harness.task_steps(cfg, DURATION)
     mask = np.random.default_rng(3).random(n) < 0.05
     assert [x.k for x in r.records if not x.sent] == [k for k in range(1, n) if mask[k]]
@@ -157,34 +154,18 @@ class DeadFirmware:
         return 1
 
 
-class MuteAfter(StandIn):
-    """The double, silent from running step `after` on (a firmware that hangs mid-run)."""
-
-    def __init__(self, *a, after=50, **kw):
-        super().__init__(*a, **kw)
-        self.after = after
-
-    def _step(self):
-        if self.state == 3 and self.run_step >= self.after:
-            return
-        super()._step()
-
-    def _watchdog(self):
-        """A hung process: its watchdog hangs with it."""
-
-
 def test_a_dead_firmware_fails_the_run_at_once(cfg, tmp_path):
     r = harness.run_scenario(harness.scenarios(cfg)["both"], cfg, DeadFirmware(), f"virtual:t{next(_bus_names)}",
                              SilArm(cfg), tmp_path / "dead", duration=0.1)
     assert "has ended" in r.error and r.records == []
 
 
-def test_a_firmware_that_stops_answering_ends_the_run(cfg, tmp_path):
+def test_a_firmware_that_stops_answering_ends_the_run(standin, cfg, tmp_path):
     d = cfg.to_dict()
     d["sil"]["command_timeout"] = 0.02
     cfg2 = config.validate(d)
     plant = SilArm(cfg2)
-    fw = MuteAfter(cfg2, plant.encoder_m_per_count, cfg2.hash, after=50)
+    fw = standin(cfg2, plant.encoder_m_per_count, cfg2.hash, mute_after=50)
     r = harness.run_scenario(harness.scenarios(cfg2)["both"], cfg2, fw, f"virtual:t{next(_bus_names)}", plant,
                              tmp_path / "mute", duration=1.0)
     assert r.error is not None and "stopped answering" in r.error

@@ -17,10 +17,13 @@ from flexarm import config
 from flexarm.sil import report as rep
 from flexarm.sil.harness import LATE_START_S
 from flexarm.sil.arm import desired_tip
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 FLEXARM = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.exit(main(sys.argv[1:]))")
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
+pytestmark = pytest.mark.vm          # the whole module shares one VM boot
+
 REQUIRED = ("bus", "mode", "lambda", "lambda0", "steps", "rms_tip_error_m", "max_tip_error_m",
             "rms_lambda_output_error_m", "peak_voltage_V", "deadline_misses", "frames_lost",
             "rejected_frames", "fault", "real_time_factor", "checks")

@@ -2,14 +2,14 @@
 
 import csv
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexarm import cli
+from flexarm import paths
 
-CONFIGS = Path(__file__).resolve().parents[2] / "host" / "configs"
+CONFIGS = paths.ROOT / "host" / "configs"
 
 
 def read_csv(path):

@@ -4,20 +4,15 @@ closed-form cantilevers and an independent finite-element frame model; the corre
 import dataclasses
 import math
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexarm import config, statics as S
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 CONFIGS = ROOT / "host" / "configs"
-
-
-def bicchi(n):
-    cfg = config.load(CONFIGS / f"bicchi_{n}dof.toml")
-    return cfg, S.Arm.from_config(cfg)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -61,7 +56,7 @@ def _printed_deviations(arm3, arm5, w3, w5, wd3, wd5):
     return np.concatenate(out)
 
 
-def _seed_arms(EJ=None, compliance=None):
+def _seed_arms(bicchi, EJ=None, compliance=None):
     """Both of Bicchi & Melchiorri's arms, with EJ and the joint compliance replaced when given."""
     arms = []
     for n in (3, 5):
@@ -73,28 +68,28 @@ def _seed_arms(EJ=None, compliance=None):
     return a3, a5, w3, w5, d3, d5
 
 
-def test_every_printed_number_of_the_seed_tables_within_one_unit():
-    dev = _printed_deviations(*_seed_arms())
+def test_every_printed_number_of_the_seed_tables_within_one_unit(bicchi):
+    dev = _printed_deviations(*_seed_arms(bicchi))
     assert dev.size == 43          # 15 of Table 1.a, 23 of Table 2.a, 5 rotations of Table 2.b
     assert np.abs(dev).max() <= UNIT, np.round(dev / UNIT, 2)
 
 
-def test_config_parameters_are_the_least_squares_fit():
+def test_config_parameters_are_the_least_squares_fit(bicchi):
     # EJ and k_c identified from the printed numbers, started from the nominal 805 N m^2 and
     # 1e-3 rad/(N m): the configs carry the result, rounded
     from scipy.optimize import least_squares
-    fit = least_squares(lambda p: _printed_deviations(*_seed_arms(p[0], p[1] * 1e-3)) / UNIT, [805.0, 1.0])
+    fit = least_squares(lambda p: _printed_deviations(*_seed_arms(bicchi, p[0], p[1] * 1e-3)) / UNIT, [805.0, 1.0])
     _, arm = bicchi(5)
     assert abs(fit.x[0] - arm.joints[0].EJz) < 0.005
     assert abs(fit.x[1] * 1e-3 - arm.joints[0].compliance) < 5e-9
-    nominal = _printed_deviations(*_seed_arms(805.0, 1e-3))
+    nominal = _printed_deviations(*_seed_arms(bicchi, 805.0, 1e-3))
     assert np.abs(nominal).max() > 2 * UNIT           # why the nominal values are not used
 
 
-def test_no_recursive_model_can_print_both_tables_exactly():
+def test_no_recursive_model_can_print_both_tables_exactly(bicchi):
     # links 3..5 of the 5-DOF arm carry exactly the loads of links 1..3 of the 3-DOF arm at
     # q = 0 (the recursion starts at the tip), yet the paper prints 3.4962 and 3.4963 for them
-    a3, a5, w3, w5, _, _ = _seed_arms()
+    a3, a5, w3, w5, _, _ = _seed_arms(bicchi)
     r3 = S.wrench_recursion(a3, np.zeros(3), w3).equivalent_rotation
     r5 = S.wrench_recursion(a5, np.zeros(5), w5).equivalent_rotation
     assert np.array_equal(r3, r5[2:])
@@ -102,7 +97,7 @@ def test_no_recursive_model_can_print_both_tables_exactly():
 
 
 @pytest.mark.parametrize("n, table", [(3, TABLE_1A), (5, TABLE_2A)])
-def test_initial_tables_of_the_seed(n, table):
+def test_initial_tables_of_the_seed(bicchi, n, table):
     cfg, arm = bicchi(n)
     st = S.wrench_recursion(arm, np.zeros(n), cfg.load.wrench)
     pose = st.pose[np.ix_([0, 1], [0, 1, 3])]
@@ -116,7 +111,7 @@ def test_initial_tables_of_the_seed(n, table):
     assert np.all(dev <= UNIT), dev
 
 
-def test_equivalent_rotation_is_joint_plus_link_end_rotation():
+def test_equivalent_rotation_is_joint_plus_link_end_rotation(bicchi):
     cfg, arm = bicchi(3)
     st = S.wrench_recursion(arm, np.radians([3.0, -7.0, 11.0]), cfg.load.wrench)
     # planar, z-axes parallel: the rotations add up to the tip orientation minus the set-points
@@ -124,27 +119,6 @@ def test_equivalent_rotation_is_joint_plus_link_end_rotation():
     assert tip == pytest.approx(np.radians(7.0) + st.equivalent_rotation.sum(), abs=1e-14)
     # distal joint: torque is the tip force times the deformed lever, within 0.1 %
     assert st.torque[2] == pytest.approx(10.0 * 1.0, rel=1e-3)
-
-
-# ---------------------------------------------------------------------------------------------
-# A spatial arm: twists, offsets, a prismatic joint, unequal bending stiffnesses.
-
-def spatial_arm():
-    J = S.Joint
-    return S.Arm((
-        J("revolute", a=0.4, alpha=math.pi / 2, d=0.30, theta=0.2, compliance=2e-3,
-          EA=2e7, EJy=600.0, EJz=900.0, GJo=500.0),
-        J("prismatic", a=0.6, alpha=-0.6, d=0.15, theta=-0.4, compliance=1e-6,
-          EA=1.5e7, EJy=400.0, EJz=250.0, GJo=300.0),
-        J("revolute", a=0.5, alpha=0.9, d=-0.10, theta=0.3, compliance=5e-3,
-          EA=1e7, EJy=200.0, EJz=350.0, GJo=150.0),
-        J("revolute", a=0.3, alpha=0.0, d=0.05, theta=0.0, compliance=1e-3,
-          EA=8e6, EJy=120.0, EJz=90.0, GJo=70.0),
-    ))
-
-
-Q_SPATIAL = np.array([0.3, 0.12, -0.8, 0.5])
-W_SPATIAL = np.array([3.0, -2.0, 5.0, 0.4, -0.7, 0.2])
 
 
 def central_G(arm, q, w, h):
@@ -157,12 +131,12 @@ def central_G(arm, q, w, h):
 
 
 @pytest.mark.parametrize("case", ["planar5", "spatial"])
-def test_analytic_G_matches_central_differences(case):
+def test_analytic_G_matches_central_differences(bicchi, spatial, case):
     if case == "planar5":
         cfg, arm = bicchi(5)
         q, w = np.radians([-2.0, 4.0, -1.0, 3.0, 6.0]), np.array(cfg.load.wrench)
     else:
-        arm, q, w = spatial_arm(), Q_SPATIAL, W_SPATIAL * 20
+        arm, q, w = spatial.arm, spatial.q, spatial.w * 20
     G = S.jacobian_G(arm, q, w)
     Gfd = central_G(arm, q, w, 1e-5)
     assert np.linalg.norm(G - Gfd) / np.linalg.norm(G) <= 1e-6
@@ -173,12 +147,12 @@ def test_analytic_G_matches_central_differences(case):
     assert np.linalg.norm(S.jacobian_G(rigid, q, st.wrench[-1]) - G) / np.linalg.norm(G) > 1e-4
 
 
-def test_K_BE_product_is_the_wrench_transform_of_the_deformed_pose():
-    arm = spatial_arm()
-    st = S.wrench_recursion(arm, Q_SPATIAL, W_SPATIAL)
+def test_K_BE_product_is_the_wrench_transform_of_the_deformed_pose(spatial):
+    arm = spatial.arm
+    st = S.wrench_recursion(arm, spatial.q, spatial.w)
     K = st.K_BE
     assert np.allclose(K, S.wrench_transform(st.pose[:3, :3], st.pose[:3, 3]), atol=1e-13)
-    assert np.allclose(K @ W_SPATIAL, st.wrench[0], atol=1e-12)
+    assert np.allclose(K @ spatial.w, st.wrench[0], atol=1e-12)
     R, p = st.pose[:3, :3], st.pose[:3, 3]
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-14) and np.linalg.det(R) == pytest.approx(1.0)
     assert np.linalg.norm(p) > 0.5
@@ -276,13 +250,13 @@ def model_tip_displacement(arm, q, w_E):
     return st.pose[:3, 3] - rigid[:3, 3], S.rotation_vector(st.pose[:3, :3] @ rigid[:3, :3].T)
 
 
-def test_spatial_deflection_matches_a_finite_element_frame_model():
-    arm = spatial_arm()
-    assert np.allclose(arm.rigid_pose(Q_SPATIAL), dh_frames(arm, Q_SPATIAL)[-1], atol=1e-14)
+def test_spatial_deflection_matches_a_finite_element_frame_model(spatial):
+    arm = spatial.arm
+    assert np.allclose(arm.rigid_pose(spatial.q), dh_frames(arm, spatial.q)[-1], atol=1e-14)
     rel = []
     for s in (1e-3, 1e-2):
-        d_fe, t_fe = fe_tip_displacement(arm, Q_SPATIAL, s * W_SPATIAL)
-        d_m, t_m = model_tip_displacement(arm, Q_SPATIAL, s * W_SPATIAL)
+        d_fe, t_fe = fe_tip_displacement(arm, spatial.q, s * spatial.w)
+        d_m, t_m = model_tip_displacement(arm, spatial.q, s * spatial.w)
         x_fe, x_m = np.concatenate((d_fe, t_fe)), np.concatenate((d_m, t_m))
         rel.append(np.linalg.norm(x_m - x_fe) / np.linalg.norm(x_fe))
         theta = np.linalg.norm(t_fe)
@@ -297,7 +271,7 @@ def test_spatial_deflection_matches_a_finite_element_frame_model():
 # Solvers.
 
 @pytest.mark.parametrize("n", [3, 5])
-def test_default_solver_reaches_the_task_in_few_iterations(n):
+def test_default_solver_reaches_the_task_in_few_iterations(bicchi, n):
     cfg, arm = bicchi(n)
     c = S.correct_config(cfg)
     assert c.method == "default" and c.iterations <= 20 and c.V_final < 1e-6
@@ -311,7 +285,7 @@ def test_default_solver_reaches_the_task_in_few_iterations(n):
 
 
 @pytest.mark.parametrize("n", [3, 5])
-def test_bicchi_solver_converges_and_is_slower(n):
+def test_bicchi_solver_converges_and_is_slower(bicchi, n):
     cfg, arm = bicchi(n)
     descent = S.correct_config(cfg, "seed")
     default = S.correct_config(cfg)
@@ -324,7 +298,7 @@ def test_bicchi_solver_converges_and_is_slower(n):
 
 @pytest.mark.parametrize("n, q_deg", [(3, [-1.9043, -2.4893, -2.2469]),
                                       (5, [-2.7892, -5.4324, -4.5501, -2.9964, -1.7230])])
-def test_papers_final_setpoints_lie_on_the_solution_set(n, q_deg):
+def test_papers_final_setpoints_lie_on_the_solution_set(bicchi, n, q_deg):
     cfg, arm = bicchi(n)
     st = S.wrench_recursion(arm, np.radians(q_deg), cfg.load.wrench)
     e = np.array(cfg.task.wrench) - st.wrench[0]
@@ -334,7 +308,7 @@ def test_papers_final_setpoints_lie_on_the_solution_set(n, q_deg):
     assert np.abs(np.degrees(ours) - q_deg).max() > 0.1
 
 
-def test_nearest_secondary_gives_the_nearest_solution():
+def test_nearest_secondary_gives_the_nearest_solution(bicchi):
     cfg, arm = bicchi(5)
     P = S.weighting_P(1.0, 1.0)
     w_E, w_d = np.array(cfg.load.wrench), np.array(cfg.task.wrench)
@@ -354,7 +328,7 @@ def test_nearest_secondary_gives_the_nearest_solution():
 
 
 @pytest.mark.parametrize("n", [3, 5])
-def test_nearest_converges_from_set_points_away_from_zero(n):
+def test_nearest_converges_from_set_points_away_from_zero(bicchi, n):
     # the paper's tasks put the arm on its stretched workspace boundary, where the solution set
     # bends strongly: a first-order null-space iteration mostly failed from +-0.1 rad
     cfg, arm = bicchi(n)
@@ -386,7 +360,7 @@ def test_nearest_converges_from_set_points_away_from_zero(n):
                 assert st == S.OK and np.linalg.norm(nb - q0) >= np.linalg.norm(d) - 1e-9
 
 
-def test_stuck_case_is_detected_not_returned():
+def test_stuck_case_is_detected_not_returned(bicchi):
     cfg, arm = bicchi(3)
     P = S.weighting_P(1.0, 1.0)
     w_E = np.array(cfg.load.wrench)
@@ -404,7 +378,7 @@ def test_stuck_case_is_detected_not_returned():
     assert info.value.V == pytest.approx(0.5, rel=1e-6)
 
 
-def test_batched_solver_equals_one_by_one():
+def test_batched_solver_equals_one_by_one(bicchi):
     cfg, arm = bicchi(5)
     P = S.weighting_P(1.0, 1.0)
     scale = np.array([0.3, 0.7, 1.0])
@@ -417,7 +391,7 @@ def test_batched_solver_equals_one_by_one():
         assert np.allclose(one.q_final, Q[b], atol=1e-12) and one.iterations == it[b]
 
 
-def test_schedule_corrections_solve_every_sample():
+def test_schedule_corrections_solve_every_sample(bicchi):
     cfg, arm = bicchi(5)
     sc = S.dh_joint_corrections(cfg)
     assert sc.t[0] == 0.0 and sc.t[-1] == pytest.approx(1.0) and np.allclose(np.diff(sc.t), 0.01)
@@ -475,14 +449,14 @@ def test_rack_correction_with_drive_compliance_and_base_output(tmp_path):
     assert dx[-1] == pytest.approx(closed_form(cfg, F, M, drive=2e-5), rel=tip_rotation**2)
 
 
-def test_default_solver_on_the_spatial_arm_with_a_prismatic_joint():
+def test_default_solver_on_the_spatial_arm_with_a_prismatic_joint(spatial):
     """A reachable 6-D task (the wrench at other set-points) is recovered to machine precision."""
-    arm = spatial_arm()
+    arm = spatial.arm
     P = S.weighting_P(5.0, 2.0)
-    w_E = 20 * W_SPATIAL
-    q_goal = Q_SPATIAL + np.array([0.05, -0.02, 0.04, -0.03])
+    w_E = 20 * spatial.w
+    q_goal = spatial.q + np.array([0.05, -0.02, 0.04, -0.03])
     w_d = S.base_wrench(arm, q_goal, w_E)
-    c = S.solve_default(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
+    c = S.solve_default(arm, spatial.q, w_E, w_d, P, length_scale=0.5)
     assert c.V_final < 1e-12 and c.iterations <= 8
     # 4 joints, rank 4: locally unique, so the goal itself is found
     assert c.family_dimension == 0

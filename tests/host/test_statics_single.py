@@ -10,17 +10,15 @@ import pytest
 from flexarm import statics as S
 from flexarm.statics import scalar, so3
 
-from test_statics import Q_SPATIAL, W_SPATIAL, bicchi, spatial_arm
-
 FIELDS = ("wrench", "torque", "joint_deflection", "link_deflection", "equivalent_rotation",
           "transforms", "pose", "G")
 
 
-def arms():
+def arms(bicchi, spatial):
     cfg3, arm3 = bicchi(3)
     cfg5, arm5 = bicchi(5)
     return {"bicchi3": (arm3, np.array(cfg3.load.wrench)), "bicchi5": (arm5, np.array(cfg5.load.wrench)),
-            "spatial": (spatial_arm(), 20 * W_SPATIAL)}
+            "spatial": (spatial.arm, 20 * spatial.w)}
 
 
 def rel(a, b):
@@ -28,8 +26,8 @@ def rel(a, b):
 
 
 @pytest.mark.parametrize("name", ["bicchi3", "bicchi5", "spatial"])
-def test_single_recursion_equals_the_batched_one(name):
-    arm, w = arms()[name]
+def test_single_recursion_equals_the_batched_one(bicchi, spatial, name):
+    arm, w = arms(bicchi, spatial)[name]
     rng = np.random.default_rng(3)
     # large loads (rotations of ~0.1 rad), the example loads, and loads small enough that
     # R_flex uses the series branch (|dtheta|^2 < 1e-6)
@@ -79,7 +77,7 @@ def _problems(arm, w_E, w_d, count, seed):
 
 
 @pytest.mark.parametrize("n, secondary", [(3, "none"), (5, "none"), (3, "nearest"), (5, "nearest")])
-def test_single_solver_equals_the_batched_one_on_the_seed_arms(n, secondary):
+def test_single_solver_equals_the_batched_one_on_the_seed_arms(bicchi, n, secondary):
     cfg, arm = bicchi(n)
     P = S.weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
     kw = dict(tolerance=cfg.solver.tolerance, secondary=secondary,
@@ -95,22 +93,22 @@ def test_single_solver_equals_the_batched_one_on_the_seed_arms(n, secondary):
         assert v < kw["tolerance"] and rel(g, G[b]) <= 1e-9
 
 
-def test_single_solver_equals_the_batched_one_on_the_spatial_arm():
-    arm = spatial_arm()
+def test_single_solver_equals_the_batched_one_on_the_spatial_arm(spatial):
+    arm = spatial.arm
     P = S.weighting_P(5.0, 2.0)
     rng = np.random.default_rng(11)
     for _ in range(4):
-        w_E = 20 * W_SPATIAL * rng.uniform(0.5, 1.5, 6)
-        q_goal = Q_SPATIAL + rng.uniform(-0.05, 0.05, 4)
+        w_E = 20 * spatial.w * rng.uniform(0.5, 1.5, 6)
+        q_goal = spatial.q + rng.uniform(-0.05, 0.05, 4)
         w_d = S.base_wrench(arm, q_goal, w_E)
-        Q, E, V, G, it, status = S.solve_default_batch(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
-        q, e, v, g, k, st = S.solve_default_one(arm, Q_SPATIAL, w_E, w_d, P, length_scale=0.5)
+        Q, E, V, G, it, status = S.solve_default_batch(arm, spatial.q, w_E, w_d, P, length_scale=0.5)
+        q, e, v, g, k, st = S.solve_default_one(arm, spatial.q, w_E, w_d, P, length_scale=0.5)
         assert st == status[0] == S.OK and k == it[0]
         assert np.abs(q - Q[0]).max() <= 1e-12
         assert np.allclose(q, q_goal, atol=1e-7)
 
 
-def test_single_solver_reports_the_same_stuck_and_unconverged_cases():
+def test_single_solver_reports_the_same_stuck_and_unconverged_cases(bicchi):
     cfg, arm = bicchi(3)
     P = S.weighting_P(1.0, 1.0)
     w_E = np.array(cfg.load.wrench)
@@ -129,7 +127,7 @@ def test_single_solver_reports_the_same_stuck_and_unconverged_cases():
         [S.STUCK_NULL, S.STUCK_DESCENT, S.NOT_CONVERGED]
 
 
-def test_correct_uses_the_single_path_and_reports_with_it():
+def test_correct_uses_the_single_path_and_reports_with_it(bicchi):
     """correct() (what `flexarm correct` runs) solves with solve_default_one: same set-points."""
     cfg, arm = bicchi(5)
     c = S.correct_config(cfg)

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from flexarm import cli, codegen, config, inversion, numenv, pipeline
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 DEFAULT = ROOT / "host" / "configs" / "default.toml"
 COMMITTED = ROOT / "tables"
 

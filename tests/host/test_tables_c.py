@@ -10,8 +10,9 @@ from pathlib import Path
 import pytest
 
 from flexarm import cli
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 UNITY = sorted(ROOT.glob(".venv/lib/python3*/site-packages/vyperling/c"))
 CC = shutil.which("cc") or shutil.which("gcc")
 

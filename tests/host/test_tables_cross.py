@@ -11,8 +11,9 @@ import pytest
 
 from flexarm import codegen
 from flexarm.commands.tables import FIRMWARE_INCLUDE
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 TABLES_ADDR = 0x08020000          # stm32f4.ld: flash sector 5
 
 pytestmark = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,

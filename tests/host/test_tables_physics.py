@@ -11,14 +11,14 @@ independent model of the beam on the rack:
 """
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexarm import config
+from flexarm import paths
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.ROOT
 TABLES = ROOT / "tables"
 
 plant = pytest.importorskip("flexarm.plant")

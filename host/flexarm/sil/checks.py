@@ -215,10 +215,13 @@ def _stop(j: _Judge) -> list:
 
 
 def _nosync(j: _Judge) -> list:
+    return _nosync_checks(j.run, j.sc)
+
+
+def _nosync_checks(run: Run, sc: Scenario) -> list:
     """SYNCs stop while running: no step runs, so only the firmware's watchdog can answer, with
     the fault and a 0 V COMMAND, between its bound and 1.1 x it (its timer ticks every tenth)
     after the last SYNC; 0 V from then on (the node sends SYNC again once it saw the fault)."""
-    run, sc = j.run, j.sc
     zero, worst = zero_after_fault(run, 0)
     silence = run.node.counters.sync_silence_s if run.node is not None else None
     lo, hi = SYNC_WATCHDOG_S, 1.1 * SYNC_WATCHDOG_S + 0.02     # + 20 ms: the node's own latency

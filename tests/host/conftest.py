@@ -1,0 +1,91 @@
+"""Shared fixtures of the host tests: configs, the statics example arms, the test doubles.
+
+Test modules take what they share from here (pytest injects it by name); no test module
+imports another one, and nothing edits sys.path. Markers are registered in tests/host/pytest.ini
+(`--strict-markers`): `vm` marks the tests that boot the throwaway VM, so `pytest -m "not vm"`
+is the fast loop.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from flexarm import config
+from flexarm import statics as S
+from flexarm.paths import CONFIGS, DEFAULT_CONFIG
+
+
+@pytest.fixture(scope="session")
+def default_cfg():
+    """The default rack_arm config (host/configs/default.toml)."""
+    return config.load(DEFAULT_CONFIG)
+
+
+def _variant(**changes):
+    """Default config with 'section__field=value' changes, validated."""
+    data = tomllib.loads(DEFAULT_CONFIG.read_text())
+    for key, value in changes.items():
+        section, name = key.split("__")
+        data[section][name] = value
+    return config.validate(data)
+
+
+@pytest.fixture(scope="session")
+def variant():
+    """variant(section__field=value, ...): the default config with those fields changed."""
+    return _variant
+
+
+def _bicchi(n: int):
+    cfg = config.load(CONFIGS / f"bicchi_{n}dof.toml")
+    return cfg, S.Arm.from_config(cfg)
+
+
+@pytest.fixture(scope="session")
+def bicchi():
+    """bicchi(n) -> (config, Arm) of Bicchi & Melchiorri's 3- or 5-DOF example."""
+    return _bicchi
+
+
+@dataclass(frozen=True)
+class SpatialCase:
+    """A spatial arm (twists, offsets, a prismatic joint, unequal bending stiffnesses), a set-point
+    and a tip wrench."""
+    arm: S.Arm
+    q: np.ndarray
+    w: np.ndarray
+
+
+@pytest.fixture(scope="session")
+def spatial():
+    J = S.Joint
+    arm = S.Arm((
+        J("revolute", a=0.4, alpha=math.pi / 2, d=0.30, theta=0.2, compliance=2e-3,
+          EA=2e7, EJy=600.0, EJz=900.0, GJo=500.0),
+        J("prismatic", a=0.6, alpha=-0.6, d=0.15, theta=-0.4, compliance=1e-6,
+          EA=1.5e7, EJy=400.0, EJz=250.0, GJo=300.0),
+        J("revolute", a=0.5, alpha=0.9, d=-0.10, theta=0.3, compliance=5e-3,
+          EA=1e7, EJy=200.0, EJz=350.0, GJo=150.0),
+        J("revolute", a=0.3, alpha=0.0, d=0.05, theta=0.0, compliance=1e-3,
+          EA=8e6, EJy=120.0, EJz=90.0, GJo=70.0),
+    ))
+    return SpatialCase(arm, np.array([0.3, 0.12, -0.8, 0.5]), np.array([3.0, -2.0, 5.0, 0.4, -0.7, 0.2]))
+
+
+@pytest.fixture(scope="session")
+def standin():
+    """The firmware's Python test double for the SIL harness (tests/host/sil_standin.py)."""
+    from sil_standin import StandIn
+    return StandIn
+
+
+@pytest.fixture(scope="session")
+def reference_modes():
+    """Our own clamped-free modes (tests/host/reference_modes.py), the cross-check of flexarm.modes."""
+    from reference_modes import Modes
+    return Modes
