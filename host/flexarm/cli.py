@@ -9,8 +9,8 @@ import sys
 from . import __version__
 from .config import ConfigError
 
-# Subcommand modules, in the order `flexarm --help` lists them. A module that is not there yet
-# (work in progress on another issue) is skipped, so the CLI never breaks on a partial tree.
+# Subcommand modules (flexarm.commands.NAME), in the order `flexarm --help` lists them. A name
+# without its module is an error at start-up, not a silently missing subcommand.
 COMMANDS = ("invert", "correct", "lambda_", "simulate", "tables", "sil", "check", "config_doc")
 
 EXIT_USAGE = 2        # bad config or arguments (argparse also uses 2)
@@ -30,13 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"flexarm {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"flexarm.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"flexarm.commands.{name}":
-                continue
-            raise
-        module.add_parser(sub)
+        importlib.import_module(f"flexarm.commands.{name}").add_parser(sub)
     return parser
 
 

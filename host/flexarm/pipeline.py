@@ -6,10 +6,11 @@ Sources, in the firmware's table order (all SI):
 | ---------- | ----------------------------------------------------------------------- |
 | u_ff       | flexarm.beam.inverse_dynamics: armature volts of the exact inverse      |
 | w_b_ref    | flexarm.beam.inverse_dynamics: base displacement of the same inverse    |
-| y_ref      | the same inverse's y, y', y'' at r = lambda l on the loop grid (what     |
-|            | flexarm.inversion.firmware_references returns; called when the grids differ), |
-|            | its position column less the correction (see below)                     |
+| y_ref      | the same inverse's y, y', y'' at r = lambda l on the loop grid, its     |
+|            | position column less the correction (see below); from                   |
+|            | flexarm.inversion.firmware_references when the two grids differ         |
 | correction | flexarm.statics.rack_base_correction                                    |
+| model      | flexarm.inversion.firmware_model (fa_model_t fields)                    |
 
 The firmware tracks y_d + correction (fa_tables.h). The exact inverse's y already bends under
 the tip load, so adding the quasi-static correction on top of it would count the load
@@ -18,10 +19,6 @@ column of y_ref is therefore stored as y_exact - correction: the reference split
 part and the Bicchi-Melchiorri load correction whose sum is the exact reference. The velocity
 and acceleration columns are those of the tracked sum (the firmware adds no derivative of the
 correction).
-| model      | flexarm.inversion.firmware_model (fa_model_t fields)                    |
-
-During development pipeline.py carried labelled stand-ins for sources that did not exist yet
-(manifest `"source": "stand-in"`); every source is real now and none is left.
 """
 
 from __future__ import annotations

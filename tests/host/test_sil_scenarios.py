@@ -1,5 +1,5 @@
 """Acceptance of the SIL: the real firmware (build/firmware/flexarm-linux) and the FE plant on
-vcan, every scenario of the issue in ONE run of `flexarm sil --scenarios all` (one VM boot
+vcan, every acceptance scenario in ONE run of `flexarm sil --scenarios all` (one VM boot
 where the kernel has no CAN; several minutes of TCG). The tests assert on the reports it
 writes, and recompute the main numbers from signals.csv instead of trusting the report."""
 

@@ -1,6 +1,6 @@
 """Benchmark of flexarm.plant: build, discretise and simulate 3000 steps; FE frequency error.
 
-Target (issue 2 section 4): a 3000-step run of the default plant (about 80 states) in under 1 s.
+Target: a 3000-step run of the default plant (about 80 states) in under 1 s.
 """
 
 from __future__ import annotations

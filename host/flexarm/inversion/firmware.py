@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from .. import loads
+from .. import beam, loads
 from ..timegrid import loop_grid
 from . import exact, profiles, rack
 
@@ -128,17 +128,10 @@ def firmware_model(cfg):
 
 
 def _exact_reference(cfg, lam, t, source="beam"):
-    """y, y', y'' at r = lam l of the exact inverse: beam.inverse_dynamics when it exists, else the
-    FFT solution of flexarm.inversion.exact."""
-    inv = None
+    """y, y', y'' at r = lam l of the exact inverse: beam.inverse_dynamics (source "beam"), or the
+    FFT solution of flexarm.inversion.exact (any other source)."""
     if source == "beam":
-        try:
-            from .. import beam
-            inv = getattr(beam, "inverse_dynamics", None)
-        except ImportError:  # beam is another issue's module; fall back to our own solution
-            inv = None
-    if inv is not None:
-        res = inv(cfg, lambdas=(lam,))
+        res = beam.inverse_dynamics(cfg, lambdas=(lam,))
         y, yd, ydd = (np.interp(t, res.t, v) for v in res.outputs[lam])
         return y, yd, ydd, "beam.inverse_dynamics", np.interp(t, res.t, res.u)
     y, yd, ydd = exact.lambda_reference(cfg, [lam], t)

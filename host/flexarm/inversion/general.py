@@ -26,12 +26,6 @@ def forward_acceleration(model, q, qd, u):
     return np.linalg.solve(B, model.input_matrix(q) @ np.atleast_1d(u) - model.bias(q, qd))
 
 
-def decoupling_matrix(model, q):
-    """A(q) = J(q) D(q) G(q): how the input reaches the output's second derivative (eq. 1)."""
-    B = model.inertia(q)
-    return model.output_jacobian(q) @ np.linalg.solve(B, model.input_matrix(q))
-
-
 def inversion_input(model, q, qd, v):
     """u* = A^-1 [v + J D n - J' q'] (eq. 1 and 6): the input that makes y'' = v."""
     B = model.inertia(q)

@@ -92,11 +92,6 @@ def output_weight(l1, l2, lam):
     return lam * l2 / (l1 + lam * l2)
 
 
-def tip_angle_exact(arm, q):
-    """alpha of Fig. 3 at the tip (lambda = 1), without the linearisation of eq. 9."""
-    return q[..., 0] + np.arctan2(arm.l2 * np.sin(q[..., 1]), arm.l1 + arm.l2 * np.cos(q[..., 1]))
-
-
 def inversion_torque(arm, q, qd, v):
     """Eq. 10 written out: u* = c1 + f1 q1' + [v + (d12 + p d22)(c2 + k q2 + f2 q2')] / (d11 + p d12)."""
     D = np.linalg.inv(arm.inertia(q))
