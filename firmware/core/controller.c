@@ -244,13 +244,19 @@ static void check_state(fa_ctrl_t *c)
     }
 }
 
+/* Hand one frame to the port; a refusal is counted (STATUS reports it, modulo 16). */
+static void send(fa_ctrl_t *c, const fa_frame_t *f)
+{
+    if (c->port.send(c->port.user, f) != 0) c->send_failures++;
+}
+
 static void send_frames(fa_ctrl_t *c)
 {
     fa_frame_t f;
     fa_status_t s;
     static const uint8_t no_hash[2] = {0u, 0u};
     fa_proto_command(&f, c->volts, c->command_seq++, c->sensor_seq, c->step);
-    (void)c->port.send(c->port.user, &f);
+    send(c, &f);
     c->volts_sent = c->volts;
     s.state = c->sup.state;
     s.mode = c->sup.mode;
@@ -261,15 +267,16 @@ static void send_frames(fa_ctrl_t *c)
     s.rejected_id = c->rejected_id;
     s.rejected_stale = c->rejected_stale;
     s.rejected_state = c->rejected_state;
+    s.send_failures = c->send_failures;
     fa_proto_status(&f, &s);
-    (void)c->port.send(c->port.user, &f);
+    send(c, &f);
     if (c->step % FA_HEARTBEAT_STEPS == 1u) {
         const fa_table_t *mt = c->tables.by_id[FA_TABLE_MODEL];
         int ok = c->model != NULL;
         fa_proto_heartbeat(&f, c->sup.state, c->heartbeat_counter++,
                            ok ? c->model->lambda : 0.0f, ok ? c->model->lambda0 : 0.0f,
                            ok ? mt->config_hash : no_hash);
-        (void)c->port.send(c->port.user, &f);
+        send(c, &f);
     }
 }
 

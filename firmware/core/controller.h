@@ -78,6 +78,7 @@ typedef struct {
     float volts_sent;          /* armature voltage of the last COMMAND frame sent        */
     uint32_t watchdog_trips;   /* times fa_watchdog acted                                */
     uint32_t rejected_dlc, rejected_id, rejected_stale, rejected_state;
+    uint32_t send_failures;    /* frames port.send refused (COMMAND, STATUS, HEARTBEAT) */
     uint8_t command_seq, heartbeat_counter;
 } fa_ctrl_t;
 

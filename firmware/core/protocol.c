@@ -153,6 +153,7 @@ void fa_proto_status(fa_frame_t *frame, const fa_status_t *s)
     m.rejected_id = wrap6(s->rejected_id);
     m.rejected_stale = wrap6(s->rejected_stale);
     m.rejected_state = wrap6(s->rejected_state);
+    m.send_failures = (uint8_t)(s->send_failures & 0xFu); /* modulo 16 */
     (void)flexarm_status_pack(frame->data, &m, sizeof frame->data);
 }
 

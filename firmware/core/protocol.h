@@ -43,6 +43,7 @@ typedef struct {
     uint32_t step;
     uint32_t deadline_misses;
     uint32_t rejected_dlc, rejected_id, rejected_stale, rejected_state;
+    uint32_t send_failures;    /* frames the port refused to send */
 } fa_status_t;
 
 /* Range of the COMMAND frame's armature_voltage (V), the DBC's [-32.767|32.767]; every value

@@ -515,6 +515,8 @@ typedef struct {
     uint32_t rx_head, rx_tail;
     fa_frame_t last_command, last_status, last_heartbeat;
     uint32_t sent, commands, statuses, heartbeats;
+    uint32_t refuse;           /* the next `refuse` sends fail (a full transmit queue) */
+    uint32_t refused;
     uint64_t now_us;
     uint64_t step_cost_us; /* the clock advances by this much per now_us() call */
     uint8_t control_seq;
@@ -523,6 +525,11 @@ typedef struct {
 static inline int fx_port_send(void *user, const fa_frame_t *f)
 {
     fx_port_t *p = (fx_port_t *)user;
+    if (p->refuse > 0u) {
+        p->refuse--;
+        p->refused++;
+        return -1;
+    }
     p->sent++;
     if (f->id == FLEXARM_COMMAND_FRAME_ID) { p->last_command = *f; p->commands++; }
     if (f->id == FLEXARM_STATUS_FRAME_ID) { p->last_status = *f; p->statuses++; }

@@ -50,7 +50,7 @@ static void test_out_of_range_requests_saturate_with_their_sign(void)
 
 static void test_status_codes_stay_in_their_ranges(void)
 {
-    fa_status_t s = {(fa_state_t)9, (fa_mode_t)0, (fa_fault_t)200, 1u, 0u, 0u, 0u, 0u, 0u};
+    fa_status_t s = {(fa_state_t)9, (fa_mode_t)0, (fa_fault_t)200, 1u, 0u, 0u, 0u, 0u, 0u, 0xFFFFFFFFu};
     struct flexarm_status_t m;
     fa_frame_t f;
     fa_proto_status(&f, &s);
@@ -59,6 +59,8 @@ static void test_status_codes_stay_in_their_ranges(void)
     TEST_ASSERT_EQUAL_UINT8(FA_MODE_FEEDFORWARD, m.mode);
     TEST_ASSERT_EQUAL_UINT8(10u, m.fault);
     TEST_ASSERT_TRUE(flexarm_status_state_is_in_range(m.state) && flexarm_status_fault_is_in_range(m.fault));
+    TEST_ASSERT_EQUAL_UINT8(15u, m.send_failures); /* modulo 16, never beyond its 4 bits */
+    TEST_ASSERT_TRUE(flexarm_status_send_failures_is_in_range(m.send_failures));
 }
 
 /* Boot on tables whose feed-forward asks for `u` volts everywhere, supply supply_V; FF mode. */

@@ -469,6 +469,33 @@ static void test_poll_is_bounded(void)
     TEST_ASSERT_EQUAL_UINT32(20u, ctrl.rejected_id);
 }
 
+/* A frame the port refuses to send (full transmit queue) is counted; the next STATUS that goes
+ * out reports the count (modulo 16), and the control loop goes on unchanged. */
+static void test_send_failures_are_counted_in_status(void)
+{
+    struct flexarm_status_t st;
+    run_loop(10u);
+    TEST_ASSERT_EQUAL_UINT32(0u, ctrl.send_failures);
+    uint32_t statuses = io.statuses;
+    io.refuse = 2u; /* this step's COMMAND and STATUS */
+    fx_loop_step(&ctrl, &io, &plant);
+    TEST_ASSERT_EQUAL_UINT32(2u, io.refused);
+    TEST_ASSERT_EQUAL_UINT32(2u, ctrl.send_failures);
+    TEST_ASSERT_EQUAL_UINT32(statuses, io.statuses); /* that STATUS never reached the bus */
+    TEST_ASSERT_EQUAL(FA_STATE_RUNNING, ctrl.sup.state);
+    fx_loop_step(&ctrl, &io, &plant);
+    (void)flexarm_status_unpack(&st, io.last_status.data, io.last_status.dlc);
+    TEST_ASSERT_EQUAL_UINT8(2u, st.send_failures);
+    TEST_ASSERT_EQUAL_UINT8(FA_FAULT_NONE, st.fault);
+    /* 15 more refusals: the 4-bit field wraps, the controller's count does not */
+    io.refuse = 15u;
+    for (int k = 0; k < 8; ++k) fx_loop_step(&ctrl, &io, &plant);
+    TEST_ASSERT_EQUAL_UINT32(17u, ctrl.send_failures);
+    fx_loop_step(&ctrl, &io, &plant);
+    (void)flexarm_status_unpack(&st, io.last_status.data, io.last_status.dlc);
+    TEST_ASSERT_EQUAL_UINT8(1u, st.send_failures);
+}
+
 static void test_halt_sends_zero_volts_and_stops(void)
 {
     run_loop(600u);
@@ -509,6 +536,7 @@ int main(void)
     RUN_TEST(test_random_bad_frames_do_not_change_the_commands);
     RUN_TEST(test_lockstep_steps_on_fresh_sync_only);
     RUN_TEST(test_poll_is_bounded);
+    RUN_TEST(test_send_failures_are_counted_in_status);
     RUN_TEST(test_halt_sends_zero_volts_and_stops);
     return UNITY_END();
 }

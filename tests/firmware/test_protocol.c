@@ -119,7 +119,7 @@ static void test_command_encoding(void)
 
 static void test_status_encoding_wraps_counters(void)
 {
-    fa_status_t s = {FA_STATE_RUNNING, FA_MODE_LOOP, FA_FAULT_NONE, 70000u, 300u, 64u, 65u, 127u, 3u};
+    fa_status_t s = {FA_STATE_RUNNING, FA_MODE_LOOP, FA_FAULT_NONE, 70000u, 300u, 64u, 65u, 127u, 3u, 17u};
     struct flexarm_status_t m;
     fa_frame_t f;
     fa_proto_status(&f, &s);
@@ -133,6 +133,7 @@ static void test_status_encoding_wraps_counters(void)
     TEST_ASSERT_EQUAL_UINT8(1u, m.rejected_id);
     TEST_ASSERT_EQUAL_UINT8(63u, m.rejected_stale);
     TEST_ASSERT_EQUAL_UINT8(3u, m.rejected_state);
+    TEST_ASSERT_EQUAL_UINT8(1u, m.send_failures);     /* modulo 16 */
 }
 
 static void test_heartbeat_encoding(void)

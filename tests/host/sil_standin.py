@@ -147,7 +147,7 @@ class StandIn:
                                "sensor_seq_used": self.sensor["sensor_seq"] if self.sensor else 0,
                                "command_step": self.step_no})
         self._send("STATUS", {"state": self.state, "mode": self.mode, "fault": self.fault,
-                              "status_step": self.step_no % 65536, "deadline_misses": 0,
+                              "status_step": self.step_no % 65536, "deadline_misses": 0, "send_failures": 0,
                               **{k: v % 64 for k, v in self.rejected.items()}})
         if self.step_no % 100 == 1:
             self._send("HEARTBEAT", {"hb_state": self.state, "hb_counter": (self.step_no // 100) % 256,

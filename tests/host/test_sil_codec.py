@@ -58,11 +58,21 @@ def test_garbage_never_decodes_and_covers_both_kinds(codec):
 
 def test_status_counters_unwrap_modulo_64():
     st = FirmwareStatus()
-    base = {"deadline_misses": 0, "rejected_dlc": 60, "rejected_id": 0, "rejected_stale": 0, "rejected_state": 0}
+    base = {"deadline_misses": 0, "rejected_dlc": 60, "rejected_id": 0, "rejected_stale": 0, "rejected_state": 0,
+            "send_failures": 0}
     st.update(base)
     st.update({**base, "rejected_dlc": 2})          # 60 -> 2: six more, wrapped
     st.update({**base, "rejected_dlc": 5})
     assert st.totals["rejected_dlc"] - st.first["rejected_dlc"] == 9
+    st.update({**base, "rejected_dlc": 5, "send_failures": 15})
+    st.update({**base, "rejected_dlc": 5, "send_failures": 1})     # 15 -> 1: two more, modulo 16
+    assert st.totals["send_failures"] == 17
+
+
+def test_status_counter_moduli_are_the_dbc_field_widths():
+    from flexarm import protocol
+    for name, mod in Codec.STATUS_COUNTERS.items():
+        assert mod == 2 ** protocol.signal("STATUS", name).length, name
 
 
 def test_c_tables_read_back_exactly(tmp_path):

@@ -61,8 +61,9 @@ def counters(run: Run) -> dict:
     node = run.node
     c = node.counters
     st = node.status
-    fw_rejected = {k: st.totals[k] - (int(st.first[k]) if st.first else 0) for k in st.totals} \
+    since_first = {k: st.totals[k] - (int(st.first[k]) if st.first else 0) for k in st.totals} \
         if st.first else {k: 0 for k in st.totals}
+    fw_rejected = {k: v for k, v in since_first.items() if k.startswith("rejected_")}
     first_dm = int(st.first["deadline_misses"]) if st.first else 0
     return {
         "firmware_deadline_misses": st.deadline_misses - first_dm,
@@ -75,6 +76,7 @@ def counters(run: Run) -> dict:
         "garbage_injected": c.garbage_sent,
         "sensors_dropped": c.sensors_dropped,
         "sync_silence_s": c.sync_silence_s,
+        "firmware_send_failures": since_first["send_failures"],
         "status_frames": st.frames,
     }
 

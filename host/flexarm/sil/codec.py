@@ -38,7 +38,8 @@ def load_db(path: Path = DBC):
 
 class Codec:
     # STATUS counters that run modulo their range (the host differences them).
-    STATUS_COUNTERS = {"rejected_dlc": 64, "rejected_id": 64, "rejected_stale": 64, "rejected_state": 64}
+    STATUS_COUNTERS = {"rejected_dlc": 64, "rejected_id": 64, "rejected_stale": 64, "rejected_state": 64,
+                       "send_failures": 16}
 
     def __init__(self, strain_per_unit: float, db=None):
         self.db = db or load_db()
