@@ -3,7 +3,8 @@
 #   make          set up a fresh machine: Debian packages (only the missing ones), .venv with
 #                 the hash-pinned Python dependencies, host/ installed editable, Unity 2.6.1
 #   make invert   main job on the default arm: inverse dynamics, tables of u(t), w_b(t), plots
-#   make test     every test: pytest (tests/host) and Unity (tests/firmware)
+#   make test     every test: lint, pytest (tests/host) and Unity (tests/firmware)
+#   make lint     ruff (lint, format check) and mypy on host/flexarm, cppcheck on firmware/
 #   make bench    every benchmark, printed as tables
 #   make lambda   De Luca, Lucibello & Ulivi's Fig. 4-8 into build/figures, lambda0 and zero loci
 #   make tables   firmware tables (C arrays, manifest) from the default config into tables/
@@ -36,12 +37,12 @@ UNITY_DIR   = $(shell ls -d $(VENV)/lib/python3*/site-packages/vyperling/c 2>/de
 # Debian packages the project uses: cross compiler and newlib (Cortex-M4 image), QEMU for the
 # Cortex-M4 tests and for the throwaway VM that gives SIL a vcan bus, a kernel and busybox for
 # that VM, can-utils, valgrind (instruction counts), iproute2 (ip link for vcan), clang and its
-# compiler-rt (libFuzzer and the sanitizer runtimes, `make fuzz`).
+# compiler-rt (libFuzzer and the sanitizer runtimes, `make fuzz`), cppcheck (`make lint`).
 DEBS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm qemu-system-x86 \
         linux-image-amd64 busybox-static kmod can-utils valgrind iproute2 python3-venv \
-        clang libclang-rt-14-dev
+        clang libclang-rt-14-dev cppcheck
 
-.PHONY: setup test test-host test-firmware bench invert lock clean distclean
+.PHONY: setup test test-host test-firmware lint bench invert lock clean distclean
 
 setup: $(STAMP)
 
@@ -85,6 +86,11 @@ fuzz: $(STAMP)
 
 fuzz-short: $(STAMP)
 	$(MAKE) --no-print-directory -C firmware fuzz-short UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
+
+# Static checks, configured in host/pyproject.toml (ruff, mypy) and firmware/Makefile (cppcheck).
+lint: $(STAMP)
+	cd host && $(VENV)/bin/ruff check flexarm && $(VENV)/bin/ruff format --check flexarm && $(VENV)/bin/mypy
+	$(MAKE) --no-print-directory -C firmware cppcheck BUILD=$(BUILD)/firmware
 
 # Line coverage of firmware/core/ by the Unity tests (gcovr), fails below 90 %.
 .PHONY: coverage

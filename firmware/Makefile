@@ -11,6 +11,7 @@
 #   make -C firmware fuzz                           libFuzzer on the core (clang), >= FUZZ_FRAMES
 #                                                   frames under ASan + UBSan, then coverage of core/
 #   make -C firmware fuzz-short                     the same for FUZZ_SHORT_S seconds (make test)
+#   make -C firmware cppcheck                       static analysis of every firmware source, clean or fail
 #
 # The CAN codec is generated from protocol/flexarm.dbc by cantools into $(BUILD)/gen (never
 # committed) and compiled with the core's warning flags.
@@ -53,7 +54,7 @@ COV_BIN        := $(call test_bins,cov)
 LINUX_TEST_BIN := $(patsubst $(TEST_DIR)/%.c,$(BUILD)/host/tests/%,$(LINUX_TEST_SRC))
 LINUX_BIN      := $(BUILD)/flexarm-linux
 
-.PHONY: test test-bins sanitize coverage linux callgrind codec
+.PHONY: test test-bins sanitize coverage linux callgrind codec cppcheck
 test: test-bins
 	@sh $(TEST_DIR)/run-unity $(TEST_BIN) $(ASAN_BIN) $(LINUX_TEST_BIN) $(M4_TEST_RUNS)
 
@@ -70,6 +71,12 @@ coverage: $(COV_BIN)
 	    --txt --fail-under-line 90 .
 
 codec: $(CODEC_C)
+
+# Warnings, style, performance and portability, C99; a finding that is right to keep carries an
+# inline cppcheck-suppress with the reason beside it.
+cppcheck: $(CODEC_H)
+	cppcheck --std=c99 --enable=warning,style,performance,portability --inline-suppr --error-exitcode=1 -q \
+	    -Icore -I$(GEN_DIR) -Iport/cortex-m4 -Iport/linux core port sil
 
 $(CODEC_C) $(CODEC_H) &: protocol/flexarm.dbc
 	@mkdir -p $(GEN_DIR)

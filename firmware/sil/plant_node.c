@@ -208,7 +208,8 @@ static void plant_sensors(plant_t *pt, reading_t *rd)
 
 typedef struct {
     uint32_t id;    /* can_id with its flag bits */
-    uint8_t dlc, dir, pad[2];
+    /* pad: explicit, so the layout is the same on every compiler (never read) */
+    uint8_t dlc, dir, pad[2]; /* cppcheck-suppress unusedStructMember */
     uint8_t data[8];
     double t;       /* CLOCK_REALTIME, s */
 } logged_t;         /* 24 bytes; fast_node.FRAME dtype */
@@ -490,7 +491,7 @@ static int run(node_t *nd, int32_t *err_step)
     const int32_t after_fault = pl->h[H_AFTER_FAULT], silent_max = pl->h[H_SILENT_MAX];
     int32_t fault_step = -1, k, silent = 0;
     record_t scratch, *r = NULL;
-    int over, started = 0;
+    int started = 0;
     send_control(nd, FLEXARM_CONTROL_REQUEST_START_CHOICE);
     for (int32_t i = 0; i < pl->h[H_HANDSHAKE_MAX]; ++i) {
         int st;
@@ -508,9 +509,9 @@ static int run(node_t *nd, int32_t *err_step)
     if (!started) return END_START;
     nd->loop_s = now_s(CLOCK_MONOTONIC);
     k = 0;
-    for (;;) { /* _observe(record k) */
+    for (;;) { /* run.observe(record k) */
         if (status_state(r) == FLEXARM_STATUS_STATE_FAULT_CHOICE && fault_step < 0) fault_step = r->k;
-        over = fault_step >= 0 ? r->k - fault_step >= after_fault : r->k >= n_steps - 1;
+        const int over = fault_step >= 0 ? r->k - fault_step >= after_fault : r->k >= n_steps - 1;
         if (k > 0) {
             silent = (r->flags & F_COMMAND) ? 0 : silent + 1;
             if (silent >= silent_max) {

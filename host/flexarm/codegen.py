@@ -34,6 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["MAGIC", "SCHEMA", "FORMAT_F32", "FORMAT_Q15", "FORMATS", "UNITS_LEN", "Q15_ONE", "TABLE_IDS",
+           "MODEL_MAX_N", "MODEL_MAX_STATE", "MODEL_SENSORS", "MODEL_LOADS", "MODEL_FIELDS", "MODEL_FLOATS",
+           "CodegenError", "Table", "Encoded", "pack_model", "unpack_model", "quantise_q15", "encode",
+           "c_float", "table_header", "table_source", "index_header", "index_source", "manifest", "render",
+           "parse_ihex", "ihex_image", "M4_ARCH", "link_hex"]
+
 # --- the contract (fa_tables.h) -------------------------------------------------------------
 
 MAGIC = 0x42415446            # "FTAB" little-endian
@@ -492,8 +498,8 @@ def link_hex(tables_dir: Path, include_dir: Path, address: int, out: Path,
         if shutil.which(tool) is None:
             raise CodegenError(f"{tool} not found (Debian package gcc-arm-none-eabi)")
     sources = sorted(Path(tables_dir).glob("fa_table*.c"))
-    with tempfile.TemporaryDirectory(prefix="flexarm-hex-") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="flexarm-hex-") as tmp_name:
+        tmp = Path(tmp_name)
         objs = []
         for src in sources:
             obj = tmp / (src.stem + ".o")

@@ -14,10 +14,15 @@ import hashlib
 import json
 import math
 import tomllib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Mapping
+from typing import Any
+
+__all__ = ["ConfigError", "positive", "nonnegative", "fraction", "between", "one_of", "Field", "Section",
+           "Schema", "F", "RACK_ARM", "SPRING_LINK", "DH_ARM", "SCHEMAS", "ConfigNode", "Config", "check_table",
+           "validate", "CROSS_CHECKS", "load", "markdown_reference"]
 
 
 class ConfigError(ValueError):

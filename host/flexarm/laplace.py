@@ -99,12 +99,13 @@ def _as_times(t, *, positive: bool) -> np.ndarray:
 def _check_hosono_params(a, l, m) -> tuple[float, int, int]:
     if isinstance(a, bool) or not isinstance(a, numbers.Real):
         raise TypeError(f"a must be a real number, got {type(a).__name__}")
+    a = float(a)
     if not (math.isfinite(a) and 0.0 < a <= 40.0):
         raise ValueError(f"a must satisfy 0 < a <= 40 (round-off grows like e^a), got {a!r}")
     for name, v, lo in (("l", l, 1), ("m", m, 0)):
         if isinstance(v, bool) or not isinstance(v, numbers.Integral):
             raise TypeError(f"{name} must be an integer, got {type(v).__name__}")
-        if v < lo or v > 2000:
+        if int(v) < lo or int(v) > 2000:
             raise ValueError(f"{name} must be in [{lo}, 2000], got {v}")
     return float(a), int(l), int(m)
 
@@ -446,8 +447,8 @@ def _line_estimate(omega, values, t, sigma, delays, expo, jump):
                                   lapack_driver="gelsy", check_finite=False)[0]
         miss = np.abs(A @ coef - y)
         top = omega[band][::stride] >= 0.9 * W      # must hold up to W, where it takes over
-        resid = max(np.linalg.norm(miss) / max(np.linalg.norm(y), 1e-300),
-                    miss[top].max() / max(np.abs(y[top]).max(), 1e-300))
+        resid = max(float(np.linalg.norm(miss)) / max(float(np.linalg.norm(y)), 1e-300),
+                    float(miss[top].max()) / max(float(np.abs(y[top]).max()), 1e-300))
         if resid < 1e-2:
             rem = values - _asymptote_basis(s, sigma, p, delays, expo, W) @ coef
             return (_line_sum(rem, step, t, sigma)

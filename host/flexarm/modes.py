@@ -28,6 +28,9 @@ from scipy.optimize import brentq
 
 from .section import beam_section
 
+__all__ = ["BeamScales", "reflected_carriage_mass", "scales", "frequency_equation_clamped",
+           "frequency_determinant", "Modes", "clamped_free_modes", "rack_modes", "rack_natural_frequencies"]
+
 # Gauss-Legendre nodes on [0, 1]: exact for the modal integrals to double precision for k <= 10.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(256)
 _GL_X = 0.5 * (_GL_X + 1.0)
@@ -144,7 +147,7 @@ def frequency_determinant(beta, mu, j, m0=None):
 
 def _roots(fun, n, start=0.01, step=0.02):
     """First n positive roots of fun by a sign scan and Brent's method."""
-    roots = []
+    roots: list[float] = []
     b0, f0 = start, fun(start)
     while len(roots) < n:
         b1 = b0 + step

@@ -97,7 +97,7 @@ def verify() -> None:
         raise RuntimeError("the numeric environment is not pinned (start through run_pinned)")
     if not is_x86_64():
         return
-    from numpy._core import _multiarray_umath as um
+    from numpy._core import _multiarray_umath as um  # type: ignore[attr-defined]
     dispatch = tuple(um.__cpu_dispatch__)
     if dispatch != NUMPY_DISPATCH_X86:
         raise RuntimeError(f"numpy dispatches {dispatch}, the pin knows {NUMPY_DISPATCH_X86}: "

@@ -13,6 +13,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
+__all__ = ["staged", "write_atomic"]
+
 
 @contextlib.contextmanager
 def staged(target: str | Path):

@@ -30,6 +30,8 @@ from .codegen import Table
 from .progress import Progress
 from .timegrid import time_grid
 
+__all__ = ["collect"]
+
 
 def _jsonable(x):
     """Plain JSON types (numpy scalars and arrays become numbers and lists)."""

@@ -57,6 +57,9 @@ import scipy.linalg as sla
 
 from .modes import BeamScales, scales
 
+__all__ = ["INPUTS", "OUTPUTS", "hermite_stiffness", "hermite_mass", "hermite_shape", "assemble_beam",
+           "displacement_row", "Drive", "drive_from_config", "Plant", "Result", "Stepper", "Sensors"]
+
 INPUTS = ("voltage", "base_motion")
 OUTPUTS = ("tip", "tip_slope", "base", "base_velocity", "tip_velocity", "tip_acceleration", "point",
            "root_strain", "root_force", "root_moment", "wrist_force", "wrist_moment", "current")
@@ -467,7 +470,7 @@ class Plant:
             x[self._ix] = base / self.scales.length
         return x
 
-    def simulate(self, t, u, F=None, M=None, x0=None) -> "Result":
+    def simulate(self, t, u, F=None, M=None, x0=None) -> Result:
         """Response on the uniform grid t [s] to the input samples u (volts, or base displacement
         [m] for base-motion input, followed linearly between samples), tip force F [N] and
         moment M [N m] held over each step (zero-order hold). Outputs at t[k] with the inputs of
@@ -497,7 +500,7 @@ class Plant:
         Y = X @ self.C.T + w @ self.D.T
         return Result(t, {name: Y[:, i] for i, name in enumerate(self._names)}, X, x)
 
-    def stepper(self, dt: float, base: float = 0.0) -> "Stepper":
+    def stepper(self, dt: float, base: float = 0.0) -> Stepper:
         """Step-by-step plant for the SIL node, control step dt [s]."""
         return Stepper(self, dt, base)
 

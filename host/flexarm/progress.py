@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 import time
 
+__all__ = ["Progress"]
+
 
 class Progress:
     """`with Progress("inverting", total) as p: ... p.step(k)`; silent for quick jobs."""

@@ -8,19 +8,24 @@ raw sensor counts (encoder, strain gauge) are converted with the MODEL table's f
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import cantools
 
 from .paths import DBC
 
+__all__ = ["DBC_PATH", "load_database", "message", "frame_id", "encode", "decode", "signal", "resolution",
+           "signal_range", "invalid_value", "choices", "code"]
+
 DBC_PATH = DBC
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_database(path: str | None = None) -> cantools.database.can.Database:
     """The parsed DBC (strict: overlapping or oversized signals are an error)."""
-    return cantools.database.load_file(str(path or DBC_PATH), strict=True)
+    db = cantools.database.load_file(str(path or DBC_PATH), strict=True)
+    assert isinstance(db, cantools.database.can.Database), f"{path or DBC_PATH}: not a CAN database"
+    return db
 
 
 def message(name: str):
@@ -43,7 +48,7 @@ def decode(name_or_id: str | int, data: bytes, *, choices: bool = False) -> dict
     msg = db.get_message_by_frame_id(name_or_id) if isinstance(name_or_id, int) else message(name_or_id)
     if len(data) != msg.length:
         raise ValueError(f"{msg.name}: {len(data)} bytes, the DBC says {msg.length}")
-    return msg.decode(bytes(data), decode_choices=choices, scaling=True)
+    return dict(msg.decode(bytes(data), decode_choices=choices, scaling=True))
 
 
 def signal(message_name: str, signal_name: str):

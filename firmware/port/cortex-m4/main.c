@@ -61,6 +61,8 @@ static void clock_init(void)
         if (spin-- == 0u) return; /* no crystal: stay on HSI */
     }
     uint32_t m = FA_HSE_HZ / 1000000u;
+    /* every PLL field written out, P = 2 included (its code is 0) */
+    /* cppcheck-suppress badBitmaskCheck */
     RCC_PLLCFGR = RCC_PLLCFGR_SRC_HSE | m | (336u << 6) | (0u << 16) /* P = 2 */ | (7u << 24);
     RCC_CR |= RCC_CR_PLLON;
     spin = FA_SPIN;
@@ -192,6 +194,8 @@ int main(void)
         iwdg_refresh(IWDG);
         uint32_t cvr1 = CM4_SYST_CVR;
         /* SysTick counts down; a step that fits its period did not wrap */
+        /* cvr0 and cvr1 are two reads of a running counter, not one value */
+        /* cppcheck-suppress duplicateValueTernary */
         status.last_step_counts = ticks == done ? cvr0 - cvr1 : 0u;
         status.steps++;
 #ifdef FA_M4_SMOKE_STEPS

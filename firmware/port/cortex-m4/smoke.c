@@ -56,6 +56,8 @@ __attribute__((constructor)) static void paint_stack(void)
 static uint32_t stack_high_water(void)
 {
     const uint32_t *p = _sstack;
+    /* _sstack and _estack are the linker's bounds of the one stack region */
+    /* cppcheck-suppress comparePointers */
     while (p < _estack && *p == PAINT) ++p;
     return (uint32_t)((uintptr_t)_estack - (uintptr_t)p);
 }

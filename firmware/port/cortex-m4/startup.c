@@ -96,7 +96,10 @@ void fa_m4_default_handler(void)
 __attribute__((noinline, used)) static void fa_m4_start(void)
 {
     uint32_t *src = _sidata, *dst = _sdata;
+    /* The bounds are linker symbols of one section each: comparing them is the C runtime's job. */
+    /* cppcheck-suppress comparePointers */
     while (dst < _edata) *dst++ = *src++;
+    /* cppcheck-suppress comparePointers */
     for (dst = _sbss; dst < _ebss; ++dst) *dst = 0u;
     __libc_init_array();
     fa_m4_pre_main();

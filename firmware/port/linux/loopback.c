@@ -118,7 +118,7 @@ static void advance_plant(fa_loopback_t *lb)
 {
     const fa_model_t *m = lb->m;
     uint32_t ns = 2u * lb->n;
-    float xn[FA_MODEL_MAX_STATE];
+    float xn[FA_MODEL_MAX_STATE] = {0.0f};
     float f = fa_drive_force(m, lb->volts, lb->x[lb->n]);
     for (uint32_t i = 0; i < ns; ++i) {
         float acc = m->B[i] * f;

@@ -12,7 +12,7 @@ see `choose_contour`) or from the fixed line Re s = sigma between 0 and the firs
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

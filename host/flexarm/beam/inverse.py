@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
 from .. import laplace
 from ..timegrid import inverse_grid
-from .contour import choose_contour, pole_residues, hosono_terms_for
+from .contour import choose_contour, hosono_terms_for, pole_residues
 from .model import RackArm
 from .task import band_limit, task_delays, task_transforms, tip_move
 
@@ -80,6 +80,7 @@ class _Memo:
         if self.key is None or self.key.shape != s.shape or not np.array_equal(self.key, s):
             self.key = s.copy()
             self.value = self._evaluate(s)
+        assert self.value is not None
         v = self.value[..., column]
         return v * s**power if power else v
 
@@ -164,7 +165,7 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
     start = min(task.move_start, task.force_onset if task.force_amplitude else math.inf,
                 task.moment_onset if task.moment_amplitude else math.inf)
     threshold = 1e-3 * peak
-    early = np.nonzero((np.abs(u) >= threshold) & (t < start))[0] if peak > 0 else []
+    early = np.nonzero((np.abs(u) >= threshold) & (t < start))[0] if peak > 0 else np.zeros(0, dtype=int)
     pre = float(t[early[0]]) if len(early) else None
     error = {
         "tip_inversion_max_m": float(np.max(np.abs(tip_inv - w_tip))) if t.size else 0.0,

@@ -39,8 +39,8 @@ Forward problem: slope, (12), (13), (14) (or w(0) = w_b) give w for a given inpu
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -80,7 +80,7 @@ class RackArm:
     input: str = "voltage"   # "voltage" or "base_motion"
 
     @classmethod
-    def from_config(cls, cfg, input: str | None = None) -> "RackArm":
+    def from_config(cls, cfg, input: str | None = None) -> RackArm:
         """From a `rack_arm` config (SI); `input` overrides `cfg.inverse.input`."""
         b, p, c, m = cfg.beam, cfg.payload, cfg.carriage, cfg.motor
         sec = beam_section(b)
@@ -172,7 +172,7 @@ class RackArm:
         return -alpha**2 / (1.0 + self.eta * alpha)
 
     # --- transfer functions -------------------------------------------------------------------
-    def inverse_tf(self, s, fractions: Sequence[float] = (), basis: str = "auto") -> "InverseTF":
+    def inverse_tf(self, s, fractions: Sequence[float] = (), basis: str = "auto") -> InverseTF:
         """Inverse transfer functions at complex `s` (any shape), SI.
 
         Columns (last axis, length 3): per metre of desired tip position, per newton of tip
@@ -210,7 +210,7 @@ class RackArm:
         return (1.0 + self.tau_e * alpha) * carriage / self.K1 + self.kb * alpha * wb
 
     def forward_tf(self, s, fractions: Sequence[float] = (), input: str | None = None,
-                   basis: str = "auto") -> "ForwardTF":
+                   basis: str = "auto") -> ForwardTF:
         """Forward transfer functions at complex `s`, SI.
 
         Columns (last axis, length 3): per unit of the input (volt for `input="voltage"`, metre
@@ -251,7 +251,7 @@ class RackArm:
 
     # --- inverse problem with given load transforms --------------------------------------------
     def inverse(self, s, tip=None, force=None, moment=None, fractions: Sequence[float] = (),
-                basis: str = "auto") -> "InverseSolution":
+                basis: str = "auto") -> InverseSolution:
         """u(s) (V s), W_b(s) (m s) and W_s(lambda l, s) for desired tip transform `tip` (m s),
         tip force `force` (N s) and moment `moment` (N m s), each an array like s or None."""
         tf = self.inverse_tf(s, fractions, basis)
@@ -294,16 +294,16 @@ class RackArm:
         return np.log(sign) + logdet + np.sum(lam * rho, -1) - np.log(vander)
 
     def rhp_poles(self, sigma_max: float, omega_max: float, sigma_min: float | None = None,
-                  tol: float = 1e-10) -> "PoleReport":
+                  tol: float = 1e-10) -> PoleReport:
         """Poles of u(s) and W_b(s) in the box sigma_min <= Re s <= sigma_max, |Im s| <= omega_max
         (1/s): counted with the argument principle, located by bisecting the box, refined with
         Newton's method on log D. Returns them sorted by real part, with the count."""
         sigma_min = 1e-6 / self.T0 if sigma_min is None else sigma_min
         count = winding_number(self.log_characteristic, sigma_min, sigma_max, -omega_max, omega_max)
-        poles = []
+        found: list[complex] = []
         locate_zeros(self.log_characteristic, (sigma_min, sigma_max, -omega_max, omega_max), count,
-                poles, tol * max(sigma_max, omega_max), depth=0)
-        poles = np.array(sorted(poles, key=lambda z: (z.real, z.imag)), dtype=complex)
+                found, tol * max(sigma_max, omega_max), depth=0)
+        poles = np.array(sorted(found, key=lambda z: (z.real, z.imag)), dtype=np.complex128)
         return PoleReport(poles=poles, count=count, box=(sigma_min, sigma_max, omega_max))
 
 

@@ -9,9 +9,10 @@ counts them with the argument principle on a box and refines them with Newton's 
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -32,7 +33,7 @@ def winding_number(logf: Callable, x0, x1, y0, y1, n0: int = 64) -> int:
     boundary; segments whose phase step exceeds 0.4 rad are subdivided."""
     corners = [complex(x0, y0), complex(x1, y0), complex(x1, y1), complex(x0, y1), complex(x0, y0)]
     total = 0.0
-    for a, b in zip(corners[:-1], corners[1:]):
+    for a, b in itertools.pairwise(corners):
         u = np.linspace(0.0, 1.0, n0 + 1)
         for _ in range(40):
             z = a + (b - a) * u
@@ -70,7 +71,7 @@ def locate_zeros(logf, box, count, out, tol, depth):
     x0, x1, y0, y1 = box
     if count <= 0:
         return
-    if count == 1 and depth > 0 or depth > 40:
+    if (count == 1 and depth > 0) or depth > 40:
         z = _newton(logf, complex(0.5 * (x0 + x1), 0.5 * (y0 + y1)), tol)
         if z is not None and x0 - tol <= z.real <= x1 + tol and y0 - tol <= z.imag <= y1 + tol:
             out.append(z)

@@ -30,17 +30,25 @@ def _make(*targets: str) -> str:
     return out.stdout
 
 
+def _find(pattern: str, text: str) -> re.Match[str]:
+    """The first match of `pattern` in a tool's output; RuntimeError naming it when there is none."""
+    m = re.search(pattern, text)
+    if m is None:
+        raise RuntimeError(f"no {pattern!r} in the output:\n{text[-2000:]}")
+    return m
+
+
 def _lockstep_rate(tables: str) -> tuple[float, str]:
     out = subprocess.run([str(LINUX_BIN), "--loopback", "--lockstep", "--mode", "loop", "--tables", tables,
                           "--steps", str(LOCKSTEP_STEPS)], check=True, capture_output=True, text=True).stdout
-    rate = float(re.search(r"steps_per_s=(\d+)", out).group(1))
-    state = re.search(r"state=(\w+) fault=(\w+)", out).group(0)
+    rate = float(_find(r"steps_per_s=(\d+)", out).group(1))
+    state = _find(r"state=(\w+) fault=(\w+)", out).group(0)
     return rate, state
 
 
 def main() -> int:
     text = _make("callgrind")
-    m = re.search(r"callgrind: steps=(\d+) modes=(\d+) instructions=(\d+) per_step=(\d+)", text)
+    m = _find(r"callgrind: steps=(\d+) modes=(\d+) instructions=(\d+) per_step=(\d+)", text)
     per_step = int(m.group(4))
     _make("linux")
     rows = [("instructions per step (callgrind, N=2)", f"{per_step:d}", f"<= {INSTR_GOAL}",
@@ -58,8 +66,8 @@ def main() -> int:
     # Clock mode (informational): 2000 steps at the tables' 1 kHz, late steps counted only.
     out = subprocess.run([str(LINUX_BIN), "--loopback", "--mode", "loop", "--tables", "fixture", "--steps", "2000",
                           "--deadline-misses", "0"], check=True, capture_output=True, text=True).stdout
-    wall = float(re.search(r"wall_s=([0-9.]+)", out).group(1))
-    misses = int(re.search(r"deadline_misses=(\d+)", out).group(1))
+    wall = float(_find(r"wall_s=([0-9.]+)", out).group(1))
+    misses = int(_find(r"deadline_misses=(\d+)", out).group(1))
     rows.append(("clock mode, 2000 steps at 1 kHz: wall s", f"{wall:.3f}", "", True))
     rows.append(("  ... steps ending > 1 period after release", f"{misses:d}", "", True))
     print(f"{'what':<44} {'value':>12} {'goal':>10}  ok")

@@ -36,6 +36,7 @@ def main() -> int:
     rows.append(("solve_ivp DOP853, rtol 1e-11", t_ref, ref, None))
 
     from scipy.integrate import solve_ivp
+
     from ..inversion import general, profiles
 
     def rhs(tt, x):
@@ -71,6 +72,7 @@ def main() -> int:
           f"{refs['t'][-1]:g} s at {rack_cfg.loop.sample_period * 1e3:g} ms")
     print(f"{'plant':28s} {'wall s / sim s':>15s} {'tip RMS (m)':>12s} {'peak V':>8s}")
     for plant in ("modal", "fe"):
-        t_loop, res = _time(lambda: firmware.closed_loop_check(rack_cfg, refs=refs, plant=plant), repeat=1)
+        t_loop, res = _time(lambda plant=plant: firmware.closed_loop_check(rack_cfg, refs=refs, plant=plant),
+                            repeat=1)
         print(f"{res['plant']:28s} {t_loop / refs['t'][-1]:15.4f} {res['tip_rms']:12.3e} {res['peak_volts']:8.3f}")
     return 0

@@ -18,6 +18,7 @@ flexarm's own 2x for the corrected variant.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 
@@ -72,7 +73,7 @@ def _rel(got, want):
 
 
 def _ours(case, t, correct=False):
-    name, F, _, _, _ = case
+    _name, F, _, _, _ = case
     if F is None:
         return lambda: laplace.invert_delayed(SEED_TERMS, t, correct=correct)
     return lambda: laplace.invert(F, t, correct=correct)
@@ -118,7 +119,7 @@ def _rungs(ours_plain, variants, ladder):
 def _rung_text(r) -> str:
     if r is None:
         return f"{'-':>28s}"
-    d, e, tp, q = r
+    d, e, _tp, q = r
     return f" dps={d:<2d} {e:7.1e} {q:>6.0f}x" if q is not None else f" dps={d:<2d} {e:7.1e}  (none)"
 
 
@@ -137,14 +138,18 @@ def _two_sided_seed():
     def conv(t):
         pts = sorted({0.5, 1.0, 1.5, min(max(t, 0.5), 1.5)})
         return tail(t - 1.5) + sum(quad(lambda u: _sasaki_f(u) * k(t - u), a, b, epsabs=1e-15,
-                                        epsrel=1e-13)[0] for a, b in zip(pts[:-1], pts[1:]) if b > a)
+                                        epsrel=1e-13)[0] for a, b in itertools.pairwise(pts) if b > a)
 
     t = np.linspace(-2.0, 4.0, 601)
     want = np.array([conv(x) for x in t])
-    K = lambda s: 1 / ((s - 2) * (s + 3))
+    def K(s):
+        return 1 / ((s - 2) * (s + 3))
+
     terms = [(tau, (lambda s, G=G: G(s) * K(s))) for tau, G in SEED_TERMS]
     split, dt = _timed(lambda: laplace.invert_delayed(terms, t, method="line", sigma=1.0), repeat=1)
-    ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3) * K(s)
+    def ws(s):
+        return np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3) * K(s)
+
     whole, info = laplace.invert_line(ws, t, 1.0, delays=(0.5, 1.0, 1.5), full_output=True)
     print(f"two-sided W_s/((s-2)(s+3)), sigma = 1, t in [-2, 4] ({t.size} points) vs quadrature of "
           f"the convolution: split {_rel(split, want):.1e} ({dt / t.size * 1e6:.0f} us/point), "
@@ -163,7 +168,7 @@ def main() -> int:
     print("-" * len(head))
     smooth_rows, seed_ok = [], True
     for case in CASES:
-        name, F, Fmp, f, smooth = case
+        name, _F, Fmp, f, smooth = case
         plain, corr = [(lambda r: (_rel(r[0], f(t)), r[1] / t.size))(_timed(_ours(case, t, c)))
                        for c in (False, True)]
         errs = {m: _mp_cell(Fmp, f, tm, m) for m in MP_METHODS}
@@ -180,7 +185,7 @@ def main() -> int:
     print(f"{'transform':20s}" + "".join(f" {'talbot dps=' + str(d):>18s}" for d in TALBOT_DPS)
           + f" {'rung flexarm matches':>28s} {'next, more accurate rung':>28s}")
     misses, at_rung, next_rung = [], [], []
-    for name, plain, ladder, (below, above) in smooth_rows:
+    for name, _plain, ladder, (below, above) in smooth_rows:
         print(f"{name:20s}" + "".join(f" {e:7.1e} {tp * 1e6:7.0f}us" for e, tp in ladder.values())
               + _rung_text(below) + _rung_text(above))
         # no rung at or below the default: Talbot is more accurate than the default even at its
@@ -193,7 +198,9 @@ def main() -> int:
         if above is not None and above[3] is not None:
             next_rung.append(above[3])
     # the same Sasaki trajectory on the line (causal, sigma = 1) and un-split on Hosono's line
-    ws = lambda s: np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
+    def ws(s):
+        return np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
+
     got, dt = _timed(lambda: laplace.invert_delayed(SEED_TERMS, t, method="line", sigma=1.0), repeat=1)
     print(f"{'Sasaki W_s, line':20s} {_rel(got, _sasaki_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
           "(invert_delayed method='line', sigma=1)")

@@ -65,7 +65,7 @@ def rate_batch(cfg, arm, P, kw, size, runs=3):
     walls, cpus = [], []
     for _ in range(runs):
         t0, c0 = time.perf_counter(), time.process_time()
-        Q, E, V, G, it, status = statics.solve_default_batch(arm, np.zeros((size, arm.n)), W_E, W_d, P, **kw)
+        _Q, _E, _V, _G, it, status = statics.solve_default_batch(arm, np.zeros((size, arm.n)), W_E, W_d, P, **kw)
         walls.append(size / (time.perf_counter() - t0))
         cpus.append(size / (time.process_time() - c0))
         if not (status == statics.OK).all():

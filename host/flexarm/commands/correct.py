@@ -171,6 +171,7 @@ def run(args) -> int:
         st = statics.wrench_recursion(arm, q, w_E, jacobian=True)
         e = w_d - st.wrench[0]
         V = float(statics.lyapunov_V(e, P))
+        assert st.G is not None
         c = statics.Correction(method="at", q_initial=q, q_final=q, initial=st, final=st, e_initial=e,
                                e_final=e, V_initial=V, V_final=V, iterations=0,
                                family_dimension=statics.family_dimension(arm, st.G, P, cfg.solver.length_scale),

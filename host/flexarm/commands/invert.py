@@ -21,7 +21,6 @@ from ..outputs import staged
 from ..paths import CONFIGS
 from ..progress import Progress
 
-
 # figure number -> (config file, what the paper plots, signal)
 FIGURES = {
     4: ("sasaki_fig4_voltage.toml", "input voltage, with payload", "u"),
@@ -182,7 +181,7 @@ def run(args) -> int:
     if args.figures:
         rows = []
         with staged(args.figures_dir) as stage:
-            for number, (name, title, signal) in FIGURES.items():
+            for number, (_name, title, signal) in FIGURES.items():
                 fres, _ = _solve(figure_cfgs[number], f"Fig. {number}")
                 _plot_figure(stage / f"fig{number:02d}.png", number, title, signal, fres)
                 rows.append((number, fres))
@@ -199,13 +198,14 @@ def run(args) -> int:
 def _report(res, out):
     poles = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in res.poles) or "none"
     c = res.contour
+    sigma = f", sigma = {c['sigma_per_s']:.4g} /s" if "sigma_per_s" in c else ""
     print(f"contour: {c['kind']} (requested {c['requested']}; a = {c['hosono_a']:g}, "
-          f"{c['terms']} terms{', sigma = %.4g /s' % c['sigma_per_s'] if 'sigma_per_s' in c else ''})")
+          f"{c['terms']} terms{sigma})")
     print(f"RHP poles of u(s), W_b(s) [1/s]: {poles}")
     if "warning" in c:
         print(f"warning: {c['warning']}")
     print(f"peak voltage {res.peak_voltage_V:.4g} V; pre-actuation from "
-          f"{'%.3f s' % res.preactuation_start_s if res.preactuation_start_s is not None else 'none'}"
+          f"{f'{res.preactuation_start_s:.3f} s' if res.preactuation_start_s is not None else 'none'}"
           f" (|u| >= {res.error_estimate['preactuation_threshold_V']:.2g} V before the task starts)")
     print(f"error estimate: tip re-inversion {res.error_estimate['tip_inversion_max_m']:.2g} m, "
           f"pole-crossing bound {res.error_estimate['pole_crossing_bound_V']:.2g} V")

@@ -15,7 +15,6 @@ from ..cli import UserError
 from ..paths import DEFAULT_CONFIG
 
 
-
 def add_parser(sub):
     p = sub.add_parser("sil", help="software in the loop: firmware + plant on vcan, report and checks")
     p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="TOML config (default: the default arm)")

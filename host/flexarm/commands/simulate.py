@@ -89,7 +89,7 @@ def _spring_link(cfg, args, stage):
 def _rack(cfg, args, stage):
     from ..cli import UserError
     from ..inversion import firmware as fw
-    from ..inversion import plots, rack
+    from ..inversion import plots
 
     try:
         fw.check_lambda(cfg)
@@ -128,7 +128,7 @@ def open_loop_rack(cfg, refs):
     from ..inversion import rack
 
     t = refs["t"]
-    q, qd, f = fw.reduced_order_generator(cfg, refs["y"], refs["yd"], refs["ydd"], t)
+    _q, qd, f = fw.reduced_order_generator(cfg, refs["y"], refs["yd"], refs["ydd"], t)
     m, c = cfg.motor, cfg.carriage
     volts = m.resistance * c.pinion_radius / m.torque_constant * f + m.back_emf_constant / c.pinion_radius * qd[:, 0]
     volts = np.clip(volts, -m.supply_voltage, m.supply_voltage)

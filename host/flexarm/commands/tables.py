@@ -21,8 +21,8 @@ from pathlib import Path
 
 from .. import codegen, config, numenv, pipeline
 from ..cli import UserError
-from ..paths import FIRMWARE_CORE
 from ..outputs import staged
+from ..paths import FIRMWARE_CORE
 from ..progress import Progress
 
 FIRMWARE_INCLUDE = FIRMWARE_CORE

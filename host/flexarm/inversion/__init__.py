@@ -6,7 +6,10 @@ rack arm with N assumed modes), exact (the distributed beam's zeros and lambda r
 firmware (fa_model_t, references, closed-loop pre-check), report, plots, deluca (Fig. 4-8).
 """
 
-from .firmware import (UnstableZeroDynamics, closed_loop_check, firmware_model,  # noqa: F401
-                       firmware_references)
-from .rack import lambda0 as rack_lambda0, rack_arm  # noqa: F401
-from .spring_link import SpringLink  # noqa: F401
+from .firmware import UnstableZeroDynamics, closed_loop_check, firmware_model, firmware_references
+from .rack import lambda0 as rack_lambda0
+from .rack import rack_arm
+from .spring_link import SpringLink
+
+__all__ = ["UnstableZeroDynamics", "closed_loop_check", "firmware_model", "firmware_references", "rack_lambda0",
+           "rack_arm", "SpringLink"]

@@ -19,6 +19,7 @@ from .. import config
 from ..paths import CONFIGS
 from . import spring_link
 
+__all__ = ["FIGURES", "run_case", "key_numbers", "write_figures", "main"]
 
 # figure -> (config file, lambda)
 FIGURES = {

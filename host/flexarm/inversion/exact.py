@@ -23,6 +23,8 @@ from scipy.optimize import brentq
 from ..loads import load_ramp, load_ramp_rate
 from ..section import beam_section
 
+__all__ = ["point_zeros", "zero_locus", "lambda_reference"]
+
 
 def _kappas(beta):
     beta = np.asarray(beta, dtype=complex)
@@ -177,7 +179,7 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     lams = np.atleast_1d(np.asarray(lams, dtype=float))
     k, accel = _task_signals(cfg)
     if bandwidth is None:
-        bw_hz = cfg.inverse["bandwidth"] if "bandwidth" in cfg.inverse else None
+        bw_hz = cfg.inverse["bandwidth"] if "bandwidth" in cfg.inverse else None  # noqa: SIM401 (no .get)
         bandwidth = 2 * np.pi * bw_hz if bw_hz else 0.5 * np.pi / cfg.inverse.sample_period
     wc = bandwidth
     dt = (t[1] - t[0]) / oversample

@@ -13,12 +13,19 @@ shape (2n x 2n etc.; the code generator pads to the MAX sizes):
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import scipy.linalg as sla
 
 from .. import beam, loads
 from ..timegrid import loop_grid
 from . import exact, profiles, rack
+
+__all__ = ["UnstableZeroDynamics", "zoh", "encoder_m_per_count", "measurement_noise", "kalman_gain", "pd_gains",
+           "FIRMWARE_PAYLOAD", "LAMBDA0_PAYLOAD", "check_lambda", "firmware_model", "reduced_order_generator",
+           "task_loads", "tip_profile", "firmware_references", "ModalPlant", "closed_loop_check",
+           "both_mode_stability"]
 
 
 class UnstableZeroDynamics(ValueError):
@@ -302,7 +309,7 @@ def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None
     xh = np.zeros(2 * n)
     f_prev, w_prev, volts_prev = 0.0, np.zeros(2), 0.0
     T = t.size
-    out = {k: np.zeros(T) for k in ("volts", "y_hat", "y_true", "tip", "x_b", "x_b_hat")}
+    out: dict[str, Any] = {k: np.zeros(T) for k in ("volts", "y_hat", "y_true", "tip", "x_b", "x_b_hat")}
     fault_at = None
     o = pl.outputs()
     for k in range(T):
@@ -353,7 +360,6 @@ def both_mode_stability(cfg, plant_modes=None):
     m = firmware_model(cfg)
     pl = rack.rack_arm(cfg, plant_modes or cfg.loop.plant_modes)
     A, B, _ = pl.state_space(with_drive=True)
-    n = pl.n
     row = pl.point(cfg.loop["lambda"])
     K = m["R"] * m["r1"] / m["K_tau"] * np.r_[m["Kp"] * row, m["Kd"] * row] / m["by"]
     ev = np.linalg.eigvals(A - np.outer(B[:, 0], K))

@@ -8,8 +8,12 @@ integrates each smooth piece separately with scipy's DOP853.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy.integrate import solve_ivp
+
+__all__ = ["Diverged", "rk2", "reference"]
 
 
 class Diverged(RuntimeError):
@@ -53,10 +57,10 @@ def reference(rhs, x0, t, breakpoints=(), rtol=1e-11, atol=1e-13):
     x = np.array(x0, dtype=float)
     X = np.empty((t.size, x.size))
     AUX = None
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in itertools.pairwise(edges):
         eps = 1e-12 * max(1.0, abs(b))
 
-        def f(tt, xx, a=a, b=b):
+        def f(tt, xx, a=a, b=b, eps=eps):
             return rhs(min(max(tt, a + eps), b - eps), xx)[0]
 
         mask = (t >= a) & (t <= b)

@@ -5,10 +5,13 @@ from __future__ import annotations
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from . import exact, rack, spring_link  # noqa: E402
+from . import exact, rack, spring_link
+
+__all__ = ["deluca_figure", "rack_locus_figure", "spring_locus_figure", "references_figure",
+           "closed_loop_figure"]
 
 
 def deluca_figure(arm, run, path, title):

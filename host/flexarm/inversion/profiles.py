@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["bang_bang", "bang_bang_breakpoints"]
+
 
 def bang_bang(t, start, duration, accel):
     """(y, y', y'') of a symmetric bang-bang move: +accel for duration/2, then -accel.

@@ -17,14 +17,19 @@ Output y = x_b + phi(lambda)^T q.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg as sla
 
 from ..section import beam_section
 
+__all__ = ["gauss", "QuadratureMatrices", "SharedModes", "clamped_free_modes", "ModalRackArm", "PAYLOAD_MODELS",
+           "rack_arm", "zero_dynamics_matrices", "zero_dynamics_stiffness_ratios", "zero_dynamics_eigenvalues",
+           "zero_dynamics_stable", "lambda0", "transmission_zeros"]
 
-_GAUSS = {}
+_GAUSS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
 def gauss(n=240):
@@ -38,6 +43,15 @@ def gauss(n=240):
 class QuadratureMatrices:
     """Modal integrals by Gauss quadrature over the beam, for any class with `phi(xi, k)`,
     `mu`, `j` and the nodes `_xg`, `_wg`."""
+
+    mu: float                  # payload mass / (rho A l)
+    j: float                   # payload inertia / (rho A l^3)
+    _xg: np.ndarray            # Gauss nodes on [0, 1]
+    _wg: np.ndarray            # and their weights
+
+    def phi(self, xi, k=0):
+        """phi_i^(k)(xi) in xi-derivatives; shape xi.shape + (n,)."""
+        raise NotImplementedError
 
     def integral(self):
         """int_0^1 phi_i d xi."""
@@ -113,7 +127,7 @@ class ModalRackArm:
     back_emf: float       # K_tau K_b / (R r1^2): damping the drive adds on x_b' (N s/m)
     volts_to_force: float  # K_tau / (R r1)
     lam: float
-    modes: object
+    modes: QuadratureMatrices
     length: float
 
     @property
@@ -250,7 +264,7 @@ def lambda0(arm, lo=0.0, hi=1.0, grid=200, tol=1e-10):
     """Largest lambda in [0, hi] below which the zero dynamics stays stable; hi (the tip) when it
     never fails on the beam (then the tip itself may be assigned: use zero_dynamics_stable)."""
     lams = np.linspace(lo, hi, grid + 1)
-    for a, b in zip(lams[:-1], lams[1:]):
+    for a, b in itertools.pairwise(lams):
         if not zero_dynamics_stable(arm, b):
             while b - a > tol:
                 mid = 0.5 * (a + b)

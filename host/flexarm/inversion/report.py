@@ -6,6 +6,8 @@ import numpy as np
 
 from . import exact, rack, spring_link
 
+__all__ = ["spring_link_report", "rack_report", "report"]
+
 
 def _pairs(z):
     z = np.asarray(z, dtype=complex)

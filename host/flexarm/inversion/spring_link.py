@@ -15,6 +15,10 @@ import numpy as np
 
 from . import general, integrate, profiles
 
+__all__ = ["SpringLink", "output_weight", "inversion_torque", "lambda0", "zero_dynamics",
+           "unobservable_dynamics", "zero_dynamics_eigenvalues", "rigid_torque", "Run", "simulate",
+           "task_from_config", "pd_gains", "SpringLinkAngle"]
+
 
 @dataclass(frozen=True)
 class SpringLink:
@@ -186,9 +190,9 @@ def simulate(arm, task, mode="closed", method="rk2", step=1e-3, kp=0.0, kd=0.0, 
         x0 = np.zeros(4)
 
     if method == "rk2":
-        X, AUX = integrate.rk2(rhs, x0, t, bound=bound)
+        _X, AUX = integrate.rk2(rhs, x0, t, bound=bound)
     else:
-        X, AUX = integrate.reference(rhs, x0, t, profiles.bang_bang_breakpoints(task["start"], task["duration"]))
+        _X, AUX = integrate.reference(rhs, x0, t, profiles.bang_bang_breakpoints(task["start"], task["duration"]))
     bad = ~np.isfinite(AUX[:, 0]) | (np.abs(AUX[:, 0]) > bound) | np.any(np.abs(AUX[:, 1:]) > bound, axis=1)
     diverged = float(t[np.argmax(bad)]) if bad.any() else None
     return Run(t, AUX[:, 1:3], AUX[:, 3:5], AUX[:, 0], des(t)[0], arm.lam, lambda0(arm), mode, diverged)

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import plant as fe
 from .. import beam
+from .. import plant as fe
 from ..timegrid import steps
+
+__all__ = ["SilArm", "desired_tip"]
 
 
 class SilArm:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import can
 
+__all__ = ["VIRTUAL", "open_bus", "roundtrip", "PythonLogger", "logger", "CandumpLogger"]
 
 VIRTUAL = "virtual:"           # iface prefix of python-can's in-process bus (tests, no kernel CAN)
 
@@ -77,7 +78,8 @@ class CandumpLogger:
         if exe is None:
             raise FileNotFoundError("candump not found (Debian package can-utils: run make)")
         self.path = Path(path)
-        self._fh = open(self.path, "wb")
+        # the log stays open for the logger process's whole life (closed in stop())
+        self._fh = open(self.path, "wb")  # noqa: SIM115
         # -L: log format "(sec.usec) iface ID#DATA"; -d: also report frames dropped by the
         # logger's own socket, so a gap in the log is visible.
         self._proc = subprocess.Popen([exe, "-L", "-d", iface],

@@ -9,6 +9,7 @@ the frames it rejected), and those are cross-checked against what the harness in
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from . import report as rep
 from .arm import desired_tip
 from .harness import SYNC_WATCHDOG_S, sil_settings
 from .run import Run, Scenario, fault_name
+
+__all__ = ["DIVERGENCE", "SENSOR_TIMEOUT", "signals", "zero_after_fault", "counters", "evaluate", "EXPECT",
+           "diagnosis", "passed"]
 
 DIVERGENCE = fault_name("DIVERGENCE")
 SENSOR_TIMEOUT = fault_name("SENSOR_TIMEOUT")
@@ -59,6 +63,7 @@ def zero_after_fault(run: Run, within: int) -> tuple[bool, float]:
 
 def counters(run: Run) -> dict:
     node = run.node
+    assert node is not None
     c = node.counters
     st = node.status
     since_first = {k: st.totals[k] - (int(st.first[k]) if st.first else 0) for k in st.totals} \
@@ -207,7 +212,7 @@ def _stop(j: _Judge) -> list:
     run = j.run
     zero, worst = zero_after_fault(run, j.s["fault_zero_steps"])
     stop = j.sc.faults.stop_at_step
-    late = (run.fault_step - stop) * j.T if run.fault_step is not None else None
+    late = (run.fault_step - stop) * j.T if run.fault_step is not None and stop is not None else None
     return [
         _check("sensor-timeout fault", run.fault, SENSOR_TIMEOUT, run.fault == SENSOR_TIMEOUT),
         _check("fault after the stop within (s)", late, j.s["stop_fault_time"],
@@ -302,7 +307,7 @@ def diagnosis(run: Run, sig: rep.Signals, T: float, plant_modes_hz=None, window_
     """What the volts did before a fault: the dominant frequency of the command over the last
     `window_s` (Hann window, mean removed), beside the FE plant's natural frequencies, so that
     a loop that excites a plant mode is named at once."""
-    out = {"plant_modes_hz": list(plant_modes_hz) if plant_modes_hz is not None else None,
+    out: dict[str, Any] = {"plant_modes_hz": list(plant_modes_hz) if plant_modes_hz is not None else None,
            "oscillation_hz": None}
     if run.fault_step is None or not len(sig):
         return out

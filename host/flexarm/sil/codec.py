@@ -15,30 +15,28 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import ClassVar
 
 import can
 import cantools
 import numpy as np
 
+from .. import protocol
 from ..paths import DBC
 
+__all__ = ["load_db", "Codec"]
 
 
 def load_db(path: Path = DBC):
-    """The project's CAN database (flexarm.protocol's loader when there is one)."""
-    try:
-        from .. import protocol
-    except ImportError:
-        protocol = None
-    loader = getattr(protocol, "load_database", None) if protocol else None
-    if loader is not None and path == DBC:
-        return loader()
+    """The project's CAN database (flexarm.protocol's, parsed once), or the one at `path`."""
+    if path == DBC:
+        return protocol.load_database()
     return cantools.database.load_file(str(path))
 
 
 class Codec:
     # STATUS counters that run modulo their range (the host differences them).
-    STATUS_COUNTERS = {"rejected_dlc": 64, "rejected_id": 64, "rejected_stale": 64, "rejected_state": 64,
+    STATUS_COUNTERS: ClassVar[dict[str, int]] = {"rejected_dlc": 64, "rejected_id": 64, "rejected_stale": 64, "rejected_state": 64,
                        "send_failures": 16}
 
     def __init__(self, strain_per_unit: float, db=None):

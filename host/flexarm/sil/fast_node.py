@@ -38,6 +38,11 @@ from . import bus as sbus
 from . import run as h
 from .plant_node import PlantNode, StepRecord
 
+__all__ = ["EXECUTABLE", "MAGIC", "VERSION", "HEADER_INTS", "HEADER_DOUBLES", "RECORD", "FRAME", "F_READING",
+           "F_SENT", "F_COMMAND", "F_STATUS", "END_OK", "END_START", "END_SILENT", "CAN_EFF_MASK",
+           "NOISE_MARGIN", "eligible", "available", "write_plan", "run_stepper", "Result", "read_results",
+           "replay", "LOG_IN_NODE", "run_lockstep"]
+
 EXECUTABLE = PLANT_NODE
 MAGIC, VERSION = b"FAPN", 1
 HEADER_INTS = ("n", "nloads", "nnoise", "nsteps", "ndrop", "stop_at", "sensor_seq", "sync_step",
@@ -54,6 +59,7 @@ FRAME = np.dtype([("id", "<u4"), ("dlc", "u1"), ("dir", "u1"), ("pad", "u1", 2),
                   ("t", "<f8")])
 F_READING, F_SENT, F_COMMAND, F_STATUS = 1, 2, 4, 8
 END_OK, END_START, END_SILENT = 0, 1, 2
+CAN_EFF_MASK = 0x1FFFFFFF              # 29-bit id of an extended frame (linux/can.h)
 NOISE_MARGIN = 16                     # readings beyond the longest run the plan allows
 assert RECORD.itemsize == 88 and FRAME.itemsize == 24
 
@@ -102,7 +108,10 @@ def write_plan(path: Path, plant, node: PlantNode | None, n_steps: int, readings
                strain_hi=strain[1], force_lo=force[0], force_hi=force[1], force_scale=force[2],
                force_offset=force[3], moment_lo=moment[0], moment_hi=moment[1], moment_scale=moment[2],
                moment_offset=moment[3], volt_scale=float(volt.scale), volt_offset=float(volt.offset))
-    f64 = lambda a: np.ascontiguousarray(a, dtype="<f8").tobytes()      # noqa: E731
+
+    def f64(a):
+        return np.ascontiguousarray(a, dtype="<f8").tobytes()
+
     blob = b"".join([
         MAGIC, struct.pack("<I", VERSION),
         struct.pack(f"<{len(HEADER_INTS)}i", *(int(ints[k]) for k in HEADER_INTS)),
@@ -156,7 +165,7 @@ def read_results(path: Path) -> Result:
 def _message(fr) -> can.Message:
     cid = int(fr["id"])
     dlc = int(fr["dlc"])
-    return can.Message(arbitration_id=cid & can.CAN_EFF_MASK if cid & 0x80000000 else cid & 0x7FF,
+    return can.Message(arbitration_id=cid & CAN_EFF_MASK if cid & 0x80000000 else cid & 0x7FF,
                        is_extended_id=bool(cid & 0x80000000), is_remote_frame=bool(cid & 0x40000000),
                        is_error_frame=bool(cid & 0x20000000), dlc=dlc,
                        data=bytes(fr["data"][:min(dlc, 8)]))
@@ -168,7 +177,7 @@ def replay(res: Result, node: PlantNode) -> list[StepRecord]:
     by the Python codec)."""
     rx = [_message(fr) for fr in res.frames if fr["dir"] == 0]
     ids = {node.codec.db.get_message_by_name(n).frame_id: n for n in ("COMMAND", "STATUS")}
-    newest = {"COMMAND": None, "STATUS": None}     # payload of the newest one taken
+    newest: dict[str, bytes | None] = {"COMMAND": None, "STATUS": None}     # payload of the newest one taken
     out, done = [], 0
     for r in res.records:
         for msg in rx[done:int(r["nrx"])]:

@@ -20,14 +20,32 @@ from pathlib import Path
 
 import numpy as np
 
-from ..timegrid import steps
 from ..config import RACK_ARM, check_table
+from ..timegrid import steps
 from . import bus as sbus
 from . import fast_node
 from .codec import Codec
 from .plant_node import Faults, PlantNode, StepRecord, open_node
-from .run import (AFTER_FAULT_STEPS, ARMED, FAULT, FAULT_NAMES, HANDSHAKE_STEPS_MAX, IDLE, MODE_IDS,
-                  MODE_NAMES, RUNNING, SILENT_STEPS_MAX, STATE_NAMES, Run, Scenario, observe, state_code)
+from .run import (
+    AFTER_FAULT_STEPS,
+    ARMED,
+    FAULT,
+    FAULT_NAMES,
+    HANDSHAKE_STEPS_MAX,
+    IDLE,
+    MODE_IDS,
+    MODE_NAMES,
+    RUNNING,
+    SILENT_STEPS_MAX,
+    STATE_NAMES,
+    Run,
+    Scenario,
+    observe,
+    state_code,
+)
+
+__all__ = ["REPEAT_EVERY", "HANDSHAKE_WALL_S", "LATE_START_S", "MAIN_SCENARIOS", "sil_settings", "scenarios",
+           "Firmware", "FirmwareProcess", "task_steps", "run_scenario"]
 
 REPEAT_EVERY = 25             # a request the firmware has not acted on is sent again
 HANDSHAKE_WALL_S = 60.0       # wall time allowed for the whole hand-shake
@@ -93,7 +111,7 @@ class Firmware:
         return [*self.argv, "--iface", iface] + (["--lockstep"] if timing == "lockstep" else
                                                   list(self.realtime_args))
 
-    def start(self, iface: str, timing: str, log_path: Path, delay_s: float = 0.0) -> "FirmwareProcess":
+    def start(self, iface: str, timing: str, log_path: Path, delay_s: float = 0.0) -> FirmwareProcess:
         """The process; with `delay_s` it sleeps that long first (the node is already stepping)."""
         cmd = self.command(iface, timing)
         if delay_s > 0:
@@ -103,7 +121,8 @@ class Firmware:
 
 class FirmwareProcess:
     def __init__(self, argv: list[str], log_path: Path):
-        self._log = open(log_path, "wb")
+        # open for the firmware process's whole life (closed in stop())
+        self._log = open(log_path, "wb")  # noqa: SIM115
         self.started = time.monotonic()     # the launch (any start delay comes after it)
         self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=self._log,
                                      stderr=subprocess.STDOUT)
@@ -141,11 +160,12 @@ def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | No
                 return f"{request or 'boot'}: no answer within {HANDSHAKE_WALL_S:.0f} s"
             step()
             st = node.status.last
-            if state_code(st) == FAULT:
+            if st is not None and state_code(st) == FAULT:
                 return f"{request or 'boot'}: firmware in FAULT ({FAULT_NAMES.get(int(st['fault']))})"
             if want(st):
                 return None
-        last = STATE_NAMES.get(state_code(node.status.last), "no STATUS")
+        code = state_code(node.status.last)
+        last = STATE_NAMES.get(code, "no STATUS") if code is not None else "no STATUS"
         return f"{request or 'boot'}: not done after {HANDSHAKE_STEPS_MAX} steps (firmware state {last})"
 
     def arm():
@@ -229,7 +249,8 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
         elif finish_c is not None:
             finish_c()
     run.heartbeat = node.heartbeat
-    run.final_state = STATE_NAMES.get(state_code(node.status.last))
+    code = state_code(node.status.last)
+    run.final_state = STATE_NAMES.get(code) if code is not None else None
     return run
 
 

@@ -32,6 +32,8 @@ import numpy as np
 from . import bus as sbus
 from .codec import Codec
 
+__all__ = ["Faults", "Counters", "StepRecord", "FirmwareStatus", "PlantNode", "open_node"]
+
 
 @dataclass(frozen=True)
 class Faults:
@@ -151,6 +153,7 @@ class PlantNode:
         if kind is None:
             self.counters.garbage_seen += 1
         elif kind == "COMMAND":
+            assert sig is not None
             seq = int(sig["command_seq"])
             if self._cmd_seq is not None:
                 self.counters.commands_lost += (seq - self._cmd_seq - 1) % 256
@@ -159,15 +162,16 @@ class PlantNode:
         elif kind == "STATUS":
             if self.first_status_t is None:
                 self.first_status_t = time.monotonic()
+            assert sig is not None
             self.status.update(sig)
         elif kind == "HEARTBEAT":
             self.heartbeat = sig
         return kind
 
-    def drain(self, max_frames: int = 64) -> list[str]:
+    def drain(self, max_frames: int = 64) -> list[str | None]:
         """Read what is already queued, without waiting, at most `max_frames` (a node slower
         than the firmware's frame rate must still get back to its clock); the kinds read."""
-        kinds = []
+        kinds: list[str | None] = []
         while len(kinds) < max_frames and (msg := self.bus.recv(timeout=0.0)) is not None:
             kinds.append(self._take(msg))
         return kinds
@@ -239,7 +243,7 @@ class PlantNode:
             self.drain()
             cmd = self.last_command
             fresh = cmd is not None and cmd["command_seq"] != seen
-            if fresh:
+            if cmd is not None and fresh:
                 seen = cmd["command_seq"]
                 self.volts = float(cmd["armature_voltage"])
             elif k > 0:

@@ -15,6 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["SIGNALS", "Check", "Signals", "rms", "error_metrics", "write_json", "plot", "TABLE_COLUMNS",
+           "summary_table"]
+
 # Columns of signals.csv, in order, with their SI units.
 SIGNALS = (
     ("t", "s"), ("tip_desired", "m"), ("tip", "m"), ("y_desired", "m"), ("y", "m"),
@@ -41,12 +44,12 @@ class Signals:
     columns: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
-    def from_rows(cls, rows: list[tuple]) -> "Signals":
+    def from_rows(cls, rows: list[tuple]) -> Signals:
         arr = np.asarray(rows, dtype=float).reshape(-1, len(SIGNALS))
         return cls({name: arr[:, i] for i, (name, _) in enumerate(SIGNALS)})
 
     @classmethod
-    def from_csv(cls, text: str) -> "Signals":
+    def from_csv(cls, text: str) -> Signals:
         lines = text.strip().splitlines()[1:]
         rows = [tuple(float(v) for v in line.split(",")) for line in lines]
         return cls.from_rows(rows)
@@ -61,7 +64,7 @@ class Signals:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow([f"{n} [{u}]" for n, u in SIGNALS])
-        data = np.column_stack([self.columns[n] for n, _ in SIGNALS]) if len(self) else []
+        data = np.column_stack([self.columns[n] for n, _ in SIGNALS]) if len(self) else np.zeros((0, len(SIGNALS)))
         for row in data:
             w.writerow([f"{v:.9g}" for v in row])
         return buf.getvalue()
@@ -158,5 +161,8 @@ def summary_table(reports: list[dict]) -> str:
     head = [k for k, _ in TABLE_COLUMNS]
     rows = [[cell(r, k, f) for k, f in TABLE_COLUMNS] for r in reports]
     widths = [max(len(h), *(len(row[i]) for row in rows)) if rows else len(h) for i, h in enumerate(head)]
-    line = lambda cells: "  ".join(c.rjust(w) for c, w in zip(cells, widths))  # noqa: E731
+
+    def line(cells):
+        return "  ".join(c.rjust(w) for c, w in zip(cells, widths))
+
     return "\n".join([line(head)] + [line(r) for r in rows])

@@ -45,7 +45,7 @@ class Scenario:
     mode: str = "both"                 # ff | loop | both
     timing: str = "lockstep"           # lockstep | realtime
     lam: float | None = None           # None: the config's loop.lambda
-    faults: Faults = Faults()
+    faults: Faults = field(default_factory=Faults)
     expect: str = "nominal"            # nominal | divergence | drop | stop | garbage | realtime | late
                                        # | nosync
     doc: str = ""
@@ -78,7 +78,7 @@ def observe(run: Run, rec: StepRecord, n_steps: int) -> bool:
     """Keep the record; note a fault; True when the run is over."""
     run.records.append(rec)
     st = rec.status
-    if state_code(st) == FAULT and run.fault_step is None:
+    if st is not None and state_code(st) == FAULT and run.fault_step is None:
         run.fault = FAULT_NAMES.get(int(st["fault"]), f"code {int(st['fault'])}")
         run.fault_step = rec.k
     if run.fault_step is not None:

@@ -14,7 +14,6 @@ Two halves, so that one VM boot runs everything:
 from __future__ import annotations
 
 import json
-import os
 import shlex
 import subprocess
 import sys
@@ -22,18 +21,18 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
 from .. import config
 from ..paths import FIRMWARE_LINUX, ROOT, TABLES
 from . import bus as sbus
-from . import fast_node
-from . import checks
+from . import checks, fast_node, vm
 from . import report as rep
 from . import tables as tbl
-from . import vm
 from .arm import SilArm
-from .harness import MAIN_SCENARIOS, Firmware, Scenario, run_scenario, scenarios, sil_settings, task_steps
+from .harness import Firmware, Scenario, run_scenario, scenarios, sil_settings, task_steps
+
+__all__ = ["DEFAULT_TABLES", "FLEXARM", "DEFAULT_FIRMWARE", "dump_toml", "config_for_lambda", "lam_tag",
+           "build_firmware", "prepare", "PLANT_NODES", "split_name", "plant_node_command", "execute", "run",
+           "finish"]
 
 DEFAULT_TABLES = TABLES
 # The CLI by import (under `python -m flexarm.cli` its UserError would be another class).
@@ -166,7 +165,10 @@ def _consistency(cfg, build: dict, plant: SilArm, model: dict, heartbeat: dict |
     h = tbl.manifest(build["tables"])["config_hash"]
     hb_want = bytes.fromhex(h)[0] | bytes.fromhex(h)[1] << 8
     hb = int(heartbeat["hb_config_hash"]) if heartbeat else None
-    rel = lambda a, b: abs(a - b) <= 1e-6 * max(abs(a), abs(b))  # noqa: E731 (float32 tables)
+
+    def rel(a, b):
+        return abs(a - b) <= 1e-6 * max(abs(a), abs(b))
+
     enc, strain = float(model["encoder_m_per_count"]), float(model["strain_per_unit"])
     return {
         "tables made from this config (hash)": (h[:16], cfg.hash[:16], h == cfg.hash),
@@ -231,7 +233,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
     if iface.startswith("virtual:"):
         bus = f"{iface} (python-can in-process virtual bus)"
     main_mode = sil_settings(cfg)["mode"]
-    reports, nominal = [], {}
+    reports: list[dict] = []
+    nominal: dict[str, dict] = {}
     out.mkdir(parents=True, exist_ok=True)
     probe = sbus.roundtrip(iface, 100)          # the bus works end to end before any run
     echo(f"sil: bus {iface}: python-can round trip median {1e3 * probe['median_s']:.3f} ms, "

@@ -15,6 +15,8 @@ import numpy as np
 
 from .. import codegen
 
+__all__ = ["manifest", "read_table", "read_model"]
+
 _ARRAY = re.compile(r"_data\s*(?:\[[^\]]*\])?\s*=\s*\{(.*?)\};", re.S)
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 

@@ -19,6 +19,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+__all__ = ["ARPHRD_CAN", "PREFERRED", "VM_IFACE", "ICOUNT", "can_interfaces", "native_interface",
+           "kernel_image", "vng_executable", "VMResult", "guest_script", "vng_command", "run_in_vm"]
+
 ARPHRD_CAN = 280              # /sys/class/net/IFACE/type of a CAN interface (linux/if_arp.h)
 PREFERRED = ("vcan0", "can0")
 VM_IFACE = "vcan0"

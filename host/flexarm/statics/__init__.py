@@ -29,16 +29,37 @@ importable from `flexarm.statics` itself.
 
 from __future__ import annotations
 
-from .adapters import (ScheduleCorrection, correct_config, dh_joint_corrections, rack_arm_as_dh,
-                       rack_base_correction, rack_tip_wrench, solver_options)
+from .adapters import (
+                       ScheduleCorrection,
+                       correct_config,
+                       dh_joint_corrections,
+                       rack_arm_as_dh,
+                       rack_base_correction,
+                       rack_tip_wrench,
+                       solver_options,
+)
 from .arm import PRISMATIC, REVOLUTE, Arm, Joint
 from .compliance import link_compliance
 from .recursion import Statics, wrench_recursion_batch
 from .scalar import base_wrench, jacobian_G, wrench_recursion
 from .so3 import rot_x, rot_z, rotation_flex, rotation_vector, skew, wrench_transform
-from .solvers import (NOT_CONVERGED, OK, STATUS_TEXT, STUCK_DESCENT, STUCK_NULL, Correction, StuckError,
-                      correct, family_dimension, lyapunov_V, solve_default, solve_default_batch,
-                      solve_default_one, solve_bicchi, weighting_P)
+from .solvers import (
+                       NOT_CONVERGED,
+                       OK,
+                       STATUS_TEXT,
+                       STUCK_DESCENT,
+                       STUCK_NULL,
+                       Correction,
+                       StuckError,
+                       correct,
+                       family_dimension,
+                       lyapunov_V,
+                       solve_bicchi,
+                       solve_default,
+                       solve_default_batch,
+                       solve_default_one,
+                       weighting_P,
+)
 
 __all__ = ["REVOLUTE", "PRISMATIC", "Joint", "Arm", "Statics", "StuckError", "skew", "rot_z", "rot_x",
            "rotation_flex", "rotation_vector", "wrench_transform", "link_compliance",

@@ -73,7 +73,7 @@ def dh_joint_corrections(cfg) -> ScheduleCorrection:
     Qn, WE, WD = interp("setpoint"), interp("wrench"), interp("wrench_desired")
     _, kw = solver_options(cfg, "default")
     P = weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
-    Q, E, V, G, it, status = solve_default_batch(arm, Qn, WE, WD, P, **kw)
+    Q, _E, V, _G, it, status = solve_default_batch(arm, Qn, WE, WD, P, **kw)
     bad = np.nonzero(status != OK)[0]
     if bad.size:
         k = bad[0]

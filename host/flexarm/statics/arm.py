@@ -59,7 +59,7 @@ class Arm:
         self._constants = tuple(joint_constants(self, i) for i in range(self.n))
 
     @classmethod
-    def from_config(cls, cfg) -> "Arm":
+    def from_config(cls, cfg) -> Arm:
         """Arm of a `dh_arm` config."""
         return cls(tuple(Joint(j.type, j.a, j.alpha, j.d, j.theta, j.compliance, j.axial_stiffness,
                                j.bending_stiffness_y, j.bending_stiffness_z, j.torsional_stiffness)

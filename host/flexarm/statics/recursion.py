@@ -4,11 +4,11 @@ with its exact Jacobian G = d(^B w)/dq in forward mode."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .so3 import _ez_cross, _mv, _rotation_and_jacobian, _T, rot_z, skew, wrench_transform
+from .so3 import _T, _ez_cross, _mv, _rotation_and_jacobian, rot_z, skew, wrench_transform
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -40,11 +40,12 @@ class Statics:
             K = K @ wrench_transform(T[:3, :3], T[:3, 3])
         return K
 
-    def __getitem__(self, b) -> "Statics":
+    def __getitem__(self, b) -> Statics:
         """One problem of a batch."""
-        return Statics(*(getattr(self, f)[b] if getattr(self, f) is not None else None
-                         for f in ("q", "wrench", "torque", "joint_deflection", "link_deflection",
-                                   "equivalent_rotation", "transforms", "pose", "G")))
+        fields = ("q", "wrench", "torque", "joint_deflection", "link_deflection", "equivalent_rotation",
+                  "transforms", "pose", "G")
+        values: dict[str, Any] = {f: v[b] if (v := getattr(self, f)) is not None else None for f in fields}
+        return Statics(**values)
 
 
 def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
@@ -96,6 +97,7 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
             # Tangents (B, n, .) over the n directions q_j; rotations as spatial rates omega with
             # dR = skew(omega) R, so every product rule is a cross product.
             dw = dW
+            assert dw is not None
             du = dw @ arm.C[i].T                      # eq. 11 is linear in w
             omB = du[..., 3:] @ _T(arm.RM[i] @ Jf)
             dpB = du[..., :3] @ arm.RM[i].T

@@ -68,7 +68,7 @@ def _recursion_one(arm: Arm, q, w_E, jacobian: bool = True, full: bool = False):
     """
     n = arm.n
     f0, f1, f2, m0, m1, m2 = (float(x) for x in w_E)
-    tangents = []            # d w_i / d q_j for j = n-1, n-2, ..., i (seeded at joint j)
+    tangents: list = []            # d w_i / d q_j for j = n-1, n-2, ..., i (seeded at joint j)
     if full:
         W, rows = [(f0, f1, f2, m0, m1, m2)], []
     for i in range(n - 1, -1, -1):
@@ -161,7 +161,9 @@ def wrench_recursion(arm: Arm, q, w_E, jacobian: bool = False) -> Statics:
 
 def jacobian_G(arm: Arm, q, w_E) -> np.ndarray:
     """G = d(^B K_E ^E w)/dq (sec. 4.2), analytic, with ^E w held constant."""
-    return wrench_recursion(arm, q, w_E, jacobian=True).G
+    G = wrench_recursion(arm, q, w_E, jacobian=True).G
+    assert G is not None
+    return G
 
 
 def base_wrench(arm: Arm, q, w_E) -> np.ndarray:

@@ -13,6 +13,8 @@ from .arm import Arm
 from .recursion import Statics, wrench_recursion_batch
 from .scalar import _recursion_one, wrench_recursion
 
+ONE_DEGREE = math.radians(1.0)   # rad: the paper's limit on a joint's step
+
 __all__ = ["StuckError", "weighting_P", "lyapunov_V", "OK", "STUCK_NULL", "STUCK_DESCENT", "NOT_CONVERGED",
            "STATUS_TEXT", "Correction", "family_dimension", "solve_default_batch", "solve_default_one",
            "solve_default", "solve_bicchi", "correct"]
@@ -125,6 +127,7 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
     st = wrench_recursion_batch(arm, Q, W_E, jacobian=True)
     E = W_d - st.wrench[:, 0]
     V = lyapunov_V(E, P)
+    assert st.G is not None
     G = st.G
     iterations = np.zeros(B, dtype=int)
     status = np.full(B, OK)
@@ -158,6 +161,7 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
             stn = wrench_recursion_batch(arm, Qn, W_E[idx], jacobian=True)
             En = W_d[idx] - stn.wrench[:, 0]
             Vn = lyapunov_V(En, P)
+            assert stn.G is not None
             ok = (Vn < V[idx]) | (Vn < tolerance)
             good = idx[ok]
             Q[good], E[good], V[good], G[good] = Qn[ok], En[ok], Vn[ok], stn.G[ok]
@@ -185,7 +189,7 @@ def solve_default_one(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterati
     e = w_d - wB
     V = float(lyapunov_V(e, P))
     iterations, status = 0, OK
-    while V >= tolerance:
+    while tolerance <= V:
         if iterations == max_iterations:
             return q, e, V, G, iterations, NOT_CONVERGED
         if _null_gradient(G, P, e):
@@ -241,7 +245,7 @@ def _nearest_one(arm: Arm, q, e, V, G, w_E, w_d, P, q_ref, scale, *, tolerance, 
         k = int(np.sum(s > s[0] * 1e-9))
         Y, Z, Uk, Sk = Vt[:k].T, Vt[k:].T, U[:, :k], s[:k]
         d = (q - q_ref) / scale
-        if V < tolerance and np.linalg.norm(Z.T @ d) <= q_tolerance:
+        if tolerance > V and np.linalg.norm(Z.T @ d) <= q_tolerance:
             return q, e, V, G, iterations, OK
         if iterations == max_iterations:
             return q, e, V, G, iterations, NOT_CONVERGED
@@ -274,7 +278,7 @@ def solve_default(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=
     Raises StuckError instead of returning a point that is not a solution.
     """
     q0 = np.asarray(q0, dtype=float)
-    q, e, V, G, it, status = solve_default_one(
+    q, _e, V, _G, it, status = solve_default_one(
         arm, q0, w_E, w_d, P, tolerance=tolerance, max_iterations=max_iterations,
         length_scale=length_scale, secondary=secondary, q_ref=q_ref)
     if status != OK:
@@ -285,7 +289,7 @@ def solve_default(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=
 
 
 def solve_bicchi(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=100000,
-               max_step=math.radians(1.0), length_scale=1.0) -> Correction:
+               max_step=ONE_DEGREE, length_scale=1.0) -> Correction:
     """Bicchi & Melchiorri's discrete algorithm: q_{n+1} = q_n + T lambda_n S_n G_n^T P e_n.
 
     T lambda_n = (g^T S g) / ((G S g)^T P (G S g)), g = G^T P e, is the exact minimiser of the
@@ -304,12 +308,13 @@ def solve_bicchi(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=10
         st = wrench_recursion(arm, q, w_E, jacobian=True)
         e = w_d - st.wrench[0]
         V = float(lyapunov_V(e, P))
-        if V < tolerance:
+        if tolerance > V:
             return _finish("seed", arm, q0, q, w_E, w_d, P, it, length_scale,
                            "where Bicchi & Melchiorri's steepest descent from the encoder set-points ends")
         if it == max_iterations:
             raise StuckError(f"seed method {STATUS_TEXT[NOT_CONVERGED]}; V = {V:.3g} after {it} "
                              "iterations", q, V, it)
+        assert st.G is not None
         if _null_gradient(st.G[None], P, e[None])[0]:
             raise StuckError(f"seed method {STATUS_TEXT[STUCK_NULL]}; V = {V:.3g}", q, V, it)
         if it > 0 and V_prev - V <= 1e-9 * V_prev:
@@ -331,6 +336,7 @@ def _finish(method, arm, q0, q, w_E, w_d, P, iterations, length_scale, choice) -
     ini = wrench_recursion(arm, q0, w_E, jacobian=True)
     fin = wrench_recursion(arm, q, w_E, jacobian=True)
     e0, e1 = w_d - ini.wrench[0], w_d - fin.wrench[0]
+    assert fin.G is not None
     return Correction(method=method, q_initial=q0, q_final=q, initial=ini, final=fin,
                       e_initial=e0, e_final=e1, V_initial=float(lyapunov_V(e0, P)),
                       V_final=float(lyapunov_V(e1, P)), iterations=iterations,
