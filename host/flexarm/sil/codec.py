@@ -55,7 +55,7 @@ class Codec:
     def saturate(msg, values: dict) -> dict:
         """Every numeric value into its signal's [minimum, maximum]: beyond it (+-inf too) to the
         bound, NaN to the in-range value nearest 0. Value-table names (str) pass unchanged."""
-        out = {}
+        out: dict[str, str | int | float] = {}
         for name, v in values.items():
             s = msg.get_signal_by_name(name)
             if isinstance(v, str):

@@ -117,7 +117,8 @@ class PlantNode:
         self.volts = 0.0
         self.last_command: dict | None = None
         self._cmd_seq: int | None = None
-        self._last_sync_t = self._sync_t = None      # sync_stop_at_step: SYNC times
+        self._last_sync_t: float | None = None       # sync_stop_at_step: SYNC times
+        self._sync_t: float | None = None
 
     # -- frames out ---------------------------------------------------------------------------
     def send_sensors(self, reading: dict | None) -> bool:
@@ -220,7 +221,8 @@ class PlantNode:
             self.send_sync()
             self._last_sync_t = time.monotonic()
         command, status = self.wait_reply(count=advance and not silent)
-        if silent and status is not None and int(status["fault"]) and self.counters.sync_silence_s is None:
+        if (silent and status is not None and int(status["fault"]) and self.counters.sync_silence_s is None
+                and self._sync_t is not None):
             self.counters.sync_silence_s = time.monotonic() - self._sync_t
         if command is not None:
             self.volts = float(command["armature_voltage"])
