@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Section", "beam_section"]
+__all__ = ["BeamSection", "beam_section"]
 
 
 @dataclass(frozen=True)
-class Section:
+class BeamSection:
     """Stiffnesses and mass per length of the beam (SI)."""
 
     EI: float      # bending stiffness, N m^2
@@ -21,11 +21,11 @@ class Section:
     length: float  # l, m
 
 
-def beam_section(beam) -> Section:
+def beam_section(beam) -> BeamSection:
     """The section of a config's `[beam]` table (fields youngs_modulus, density, width,
     thickness, length)."""
     b = beam
-    return Section(EI=b.youngs_modulus * b.width * b.thickness**3 / 12.0,
+    return BeamSection(EI=b.youngs_modulus * b.width * b.thickness**3 / 12.0,
                    rhoA=b.density * b.width * b.thickness,
                    EA=b.youngs_modulus * b.width * b.thickness,
                    length=b.length)

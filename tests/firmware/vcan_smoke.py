@@ -17,14 +17,11 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import can
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "host"))
-from flexarm import protocol  # noqa: E402
-
-BIN = Path(__file__).resolve().parents[2] / "build" / "firmware" / "flexarm-linux"
+from flexarm import protocol
+from flexarm.paths import FIRMWARE_LINUX as BIN
 
 
 def frame(name, values):

@@ -16,7 +16,7 @@ import numpy as np
 from . import general, integrate, profiles
 
 __all__ = ["SpringLink", "output_weight", "inversion_torque", "lambda0", "zero_dynamics",
-           "unobservable_dynamics", "zero_dynamics_eigenvalues", "rigid_torque", "Run", "simulate",
+           "unobservable_dynamics", "zero_dynamics_eigenvalues", "rigid_torque", "SpringLinkRun", "simulate",
            "task_from_config", "pd_gains", "SpringLinkAngle"]
 
 
@@ -142,7 +142,7 @@ def rigid_torque(arm, qdd, qd):
 # Generators and closed loop on De Luca's task.
 
 @dataclass
-class Run:
+class SpringLinkRun:
     """One simulation of model 1: grid, coordinates, torque and the desired profile."""
 
     t: np.ndarray
@@ -195,7 +195,7 @@ def simulate(arm, task, mode="closed", method="rk2", step=1e-3, kp=0.0, kd=0.0, 
         _X, AUX = integrate.reference(rhs, x0, t, profiles.bang_bang_breakpoints(task["start"], task["duration"]))
     bad = ~np.isfinite(AUX[:, 0]) | (np.abs(AUX[:, 0]) > bound) | np.any(np.abs(AUX[:, 1:]) > bound, axis=1)
     diverged = float(t[np.argmax(bad)]) if bad.any() else None
-    return Run(t, AUX[:, 1:3], AUX[:, 3:5], AUX[:, 0], des(t)[0], arm.lam, lambda0(arm), mode, diverged)
+    return SpringLinkRun(t, AUX[:, 1:3], AUX[:, 3:5], AUX[:, 0], des(t)[0], arm.lam, lambda0(arm), mode, diverged)
 
 
 def task_from_config(cfg):

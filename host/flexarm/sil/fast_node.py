@@ -40,7 +40,7 @@ from .plant_node import PlantNode, StepRecord
 
 __all__ = ["EXECUTABLE", "MAGIC", "VERSION", "HEADER_INTS", "HEADER_DOUBLES", "RECORD", "FRAME", "F_READING",
            "F_SENT", "F_COMMAND", "F_STATUS", "END_OK", "END_START", "END_SILENT", "CAN_EFF_MASK",
-           "NOISE_MARGIN", "eligible", "available", "write_plan", "run_stepper", "Result", "read_results",
+           "NOISE_MARGIN", "eligible", "available", "write_plan", "run_stepper", "PlantNodeResult", "read_results",
            "replay", "LOG_IN_NODE", "run_lockstep"]
 
 EXECUTABLE = PLANT_NODE
@@ -136,7 +136,7 @@ def run_stepper(plant, volts, work: Path, exe: Path = EXECUTABLE) -> np.ndarray:
 
 
 @dataclass
-class Result:
+class PlantNodeResult:
     end: int
     error_step: int
     records: np.ndarray
@@ -146,7 +146,7 @@ class Result:
     volts: float
 
 
-def read_results(path: Path) -> Result:
+def read_results(path: Path) -> PlantNodeResult:
     raw = Path(path).read_bytes()
     if raw[:4] != b"FAPR":
         raise RuntimeError(f"{path}: not a plant-node result")
@@ -158,7 +158,7 @@ def read_results(path: Path) -> Result:
     frames = np.frombuffer(raw, FRAME, nframes, off + nrec * RECORD.itemsize)
     keys = ("steps", "commands_missing", "status_missing", "sensors_dropped", "sensor_seq", "sync_step",
             "control_seq", "draws")
-    return Result(head[0], struct.unpack("<i", struct.pack("<I", head[1]))[0], records, frames,
+    return PlantNodeResult(head[0], struct.unpack("<i", struct.pack("<I", head[1]))[0], records, frames,
                   dict(zip(keys, head[4:12])), loop_s, volts)
 
 
@@ -171,7 +171,7 @@ def _message(fr) -> can.Message:
                        data=bytes(fr["data"][:min(dlc, 8)]))
 
 
-def replay(res: Result, node: PlantNode) -> list[StepRecord]:
+def replay(res: PlantNodeResult, node: PlantNode) -> list[StepRecord]:
     """The C node's run as the Python node would have seen it: every received frame through
     PlantNode._take, the counters added, one StepRecord per record (COMMAND and STATUS decoded
     by the Python codec)."""
