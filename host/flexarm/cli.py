@@ -13,8 +13,8 @@ from .config import ConfigError
 # without its module is an error at start-up, not a silently missing subcommand.
 COMMANDS = ("invert", "correct", "lambda_", "simulate", "tables", "sil", "check", "config_doc")
 
-EXIT_USAGE = 2        # bad config or arguments (argparse also uses 2)
-EXIT_STUCK = 3        # a solver stopped without a solution (reported, not returned)
+EXIT_USAGE = 2  # bad config or arguments (argparse also uses 2)
+EXIT_STUCK = 3  # a solver stopped without a solution (reported, not returned)
 
 
 class UserError(Exception):
@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)   # for a command that re-runs itself
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # for a command that re-runs itself
     try:
         return int(args.run(args) or 0)
     except ConfigError as exc:
@@ -54,4 +54,5 @@ if __name__ == "__main__":
     # `python -m flexarm.cli` runs this file as __main__: dispatch through the imported module so
     # that its UserError is the one the subcommands raise.
     from flexarm.cli import main as _main
+
     sys.exit(_main())

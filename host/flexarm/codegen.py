@@ -34,19 +34,48 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MAGIC", "SCHEMA", "FORMAT_F32", "FORMAT_Q15", "FORMATS", "UNITS_LEN", "Q15_ONE", "TABLE_IDS",
-           "MODEL_MAX_N", "MODEL_MAX_STATE", "MODEL_SENSORS", "MODEL_LOADS", "MODEL_FIELDS", "MODEL_FLOATS",
-           "CodegenError", "Table", "Encoded", "pack_model", "unpack_model", "quantise_q15", "encode",
-           "c_float", "table_header", "table_source", "index_header", "index_source", "manifest", "render",
-           "parse_ihex", "ihex_image", "M4_ARCH", "link_hex"]
+__all__ = [
+    "MAGIC",
+    "SCHEMA",
+    "FORMAT_F32",
+    "FORMAT_Q15",
+    "FORMATS",
+    "UNITS_LEN",
+    "Q15_ONE",
+    "TABLE_IDS",
+    "MODEL_MAX_N",
+    "MODEL_MAX_STATE",
+    "MODEL_SENSORS",
+    "MODEL_LOADS",
+    "MODEL_FIELDS",
+    "MODEL_FLOATS",
+    "CodegenError",
+    "Table",
+    "Encoded",
+    "pack_model",
+    "unpack_model",
+    "quantise_q15",
+    "encode",
+    "c_float",
+    "table_header",
+    "table_source",
+    "index_header",
+    "index_source",
+    "manifest",
+    "render",
+    "parse_ihex",
+    "ihex_image",
+    "M4_ARCH",
+    "link_hex",
+]
 
 # --- the contract (fa_tables.h) -------------------------------------------------------------
 
-MAGIC = 0x42415446            # "FTAB" little-endian
-SCHEMA = 2                    # 2: the CRC covers the header; MODEL carries period_s
+MAGIC = 0x42415446  # "FTAB" little-endian
+SCHEMA = 2  # 2: the CRC covers the header; MODEL carries period_s
 FORMAT_F32, FORMAT_Q15 = 0, 1
 FORMATS = {"f32": FORMAT_F32, "q15": FORMAT_Q15}
-UNITS_LEN = 16                # char units[16], NUL-padded (so at most 15 characters)
+UNITS_LEN = 16  # char units[16], NUL-padded (so at most 15 characters)
 Q15_ONE = 32768
 
 #: table name -> (id, C enum constant); the names are also the file stems and C symbols.
@@ -59,10 +88,10 @@ TABLE_IDS = {
 }
 
 # Bounds of the firmware's boot check (tablecheck.h, protocol.h; a test compares them).
-PERIOD_MIN_S, PERIOD_MAX_S = 1e-5, 0.1      # FA_PERIOD_MIN_S, FA_PERIOD_MAX_S (as float32)
-RUN_STEPS_MAX = 1 << 24                     # FA_RUN_STEPS_MAX: t0 / period + rows <= this
-TABLE_MAX_BYTES = 4 << 20                   # FA_TABLE_MAX_BYTES of the host/Linux build
-COMMAND_VOLTS_MAX = 32.767                  # FA_COMMAND_VOLTS_MAX, the DBC's COMMAND range
+PERIOD_MIN_S, PERIOD_MAX_S = 1e-5, 0.1  # FA_PERIOD_MIN_S, FA_PERIOD_MAX_S (as float32)
+RUN_STEPS_MAX = 1 << 24  # FA_RUN_STEPS_MAX: t0 / period + rows <= this
+TABLE_MAX_BYTES = 4 << 20  # FA_TABLE_MAX_BYTES of the host/Linux build
+COMMAND_VOLTS_MAX = 32.767  # FA_COMMAND_VOLTS_MAX, the DBC's COMMAND range
 
 MODEL_MAX_N = 5
 MODEL_MAX_STATE = 2 * MODEL_MAX_N
@@ -83,14 +112,20 @@ MODEL_FIELDS: tuple[tuple[str, tuple[int, ...]], ...] = (
     ("by", ()),
     ("ew", (MODEL_LOADS,)),
     ("cy", (MODEL_MAX_N,)),
-    ("Kp", ()), ("Kd", ()),
-    ("R", ()), ("K_tau", ()), ("K_b", ()), ("r1", ()),
-    ("supply_V", ()), ("slew_V_per_s", ()),
+    ("Kp", ()),
+    ("Kd", ()),
+    ("R", ()),
+    ("K_tau", ()),
+    ("K_b", ()),
+    ("r1", ()),
+    ("supply_V", ()),
+    ("slew_V_per_s", ()),
     ("y_err_max", ()),
     ("state_max", (MODEL_MAX_STATE,)),
     ("encoder_m_per_count", ()),
     ("strain_per_unit", ()),
-    ("lambda", ()), ("lambda0", ()),
+    ("lambda", ()),
+    ("lambda0", ()),
 )
 MODEL_FLOATS = sum(int(np.prod(s)) for _, s in MODEL_FIELDS)
 
@@ -120,11 +155,11 @@ class Encoded:
 
     table: Table
     format: int
-    scale: float              # as stored (float32)
-    raw: np.ndarray           # flat float32 or int16, row-major
-    crc32: int                # over header_bytes(self, config_hash) and raw
-    max_error: np.ndarray     # per column, SI: worst |value - stored value|
-    config_hash: str = "0" * 16   # the hash crc32 was taken with (hex, first 16 digits used)
+    scale: float  # as stored (float32)
+    raw: np.ndarray  # flat float32 or int16, row-major
+    crc32: int  # over header_bytes(self, config_hash) and raw
+    max_error: np.ndarray  # per column, SI: worst |value - stored value|
+    config_hash: str = "0" * 16  # the hash crc32 was taken with (hex, first 16 digits used)
 
     @property
     def rows(self) -> int:
@@ -140,6 +175,7 @@ class Encoded:
 
 
 # --- MODEL table layout ---------------------------------------------------------------------
+
 
 def pack_model(model: dict) -> np.ndarray:
     """Flatten a firmware-model dict (fa_model_t field names) into the fa_model_t float order.
@@ -171,12 +207,13 @@ def unpack_model(flat: np.ndarray) -> dict:
     out, k = {}, 0
     for name, shape in MODEL_FIELDS:
         size = int(np.prod(shape))
-        out[name] = np.asarray(flat[k:k + size]).reshape(shape) if shape else float(flat[k])
+        out[name] = np.asarray(flat[k : k + size]).reshape(shape) if shape else float(flat[k])
         k += size
     return out
 
 
 # --- encoding -------------------------------------------------------------------------------
+
 
 def quantise_q15(values: np.ndarray) -> tuple[np.ndarray, float]:
     """int16 raw values and the float32 full scale with value = scale * raw / 32768.
@@ -189,14 +226,26 @@ def quantise_q15(values: np.ndarray) -> tuple[np.ndarray, float]:
     return raw.astype("<i2"), float(scale)
 
 
-def header_bytes(table: Table, fmt_code: int, scale: float, rows: int, cols: int,
-                 config_hash: str) -> bytes:
+def header_bytes(table: Table, fmt_code: int, scale: float, rows: int, cols: int, config_hash: str) -> bytes:
     """The header fields under the CRC (fa_tables.h): magic u32, schema u16, format u16, id,
     rows, cols u32, period, t0, scale float32, units[16] NUL-padded, config_hash[8]; 56 bytes."""
     units = ",".join(table.units).encode()
-    return (struct.pack("<IHHIIIfff", MAGIC, SCHEMA, fmt_code, TABLE_IDS[table.name][0], rows, cols,
-                        np.float32(table.period_s), np.float32(table.t0_s), np.float32(scale))
-            + units.ljust(UNITS_LEN, b"\0") + bytes.fromhex(config_hash[:16]))
+    return (
+        struct.pack(
+            "<IHHIIIfff",
+            MAGIC,
+            SCHEMA,
+            fmt_code,
+            TABLE_IDS[table.name][0],
+            rows,
+            cols,
+            np.float32(table.period_s),
+            np.float32(table.t0_s),
+            np.float32(scale),
+        )
+        + units.ljust(UNITS_LEN, b"\0")
+        + bytes.fromhex(config_hash[:16])
+    )
 
 
 def encode(table: Table, fmt: str = "f32", config_hash: str = "0" * 16) -> Encoded:
@@ -212,10 +261,11 @@ def encode(table: Table, fmt: str = "f32", config_hash: str = "0" * 16) -> Encod
         raise CodegenError(f"{table.name}: non-finite value in row {bad}")
     units = ",".join(table.units)
     if len(table.units) not in (1, data.shape[1]) or len(units.encode()) >= UNITS_LEN:
-        raise CodegenError(f"{table.name}: units {units!r} do not fit {data.shape[1]} columns "
-                           f"in {UNITS_LEN - 1} characters")
+        raise CodegenError(
+            f"{table.name}: units {units!r} do not fit {data.shape[1]} columns in {UNITS_LEN - 1} characters"
+        )
     if table.name == "model" and fmt != "f32":
-        fmt = "f32"           # the firmware reads the MODEL table as fa_model_t (floats)
+        fmt = "f32"  # the firmware reads the MODEL table as fa_model_t (floats)
     if fmt == "f32":
         with np.errstate(over="ignore"):
             raw32 = data.astype("<f4")
@@ -239,8 +289,7 @@ def _with_hash(enc: Encoded, config_hash: str) -> Encoded:
     if enc.config_hash[:16] == config_hash[:16]:
         return enc
     head = header_bytes(enc.table, enc.format, enc.scale, enc.rows, enc.cols, config_hash)
-    return replace(enc, crc32=zlib.crc32(enc.raw.tobytes(), zlib.crc32(head)) & 0xFFFFFFFF,
-                   config_hash=config_hash)
+    return replace(enc, crc32=zlib.crc32(enc.raw.tobytes(), zlib.crc32(head)) & 0xFFFFFFFF, config_hash=config_hash)
 
 
 def check_set(encs: list[Encoded]) -> None:
@@ -257,30 +306,35 @@ def check_set(encs: list[Encoded]) -> None:
     ref = by_name["y_ref"].table
     period, t0 = f32(ref.period_s), f32(ref.t0_s)
     if not f32(PERIOD_MIN_S) <= period <= f32(PERIOD_MAX_S):
-        raise CodegenError(f"y_ref: period {float(period):g} s outside the firmware's "
-                           f"[{PERIOD_MIN_S:g}, {PERIOD_MAX_S:g}] s")
+        raise CodegenError(
+            f"y_ref: period {float(period):g} s outside the firmware's [{PERIOD_MIN_S:g}, {PERIOD_MAX_S:g}] s"
+        )
     for e in sorted(encs, key=lambda e: e.id):
         t = e.table
         if f32(t.period_s) != period:
-            raise CodegenError(f"{t.name}: period {t.period_s:g} s differs from y_ref's {ref.period_s:g} s "
-                               "(the firmware streams every table on the loop period)")
+            raise CodegenError(
+                f"{t.name}: period {t.period_s:g} s differs from y_ref's {ref.period_s:g} s "
+                "(the firmware streams every table on the loop period)"
+            )
         if f32(t.t0_s) != t0:
             raise CodegenError(f"{t.name}: start t0 {t.t0_s:g} s differs from y_ref's {ref.t0_s:g} s")
         if not (t0 >= 0 and float(t0) / float(period) + e.rows <= RUN_STEPS_MAX):
-            raise CodegenError(f"{t.name}: t0 {t.t0_s:g} s and {e.rows} rows exceed the firmware's "
-                               f"{RUN_STEPS_MAX} steps")
+            raise CodegenError(
+                f"{t.name}: t0 {t.t0_s:g} s and {e.rows} rows exceed the firmware's {RUN_STEPS_MAX} steps"
+            )
         if e.raw.nbytes > TABLE_MAX_BYTES:
             raise CodegenError(f"{t.name}: {e.raw.nbytes} bytes, the firmware takes at most {TABLE_MAX_BYTES}")
     model = unpack_model(np.asarray(by_name["model"].raw, dtype=float))
     if f32(model["period_s"]) != period:
-        raise CodegenError(f"model: discretised at {model['period_s']:g} s, the tables' period is "
-                           f"{ref.period_s:g} s")
+        raise CodegenError(f"model: discretised at {model['period_s']:g} s, the tables' period is {ref.period_s:g} s")
     if not model["supply_V"] <= f32(COMMAND_VOLTS_MAX):
-        raise CodegenError(f"model: supply_V = {model['supply_V']:g} V above the COMMAND range "
-                           f"(+/- {COMMAND_VOLTS_MAX} V)")
+        raise CodegenError(
+            f"model: supply_V = {model['supply_V']:g} V above the COMMAND range (+/- {COMMAND_VOLTS_MAX} V)"
+        )
 
 
 # --- C text ---------------------------------------------------------------------------------
+
 
 def c_float(x) -> str:
     """Shortest decimal literal that a correctly rounding C compiler maps to this float32."""
@@ -294,7 +348,7 @@ def _c_values(enc: Encoded, indent: str = "    ") -> str:
     else:
         items = [str(int(v)) for v in enc.raw]
     per_line = enc.cols if enc.cols > 1 else 8
-    lines = [indent + ", ".join(items[i:i + per_line]) + "," for i in range(0, len(items), per_line)]
+    lines = [indent + ", ".join(items[i : i + per_line]) + "," for i in range(0, len(items), per_line)]
     return "\n".join(lines)
 
 
@@ -303,20 +357,23 @@ def _c_string(s: str) -> str:
 
 
 def _banner(what: str, config_hash: str) -> str:
-    return (f"/* Generated by flexarm tables (host/flexarm/codegen.py); do not edit, run `make tables`.\n"
-            f" * Config SHA-256 {config_hash}\n"
-            f" * {what} */\n")
+    return (
+        f"/* Generated by flexarm tables (host/flexarm/codegen.py); do not edit, run `make tables`.\n"
+        f" * Config SHA-256 {config_hash}\n"
+        f" * {what} */\n"
+    )
 
 
 def table_header(enc: Encoded, config_hash: str) -> str:
     """The `.h` of one table: the extern header struct and its shape as macros."""
     name, t = enc.table.name, enc.table
     guard = f"FLEXARM_TABLE_{name.upper()}_H"
-    return (_banner(t.doc, config_hash)
-            + f"#ifndef {guard}\n#define {guard}\n\n#include \"fa_tables.h\"\n\n"
-            f"#define FA_TABLE_{name.upper()}_ROWS {enc.rows}u\n"
-            f"#define FA_TABLE_{name.upper()}_COLS {enc.cols}u\n\n"
-            f"extern const fa_table_t fa_table_{name};\n\n#endif\n")
+    return (
+        _banner(t.doc, config_hash) + f'#ifndef {guard}\n#define {guard}\n\n#include "fa_tables.h"\n\n'
+        f"#define FA_TABLE_{name.upper()}_ROWS {enc.rows}u\n"
+        f"#define FA_TABLE_{name.upper()}_COLS {enc.cols}u\n\n"
+        f"extern const fa_table_t fa_table_{name};\n\n#endif\n"
+    )
 
 
 def table_source(enc: Encoded, config_hash: str) -> str:
@@ -333,50 +390,55 @@ def table_source(enc: Encoded, config_hash: str) -> str:
             if shape:
                 flat = np.asarray(v).ravel()
                 per = shape[-1] if len(shape) == 2 else len(flat)
-                rows = [", ".join(c_float(x) for x in flat[i:i + per]) for i in range(0, len(flat), per)]
+                rows = [", ".join(c_float(x) for x in flat[i : i + per]) for i in range(0, len(flat), per)]
                 inner = ",\n        ".join(rows)
                 body.append(f"    .{fname} = {{\n        {inner}}},")
             else:
                 body.append(f"    .{fname} = {c_float(v)},")
-        data_decl = ("FA_TABLE_SECTION static const fa_model_t fa_table_model_data = {\n"
-                     + "\n".join(body) + "\n};\n")
+        data_decl = "FA_TABLE_SECTION static const fa_model_t fa_table_model_data = {\n" + "\n".join(body) + "\n};\n"
         data_ref = "&fa_table_model_data"
-        check = (f"typedef char fa_table_model_size_check[(sizeof(fa_model_t) == {enc.rows}u * sizeof(float)) ? 1 : -1];\n\n")
+        check = (
+            f"typedef char fa_table_model_size_check[(sizeof(fa_model_t) == {enc.rows}u * sizeof(float)) ? 1 : -1];\n\n"
+        )
     else:
         ctype = "float" if enc.format == FORMAT_F32 else "int16_t"
-        data_decl = (f"FA_TABLE_SECTION static const {ctype} fa_table_{name}_data[{enc.rows}u * {enc.cols}u] = {{\n"
-                     + _c_values(enc) + "\n};\n")
+        data_decl = (
+            f"FA_TABLE_SECTION static const {ctype} fa_table_{name}_data[{enc.rows}u * {enc.cols}u] = {{\n"
+            + _c_values(enc)
+            + "\n};\n"
+        )
         data_ref = f"fa_table_{name}_data"
         check = ""
-    return (_banner(t.doc, config_hash)
-            + f"#include \"fa_table_{name}.h\"\n\n"
-            + check
-            + data_decl + "\n"
-            f"FA_TABLE_SECTION const fa_table_t fa_table_{name} = {{\n"
-            f"    .magic = FA_TABLE_MAGIC,\n"
-            f"    .schema = FA_TABLE_SCHEMA,\n"
-            f"    .format = {'FA_FORMAT_F32' if enc.format == FORMAT_F32 else 'FA_FORMAT_Q15'},\n"
-            f"    .id = {TABLE_IDS[name][1]},\n"
-            f"    .rows = FA_TABLE_{name.upper()}_ROWS,\n"
-            f"    .cols = FA_TABLE_{name.upper()}_COLS,\n"
-            f"    .period_s = {c_float(t.period_s)},\n"
-            f"    .t0_s = {c_float(t.t0_s)},\n"
-            f"    .scale = {c_float(enc.scale)},\n"
-            f"    .units = {_c_string(units)},\n"
-            f"    .crc32 = 0x{enc.crc32:08X}u,\n"
-            f"    .config_hash = {{{', '.join(f'0x{b:02X}u' for b in hash_bytes)}}},\n"
-            f"    .data = {data_ref},\n"
-            f"}};\n")
+    return (
+        _banner(t.doc, config_hash) + f'#include "fa_table_{name}.h"\n\n' + check + data_decl + "\n"
+        f"FA_TABLE_SECTION const fa_table_t fa_table_{name} = {{\n"
+        f"    .magic = FA_TABLE_MAGIC,\n"
+        f"    .schema = FA_TABLE_SCHEMA,\n"
+        f"    .format = {'FA_FORMAT_F32' if enc.format == FORMAT_F32 else 'FA_FORMAT_Q15'},\n"
+        f"    .id = {TABLE_IDS[name][1]},\n"
+        f"    .rows = FA_TABLE_{name.upper()}_ROWS,\n"
+        f"    .cols = FA_TABLE_{name.upper()}_COLS,\n"
+        f"    .period_s = {c_float(t.period_s)},\n"
+        f"    .t0_s = {c_float(t.t0_s)},\n"
+        f"    .scale = {c_float(enc.scale)},\n"
+        f"    .units = {_c_string(units)},\n"
+        f"    .crc32 = 0x{enc.crc32:08X}u,\n"
+        f"    .config_hash = {{{', '.join(f'0x{b:02X}u' for b in hash_bytes)}}},\n"
+        f"    .data = {data_ref},\n"
+        f"}};\n"
+    )
 
 
 def index_header(encs: list[Encoded], config_hash: str) -> str:
     names = sorted((e.id, e.table.name) for e in encs)
-    incl = "".join(f"#include \"fa_table_{n}.h\"\n" for _, n in names)
-    return (_banner("Directory of all tables, indexed by id - 1.", config_hash)
-            + "#ifndef FLEXARM_TABLES_INDEX_H\n#define FLEXARM_TABLES_INDEX_H\n\n"
-            "#include \"fa_tables.h\"\n" + incl + "\n"
-            "/* fa_tables[id - 1] is the table with that id (first in section .fa_tables). */\n"
-            "extern const fa_table_t *const fa_tables[FA_TABLE_COUNT];\n\n#endif\n")
+    incl = "".join(f'#include "fa_table_{n}.h"\n' for _, n in names)
+    return (
+        _banner("Directory of all tables, indexed by id - 1.", config_hash)
+        + "#ifndef FLEXARM_TABLES_INDEX_H\n#define FLEXARM_TABLES_INDEX_H\n\n"
+        '#include "fa_tables.h"\n' + incl + "\n"
+        "/* fa_tables[id - 1] is the table with that id (first in section .fa_tables). */\n"
+        "extern const fa_table_t *const fa_tables[FA_TABLE_COUNT];\n\n#endif\n"
+    )
 
 
 def index_source(encs: list[Encoded], config_hash: str) -> str:
@@ -385,44 +447,59 @@ def index_source(encs: list[Encoded], config_hash: str) -> str:
     if missing:
         raise CodegenError(f"no table for id(s) {missing}")
     entries = "".join(f"    &fa_table_{by_id[i]},\n" for i in sorted(by_id))
-    return (_banner("Directory of all tables, indexed by id - 1.", config_hash)
-            + "#include \"fa_tables_index.h\"\n\n"
-            f"typedef char fa_tables_count_check[(FA_TABLE_COUNT == {len(by_id)}) ? 1 : -1];\n\n"
-            "/* Its own input section, which the linker scripts place first in .fa_tables. */\n"
-            "#if defined(__GNUC__)\n"
-            "__attribute__((section(\".fa_tables.index\"), used))\n"
-            "#endif\n"
-            "const fa_table_t *const fa_tables[FA_TABLE_COUNT] = {\n"
-            + entries + "};\n")
+    return (
+        _banner("Directory of all tables, indexed by id - 1.", config_hash) + '#include "fa_tables_index.h"\n\n'
+        f"typedef char fa_tables_count_check[(FA_TABLE_COUNT == {len(by_id)}) ? 1 : -1];\n\n"
+        "/* Its own input section, which the linker scripts place first in .fa_tables. */\n"
+        "#if defined(__GNUC__)\n"
+        '__attribute__((section(".fa_tables.index"), used))\n'
+        "#endif\n"
+        "const fa_table_t *const fa_tables[FA_TABLE_COUNT] = {\n" + entries + "};\n"
+    )
 
 
-def manifest(encs: list[Encoded], config_hash: str, config_name: str,
-             numeric_env: dict | None = None) -> dict:
+def manifest(encs: list[Encoded], config_hash: str, config_name: str, numeric_env: dict | None = None) -> dict:
     """Machine-readable summary: per table the header fields, source and quantisation error;
     `numeric_env` (flexarm.numenv.describe) says how the values were computed."""
     tables = []
     for e in sorted((_with_hash(e, config_hash) for e in encs), key=lambda e: e.id):
         t = e.table
-        tables.append({
-            "name": t.name, "id": e.id, "files": [f"fa_table_{t.name}.c", f"fa_table_{t.name}.h"],
-            "format": "f32" if e.format == FORMAT_F32 else "q15",
-            "rows": e.rows, "cols": e.cols, "period_s": float(np.float32(t.period_s)),
-            "t0_s": float(np.float32(t.t0_s)), "scale": e.scale, "units": list(t.units),
-            "crc32": f"0x{e.crc32:08X}", "bytes": int(e.raw.nbytes),
-            "max_abs": [float(x) for x in np.max(np.abs(t.data), axis=0)],
-            "max_quantisation_error": [float(x) for x in e.max_error],
-            "source": "stand-in" if t.source.startswith("stand-in") else t.source,
-            "source_detail": t.source, "doc": t.doc, "notes": t.notes,
-        })
-    out = {"schema": SCHEMA, "magic": f"0x{MAGIC:08X}", "config": config_name,
-           "config_hash": config_hash, "section": ".fa_tables", "tables": tables}
+        tables.append(
+            {
+                "name": t.name,
+                "id": e.id,
+                "files": [f"fa_table_{t.name}.c", f"fa_table_{t.name}.h"],
+                "format": "f32" if e.format == FORMAT_F32 else "q15",
+                "rows": e.rows,
+                "cols": e.cols,
+                "period_s": float(np.float32(t.period_s)),
+                "t0_s": float(np.float32(t.t0_s)),
+                "scale": e.scale,
+                "units": list(t.units),
+                "crc32": f"0x{e.crc32:08X}",
+                "bytes": int(e.raw.nbytes),
+                "max_abs": [float(x) for x in np.max(np.abs(t.data), axis=0)],
+                "max_quantisation_error": [float(x) for x in e.max_error],
+                "source": "stand-in" if t.source.startswith("stand-in") else t.source,
+                "source_detail": t.source,
+                "doc": t.doc,
+                "notes": t.notes,
+            }
+        )
+    out = {
+        "schema": SCHEMA,
+        "magic": f"0x{MAGIC:08X}",
+        "config": config_name,
+        "config_hash": config_hash,
+        "section": ".fa_tables",
+        "tables": tables,
+    }
     if numeric_env is not None:
         out["numeric_environment"] = numeric_env
     return out
 
 
-def render(encs: list[Encoded], config_hash: str, config_name: str,
-           numeric_env: dict | None = None) -> dict[str, str]:
+def render(encs: list[Encoded], config_hash: str, config_name: str, numeric_env: dict | None = None) -> dict[str, str]:
     """Every file of a tables directory, name -> text (CRCs taken with config_hash)."""
     encs = [_with_hash(e, config_hash) for e in encs]
     files = {}
@@ -431,12 +508,14 @@ def render(encs: list[Encoded], config_hash: str, config_name: str,
         files[f"fa_table_{e.table.name}.c"] = table_source(e, config_hash)
     files["fa_tables_index.h"] = index_header(encs, config_hash)
     files["fa_tables_index.c"] = index_source(encs, config_hash)
-    files["manifest.json"] = json.dumps(manifest(encs, config_hash, config_name, numeric_env),
-                                        indent=2, sort_keys=True) + "\n"
+    files["manifest.json"] = (
+        json.dumps(manifest(encs, config_hash, config_name, numeric_env), indent=2, sort_keys=True) + "\n"
+    )
     return files
 
 
 # --- Intel HEX ------------------------------------------------------------------------------
+
 
 def parse_ihex(text: str) -> dict[int, int]:
     """Bytes of an Intel HEX file as {address: byte}; raises ValueError on any bad record
@@ -467,7 +546,7 @@ def parse_ihex(text: str) -> dict[int, int]:
         elif kind == 4:
             base = int.from_bytes(payload, "big") << 16
         elif kind in (3, 5):
-            pass              # start address records: no data
+            pass  # start address records: no data
         else:
             raise ValueError(f"line {lineno}: unknown record type {kind}")
     if not ended:
@@ -488,8 +567,7 @@ def ihex_image(mem: dict[int, int]) -> tuple[int, bytes]:
 M4_ARCH = ("-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard")
 
 
-def link_hex(tables_dir: Path, include_dir: Path, address: int, out: Path,
-             toolchain: str = "arm-none-eabi-") -> None:
+def link_hex(tables_dir: Path, include_dir: Path, address: int, out: Path, toolchain: str = "arm-none-eabi-") -> None:
     """Compile the tables in `tables_dir` for the Cortex-M4, link them with section .fa_tables
     at `address` (directory first, as in the firmware's linker script) and write that section
     alone as Intel HEX to `out`."""
@@ -503,18 +581,46 @@ def link_hex(tables_dir: Path, include_dir: Path, address: int, out: Path,
         objs = []
         for src in sources:
             obj = tmp / (src.stem + ".o")
-            _run([gcc, "-std=c99", "-O2", *M4_ARCH, "-I", str(include_dir), "-I", str(tables_dir),
-                  "-c", "-o", str(obj), str(src)])
+            _run(
+                [
+                    gcc,
+                    "-std=c99",
+                    "-O2",
+                    *M4_ARCH,
+                    "-I",
+                    str(include_dir),
+                    "-I",
+                    str(tables_dir),
+                    "-c",
+                    "-o",
+                    str(obj),
+                    str(src),
+                ]
+            )
             objs.append(str(obj))
         script = tmp / "tables.ld"
         script.write_text(
             "SECTIONS\n{\n"
             f"    .fa_tables 0x{address:08X} : ALIGN(4)\n"
             "    {\n        KEEP(*(.fa_tables.index))\n        KEEP(*(.fa_tables))\n"
-            "    }\n    /DISCARD/ : { *(.comment) *(.note*) }\n}\n")
+            "    }\n    /DISCARD/ : { *(.comment) *(.note*) }\n}\n"
+        )
         elf = tmp / "tables.elf"
-        _run([gcc, *M4_ARCH, "-nostdlib", "-nostartfiles", "-Wl,--no-warn-rwx-segments",
-              "-Wl,-e,0", "-T", str(script), "-o", str(elf), *objs])
+        _run(
+            [
+                gcc,
+                *M4_ARCH,
+                "-nostdlib",
+                "-nostartfiles",
+                "-Wl,--no-warn-rwx-segments",
+                "-Wl,-e,0",
+                "-T",
+                str(script),
+                "-o",
+                str(elf),
+                *objs,
+            ]
+        )
         _run([objcopy, "-O", "ihex", "--only-section=.fa_tables", str(elf), str(out)])
 
 

@@ -20,9 +20,29 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-__all__ = ["ConfigError", "positive", "nonnegative", "fraction", "between", "one_of", "Field", "Section",
-           "Schema", "F", "RACK_ARM", "SPRING_LINK", "DH_ARM", "SCHEMAS", "ConfigNode", "Config", "check_table",
-           "validate", "CROSS_CHECKS", "load", "markdown_reference"]
+__all__ = [
+    "ConfigError",
+    "positive",
+    "nonnegative",
+    "fraction",
+    "between",
+    "one_of",
+    "Field",
+    "Section",
+    "Schema",
+    "F",
+    "RACK_ARM",
+    "SPRING_LINK",
+    "DH_ARM",
+    "SCHEMAS",
+    "ConfigNode",
+    "Config",
+    "check_table",
+    "validate",
+    "CROSS_CHECKS",
+    "load",
+    "markdown_reference",
+]
 
 
 class ConfigError(ValueError):
@@ -36,6 +56,7 @@ class ConfigError(ValueError):
 
 # ---------------------------------------------------------------------------------------------
 # Constraints: each returns None when the value is fine, else a short phrase.
+
 
 def positive(v):
     return None if v > 0 else "must be > 0"
@@ -52,6 +73,7 @@ def fraction(v):
 def between(lo, hi):
     def check(v):
         return None if lo <= v <= hi else f"must be in [{lo}, {hi}]"
+
     check.__doc__ = f"in [{lo}, {hi}]"
     return check
 
@@ -59,6 +81,7 @@ def between(lo, hi):
 def one_of(*choices):
     def check(v):
         return None if v in choices else "must be one of " + ", ".join(map(repr, choices))
+
     check.__doc__ = "one of " + ", ".join(choices)
     return check
 
@@ -71,11 +94,11 @@ fraction.__doc__ = "in [0, 1]"
 @dataclass(frozen=True)
 class Field:
     name: str
-    type: str                 # "float", "int", "bool", "str", "floats" (list of floats)
-    unit: str                 # SI unit, "-" for dimensionless, "" for non-numeric
+    type: str  # "float", "int", "bool", "str", "floats" (list of floats)
+    unit: str  # SI unit, "-" for dimensionless, "" for non-numeric
     doc: str
     check: Callable[[Any], str | None] | None = None
-    default: Any = None       # None: the field is required
+    default: Any = None  # None: the field is required
 
 
 @dataclass(frozen=True)
@@ -83,8 +106,8 @@ class Section:
     name: str
     doc: str
     fields: tuple[Field, ...]
-    repeated: bool = False    # [[name]] array of tables (e.g. one per joint)
-    optional: bool = False    # the whole section may be left out
+    repeated: bool = False  # [[name]] array of tables (e.g. one per joint)
+    optional: bool = False  # the whole section may be left out
     fields_by_name: Mapping[str, Field] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -107,124 +130,382 @@ RACK_ARM = Schema(
     "A uniform flexible beam clamped on a carriage that a DC motor drives along a rack "
     "(Sasaki & Inooka), with a tip payload and a tip force and moment from the environment.",
     (
-        Section("beam", "Uniform Euler-Bernoulli beam, clamped at the carriage.", (
-            F("length", "float", "m", "length l of the beam", positive),
-            F("youngs_modulus", "float", "Pa", "Young's modulus E", positive),
-            F("density", "float", "kg/m^3", "mass density rho", positive),
-            F("width", "float", "m", "cross-section width (bending is across the thickness)", positive),
-            F("thickness", "float", "m", "cross-section thickness", positive),
-            F("kelvin_voigt", "float", "s", "internal (Kelvin-Voigt) damping c: stress = E(1 + c d/dt) strain", nonnegative),
-        )),
-        Section("payload", "Rigid payload at the tip.", (
-            F("mass", "float", "kg", "payload mass M_p", nonnegative),
-            F("inertia", "float", "kg m^2", "payload rotary inertia J_p about the tip", nonnegative),
-        )),
-        Section("carriage", "Carriage (arm base) on the rack.", (
-            F("mass", "float", "kg", "carriage mass M_0", positive),
-            F("rack_damping", "float", "N s/m", "viscous damping c_s between carriage and rack", nonnegative),
-            F("pinion_radius", "float", "m", "pinion radius r_1 (rack travel per motor radian)", positive),
-        )),
-        Section("drive", "Static compliance of the drive between the motor encoder and the carriage "
-                "(pinion teeth, rack, shaft torsion reflected through r_1); leave the section out for a "
-                "stiff drive. Used by the static correction table (flexarm correct).", (
-            F("compliance", "float", "m/N", "carriage travel per newton of load at a fixed motor angle", nonnegative),
-        ), optional=True),
-        Section("motor", "DC motor driving the pinion, armature-voltage input.", (
-            F("resistance", "float", "ohm", "armature resistance R", positive),
-            F("inductance", "float", "H", "armature inductance L (used by the SIL plant; 0 neglects it)", nonnegative),
-            F("torque_constant", "float", "N m/A", "torque constant K_tau", positive),
-            F("back_emf_constant", "float", "V s/rad", "back-EMF constant K_b", positive),
-            F("rotor_inertia", "float", "kg m^2", "rotor inertia J_m1 (reflected through r_1)", nonnegative),
-            F("shaft_inertia", "float", "kg m^2", "shaft inertia J_m2 (reflected through r_2)", nonnegative),
-            F("shaft_radius", "float", "m", "radius r_2 that reflects the shaft inertia and friction", positive),
-            F("rotor_friction", "float", "N m s", "viscous friction eps_1 of the rotor", nonnegative),
-            F("shaft_friction", "float", "N m s", "viscous friction eps_2 of the shaft", nonnegative),
-            F("supply_voltage", "float", "V", "drive supply: commands saturate at +/- this", positive),
-        )),
-        Section("task", "Desired tip motion (Sasaki's bang-bang move) and the tip load from the environment.", (
-            F("stroke", "float", "m", "tip travel of the bang-bang move (0: hold the tip still)"),
-            F("move_start", "float", "s", "time the tip move starts", nonnegative),
-            F("move_duration", "float", "s", "duration of the move (half accelerating, half braking)", positive),
-            F("end_time", "float", "s", "end of the computed horizon", positive),
-            F("force_amplitude", "float", "N", "final tip force F along the travel (ramped in)"),
-            F("force_onset", "float", "s", "time the tip force starts to rise", nonnegative),
-            F("force_rise", "float", "s", "rise time of the tip force ramp", positive),
-            F("moment_amplitude", "float", "N m", "final tip moment M (ramped in)"),
-            F("moment_onset", "float", "s", "time the tip moment starts to rise", nonnegative),
-            F("moment_rise", "float", "s", "rise time of the tip moment ramp", positive),
-        )),
-        Section("inverse", "Numerical inverse Laplace transform of the inverse dynamics.", (
-            F("sample_period", "float", "s", "output grid step of the computed tables", positive),
-            F("input", "str", "", "input the inverse solves for: voltage (DC motor) or base_motion (prescribed base)",
-              one_of("voltage", "base_motion")),
-            F("contour", "str", "", "Bromwich contour: auto (chosen from the poles), hosono, or line (fixed abscissa)",
-              one_of("auto", "hosono", "line")),
-            F("hosono_a", "float", "-", "Hosono's parameter a (error ~ e^{-2a})", positive),
-            F("terms", "int", "-", "least Hosono series terms per time (lengthened with t to cover "
-              "the band; the line contour refines its own nodes)", positive),
-            F("bandwidth", "float", "Hz", "band limit f_c of the inverse: the task transforms are multiplied by "
-              "exp((s/2 pi f_c)^2), a Gaussian smoothing of std sqrt(2)/(2 pi f_c) in time (the damped beam's exact "
-              "inverse of a move with jumps in acceleration does not exist without one)", positive, default=50.0),
-        )),
-        Section("loop", "Fixed-step closed loop of the firmware (lambda-output inversion).", (
-            F("sample_period", "float", "s", "control step", positive),
-            F("lambda", "float", "-", "output point as a fraction of the beam length (0 base, 1 tip)", fraction),
-            F("modes", "int", "-", "assumed modes in the firmware's model", between(1, 4)),
-            F("allow_unstable", "bool", "", "allow lambda >= lambda0 (unstable zero dynamics; for tests of the fault path)"),
-            F("pd_natural_frequency", "float", "rad/s", "natural frequency of the closed-loop poles of the PD on y (Kp = w^2)",
-              positive, default=40.0),
-            F("pd_damping_ratio", "float", "-", "damping ratio of those poles (Kd = 2 zeta w)", positive, default=0.8),
-            F("kalman_force_noise", "float", "N", "Kalman process noise: std of the unmodelled force on the carriage per step",
-              positive, default=0.05),
-            F("kalman_modal_noise", "float", "N", "Kalman process noise: std of the unmodelled generalised force on each mode per step",
-              positive, default=0.01),
-            F("strain_per_count", "float", "-", "strain gauge resolution: strain per raw count", positive, default=1e-7),
-            F("slew_rate", "float", "V/s", "slew limit of the armature voltage command", positive, default=2e4),
-            F("y_err_max", "float", "m", "divergence fault when abs(y_d - y^) exceeds this", positive, default=0.02),
-            F("position_max", "float", "m", "divergence fault when an estimated position-like state (x_b or a modal coordinate) exceeds this",
-              positive, default=1.0),
-            F("velocity_max", "float", "m/s", "divergence fault when an estimated velocity-like state exceeds this", positive, default=5.0),
-            F("plant_modes", "int", "-", "modes of the many-mode plant of the host's closed-loop pre-check", between(2, 40), default=12),
-        )),
-        Section("plant", "Finite-element plant (flexarm.plant): verification runs and the SIL plant node.", (
-            F("elements", "int", "-", "Hermite cubic beam elements (above 100 the stiff top modes cost double-precision accuracy)", between(20, 100)),
-            F("substeps", "int", "-", "exact (matrix-exponential) sub-steps per control step", between(1, 1000)),
-        )),
-        Section("sensors", "Sensor models of the SIL plant node; every noise is Gaussian, zero mean.", (
-            F("encoder_cpr", "int", "-", "pinion encoder counts per revolution after quadrature (e.g. 4096 lines x 4)", positive),
-            F("strain_noise", "float", "-", "standard deviation of the root strain gauge reading", nonnegative),
-            F("force_noise", "float", "N", "standard deviation of the wrist force reading", nonnegative),
-            F("moment_noise", "float", "N m", "standard deviation of the wrist moment reading", nonnegative),
-            F("seed", "int", "-", "seed of the noise generator: equal seeds give equal runs", nonnegative),
-        )),
-        Section("sil", "Software-in-the-loop runs (flexarm sil): timing, fault injection and the bounds the checks use.", (
-            F("mode", "str", "", "law of the main run: ff (feed-forward), loop (lambda-loop) or both",
-              one_of("ff", "loop", "both"), default="both"),
-            F("timing", "str", "", "lockstep (plant sends SYNC, waits for the command) or realtime (wall clock)",
-              one_of("lockstep", "realtime"), default="lockstep"),
-            F("command_timeout", "float", "s", "lockstep: wall time the plant waits for a command before counting it missing",
-              positive, default=0.5),
-            F("tip_rms_bound", "float", "-", "bound on the RMS tip error, as a fraction of the stroke", positive, default=0.02),
-            F("unstable_lambda", "float", "-", "lambda of the unstable scenario (above lambda0, run with allow_unstable)",
-              fraction, default=0.55),
-            F("divergence_steps_max", "int", "-", "unstable scenario: the divergence fault must come within this many running steps",
-              positive, default=2000),
-            F("fault_zero_steps", "int", "-", "after a fault the command must be 0 V within this many steps", positive, default=3),
-            F("drop_fraction", "float", "-", "fraction of SENSORS frames dropped in the drop scenario", fraction, default=0.01),
-            F("drop_error_factor", "float", "-", "drop scenario: RMS tip error at most this times the nominal one (else a clean sensor-timeout fault)",
-              positive, default=2.0),
-            F("stop_time", "float", "s", "plant-stop scenario: task time at which the plant node goes silent", positive, default=1.0),
-            F("stop_fault_time", "float", "s", "plant-stop scenario: the sensor-timeout fault must come within this wall time",
-              positive, default=0.5),
-            F("garbage_per_step", "float", "-", "garbage scenario: mean number of invalid frames injected per step", positive,
-              default=0.5),
-            F("realtime_miss_fraction", "float", "-", "realtime scenario on a native bus: bound on deadline misses per step (a VM run reports them)",
-              fraction, default=0.0),
-            F("vm_cpus", "int", "-", "CPUs of the throwaway VM (TCG) when the host kernel has no CAN", between(1, 4), default=1),
-            F("vm_memory", "int", "MiB", "memory of the throwaway VM", between(256, 2048), default=1024),
-            F("vm_clock", "str", "", "VM clock: icount (1 ns per guest instruction, independent of the host's load) or host (wall clock)",
-              one_of("icount", "host"), default="icount"),
-        ), optional=True),
+        Section(
+            "beam",
+            "Uniform Euler-Bernoulli beam, clamped at the carriage.",
+            (
+                F("length", "float", "m", "length l of the beam", positive),
+                F("youngs_modulus", "float", "Pa", "Young's modulus E", positive),
+                F("density", "float", "kg/m^3", "mass density rho", positive),
+                F("width", "float", "m", "cross-section width (bending is across the thickness)", positive),
+                F("thickness", "float", "m", "cross-section thickness", positive),
+                F(
+                    "kelvin_voigt",
+                    "float",
+                    "s",
+                    "internal (Kelvin-Voigt) damping c: stress = E(1 + c d/dt) strain",
+                    nonnegative,
+                ),
+            ),
+        ),
+        Section(
+            "payload",
+            "Rigid payload at the tip.",
+            (
+                F("mass", "float", "kg", "payload mass M_p", nonnegative),
+                F("inertia", "float", "kg m^2", "payload rotary inertia J_p about the tip", nonnegative),
+            ),
+        ),
+        Section(
+            "carriage",
+            "Carriage (arm base) on the rack.",
+            (
+                F("mass", "float", "kg", "carriage mass M_0", positive),
+                F("rack_damping", "float", "N s/m", "viscous damping c_s between carriage and rack", nonnegative),
+                F("pinion_radius", "float", "m", "pinion radius r_1 (rack travel per motor radian)", positive),
+            ),
+        ),
+        Section(
+            "drive",
+            "Static compliance of the drive between the motor encoder and the carriage "
+            "(pinion teeth, rack, shaft torsion reflected through r_1); leave the section out for a "
+            "stiff drive. Used by the static correction table (flexarm correct).",
+            (
+                F(
+                    "compliance",
+                    "float",
+                    "m/N",
+                    "carriage travel per newton of load at a fixed motor angle",
+                    nonnegative,
+                ),
+            ),
+            optional=True,
+        ),
+        Section(
+            "motor",
+            "DC motor driving the pinion, armature-voltage input.",
+            (
+                F("resistance", "float", "ohm", "armature resistance R", positive),
+                F(
+                    "inductance",
+                    "float",
+                    "H",
+                    "armature inductance L (used by the SIL plant; 0 neglects it)",
+                    nonnegative,
+                ),
+                F("torque_constant", "float", "N m/A", "torque constant K_tau", positive),
+                F("back_emf_constant", "float", "V s/rad", "back-EMF constant K_b", positive),
+                F("rotor_inertia", "float", "kg m^2", "rotor inertia J_m1 (reflected through r_1)", nonnegative),
+                F("shaft_inertia", "float", "kg m^2", "shaft inertia J_m2 (reflected through r_2)", nonnegative),
+                F("shaft_radius", "float", "m", "radius r_2 that reflects the shaft inertia and friction", positive),
+                F("rotor_friction", "float", "N m s", "viscous friction eps_1 of the rotor", nonnegative),
+                F("shaft_friction", "float", "N m s", "viscous friction eps_2 of the shaft", nonnegative),
+                F("supply_voltage", "float", "V", "drive supply: commands saturate at +/- this", positive),
+            ),
+        ),
+        Section(
+            "task",
+            "Desired tip motion (Sasaki's bang-bang move) and the tip load from the environment.",
+            (
+                F("stroke", "float", "m", "tip travel of the bang-bang move (0: hold the tip still)"),
+                F("move_start", "float", "s", "time the tip move starts", nonnegative),
+                F("move_duration", "float", "s", "duration of the move (half accelerating, half braking)", positive),
+                F("end_time", "float", "s", "end of the computed horizon", positive),
+                F("force_amplitude", "float", "N", "final tip force F along the travel (ramped in)"),
+                F("force_onset", "float", "s", "time the tip force starts to rise", nonnegative),
+                F("force_rise", "float", "s", "rise time of the tip force ramp", positive),
+                F("moment_amplitude", "float", "N m", "final tip moment M (ramped in)"),
+                F("moment_onset", "float", "s", "time the tip moment starts to rise", nonnegative),
+                F("moment_rise", "float", "s", "rise time of the tip moment ramp", positive),
+            ),
+        ),
+        Section(
+            "inverse",
+            "Numerical inverse Laplace transform of the inverse dynamics.",
+            (
+                F("sample_period", "float", "s", "output grid step of the computed tables", positive),
+                F(
+                    "input",
+                    "str",
+                    "",
+                    "input the inverse solves for: voltage (DC motor) or base_motion (prescribed base)",
+                    one_of("voltage", "base_motion"),
+                ),
+                F(
+                    "contour",
+                    "str",
+                    "",
+                    "Bromwich contour: auto (chosen from the poles), hosono, or line (fixed abscissa)",
+                    one_of("auto", "hosono", "line"),
+                ),
+                F("hosono_a", "float", "-", "Hosono's parameter a (error ~ e^{-2a})", positive),
+                F(
+                    "terms",
+                    "int",
+                    "-",
+                    "least Hosono series terms per time (lengthened with t to cover "
+                    "the band; the line contour refines its own nodes)",
+                    positive,
+                ),
+                F(
+                    "bandwidth",
+                    "float",
+                    "Hz",
+                    "band limit f_c of the inverse: the task transforms are multiplied by "
+                    "exp((s/2 pi f_c)^2), a Gaussian smoothing of std sqrt(2)/(2 pi f_c) in time (the damped beam's exact "
+                    "inverse of a move with jumps in acceleration does not exist without one)",
+                    positive,
+                    default=50.0,
+                ),
+            ),
+        ),
+        Section(
+            "loop",
+            "Fixed-step closed loop of the firmware (lambda-output inversion).",
+            (
+                F("sample_period", "float", "s", "control step", positive),
+                F("lambda", "float", "-", "output point as a fraction of the beam length (0 base, 1 tip)", fraction),
+                F("modes", "int", "-", "assumed modes in the firmware's model", between(1, 4)),
+                F(
+                    "allow_unstable",
+                    "bool",
+                    "",
+                    "allow lambda >= lambda0 (unstable zero dynamics; for tests of the fault path)",
+                ),
+                F(
+                    "pd_natural_frequency",
+                    "float",
+                    "rad/s",
+                    "natural frequency of the closed-loop poles of the PD on y (Kp = w^2)",
+                    positive,
+                    default=40.0,
+                ),
+                F(
+                    "pd_damping_ratio",
+                    "float",
+                    "-",
+                    "damping ratio of those poles (Kd = 2 zeta w)",
+                    positive,
+                    default=0.8,
+                ),
+                F(
+                    "kalman_force_noise",
+                    "float",
+                    "N",
+                    "Kalman process noise: std of the unmodelled force on the carriage per step",
+                    positive,
+                    default=0.05,
+                ),
+                F(
+                    "kalman_modal_noise",
+                    "float",
+                    "N",
+                    "Kalman process noise: std of the unmodelled generalised force on each mode per step",
+                    positive,
+                    default=0.01,
+                ),
+                F(
+                    "strain_per_count",
+                    "float",
+                    "-",
+                    "strain gauge resolution: strain per raw count",
+                    positive,
+                    default=1e-7,
+                ),
+                F("slew_rate", "float", "V/s", "slew limit of the armature voltage command", positive, default=2e4),
+                F(
+                    "y_err_max",
+                    "float",
+                    "m",
+                    "divergence fault when abs(y_d - y^) exceeds this",
+                    positive,
+                    default=0.02,
+                ),
+                F(
+                    "position_max",
+                    "float",
+                    "m",
+                    "divergence fault when an estimated position-like state (x_b or a modal coordinate) exceeds this",
+                    positive,
+                    default=1.0,
+                ),
+                F(
+                    "velocity_max",
+                    "float",
+                    "m/s",
+                    "divergence fault when an estimated velocity-like state exceeds this",
+                    positive,
+                    default=5.0,
+                ),
+                F(
+                    "plant_modes",
+                    "int",
+                    "-",
+                    "modes of the many-mode plant of the host's closed-loop pre-check",
+                    between(2, 40),
+                    default=12,
+                ),
+            ),
+        ),
+        Section(
+            "plant",
+            "Finite-element plant (flexarm.plant): verification runs and the SIL plant node.",
+            (
+                F(
+                    "elements",
+                    "int",
+                    "-",
+                    "Hermite cubic beam elements (above 100 the stiff top modes cost double-precision accuracy)",
+                    between(20, 100),
+                ),
+                F("substeps", "int", "-", "exact (matrix-exponential) sub-steps per control step", between(1, 1000)),
+            ),
+        ),
+        Section(
+            "sensors",
+            "Sensor models of the SIL plant node; every noise is Gaussian, zero mean.",
+            (
+                F(
+                    "encoder_cpr",
+                    "int",
+                    "-",
+                    "pinion encoder counts per revolution after quadrature (e.g. 4096 lines x 4)",
+                    positive,
+                ),
+                F("strain_noise", "float", "-", "standard deviation of the root strain gauge reading", nonnegative),
+                F("force_noise", "float", "N", "standard deviation of the wrist force reading", nonnegative),
+                F("moment_noise", "float", "N m", "standard deviation of the wrist moment reading", nonnegative),
+                F("seed", "int", "-", "seed of the noise generator: equal seeds give equal runs", nonnegative),
+            ),
+        ),
+        Section(
+            "sil",
+            "Software-in-the-loop runs (flexarm sil): timing, fault injection and the bounds the checks use.",
+            (
+                F(
+                    "mode",
+                    "str",
+                    "",
+                    "law of the main run: ff (feed-forward), loop (lambda-loop) or both",
+                    one_of("ff", "loop", "both"),
+                    default="both",
+                ),
+                F(
+                    "timing",
+                    "str",
+                    "",
+                    "lockstep (plant sends SYNC, waits for the command) or realtime (wall clock)",
+                    one_of("lockstep", "realtime"),
+                    default="lockstep",
+                ),
+                F(
+                    "command_timeout",
+                    "float",
+                    "s",
+                    "lockstep: wall time the plant waits for a command before counting it missing",
+                    positive,
+                    default=0.5,
+                ),
+                F(
+                    "tip_rms_bound",
+                    "float",
+                    "-",
+                    "bound on the RMS tip error, as a fraction of the stroke",
+                    positive,
+                    default=0.02,
+                ),
+                F(
+                    "unstable_lambda",
+                    "float",
+                    "-",
+                    "lambda of the unstable scenario (above lambda0, run with allow_unstable)",
+                    fraction,
+                    default=0.55,
+                ),
+                F(
+                    "divergence_steps_max",
+                    "int",
+                    "-",
+                    "unstable scenario: the divergence fault must come within this many running steps",
+                    positive,
+                    default=2000,
+                ),
+                F(
+                    "fault_zero_steps",
+                    "int",
+                    "-",
+                    "after a fault the command must be 0 V within this many steps",
+                    positive,
+                    default=3,
+                ),
+                F(
+                    "drop_fraction",
+                    "float",
+                    "-",
+                    "fraction of SENSORS frames dropped in the drop scenario",
+                    fraction,
+                    default=0.01,
+                ),
+                F(
+                    "drop_error_factor",
+                    "float",
+                    "-",
+                    "drop scenario: RMS tip error at most this times the nominal one (else a clean sensor-timeout fault)",
+                    positive,
+                    default=2.0,
+                ),
+                F(
+                    "stop_time",
+                    "float",
+                    "s",
+                    "plant-stop scenario: task time at which the plant node goes silent",
+                    positive,
+                    default=1.0,
+                ),
+                F(
+                    "stop_fault_time",
+                    "float",
+                    "s",
+                    "plant-stop scenario: the sensor-timeout fault must come within this wall time",
+                    positive,
+                    default=0.5,
+                ),
+                F(
+                    "garbage_per_step",
+                    "float",
+                    "-",
+                    "garbage scenario: mean number of invalid frames injected per step",
+                    positive,
+                    default=0.5,
+                ),
+                F(
+                    "realtime_miss_fraction",
+                    "float",
+                    "-",
+                    "realtime scenario on a native bus: bound on deadline misses per step (a VM run reports them)",
+                    fraction,
+                    default=0.0,
+                ),
+                F(
+                    "vm_cpus",
+                    "int",
+                    "-",
+                    "CPUs of the throwaway VM (TCG) when the host kernel has no CAN",
+                    between(1, 4),
+                    default=1,
+                ),
+                F("vm_memory", "int", "MiB", "memory of the throwaway VM", between(256, 2048), default=1024),
+                F(
+                    "vm_clock",
+                    "str",
+                    "",
+                    "VM clock: icount (1 ns per guest instruction, independent of the host's load) or host (wall clock)",
+                    one_of("icount", "host"),
+                    default="icount",
+                ),
+            ),
+            optional=True,
+        ),
     ),
 )
 
@@ -233,35 +514,63 @@ SPRING_LINK = Schema(
     "De Luca, Lucibello & Ulivi's case study: one planar link in two rigid parts joined by a torsional "
     "spring, driven at the hub by a direct-drive motor (torque input), lambda-output inversion.",
     (
-        Section("link", "The two rigid parts: part 1 at the hub, part 2 beyond the spring.", (
-            F("l1", "float", "m", "length of part 1 (hub to spring)", positive),
-            F("l2", "float", "m", "length of part 2 (spring to tip)", positive),
-            F("lc1", "float", "m", "centre of mass of part 1, from the hub", nonnegative),
-            F("lc2", "float", "m", "centre of mass of part 2, from the spring", nonnegative),
-            F("m1", "float", "kg", "mass of part 1", positive),
-            F("m2", "float", "kg", "mass of part 2 (payload included)", positive),
-            F("I1", "float", "kg m^2", "inertia of part 1 about its centre of mass", nonnegative),
-            F("I2", "float", "kg m^2", "inertia of part 2 about its centre of mass", nonnegative),
-        )),
-        Section("joint", "Hub friction and the spring.", (
-            F("motor_friction", "float", "N m s/rad", "viscous friction f1 at the motor axis", nonnegative),
-            F("spring_stiffness", "float", "N m/rad", "torsional spring constant K", positive),
-            F("spring_damping", "float", "N m s/rad", "viscous damping f2 in the spring", nonnegative),
-        )),
-        Section("task", "Bang-bang acceleration move of the output angle y.", (
-            F("accel", "float", "rad/s^2", "acceleration of the first half (the second half brakes with -accel)"),
-            F("start", "float", "s", "time the move starts", nonnegative),
-            F("duration", "float", "s", "duration of the move", positive),
-            F("end_time", "float", "s", "end of the simulated horizon", positive),
-        )),
-        Section("loop", "Output choice, integration and the closed loop.", (
-            F("lambda", "float", "-", "output point as a fraction of part 2 (0 the spring, 1 the tip)", fraction),
-            F("sample_period", "float", "s", "integration step (the seed's RK2 at 1 ms)", positive),
-            F("pd_natural_frequency", "float", "rad/s", "natural frequency of the PD poles on y", positive),
-            F("pd_damping_ratio", "float", "-", "damping ratio of the PD poles", positive),
-            F("allow_unstable", "bool", "", "allow lambda >= lambda0 (the run then diverges; for the seed's instability figure)"),
-            F("divergence_bound", "float", "-", "stop the run when abs(u) (N m) or the max-norm of the state exceeds this", positive, default=1e3),
-        )),
+        Section(
+            "link",
+            "The two rigid parts: part 1 at the hub, part 2 beyond the spring.",
+            (
+                F("l1", "float", "m", "length of part 1 (hub to spring)", positive),
+                F("l2", "float", "m", "length of part 2 (spring to tip)", positive),
+                F("lc1", "float", "m", "centre of mass of part 1, from the hub", nonnegative),
+                F("lc2", "float", "m", "centre of mass of part 2, from the spring", nonnegative),
+                F("m1", "float", "kg", "mass of part 1", positive),
+                F("m2", "float", "kg", "mass of part 2 (payload included)", positive),
+                F("I1", "float", "kg m^2", "inertia of part 1 about its centre of mass", nonnegative),
+                F("I2", "float", "kg m^2", "inertia of part 2 about its centre of mass", nonnegative),
+            ),
+        ),
+        Section(
+            "joint",
+            "Hub friction and the spring.",
+            (
+                F("motor_friction", "float", "N m s/rad", "viscous friction f1 at the motor axis", nonnegative),
+                F("spring_stiffness", "float", "N m/rad", "torsional spring constant K", positive),
+                F("spring_damping", "float", "N m s/rad", "viscous damping f2 in the spring", nonnegative),
+            ),
+        ),
+        Section(
+            "task",
+            "Bang-bang acceleration move of the output angle y.",
+            (
+                F("accel", "float", "rad/s^2", "acceleration of the first half (the second half brakes with -accel)"),
+                F("start", "float", "s", "time the move starts", nonnegative),
+                F("duration", "float", "s", "duration of the move", positive),
+                F("end_time", "float", "s", "end of the simulated horizon", positive),
+            ),
+        ),
+        Section(
+            "loop",
+            "Output choice, integration and the closed loop.",
+            (
+                F("lambda", "float", "-", "output point as a fraction of part 2 (0 the spring, 1 the tip)", fraction),
+                F("sample_period", "float", "s", "integration step (the seed's RK2 at 1 ms)", positive),
+                F("pd_natural_frequency", "float", "rad/s", "natural frequency of the PD poles on y", positive),
+                F("pd_damping_ratio", "float", "-", "damping ratio of the PD poles", positive),
+                F(
+                    "allow_unstable",
+                    "bool",
+                    "",
+                    "allow lambda >= lambda0 (the run then diverges; for the seed's instability figure)",
+                ),
+                F(
+                    "divergence_bound",
+                    "float",
+                    "-",
+                    "stop the run when abs(u) (N m) or the max-norm of the state exceeds this",
+                    positive,
+                    default=1e3,
+                ),
+            ),
+        ),
     ),
 )
 
@@ -272,55 +581,152 @@ DH_ARM = Schema(
     "end-effector frame E = frame n; `flexarm correct` finds joint set-points that cancel the "
     "base wrench error.",
     (
-        Section("joint", "Joint i and the link i after it, base to tip, one [[joint]] table each. "
-                "The flexible part of link i is the beam of length a along x_i; the offset d is rigid.", (
-            F("type", "str", "", "joint type", one_of("revolute", "prismatic")),
-            F("a", "float", "m", "DH link length a_i (the flexible beam)", nonnegative),
-            F("alpha", "float", "rad", "DH twist alpha_i about x_i"),
-            F("d", "float", "m", "DH offset d_i along z_{i-1} (fixed part for a prismatic joint)"),
-            F("theta", "float", "rad", "DH angle offset theta_i about z_{i-1} (fixed part for a revolute joint)"),
-            F("setpoint", "float", "rad or m", "encoder set-point q_i before correction (added to theta_i or d_i)",
-              default=0.0),
-            F("compliance", "float", "rad/(N m) or m/N", "joint compliance k_c: deflection per joint torque (force); 0 is rigid",
-              nonnegative),
-            F("axial_stiffness", "float", "N", "link EA", positive),
-            F("bending_stiffness_y", "float", "N m^2", "link EJ_y, bending about y_i (deflection along z_i)", positive),
-            F("bending_stiffness_z", "float", "N m^2", "link EJ_z, bending about z_i (deflection along y_i)", positive),
-            F("torsional_stiffness", "float", "N m^2", "link GJ_o, twist about x_i", positive),
-        ), repeated=True),
-        Section("load", "Wrench the environment applies at the end effector.", (
-            F("wrench", "floats", "N, N m", "^E w = (f_x, f_y, f_z, m_x, m_y, m_z) measured in frame E, about its origin"),
-        )),
-        Section("task", "Wanted base wrench.", (
-            F("wrench", "floats", "N, N m", "^B w_d = (f, m) in the base frame, about the base origin"),
-        )),
-        Section("solver", "Set-point correction: V = e^T P e / 2 with P = diag(1/F^2 (3x), 1/M^2 (3x)).", (
-            F("method", "str", "", "default (Gauss-Newton) or seed (steepest descent with adaptive gain)",
-              one_of("default", "seed"), default="default"),
-            F("force_scale", "float", "N", "force F that counts as one unit of error in P", positive, default=1.0),
-            F("moment_scale", "float", "N m", "moment M that counts as one unit of error in P", positive, default=1.0),
-            F("length_scale", "float", "m", "prismatic travel that counts like one radian in joint-space steps",
-              positive, default=1.0),
-            F("tolerance", "float", "-", "default method: stop when V < this", positive, default=1e-12),
-            F("max_iterations", "int", "-", "default method: iteration limit", positive, default=20),
-            F("secondary", "str", "", "default method: which solution of a redundant task: none (end of "
-              "minimum-norm steps) or nearest (nearest to the encoder set-points; SQP after the "
-              "minimum-norm steps, 10-20 iterations in all on the seed examples)",
-              one_of("none", "nearest"), default="none"),
-            F("seed_tolerance", "float", "-", "seed method: stop when V < this (the seed's 1e-6)", positive, default=1e-6),
-            F("seed_max_iterations", "int", "-", "seed method: iteration limit", positive, default=100000),
-            F("seed_max_step", "float", "rad", "seed method: S_n limits every joint step to this", positive,
-              default=0.017453292519943295),
-        )),
-        Section("schedule", "Correction table along a sampled schedule (flexarm.statics.dh_joint_corrections).", (
-            F("sample_period", "float", "s", "time step of the table; waypoints are interpolated linearly", positive),
-        ), optional=True),
-        Section("waypoint", "Schedule points, in time order: nominal set-points and wrenches.", (
-            F("time", "float", "s", "time of the waypoint", nonnegative),
-            F("setpoint", "floats", "rad or m", "nominal encoder set-points, one per joint"),
-            F("wrench", "floats", "N, N m", "^E w at this time"),
-            F("wrench_desired", "floats", "N, N m", "^B w_d at this time"),
-        ), repeated=True, optional=True),
+        Section(
+            "joint",
+            "Joint i and the link i after it, base to tip, one [[joint]] table each. "
+            "The flexible part of link i is the beam of length a along x_i; the offset d is rigid.",
+            (
+                F("type", "str", "", "joint type", one_of("revolute", "prismatic")),
+                F("a", "float", "m", "DH link length a_i (the flexible beam)", nonnegative),
+                F("alpha", "float", "rad", "DH twist alpha_i about x_i"),
+                F("d", "float", "m", "DH offset d_i along z_{i-1} (fixed part for a prismatic joint)"),
+                F("theta", "float", "rad", "DH angle offset theta_i about z_{i-1} (fixed part for a revolute joint)"),
+                F(
+                    "setpoint",
+                    "float",
+                    "rad or m",
+                    "encoder set-point q_i before correction (added to theta_i or d_i)",
+                    default=0.0,
+                ),
+                F(
+                    "compliance",
+                    "float",
+                    "rad/(N m) or m/N",
+                    "joint compliance k_c: deflection per joint torque (force); 0 is rigid",
+                    nonnegative,
+                ),
+                F("axial_stiffness", "float", "N", "link EA", positive),
+                F(
+                    "bending_stiffness_y",
+                    "float",
+                    "N m^2",
+                    "link EJ_y, bending about y_i (deflection along z_i)",
+                    positive,
+                ),
+                F(
+                    "bending_stiffness_z",
+                    "float",
+                    "N m^2",
+                    "link EJ_z, bending about z_i (deflection along y_i)",
+                    positive,
+                ),
+                F("torsional_stiffness", "float", "N m^2", "link GJ_o, twist about x_i", positive),
+            ),
+            repeated=True,
+        ),
+        Section(
+            "load",
+            "Wrench the environment applies at the end effector.",
+            (
+                F(
+                    "wrench",
+                    "floats",
+                    "N, N m",
+                    "^E w = (f_x, f_y, f_z, m_x, m_y, m_z) measured in frame E, about its origin",
+                ),
+            ),
+        ),
+        Section(
+            "task",
+            "Wanted base wrench.",
+            (F("wrench", "floats", "N, N m", "^B w_d = (f, m) in the base frame, about the base origin"),),
+        ),
+        Section(
+            "solver",
+            "Set-point correction: V = e^T P e / 2 with P = diag(1/F^2 (3x), 1/M^2 (3x)).",
+            (
+                F(
+                    "method",
+                    "str",
+                    "",
+                    "default (Gauss-Newton) or seed (steepest descent with adaptive gain)",
+                    one_of("default", "seed"),
+                    default="default",
+                ),
+                F("force_scale", "float", "N", "force F that counts as one unit of error in P", positive, default=1.0),
+                F(
+                    "moment_scale",
+                    "float",
+                    "N m",
+                    "moment M that counts as one unit of error in P",
+                    positive,
+                    default=1.0,
+                ),
+                F(
+                    "length_scale",
+                    "float",
+                    "m",
+                    "prismatic travel that counts like one radian in joint-space steps",
+                    positive,
+                    default=1.0,
+                ),
+                F("tolerance", "float", "-", "default method: stop when V < this", positive, default=1e-12),
+                F("max_iterations", "int", "-", "default method: iteration limit", positive, default=20),
+                F(
+                    "secondary",
+                    "str",
+                    "",
+                    "default method: which solution of a redundant task: none (end of "
+                    "minimum-norm steps) or nearest (nearest to the encoder set-points; SQP after the "
+                    "minimum-norm steps, 10-20 iterations in all on the seed examples)",
+                    one_of("none", "nearest"),
+                    default="none",
+                ),
+                F(
+                    "seed_tolerance",
+                    "float",
+                    "-",
+                    "seed method: stop when V < this (the seed's 1e-6)",
+                    positive,
+                    default=1e-6,
+                ),
+                F("seed_max_iterations", "int", "-", "seed method: iteration limit", positive, default=100000),
+                F(
+                    "seed_max_step",
+                    "float",
+                    "rad",
+                    "seed method: S_n limits every joint step to this",
+                    positive,
+                    default=0.017453292519943295,
+                ),
+            ),
+        ),
+        Section(
+            "schedule",
+            "Correction table along a sampled schedule (flexarm.statics.dh_joint_corrections).",
+            (
+                F(
+                    "sample_period",
+                    "float",
+                    "s",
+                    "time step of the table; waypoints are interpolated linearly",
+                    positive,
+                ),
+            ),
+            optional=True,
+        ),
+        Section(
+            "waypoint",
+            "Schedule points, in time order: nominal set-points and wrenches.",
+            (
+                F("time", "float", "s", "time of the waypoint", nonnegative),
+                F("setpoint", "floats", "rad or m", "nominal encoder set-points, one per joint"),
+                F("wrench", "floats", "N, N m", "^E w at this time"),
+                F("wrench_desired", "floats", "N, N m", "^B w_d at this time"),
+            ),
+            repeated=True,
+            optional=True,
+        ),
     ),
 )
 
@@ -329,6 +735,7 @@ SCHEMAS: dict[str, Schema] = {s.kind: s for s in (RACK_ARM, SPRING_LINK, DH_ARM)
 
 # ---------------------------------------------------------------------------------------------
 # Loading.
+
 
 def _freeze(value):
     if isinstance(value, dict):
@@ -369,6 +776,7 @@ class ConfigNode:
             if isinstance(v, tuple):
                 return [thaw(x) for x in v]
             return v
+
         return {k: thaw(v) for k, v in self._data.items()}
 
     def __repr__(self):
@@ -484,12 +892,14 @@ COMMAND_VOLTS_MAX = 32.767
 
 def _rack_arm_cross_checks(c: dict):
     if c["motor"]["supply_voltage"] > COMMAND_VOLTS_MAX:
-        raise ConfigError("motor.supply_voltage", f"must be <= {COMMAND_VOLTS_MAX} V "
-                          "(the firmware's COMMAND frame range)")
+        raise ConfigError(
+            "motor.supply_voltage", f"must be <= {COMMAND_VOLTS_MAX} V (the firmware's COMMAND frame range)"
+        )
     task = c["task"]
     if task["end_time"] <= task["move_start"] + task["move_duration"]:
-        raise ConfigError("task.end_time", "must be after the end of the move "
-                          f"({task['move_start'] + task['move_duration']} s)")
+        raise ConfigError(
+            "task.end_time", f"must be after the end of the move ({task['move_start'] + task['move_duration']} s)"
+        )
     for p in ("inverse", "loop"):
         if c[p]["sample_period"] >= task["end_time"]:
             raise ConfigError(f"{p}.sample_period", "must be shorter than task.end_time")
@@ -498,8 +908,7 @@ def _rack_arm_cross_checks(c: dict):
 def _spring_link_cross_checks(c: dict):
     task, link = c["task"], c["link"]
     if task["end_time"] <= task["start"] + task["duration"]:
-        raise ConfigError("task.end_time", "must be after the end of the move "
-                          f"({task['start'] + task['duration']} s)")
+        raise ConfigError("task.end_time", f"must be after the end of the move ({task['start'] + task['duration']} s)")
     if c["loop"]["sample_period"] >= task["end_time"]:
         raise ConfigError("loop.sample_period", "must be shorter than task.end_time")
     for i in ("1", "2"):
@@ -513,12 +922,13 @@ def _dh_arm_cross_checks(c: dict):
         if len(w) != 6:
             raise ConfigError(where, f"expected 6 values (f, m), got {len(w)}")
     if ("schedule" in c) != ("waypoint" in c):
-        raise ConfigError("schedule" if "waypoint" in c else "waypoint",
-                          "[schedule] and [[waypoint]] go together")
+        raise ConfigError("schedule" if "waypoint" in c else "waypoint", "[schedule] and [[waypoint]] go together")
     last = None
     for i, wp in enumerate(c.get("waypoint", ())):
         if len(wp["setpoint"]) != n:
-            raise ConfigError(f"waypoint[{i}].setpoint", f"expected {n} values (one per joint), got {len(wp['setpoint'])}")
+            raise ConfigError(
+                f"waypoint[{i}].setpoint", f"expected {n} values (one per joint), got {len(wp['setpoint'])}"
+            )
         for key in ("wrench", "wrench_desired"):
             if len(wp[key]) != 6:
                 raise ConfigError(f"waypoint[{i}].{key}", f"expected 6 values (f, m), got {len(wp[key])}")
@@ -527,9 +937,11 @@ def _dh_arm_cross_checks(c: dict):
         last = wp["time"]
 
 
-CROSS_CHECKS: dict[str, Callable[[dict], None]] = {"rack_arm": _rack_arm_cross_checks,
-                                                   "spring_link": _spring_link_cross_checks,
-                                                   "dh_arm": _dh_arm_cross_checks}
+CROSS_CHECKS: dict[str, Callable[[dict], None]] = {
+    "rack_arm": _rack_arm_cross_checks,
+    "spring_link": _spring_link_cross_checks,
+    "dh_arm": _dh_arm_cross_checks,
+}
 
 
 def load(path: str | Path) -> Config:
@@ -550,12 +962,16 @@ def markdown_reference() -> str:
     """Field tables of every kind, for docs/config.md (`flexarm config-doc`)."""
     lines = []
     for schema in SCHEMAS.values():
-        lines += [f"### kind = \"{schema.kind}\"", "", schema.doc, ""]
+        lines += [f'### kind = "{schema.kind}"', "", schema.doc, ""]
         for s in schema.sections:
             head = f"[[{s.name}]]" if s.repeated else f"[{s.name}]"
             extra = " (optional section)" if s.optional else ""
-            lines += [f"`{head}`{extra}: {s.doc}", "", "| field | type | unit | constraint | meaning |",
-                      "| --- | --- | --- | --- | --- |"]
+            lines += [
+                f"`{head}`{extra}: {s.doc}",
+                "",
+                "| field | type | unit | constraint | meaning |",
+                "| --- | --- | --- | --- | --- |",
+            ]
             for f in s.fields:
                 constraint = (f.check.__doc__ or "") if f.check else ""
                 if f.default is not None:

@@ -55,10 +55,23 @@ import scipy.linalg
 from scipy.special import comb
 
 __all__ = [
-    "DEFAULT_A", "DEFAULT_L", "DEFAULT_M", "CORRECTED_A", "CORRECTED_L", "CORRECTED_M",
-    "euler_coefficients", "euler_weights", "hosono_nodes", "hosono_terms", "euler_sum",
-    "hosono_approximation", "hosono_corrected", "invert", "hosono_error_estimate",
-    "invert_delayed", "invert_line",
+    "DEFAULT_A",
+    "DEFAULT_L",
+    "DEFAULT_M",
+    "CORRECTED_A",
+    "CORRECTED_L",
+    "CORRECTED_M",
+    "euler_coefficients",
+    "euler_weights",
+    "hosono_nodes",
+    "hosono_terms",
+    "euler_sum",
+    "hosono_approximation",
+    "hosono_corrected",
+    "invert",
+    "hosono_error_estimate",
+    "invert_delayed",
+    "invert_line",
 ]
 
 #: Default Hosono parameters (see the module docstring for the trade-off of a).
@@ -74,6 +87,7 @@ _AT_DELAY = {"left": 0.0, "mid": 0.5, "right": 1.0}
 
 
 # ----------------------------------------------------------------------------------- validation
+
 
 def _check_callable(F) -> Callable:
     if not callable(F):
@@ -92,7 +106,8 @@ def _as_times(t, *, positive: bool) -> np.ndarray:
         raise ValueError(
             "Hosono's method inverts causal transforms for t > 0 only "
             f"(got min t = {arr.min():g}); "
-            "use method='line' with a sigma in the strip of analyticity for t <= 0")
+            "use method='line' with a sigma in the strip of analyticity for t <= 0"
+        )
     return arr
 
 
@@ -137,11 +152,13 @@ def _check_finite(result: np.ndarray, val: np.ndarray, s: np.ndarray) -> None:
     if not np.all(np.isfinite(result)):
         bad = ~np.isfinite(val)
         where = f", first at s = {s[bad].flat[0]:.6g}" if bad.any() else ""
-        raise ValueError(f"F is not finite at {int(bad.sum())} node(s){where} "
-                         "(overflow? use a bounded formulation of F)")
+        raise ValueError(
+            f"F is not finite at {int(bad.sum())} node(s){where} (overflow? use a bounded formulation of F)"
+        )
 
 
 # --------------------------------------------------------------------------- Hosono, eq. 20-28
+
 
 def euler_coefficients(m: int) -> np.ndarray:
     """A_m0 .. A_mm of eq. 27: A_mm = 1, A_m,n-1 = A_mn + C(m+1, n).
@@ -187,8 +204,9 @@ def euler_sum(terms: np.ndarray, l: int, m: int) -> np.ndarray:
 NODES_PER_CALL = 16384
 
 
-def hosono_approximation(F: Callable, t: np.ndarray, a: float, l: int, m: int, *,
-                         times_per_call: int | None = None) -> np.ndarray:
+def hosono_approximation(
+    F: Callable, t: np.ndarray, a: float, l: int, m: int, *, times_per_call: int | None = None
+) -> np.ndarray:
     """f_ec^{lm}(t, a) of eq. 28 for t > 0.
 
     Same as e^a/t * euler_sum(hosono_terms(...)), with the signs (-1)^n of eq. 24 folded into
@@ -206,16 +224,17 @@ def hosono_approximation(F: Callable, t: np.ndarray, a: float, l: int, m: int, *
     weights = _alternating_sign(count) * euler_weights(l, m)
     out = np.empty(flat.size)
     for i in range(0, flat.size, block):
-        s = hosono_nodes(flat[i:i + block], a, count)
+        s = hosono_nodes(flat[i : i + block], a, count)
         val = _evaluate(F, s, check=False)
-        with np.errstate(invalid="ignore", over="ignore"):    # non-finite F is reported below
-            out[i:i + block] = val.imag @ weights
-        _check_finite(out[i:i + block], val, s)
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite F is reported below
+            out[i : i + block] = val.imag @ weights
+        _check_finite(out[i : i + block], val, s)
     return (np.exp(a) / flat * out).reshape(t.shape)
 
 
-def hosono_corrected(F: Callable, t: np.ndarray, a: float, l: int, m: int, *,
-                     times_per_call: int | None = None) -> np.ndarray:
+def hosono_corrected(
+    F: Callable, t: np.ndarray, a: float, l: int, m: int, *, times_per_call: int | None = None
+) -> np.ndarray:
     """f_ec(t, a) + e^{-2a} f_ec(3t, a): eq. 22 used to cancel its own leading bias.
 
     What is left is e^{-4a} (f(9t) - f(5t)) + ..., so a much smaller a (less round-off, which
@@ -228,9 +247,19 @@ def hosono_corrected(F: Callable, t: np.ndarray, a: float, l: int, m: int, *,
     return both[0] + np.exp(-2.0 * a) * both[1]
 
 
-def invert(F: Callable, t, *, a: float | None = None, l: int | None = None, m: int | None = None,
-           method: str = "hosono", correct: bool = False, sigma: float | None = None,
-           times_per_call: int | None = None, **line_options) -> np.ndarray:
+def invert(
+    F: Callable,
+    t,
+    *,
+    a: float | None = None,
+    l: int | None = None,
+    m: int | None = None,
+    method: str = "hosono",
+    correct: bool = False,
+    sigma: float | None = None,
+    times_per_call: int | None = None,
+    **line_options,
+) -> np.ndarray:
     """Inverse Laplace transform f(t) of F(s).
 
     method="hosono" (default): causal f at t > 0 by eq. 28 with parameters (a, l, m), by default
@@ -244,13 +273,12 @@ def invert(F: Callable, t, *, a: float | None = None, l: int | None = None, m: i
     if method == "hosono":
         if sigma is not None or line_options:
             raise TypeError("sigma and line options apply to method='line' only")
-        if times_per_call is not None and (isinstance(times_per_call, bool)
-                                           or not isinstance(times_per_call, numbers.Integral)):
+        if times_per_call is not None and (
+            isinstance(times_per_call, bool) or not isinstance(times_per_call, numbers.Integral)
+        ):
             raise TypeError(f"times_per_call must be an integer, got {type(times_per_call).__name__}")
-        da, dl, dm = ((CORRECTED_A, CORRECTED_L, CORRECTED_M) if correct
-                      else (DEFAULT_A, DEFAULT_L, DEFAULT_M))
-        a, l, m = _check_hosono_params(da if a is None else a, dl if l is None else l,
-                                       dm if m is None else m)
+        da, dl, dm = (CORRECTED_A, CORRECTED_L, CORRECTED_M) if correct else (DEFAULT_A, DEFAULT_L, DEFAULT_M)
+        a, l, m = _check_hosono_params(da if a is None else a, dl if l is None else l, dm if m is None else m)
         t = _as_times(t, positive=True)
         solve = hosono_corrected if correct else hosono_approximation
         return solve(F, t, a, l, m, times_per_call=times_per_call)
@@ -263,8 +291,7 @@ def invert(F: Callable, t, *, a: float | None = None, l: int | None = None, m: i
     raise ValueError(f"method must be 'hosono' or 'line', got {method!r}")
 
 
-def hosono_error_estimate(F, t, *, a: float = DEFAULT_A, l: int = DEFAULT_L,
-                          m: int = DEFAULT_M) -> np.ndarray:
+def hosono_error_estimate(F, t, *, a: float = DEFAULT_A, l: int = DEFAULT_L, m: int = DEFAULT_M) -> np.ndarray:
     """Bias of Hosono's approximation that eq. 22 predicts: f_ec(t) - f(t) ~ -e^{-2a} f(3t).
 
     f(3t) is itself computed by Hosono's method. F may also be a list of (tau_j, G_j) pieces
@@ -276,7 +303,7 @@ def hosono_error_estimate(F, t, *, a: float = DEFAULT_A, l: int = DEFAULT_L,
     if callable(F):
         return -np.exp(-2.0 * a) * invert(F, 3.0 * t, a=a, l=l, m=m)
     total = np.zeros_like(t)
-    for tau, G in _check_terms(F):       # each piece's bias is -e^{-2a} g_j(3 (t - tau_j))
+    for tau, G in _check_terms(F):  # each piece's bias is -e^{-2a} g_j(3 (t - tau_j))
         shifted = t - tau
         pos = shifted > 0.0
         if pos.any():
@@ -285,6 +312,7 @@ def hosono_error_estimate(F, t, *, a: float = DEFAULT_A, l: int = DEFAULT_L,
 
 
 # --------------------------------------------------------------------------------- delays
+
 
 def _check_terms(terms) -> list[tuple[float, Callable]]:
     if callable(terms) or not isinstance(terms, Sequence) or len(terms) == 0:
@@ -315,8 +343,7 @@ def _hosono_piece(G: Callable, shifted: np.ndarray, jump: float, opts: dict) -> 
     return out
 
 
-def invert_delayed(terms, t, *, method: str = "hosono", at_delay: str = "mid",
-                   **options) -> np.ndarray:
+def invert_delayed(terms, t, *, method: str = "hosono", at_delay: str = "mid", **options) -> np.ndarray:
     """Inverse of F(s) = sum_j e^{-tau_j s} G_j(s), terms = [(tau_j, G_j), ...].
 
     Returns sum_j g_j(t - tau_j), each G_j inverted without its delay:
@@ -350,6 +377,7 @@ def invert_delayed(terms, t, *, method: str = "hosono", at_delay: str = "mid",
 
 # --------------------------------------------------------------------------- Bromwich line
 
+
 def _line_sum(values: np.ndarray, step: float, t: np.ndarray, sigma: float) -> np.ndarray:
     """Trapezoid rule of (1/2pi) int F(sigma + i w) e^{(sigma + i w) t} dw on nodes w_k = k step.
 
@@ -369,10 +397,10 @@ def _line_sum(values: np.ndarray, step: float, t: np.ndarray, sigma: float) -> n
     r = np.arange(b)
     j = np.arange(blocks) * b
     for i in range(0, flat.size, chunk):
-        theta = step * flat[i:i + chunk, None]
-        inner = np.exp(1j * theta * r) @ v.T            # (chunk, blocks)
+        theta = step * flat[i : i + chunk, None]
+        inner = np.exp(1j * theta * r) @ v.T  # (chunk, blocks)
         total = np.einsum("ij,ij->i", np.exp(1j * theta * j), inner)
-        out[i:i + chunk] = total.real
+        out[i : i + chunk] = total.real
     return (step / np.pi * np.exp(sigma * flat) * out).reshape(t.shape)
 
 
@@ -390,7 +418,7 @@ def _asymptote_exponents(order: int, powers: str) -> np.ndarray:
 
 def _asymptote_basis(s, sigma, p, delays, expo, scale):
     """Columns e^{-tau (s - sigma)} (scale / (s - p))^e for every exponent e and delay tau."""
-    z = scale / (s - p)                   # principal powers: cut along (-inf, p), left of the line
+    z = scale / (s - p)  # principal powers: cut along (-inf, p), left of the line
     powers = z[:, None] ** expo
     cols = [np.exp(-tau * (s - sigma))[:, None] * powers for tau in delays]
     return np.concatenate(cols, axis=1)
@@ -407,17 +435,16 @@ def _asymptote_inverse(t, coef, sigma, p, delays, expo, scale, jump):
     gamma = np.array([math.gamma(e) for e in expo])
     n = expo.size
     for i, tau in enumerate(delays):
-        c = coef[i * n:(i + 1) * n] * scale ** expo * math.exp(sigma * tau)
+        c = coef[i * n : (i + 1) * n] * scale**expo * math.exp(sigma * tau)
         x = t - tau
         pos = x > 0.0
         xp = x[pos]
         out[pos] += ((xp[:, None] ** (expo - 1) / gamma) @ c) * np.exp(p * xp)
         at = x == 0.0
         if at.any():
-            raw = coef[i * n:(i + 1) * n]
+            raw = coef[i * n : (i + 1) * n]
             singular = (expo < 1) & (np.abs(raw) > 1e-6 * np.abs(raw).max())
-            out[at] += jump * c[expo == 1].sum() + (np.inf * np.sign(c[singular].sum())
-                                                    if singular.any() else 0.0)
+            out[at] += jump * c[expo == 1].sum() + (np.inf * np.sign(c[singular].sum()) if singular.any() else 0.0)
     return out
 
 
@@ -443,23 +470,35 @@ def _line_estimate(omega, values, t, sigma, delays, expo, jump):
         sb = s[band][::stride]
         A = _asymptote_basis(sb, sigma, p, delays, expo, W)
         y = values[band][::stride]
-        coef = scipy.linalg.lstsq(np.vstack([A.real, A.imag]), np.concatenate([y.real, y.imag]),
-                                  lapack_driver="gelsy", check_finite=False)[0]
+        coef = scipy.linalg.lstsq(
+            np.vstack([A.real, A.imag]), np.concatenate([y.real, y.imag]), lapack_driver="gelsy", check_finite=False
+        )[0]
         miss = np.abs(A @ coef - y)
-        top = omega[band][::stride] >= 0.9 * W      # must hold up to W, where it takes over
-        resid = max(float(np.linalg.norm(miss)) / max(float(np.linalg.norm(y)), 1e-300),
-                    float(miss[top].max()) / max(float(np.abs(y[top]).max()), 1e-300))
+        top = omega[band][::stride] >= 0.9 * W  # must hold up to W, where it takes over
+        resid = max(
+            float(np.linalg.norm(miss)) / max(float(np.linalg.norm(y)), 1e-300),
+            float(miss[top].max()) / max(float(np.abs(y[top]).max()), 1e-300),
+        )
         if resid < 1e-2:
             rem = values - _asymptote_basis(s, sigma, p, delays, expo, W) @ coef
-            return (_line_sum(rem, step, t, sigma)
-                    + _asymptote_inverse(t, coef, sigma, p, delays, expo, W, jump))
+            return _line_sum(rem, step, t, sigma) + _asymptote_inverse(t, coef, sigma, p, delays, expo, W, jump)
     return _line_sum(values, step, t, sigma)
 
 
-def invert_line(F: Callable, t, sigma: float, *, delays: Sequence[float] = (0.0,),
-                strip: tuple[float, float] | None = None, tol: float = 1e-10, order: int = 8,
-                powers: str = "integer", max_nodes: int = 2 ** 20, at_delay: str = "mid",
-                full_output: bool = False):
+def invert_line(
+    F: Callable,
+    t,
+    sigma: float,
+    *,
+    delays: Sequence[float] = (0.0,),
+    strip: tuple[float, float] | None = None,
+    tol: float = 1e-10,
+    order: int = 8,
+    powers: str = "integer",
+    max_nodes: int = 2**20,
+    at_delay: str = "mid",
+    full_output: bool = False,
+):
     """Two-sided inverse f(t) = (1/2pi) int F(sigma + i w) e^{(sigma + i w) t} dw, any real t.
 
     sigma: abscissa of the line, inside the strip where F is analytic (this chooses which
@@ -496,7 +535,7 @@ def invert_line(F: Callable, t, sigma: float, *, delays: Sequence[float] = (0.0,
 
     lo = min(float(t.min()), 0.0, *delays)
     hi = max(float(t.max()), 0.0, *delays)
-    span = max(hi - lo, 1.0)             # unknown time scale: start from 1 s, refine below
+    span = max(hi - lo, 1.0)  # unknown time scale: start from 1 s, refine below
     period = 4.0 * span
     if strip is not None:
         a1, a2 = (float(x) for x in strip)
@@ -515,31 +554,41 @@ def invert_line(F: Callable, t, sigma: float, *, delays: Sequence[float] = (0.0,
         half = kmax // 2
         fine = _line_estimate(omega, values, t, sigma, delays, expo, jump)
         coarse_h = _line_estimate(omega[::2], values[::2], t, sigma, delays, expo, jump)
-        short_w = _line_estimate(omega[:half + 1], values[:half + 1], t, sigma, delays, expo, jump)
-        ok = np.isfinite(fine)                   # f itself may be infinite at a delay
+        short_w = _line_estimate(omega[: half + 1], values[: half + 1], t, sigma, delays, expo, jump)
+        ok = np.isfinite(fine)  # f itself may be infinite at a delay
         if not ok.any():
             break
         scale = max(float(np.abs(fine[ok]).max()), 1e-3 * _line_bound(values, hf, t, sigma), 1e-300)
         err_alias = float(np.abs(fine[ok] - coarse_h[ok]).max()) / scale
         err_trunc = float(np.abs(fine[ok] - short_w[ok]).max()) / scale
-        info = {"sigma": sigma, "h": hf, "W": W, "nodes": kmax + 1, "period": 2 * np.pi / hf,
-                "alias_estimate": err_alias, "truncation_estimate": err_trunc}
+        info = {
+            "sigma": sigma,
+            "h": hf,
+            "W": W,
+            "nodes": kmax + 1,
+            "period": 2 * np.pi / hf,
+            "alias_estimate": err_alias,
+            "truncation_estimate": err_trunc,
+        }
         if err_alias <= tol and err_trunc <= tol:
             break
         grow = (2 if err_alias > tol else 1) * (2 if err_trunc > tol else 1)
         if (kmax + 1) * grow > max_nodes:
-            warnings.warn(f"invert_line: tolerance {tol:g} not reached with {kmax + 1} nodes "
-                          f"(aliasing ~{err_alias:.1e}, truncation ~{err_trunc:.1e} relative)",
-                          RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"invert_line: tolerance {tol:g} not reached with {kmax + 1} nodes "
+                f"(aliasing ~{err_alias:.1e}, truncation ~{err_trunc:.1e} relative)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
             break
-        if err_alias > tol:                      # halve h: evaluate the new odd nodes
+        if err_alias > tol:  # halve h: evaluate the new odd nodes
             hf /= 2.0
             kmax *= 2
             new = _evaluate(F, sigma + 1j * hf * np.arange(1, kmax + 1, 2))
             merged = np.empty(kmax + 1, complex)
             merged[0::2], merged[1::2] = values, new
             values = merged
-        if err_trunc > tol:                      # double W: evaluate the new top nodes
+        if err_trunc > tol:  # double W: evaluate the new top nodes
             ks = np.arange(kmax + 1, 2 * kmax + 1)
             values = np.concatenate([values, _evaluate(F, sigma + 1j * hf * ks)])
             kmax *= 2

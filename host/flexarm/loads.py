@@ -25,5 +25,7 @@ def load_ramp_rate(t, amplitude: float, onset: float, rise: float) -> np.ndarray
 
 def task_loads(task, t) -> tuple[np.ndarray, np.ndarray]:
     """(tip force N, tip moment N m) of a rack_arm config's `[task]` at times t."""
-    return (load_ramp(t, task.force_amplitude, task.force_onset, task.force_rise),
-            load_ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise))
+    return (
+        load_ramp(t, task.force_amplitude, task.force_onset, task.force_rise),
+        load_ramp(t, task.moment_amplitude, task.moment_onset, task.moment_rise),
+    )

@@ -28,8 +28,17 @@ from scipy.optimize import brentq
 
 from .section import beam_section
 
-__all__ = ["BeamScales", "reflected_carriage_mass", "scales", "frequency_equation_clamped",
-           "frequency_determinant", "Modes", "clamped_free_modes", "rack_modes", "rack_natural_frequencies"]
+__all__ = [
+    "BeamScales",
+    "reflected_carriage_mass",
+    "scales",
+    "frequency_equation_clamped",
+    "frequency_determinant",
+    "Modes",
+    "clamped_free_modes",
+    "rack_modes",
+    "rack_natural_frequencies",
+]
 
 # Gauss-Legendre nodes on [0, 1]: exact for the modal integrals to double precision for k <= 10.
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(256)
@@ -41,14 +50,14 @@ _GL_W = 0.5 * _GL_W
 class BeamScales:
     """Nondimensional groups of the rack arm (Sasaki & Inooka eq. 15, re-derived), with the SI scales."""
 
-    length: float          # l [m]
-    EI: float              # bending stiffness [N m^2]
-    rhoA: float            # mass per length [kg/m]
-    T0: float              # time scale sqrt(rho A l^4 / EI) [s]
-    mu: float              # M_p / (rho A l)
-    j: float               # J_p / (rho A l^3)
-    m0: float              # J_bar / (rho A l), carriage + reflected motor inertia
-    eta_c: float           # Kelvin-Voigt c / T0
+    length: float  # l [m]
+    EI: float  # bending stiffness [N m^2]
+    rhoA: float  # mass per length [kg/m]
+    T0: float  # time scale sqrt(rho A l^4 / EI) [s]
+    mu: float  # M_p / (rho A l)
+    j: float  # J_p / (rho A l^3)
+    m0: float  # J_bar / (rho A l), carriage + reflected motor inertia
+    eta_c: float  # Kelvin-Voigt c / T0
     half_thickness: float  # distance of the strain gauge from the neutral axis [m]
 
     @property
@@ -78,20 +87,31 @@ def scales(cfg) -> BeamScales:
     sec = beam_section(b)
     EI, rhoA, l = sec.EI, sec.rhoA, sec.length
     T0 = np.sqrt(rhoA * l**4 / EI)
-    return BeamScales(length=l, EI=EI, rhoA=rhoA, T0=float(T0), mu=cfg.payload.mass / (rhoA * l),
-                      j=cfg.payload.inertia / (rhoA * l**3), m0=reflected_carriage_mass(cfg) / (rhoA * l),
-                      eta_c=b.kelvin_voigt / float(T0), half_thickness=b.thickness / 2.0)
+    return BeamScales(
+        length=l,
+        EI=EI,
+        rhoA=rhoA,
+        T0=float(T0),
+        mu=cfg.payload.mass / (rhoA * l),
+        j=cfg.payload.inertia / (rhoA * l**3),
+        m0=reflected_carriage_mass(cfg) / (rhoA * l),
+        eta_c=b.kelvin_voigt / float(T0),
+        half_thickness=b.thickness / 2.0,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
 # Bounded basis and boundary conditions (nondimensional).
 
+
 def _basis(beta, x, n):
     """n-th x-derivative of the four basis functions, divided by beta^n; shape (..., 4)."""
     x = np.asarray(x, dtype=float)
     bx = beta * x
-    return np.stack([np.cos(bx + n * np.pi / 2), np.sin(bx + n * np.pi / 2),
-                     (-1.0) ** n * np.exp(-bx), np.exp(beta * (x - 1.0))], axis=-1)
+    return np.stack(
+        [np.cos(bx + n * np.pi / 2), np.sin(bx + n * np.pi / 2), (-1.0) ** n * np.exp(-bx), np.exp(beta * (x - 1.0))],
+        axis=-1,
+    )
 
 
 def _tip_rows(beta, mu, j):
@@ -100,8 +120,12 @@ def _tip_rows(beta, mu, j):
     eq. (4): J_p W_tt'(l) = -EI W''(l)   ->  phi''(1) = j beta^4 phi'(1)
     eq. (5): M_p W_tt(l)  =  EI W'''(l)  ->  phi'''(1) = -mu beta^4 phi(1)
     """
-    return np.array([_basis(beta, 1.0, 2) - j * beta**3 * _basis(beta, 1.0, 1),
-                     _basis(beta, 1.0, 3) + mu * beta * _basis(beta, 1.0, 0)])
+    return np.array(
+        [
+            _basis(beta, 1.0, 2) - j * beta**3 * _basis(beta, 1.0, 1),
+            _basis(beta, 1.0, 3) + mu * beta * _basis(beta, 1.0, 0),
+        ]
+    )
 
 
 def _clamped_rows(beta):
@@ -132,8 +156,7 @@ def frequency_equation_clamped(beta, mu, j):
     """
     beta = np.asarray(beta, dtype=float)
     c, s, th, sech = np.cos(beta), np.sin(beta), np.tanh(beta), 1.0 / np.cosh(beta)
-    return (sech + c + mu * beta * (c * th - s) - j * beta**3 * (s + c * th)
-            + mu * j * beta**4 * (sech - c))
+    return sech + c + mu * beta * (c * th - s) - j * beta**3 * (s + c * th) + mu * j * beta**4 * (sech - c)
 
 
 def frequency_determinant(beta, mu, j, m0=None):
@@ -173,6 +196,7 @@ def _null_vector(beta, mu, j, m0):
 # ---------------------------------------------------------------------------------------------
 # Public API.
 
+
 @dataclass(frozen=True)
 class Modes:
     """Mass-normalised modes (SI). phi(r), dphi(r), ddphi(r) return arrays of shape (n, len(r)).
@@ -187,11 +211,11 @@ class Modes:
     """
 
     beta: np.ndarray
-    omega: np.ndarray          # rad/s
+    omega: np.ndarray  # rad/s
     participation: np.ndarray  # sqrt(kg)
     moment_participation: np.ndarray  # m sqrt(kg)
     scales: BeamScales
-    _coef: np.ndarray          # (n, 4) bounded-basis coefficients of phi_bar
+    _coef: np.ndarray  # (n, 4) bounded-basis coefficients of phi_bar
 
     @property
     def frequency_hz(self) -> np.ndarray:
@@ -200,8 +224,9 @@ class Modes:
     def _shape(self, r, order):
         s = self.scales
         x = np.atleast_1d(np.asarray(r, dtype=float)) / s.length
-        out = np.stack([self.beta[k] ** order * (_basis(self.beta[k], x, order) @ self._coef[k])
-                        for k in range(len(self.beta))])
+        out = np.stack(
+            [self.beta[k] ** order * (_basis(self.beta[k], x, order) @ self._coef[k]) for k in range(len(self.beta))]
+        )
         return out / np.sqrt(s.mass) / s.length**order
 
     def phi(self, r):
@@ -238,9 +263,14 @@ def _modes(beta, s: BeamScales, m0):
         part.append(gamma * np.sqrt(s.mass))
         first = (_GL_W @ (_GL_X * val) + s.mu * tip + s.j * slope) / np.sqrt(mass)
         mpart.append(first * np.sqrt(s.mass) * s.length)
-    return Modes(beta=np.asarray(beta), omega=np.asarray(beta) ** 2 / s.T0,
-                 participation=np.array(part), moment_participation=np.array(mpart), scales=s,
-                 _coef=np.array(coef))
+    return Modes(
+        beta=np.asarray(beta),
+        omega=np.asarray(beta) ** 2 / s.T0,
+        participation=np.array(part),
+        moment_participation=np.array(mpart),
+        scales=s,
+        _coef=np.array(coef),
+    )
 
 
 def clamped_free_modes(cfg, n: int) -> Modes:

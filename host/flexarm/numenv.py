@@ -48,9 +48,12 @@ def is_x86_64() -> bool:
 def _pin() -> dict[str, str]:
     if not is_x86_64():
         return dict(_THREADS)
-    return {"NPY_DISABLE_CPU_FEATURES": " ".join(NUMPY_DISPATCH_X86),
-            "OPENBLAS_CORETYPE": OPENBLAS_CORE_X86,
-            "GLIBC_TUNABLES": GLIBC_HWCAPS_X86, **_THREADS}
+    return {
+        "NPY_DISABLE_CPU_FEATURES": " ".join(NUMPY_DISPATCH_X86),
+        "OPENBLAS_CORETYPE": OPENBLAS_CORE_X86,
+        "GLIBC_TUNABLES": GLIBC_HWCAPS_X86,
+        **_THREADS,
+    }
 
 
 #: the variables the pin sets, with their values, for this architecture
@@ -73,6 +76,7 @@ def _openblas_corenames() -> dict[str, str]:
     """Core type that each loaded OpenBLAS reports, by library file name (Linux only)."""
     import numpy.linalg  # noqa: F401  (loads numpy's OpenBLAS)
     import scipy.linalg  # noqa: F401  (loads scipy's)
+
     try:
         maps = Path("/proc/self/maps").read_text().splitlines()
     except OSError:
@@ -81,8 +85,12 @@ def _openblas_corenames() -> dict[str, str]:
     names = {}
     for path in libs:
         lib = ctypes.CDLL(path)
-        for sym in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename",
-                    "openblas_get_corename64_", "openblas_get_corename"):
+        for sym in (
+            "scipy_openblas_get_corename64_",
+            "scipy_openblas_get_corename",
+            "openblas_get_corename64_",
+            "openblas_get_corename",
+        ):
             fn = getattr(lib, sym, None)
             if fn is not None:
                 fn.restype = ctypes.c_char_p
@@ -98,10 +106,12 @@ def verify() -> None:
     if not is_x86_64():
         return
     from numpy._core import _multiarray_umath as um  # type: ignore[attr-defined]
+
     dispatch = tuple(um.__cpu_dispatch__)
     if dispatch != NUMPY_DISPATCH_X86:
-        raise RuntimeError(f"numpy dispatches {dispatch}, the pin knows {NUMPY_DISPATCH_X86}: "
-                           "update flexarm.numenv for this numpy")
+        raise RuntimeError(
+            f"numpy dispatches {dispatch}, the pin knows {NUMPY_DISPATCH_X86}: update flexarm.numenv for this numpy"
+        )
     active = [f for f in dispatch if um.__cpu_features__.get(f)]
     if active:
         raise RuntimeError(f"numpy still uses {active} although the pin disables them")
@@ -115,9 +125,13 @@ def describe() -> dict:
     """What the manifest records: the pin and the library versions (never the host's CPU)."""
     import numpy
     import scipy
-    return {"arch": "x86_64" if is_x86_64() else platform.machine().lower(),
-            "pinned": dict(sorted(PIN.items())),
-            "numpy": numpy.__version__, "scipy": scipy.__version__}
+
+    return {
+        "arch": "x86_64" if is_x86_64() else platform.machine().lower(),
+        "pinned": dict(sorted(PIN.items())),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+    }
 
 
 def _own_fd(stream, fd: int) -> bool:
@@ -148,18 +162,23 @@ def run_pinned(argv: list[str]) -> int:
     """
     streams = [(sys.stdout, 1), (sys.stderr, 2)]
     pipes = [None if _own_fd(s, fd) else subprocess.PIPE for s, fd in streams]
-    child = subprocess.Popen([sys.executable, "-m", "flexarm", *argv], env=pinned_environ(),
-                             stdout=pipes[0], stderr=pipes[1])
-    relays = [threading.Thread(target=_relay, args=(pipe, s), daemon=True)
-              for pipe, (s, _) in zip((child.stdout, child.stderr), streams) if pipe is not None]
+    child = subprocess.Popen(
+        [sys.executable, "-m", "flexarm", *argv], env=pinned_environ(), stdout=pipes[0], stderr=pipes[1]
+    )
+    relays = [
+        threading.Thread(target=_relay, args=(pipe, s), daemon=True)
+        for pipe, (s, _) in zip((child.stdout, child.stderr), streams)
+        if pipe is not None
+    ]
     for r in relays:
         r.start()
-    main = threading.current_thread() is threading.main_thread()   # handlers need the main thread
+    main = threading.current_thread() is threading.main_thread()  # handlers need the main thread
     previous = {}
     if main:
-        previous = {signal.SIGTERM: signal.signal(signal.SIGTERM,
-                                                  lambda signum, _f: child.send_signal(signum)),
-                    signal.SIGINT: signal.signal(signal.SIGINT, signal.SIG_IGN)}
+        previous = {
+            signal.SIGTERM: signal.signal(signal.SIGTERM, lambda signum, _f: child.send_signal(signum)),
+            signal.SIGINT: signal.signal(signal.SIGINT, signal.SIG_IGN),
+        }
     try:
         code = child.wait()
         for r in relays:

@@ -9,17 +9,29 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["ROOT", "HOST", "CONFIGS", "DEFAULT_CONFIG", "FIRMWARE", "FIRMWARE_CORE", "DBC",
-           "TABLES", "BUILD", "FIRMWARE_BUILD", "FIRMWARE_LINUX", "PLANT_NODE"]
+__all__ = [
+    "ROOT",
+    "HOST",
+    "CONFIGS",
+    "DEFAULT_CONFIG",
+    "FIRMWARE",
+    "FIRMWARE_CORE",
+    "DBC",
+    "TABLES",
+    "BUILD",
+    "FIRMWARE_BUILD",
+    "FIRMWARE_LINUX",
+    "PLANT_NODE",
+]
 
-ROOT = Path(__file__).resolve().parents[2]          # the repository
+ROOT = Path(__file__).resolve().parents[2]  # the repository
 HOST = ROOT / "host"
 CONFIGS = HOST / "configs"
 DEFAULT_CONFIG = CONFIGS / "default.toml"
 FIRMWARE = ROOT / "firmware"
 FIRMWARE_CORE = FIRMWARE / "core"
-DBC = FIRMWARE / "protocol" / "flexarm.dbc"         # the CAN protocol, for the C and the host side
-TABLES = ROOT / "tables"                            # the committed firmware tables
+DBC = FIRMWARE / "protocol" / "flexarm.dbc"  # the CAN protocol, for the C and the host side
+TABLES = ROOT / "tables"  # the committed firmware tables
 BUILD = ROOT / "build"
 FIRMWARE_BUILD = BUILD / "firmware"
 FIRMWARE_LINUX = FIRMWARE_BUILD / "flexarm-linux"

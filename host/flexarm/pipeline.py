@@ -60,34 +60,63 @@ def _model_table(cfg) -> Table:
         model = inversion.firmware_model(cfg)
     except inversion.UnstableZeroDynamics as exc:
         raise codegen.CodegenError(str(exc)) from None
-    return Table("model", codegen.pack_model(model)[:, None], ("SI",), cfg.loop.sample_period, 0.0,
-                 "flexarm.inversion.firmware_model",
-                 "Constants of the firmware model, gains and observer (fa_model_t).")
+    return Table(
+        "model",
+        codegen.pack_model(model)[:, None],
+        ("SI",),
+        cfg.loop.sample_period,
+        0.0,
+        "flexarm.inversion.firmware_model",
+        "Constants of the firmware model, gains and observer (fa_model_t).",
+    )
 
 
 def collect(cfg) -> list[Table]:
     """Every table of the firmware for config `cfg`, in SI units."""
     lam = float(cfg.loop["lambda"])
     dt_inv, dt_loop = cfg.inverse.sample_period, cfg.loop.sample_period
-    if np.float32(dt_inv) != np.float32(dt_loop):   # before the slow parts (codegen.check_set)
-        raise codegen.CodegenError(f"inverse.sample_period = {dt_inv:g} s differs from loop.sample_period = "
-                                   f"{dt_loop:g} s: the firmware streams every table on the loop period")
+    if np.float32(dt_inv) != np.float32(dt_loop):  # before the slow parts (codegen.check_set)
+        raise codegen.CodegenError(
+            f"inverse.sample_period = {dt_inv:g} s differs from loop.sample_period = "
+            f"{dt_loop:g} s: the firmware streams every table on the loop period"
+        )
     t_inv = time_grid(cfg.task.end_time, dt_inv)
     t_loop = time_grid(cfg.task.end_time, dt_loop)
     model = _model_table(cfg)  # first: it refuses lambda >= lambda0 before the slow parts
 
     with Progress("tables: inverse dynamics (%)", 100) as prog:
-        res = beam.inverse_dynamics(cfg, lambdas=(lam,), t=t_inv,
-                                    progress=lambda done, total: prog.step(round(100 * done / total)))
-    notes = _jsonable({"contour": res.contour, "error_estimate": res.error_estimate,
-                       "peak_voltage_V": res.peak_voltage_V,
-                       "preactuation_start_s": res.preactuation_start_s})
+        res = beam.inverse_dynamics(
+            cfg, lambdas=(lam,), t=t_inv, progress=lambda done, total: prog.step(round(100 * done / total))
+        )
+    notes = _jsonable(
+        {
+            "contour": res.contour,
+            "error_estimate": res.error_estimate,
+            "peak_voltage_V": res.peak_voltage_V,
+            "preactuation_start_s": res.preactuation_start_s,
+        }
+    )
     src = "flexarm.beam.inverse_dynamics"
     tables = [
-        Table("u_ff", res.u[:, None], ("V",), dt_inv, 0.0, src,
-              "Armature-voltage feed-forward u_ff(t) of the inverse dynamics.", notes),
-        Table("w_b_ref", res.w_b[:, None], ("m",), dt_inv, 0.0, src,
-              "Base-displacement reference w_b(t) of the same inverse."),
+        Table(
+            "u_ff",
+            res.u[:, None],
+            ("V",),
+            dt_inv,
+            0.0,
+            src,
+            "Armature-voltage feed-forward u_ff(t) of the inverse dynamics.",
+            notes,
+        ),
+        Table(
+            "w_b_ref",
+            res.w_b[:, None],
+            ("m",),
+            dt_inv,
+            0.0,
+            src,
+            "Base-displacement reference w_b(t) of the same inverse.",
+        ),
     ]
 
     # On a common grid the inverse's y at lambda is the reference itself (what
@@ -105,11 +134,29 @@ def collect(cfg) -> list[Table]:
     _check_grid("statics.rack_base_correction", t_corr, t_loop, dt_loop)
     dx_b = np.asarray(dx_b, dtype=float)
     y = y.copy()
-    y[:, 0] -= dx_b   # the firmware adds the correction back: y_d + corr = exact y (module doc)
-    tables.append(Table("y_ref", y, ("m", "m/s", "m/s^2"), dt_loop, 0.0, ysrc,
-                        "Lambda-output reference on the loop grid: y - correction, y', y''.", ynotes))
-    tables.append(Table("correction", dx_b[:, None], ("m",), dt_loop, 0.0,
-                        "flexarm.statics.rack_base_correction",
-                        "Base set-point correction (Bicchi-Melchiorri), added to y_d in the loop."))
+    y[:, 0] -= dx_b  # the firmware adds the correction back: y_d + corr = exact y (module doc)
+    tables.append(
+        Table(
+            "y_ref",
+            y,
+            ("m", "m/s", "m/s^2"),
+            dt_loop,
+            0.0,
+            ysrc,
+            "Lambda-output reference on the loop grid: y - correction, y', y''.",
+            ynotes,
+        )
+    )
+    tables.append(
+        Table(
+            "correction",
+            dx_b[:, None],
+            ("m",),
+            dt_loop,
+            0.0,
+            "flexarm.statics.rack_base_correction",
+            "Base set-point correction (Bicchi-Melchiorri), added to y_d in the loop.",
+        )
+    )
     tables.append(model)
     return tables

@@ -57,44 +57,87 @@ import scipy.linalg as sla
 
 from .modes import BeamScales, scales
 
-__all__ = ["INPUTS", "OUTPUTS", "hermite_stiffness", "hermite_mass", "hermite_shape", "assemble_beam",
-           "displacement_row", "Drive", "drive_from_config", "Plant", "Result", "Stepper", "Sensors"]
+__all__ = [
+    "INPUTS",
+    "OUTPUTS",
+    "hermite_stiffness",
+    "hermite_mass",
+    "hermite_shape",
+    "assemble_beam",
+    "displacement_row",
+    "Drive",
+    "drive_from_config",
+    "Plant",
+    "Result",
+    "Stepper",
+    "Sensors",
+]
 
 INPUTS = ("voltage", "base_motion")
-OUTPUTS = ("tip", "tip_slope", "base", "base_velocity", "tip_velocity", "tip_acceleration", "point",
-           "root_strain", "root_force", "root_moment", "wrist_force", "wrist_moment", "current")
+OUTPUTS = (
+    "tip",
+    "tip_slope",
+    "base",
+    "base_velocity",
+    "tip_velocity",
+    "tip_acceleration",
+    "point",
+    "root_strain",
+    "root_force",
+    "root_moment",
+    "wrist_force",
+    "wrist_moment",
+    "current",
+)
 
 
 # ---------------------------------------------------------------------------------------------
 # Element matrices and assembly (nondimensional: EI = rho A = 1, beam length 1).
 
+
 def hermite_stiffness(h: float) -> np.ndarray:
     """Bending stiffness of one Hermite cubic element of length h, DOFs (w1, th1, w2, th2)."""
-    return np.array([[12, 6 * h, -12, 6 * h],
-                     [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-                     [-12, -6 * h, 12, -6 * h],
-                     [6 * h, 2 * h * h, -6 * h, 4 * h * h]]) / h**3
+    return (
+        np.array(
+            [
+                [12, 6 * h, -12, 6 * h],
+                [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                [-12, -6 * h, 12, -6 * h],
+                [6 * h, 2 * h * h, -6 * h, 4 * h * h],
+            ]
+        )
+        / h**3
+    )
 
 
 def hermite_mass(h: float) -> np.ndarray:
     """Consistent mass of one Hermite cubic element of length h."""
-    return np.array([[156, 22 * h, 54, -13 * h],
-                     [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-                     [54, 13 * h, 156, -22 * h],
-                     [-13 * h, -3 * h * h, -22 * h, 4 * h * h]]) * h / 420.0
+    return (
+        np.array(
+            [
+                [156, 22 * h, 54, -13 * h],
+                [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                [54, 13 * h, 156, -22 * h],
+                [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
+            ]
+        )
+        * h
+        / 420.0
+    )
 
 
 def hermite_shape(xi, h: float) -> np.ndarray:
     """Hermite shape functions at local coordinate xi in [0, 1]: shape (..., 4)."""
     xi = np.asarray(xi, dtype=float)
-    return np.stack([1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3),
-                     3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)], axis=-1)
+    return np.stack(
+        [1 - 3 * xi**2 + 2 * xi**3, h * (xi - 2 * xi**2 + xi**3), 3 * xi**2 - 2 * xi**3, h * (xi**3 - xi**2)], axis=-1
+    )
 
 
 def assemble_beam(n: int, mu: float, j: float):
     """Free-free beam (2n + 2 DOFs w0, th0, ..., wn, thn) with the payload at node n: (M, K)."""
     h = 1.0 / n
-    dofs = 2 * np.arange(n)[:, None] + np.arange(4)[None, :]          # (n, 4) element DOFs
+    dofs = 2 * np.arange(n)[:, None] + np.arange(4)[None, :]  # (n, 4) element DOFs
     rows = np.repeat(dofs, 4, axis=1).ravel()
     cols = np.tile(dofs, (1, 4)).ravel()
     size = 2 * n + 2
@@ -114,34 +157,38 @@ def displacement_row(n: int, fraction: float) -> np.ndarray:
     h = 1.0 / n
     e = min(int(fraction * n), n - 1)
     row = np.zeros(2 * n + 2)
-    row[2 * e:2 * e + 4] = hermite_shape(fraction * n - e, h)
+    row[2 * e : 2 * e + 4] = hermite_shape(fraction * n - e, h)
     return row
 
 
 # ---------------------------------------------------------------------------------------------
 # State-space model.
 
+
 @dataclass(frozen=True)
 class Drive:
     """Carriage and motor groups (SI) that enter eq. (6)."""
 
-    carriage_damping: float   # c_s + eps_1/r_1^2 + eps_2/r_2^2 [N s/m]
-    force_per_amp: float      # K_tau / r_1 [N/A]
-    emf_per_speed: float      # K_b / r_1 [V s/m]
-    resistance: float         # R [ohm]
-    inductance: float         # L [H]
-    supply: float             # [V]
-    pinion_radius: float      # r_1 [m]
+    carriage_damping: float  # c_s + eps_1/r_1^2 + eps_2/r_2^2 [N s/m]
+    force_per_amp: float  # K_tau / r_1 [N/A]
+    emf_per_speed: float  # K_b / r_1 [V s/m]
+    resistance: float  # R [ohm]
+    inductance: float  # L [H]
+    supply: float  # [V]
+    pinion_radius: float  # r_1 [m]
 
 
 def drive_from_config(cfg) -> Drive:
     m, c = cfg.motor, cfg.carriage
-    return Drive(carriage_damping=c.rack_damping + m.rotor_friction / c.pinion_radius**2
-                 + m.shaft_friction / m.shaft_radius**2,
-                 force_per_amp=m.torque_constant / c.pinion_radius,
-                 emf_per_speed=m.back_emf_constant / c.pinion_radius,
-                 resistance=m.resistance, inductance=m.inductance, supply=m.supply_voltage,
-                 pinion_radius=c.pinion_radius)
+    return Drive(
+        carriage_damping=c.rack_damping + m.rotor_friction / c.pinion_radius**2 + m.shaft_friction / m.shaft_radius**2,
+        force_per_amp=m.torque_constant / c.pinion_radius,
+        emf_per_speed=m.back_emf_constant / c.pinion_radius,
+        resistance=m.resistance,
+        inductance=m.inductance,
+        supply=m.supply_voltage,
+        pinion_radius=c.pinion_radius,
+    )
 
 
 class Plant:
@@ -152,8 +199,16 @@ class Plant:
     step-by-step object of the SIL plant node.
     """
 
-    def __init__(self, s: BeamScales, drive: Drive, elements: int, input: str = "voltage",
-                 substeps: int = 1, fraction: float = 1.0, saturate: bool = True):
+    def __init__(
+        self,
+        s: BeamScales,
+        drive: Drive,
+        elements: int,
+        input: str = "voltage",
+        substeps: int = 1,
+        fraction: float = 1.0,
+        saturate: bool = True,
+    ):
         if input not in INPUTS:
             raise ValueError(f"input must be one of {INPUTS}, not {input!r}")
         if elements < 1 or substeps < 1:
@@ -164,18 +219,18 @@ class Plant:
         Mf, Kf = assemble_beam(n, s.mu, s.j)
         self._Mfull, self._Kfull = Mf, Kf
         tip_w, tip_th = 2 * n, 2 * n + 1
-        self._vscale = s.length / s.T0                # m/s per unit velocity
+        self._vscale = s.length / s.T0  # m/s per unit velocity
         self._iscale = s.force / drive.force_per_amp  # the current whose motor force is one unit
         self._uscale = drive.resistance * self._iscale
         base_motion = input == "base_motion"
         # root slope held by the carriage; with base motion the root displacement is prescribed too
-        act = np.arange(2, 2 * n + 2) if base_motion else np.r_[0, 2:2 * n + 2]
+        act = np.arange(2, 2 * n + 2) if base_motion else np.r_[0, 2 : 2 * n + 2]
         self._act = act
         na = len(act)
         M = Mf[np.ix_(act, act)].copy()
         K = Kf[np.ix_(act, act)].copy()
         self.has_current = input == "voltage" and drive.inductance > 0
-        c_carriage = 0.0                              # damping on the carriage DOF (nondim)
+        c_carriage = 0.0  # damping on the carriage DOF (nondim)
         if not base_motion:
             M[0, 0] += s.m0
             c = drive.carriage_damping
@@ -189,71 +244,92 @@ class Plant:
         lam, Phi = sla.eigh(K, M)
         lam = np.clip(lam, 0.0, None)
         if not base_motion:
-            lam[0] = 0.0                               # rigid-body mode of the free carriage
+            lam[0] = 0.0  # rigid-body mode of the free carriage
         self._lam, self._Phi = lam, Phi
         om = np.sqrt(lam)
-        S = np.maximum(om, 1.0)                        # modal position state xi = S eta
+        S = np.maximum(om, 1.0)  # modal position state xi = S eta
         self._S = S
         loc = {dof: i for i, dof in enumerate(act)}
-        Bq = np.zeros((na, 3)); Bq[loc[tip_w], 1] = 1.0; Bq[loc[tip_th], 2] = 1.0
+        Bq = np.zeros((na, 3))
+        Bq[loc[tip_w], 1] = 1.0
+        Bq[loc[tip_th], 2] = 1.0
         # state: [xi (na), psi (na), x_b or current (if any), elastic root moment (if c > 0)]
-        ix = 2 * na                                    # index of x_b or of the current
+        ix = 2 * na  # index of x_b or of the current
         self.has_filter = s.eta_c > 0
         nx = 2 * na + (1 if base_motion or self.has_current else 0) + (1 if self.has_filter else 0)
         self._ix = ix
         X, P = slice(0, na), slice(na, 2 * na)
-        phi0 = Phi[0]                                  # carriage row (voltage) of the modal matrix
+        phi0 = Phi[0]  # carriage row (voltage) of the modal matrix
         # modal rates: eta' = Ez z + Ew w; modal forces g = Gz z + Gw w (Phi^T f)
-        Ez = np.zeros((na, nx)); Ez[:, P] = np.eye(na)
+        Ez = np.zeros((na, nx))
+        Ez[:, P] = np.eye(na)
         Ew = np.zeros((na, 3))
         Gz = np.zeros((na, nx))
         Gw = Phi.T @ Bq
-        A = np.zeros((nx, nx)); B = np.zeros((nx, 3))
+        A = np.zeros((nx, nx))
+        B = np.zeros((nx, 3))
         if base_motion:
-            r = np.zeros(na); r[0::2] = 1.0            # rigid translation of the free DOFs
-            gamma = Phi.T @ (M @ r + Mf[act, 0])       # Phi^T M_ff (r + G): modal participation
-            Ew[:, 0] = -gamma                          # eta' = psi - gamma v
-            self._G = Phi @ (Phi.T @ Mf[act, 0])       # M_ff^-1 M_fb
-            B[ix, 0] = 1.0                             # x_b' = v
+            r = np.zeros(na)
+            r[0::2] = 1.0  # rigid translation of the free DOFs
+            gamma = Phi.T @ (M @ r + Mf[act, 0])  # Phi^T M_ff (r + G): modal participation
+            Ew[:, 0] = -gamma  # eta' = psi - gamma v
+            self._G = Phi @ (Phi.T @ Mf[act, 0])  # M_ff^-1 M_fb
+            B[ix, 0] = 1.0  # x_b' = v
         elif self.has_current:
             tau_e = drive.inductance / drive.resistance / s.T0
             kb = drive.emf_per_speed * self._vscale / self._uscale
-            Gz[:, ix] = phi0                           # motor force on the carriage DOF
-            A[ix, P] = -kb / tau_e * phi0              # tau_e i' = u - i - kb v_carriage
+            Gz[:, ix] = phi0  # motor force on the carriage DOF
+            A[ix, P] = -kb / tau_e * phi0  # tau_e i' = u - i - kb v_carriage
             A[ix, ix] = -1.0 / tau_e
             B[ix, 0] = 1.0 / tau_e
         else:
-            Gw[:, 0] = phi0                            # algebraic current: force = u (scaled)
-        eta_z = np.zeros((na, nx)); eta_z[:, X] = np.diag(1.0 / S)
+            Gw[:, 0] = phi0  # algebraic current: force = u (scaled)
+        eta_z = np.zeros((na, nx))
+        eta_z[:, X] = np.diag(1.0 / S)
         Dcs = c_carriage * np.outer(phi0, phi0) if not base_motion else np.zeros((na, na))
         D = s.eta_c * np.diag(lam) + Dcs
         # psi' = g - Lambda eta - D eta'
         Pz = Gz - lam[:, None] * eta_z - D @ Ez
         Pw = Gw - D @ Ew
-        A[X] = S[:, None] * Ez; B[X] = S[:, None] * Ew
-        A[P] = Pz; B[P] = Pw
+        A[X] = S[:, None] * Ez
+        B[X] = S[:, None] * Ew
+        A[P] = Pz
+        B[P] = Pw
         self.A, self.B = A, B
         self._nx, self._na = nx, na
         # maps to nodal quantities over the active DOFs (nondimensional)
         maps = {
-            "q": (Phi @ eta_z, np.zeros((na, 3))),           # displacement (relative in base motion)
-            "qdot": (Phi @ Ez, Phi @ Ew),                     # its rate
-            "acc": (Phi @ Pz, Phi @ Pw),                      # absolute acceleration
-            "vel": (Phi @ Ez[:, :], np.zeros((na, 3))),       # absolute velocity (voltage)
+            "q": (Phi @ eta_z, np.zeros((na, 3))),  # displacement (relative in base motion)
+            "qdot": (Phi @ Ez, Phi @ Ew),  # its rate
+            "acc": (Phi @ Pz, Phi @ Pw),  # absolute acceleration
+            "vel": (Phi @ Ez[:, :], np.zeros((na, 3))),  # absolute velocity (voltage)
         }
         if base_motion:
-            vz = np.zeros((na, nx)); vz[:, P] = Phi      # v_f = pi - G v
+            vz = np.zeros((na, nx))
+            vz[:, P] = Phi  # v_f = pi - G v
             maps["vel"] = (vz, -self._G[:, None] * np.array([1.0, 0.0, 0.0]))
         self._build_outputs(maps, tip_w, tip_th)
 
     @classmethod
-    def from_config(cls, cfg, input: str = "voltage", elements: int | None = None,
-                    substeps: int | None = None, fraction: float | None = None, saturate: bool = True):
+    def from_config(
+        cls,
+        cfg,
+        input: str = "voltage",
+        elements: int | None = None,
+        substeps: int | None = None,
+        fraction: float | None = None,
+        saturate: bool = True,
+    ):
         """Plant of a rack_arm config; `elements`, `substeps`, `fraction` override cfg.plant/cfg.loop."""
-        return cls(scales(cfg), drive_from_config(cfg),
-                   elements=cfg.plant.elements if elements is None else elements, input=input,
-                   substeps=cfg.plant.substeps if substeps is None else substeps,
-                   fraction=cfg.loop["lambda"] if fraction is None else fraction, saturate=saturate)
+        return cls(
+            scales(cfg),
+            drive_from_config(cfg),
+            elements=cfg.plant.elements if elements is None else elements,
+            input=input,
+            substeps=cfg.plant.substeps if substeps is None else substeps,
+            fraction=cfg.loop["lambda"] if fraction is None else fraction,
+            saturate=saturate,
+        )
 
     # --- outputs ---------------------------------------------------------------------------------
     def _build_outputs(self, maps, tip_w, tip_th):
@@ -264,20 +340,22 @@ class Plant:
         def full(name):
             """Map of `name` over the full free-free DOF vector (inactive DOFs at zero)."""
             z, w = maps[name]
-            fz = np.zeros((2 * n + 2, nx)); fw = np.zeros((2 * n + 2, 3))
-            fz[act] = z; fw[act] = w
+            fz = np.zeros((2 * n + 2, nx))
+            fw = np.zeros((2 * n + 2, 3))
+            fz[act] = z
+            fw[act] = w
             return fz, fw
 
-        rel, _ = full("q")                  # relative (base motion) or absolute (voltage) coords
+        rel, _ = full("q")  # relative (base motion) or absolute (voltage) coords
         relv_z, relv_w = full("qdot")
         absv_z, absv_w = full("vel")
-        acc_z, acc_w = full("acc")          # the root's acceleration is zero in base motion
+        acc_z, acc_w = full("acc")  # the root's acceleration is zero in base motion
         absq = rel.copy()
         if base_motion:
-            absq[0::2, self._ix] += 1.0     # + x_b on every displacement DOF
-            absv_w[0, 0] = 1.0              # the root moves at the commanded velocity
+            absq[0::2, self._ix] += 1.0  # + x_b on every displacement DOF
+            absv_w[0, 0] = 1.0  # the root moves at the commanded velocity
         self._absq = absq
-        Mr, Kr = self._Mfull[:2], self._Kfull[:2]        # root rows (w0, th0): first element only
+        Mr, Kr = self._Mfull[:2], self._Kfull[:2]  # root rows (w0, th0): first element only
         eta = s.eta_c
         # internal forces the carriage applies to the beam at the root (nondimensional);
         # K and C see only deformation, so relative coordinates serve for them
@@ -288,22 +366,32 @@ class Plant:
         pt = displacement_row(n, self.fraction)
         C = {}
         D = {}
-        C["tip"] = absq[tip_w] * L;            D["tip"] = np.zeros(3)
-        C["tip_slope"] = absq[tip_th];         D["tip_slope"] = np.zeros(3)
-        C["base"] = absq[0] * L;               D["base"] = np.zeros(3)
-        C["point"] = pt @ absq * L;            D["point"] = np.zeros(3)
-        C["base_velocity"] = absv_z[0] * v0;   D["base_velocity"] = absv_w[0] * v0
-        C["tip_velocity"] = absv_z[tip_w] * v0; D["tip_velocity"] = absv_w[tip_w] * v0
-        C["tip_acceleration"] = acc_z[tip_w] * a0; D["tip_acceleration"] = acc_w[tip_w] * a0
-        C["root_force"] = -Rz[0] * F0;         D["root_force"] = -Rw[0] * F0
-        C["root_moment"] = -Rz[1] * Mo;        D["root_moment"] = -Rw[1] * Mo
+        C["tip"] = absq[tip_w] * L
+        D["tip"] = np.zeros(3)
+        C["tip_slope"] = absq[tip_th]
+        D["tip_slope"] = np.zeros(3)
+        C["base"] = absq[0] * L
+        D["base"] = np.zeros(3)
+        C["point"] = pt @ absq * L
+        D["point"] = np.zeros(3)
+        C["base_velocity"] = absv_z[0] * v0
+        D["base_velocity"] = absv_w[0] * v0
+        C["tip_velocity"] = absv_z[tip_w] * v0
+        D["tip_velocity"] = absv_w[tip_w] * v0
+        C["tip_acceleration"] = acc_z[tip_w] * a0
+        D["tip_acceleration"] = acc_w[tip_w] * a0
+        C["root_force"] = -Rz[0] * F0
+        D["root_force"] = -Rw[0] * F0
+        C["root_moment"] = -Rz[1] * Mo
+        D["root_moment"] = -Rw[1] * Mo
         # Root strain: the elastic part E of the root moment R obeys E + c dE/dt = R (Kelvin-Voigt).
         # With c > 0 it is a state, e' = (R - e)/eta. In base motion R also holds an impulse
         # k v' (k: root-moment row times the nodal accelerations per unit base acceleration), so
         # the state is e - (k/eta) v, which stays continuous.
         da = np.zeros(2 * n + 2)
         if base_motion:
-            da[0] = 1.0; da[act] = -self._G
+            da[0] = 1.0
+            da[act] = -self._G
         k_imp = Mr[1] @ da
         strain = -s.half_thickness / L
         if self.has_filter:
@@ -319,15 +407,17 @@ class Plant:
         else:
             C["root_strain"] = Rz[1] * strain
             D["root_strain"] = Rw[1] * strain
-        e_F = np.array([0.0, 1.0, 0.0]); e_M = np.array([0.0, 0.0, 1.0])
+        e_F = np.array([0.0, 1.0, 0.0])
+        e_M = np.array([0.0, 0.0, 1.0])
         C["wrist_force"] = -s.mu * acc_z[tip_w] * F0
         D["wrist_force"] = (e_F - s.mu * acc_w[tip_w]) * F0
         C["wrist_moment"] = -s.j * acc_z[tip_th] * Mo
         D["wrist_moment"] = (e_M - s.j * acc_w[tip_th]) * Mo
         if self.input == "voltage":
             if self.has_current:
-                C["current"] = np.eye(nx)[self._ix] * self._iscale; D["current"] = np.zeros(3)
-            else:   # i = (u - K_b v_b / r_1) / R, in scaled units i = u - kb v
+                C["current"] = np.eye(nx)[self._ix] * self._iscale
+                D["current"] = np.zeros(3)
+            else:  # i = (u - K_b v_b / r_1) / R, in scaled units i = u - kb v
                 kb = self.drive.emf_per_speed * v0 / self._uscale
                 C["current"] = -kb * absv_z[0] * self._iscale
                 D["current"] = np.array([1.0, 0.0, 0.0]) * self._iscale
@@ -340,10 +430,14 @@ class Plant:
         # Absolute nodal accelerations per unit base acceleration: 1 at the root, -G elsewhere.
         self._Dacc = np.zeros(len(self._names))
         if base_motion:
-            extra = {"tip_acceleration": da[tip_w] * a0, "root_force": -(Mr[0] @ da) * F0,
-                     "root_moment": -(Mr[1] @ da) * Mo,
-                     "wrist_force": -s.mu * da[tip_w] * F0, "wrist_moment": -s.j * da[tip_th] * Mo}
-            if not self.has_filter:     # with the filter state the impulse is in the state
+            extra = {
+                "tip_acceleration": da[tip_w] * a0,
+                "root_force": -(Mr[0] @ da) * F0,
+                "root_moment": -(Mr[1] @ da) * Mo,
+                "wrist_force": -s.mu * da[tip_w] * F0,
+                "wrist_moment": -s.j * da[tip_th] * Mo,
+            }
+            if not self.has_filter:  # with the filter state the impulse is in the state
                 extra["root_strain"] = k_imp * strain
             for k, v in extra.items():
                 self._Dacc[self._names.index(k)] = v
@@ -362,7 +456,7 @@ class Plant:
         z = np.asarray(states)
         na = self._na
         eta = z[..., :na] / self._S
-        psi = z[..., na:2 * na]
+        psi = z[..., na : 2 * na]
         e = 0.5 * np.sum(psi**2, axis=-1) + 0.5 * np.sum(self._lam * eta**2, axis=-1)
         return e * self.scales.force * self.scales.length
 
@@ -383,8 +477,9 @@ class Plant:
             d = drive / self._uscale
         else:
             d = drive / self._vscale
-        return np.stack(np.broadcast_arrays(d, np.asarray(F, float) / s.force,
-                                            np.asarray(M, float) / (s.force * s.length)), axis=-1)
+        return np.stack(
+            np.broadcast_arrays(d, np.asarray(F, float) / s.force, np.asarray(M, float) / (s.force * s.length)), axis=-1
+        )
 
     # --- analysis ------------------------------------------------------------------------------
     def natural_frequencies(self) -> np.ndarray:
@@ -398,8 +493,9 @@ class Plant:
         s, n = self.scales, self.elements
         lam, vec = self._lam, self._Phi
         first = 1 if self.input == "voltage" else 0
-        lam, vec = lam[first:first + count], vec[:, first:first + count]
-        full = np.zeros((2 * n + 2, count)); full[self._act] = vec
+        lam, vec = lam[first : first + count], vec[:, first : first + count]
+        full = np.zeros((2 * n + 2, count))
+        full[self._act] = vec
         # curvature recovery per mode: W''(0) = -(K_th0 - lam M_th0) phi
         curv = -(self._Kfull[1] @ full - lam * (self._Mfull[1] @ full))
         sign = np.sign(full[2 * n])
@@ -411,13 +507,20 @@ class Plant:
         if self.input != "base_motion":
             raise ValueError("statics need a held base: build the plant with input='base_motion'")
         s, n = self.scales, self.elements
-        f = np.zeros(self._na); f[-2] = F / s.force; f[-1] = M / (s.force * s.length)
+        f = np.zeros(self._na)
+        f[-2] = F / s.force
+        f[-1] = M / (s.force * s.length)
         q = np.linalg.solve(self.K, f)
-        full = np.zeros(2 * n + 2); full[self._act] = q
+        full = np.zeros(2 * n + 2)
+        full[self._act] = q
         R = self._Kfull[:2] @ full
-        return {"tip": full[2 * n] * s.length, "tip_slope": full[2 * n + 1],
-                "root_force": -R[0] * s.force, "root_moment": -R[1] * s.force * s.length,
-                "root_strain": -R[1] * s.half_thickness / s.length}
+        return {
+            "tip": full[2 * n] * s.length,
+            "tip_slope": full[2 * n + 1],
+            "root_force": -R[0] * s.force,
+            "root_moment": -R[1] * s.force * s.length,
+            "root_strain": -R[1] * s.half_thickness / s.length,
+        }
 
     def frequency_response(self, s) -> dict:
         """Continuous-time transfer functions C (sI - A)^-1 B + D at complex s [1/s], SI.
@@ -429,16 +532,16 @@ class Plant:
         s = np.asarray(s, dtype=complex)
         flat = s.reshape(-1) * sc.T0
         eye = np.eye(self._nx)
-        X = np.stack([np.linalg.solve(z * eye - self.A, self.B) for z in flat])   # (ns, nx, 3)
+        X = np.stack([np.linalg.solve(z * eye - self.A, self.B) for z in flat])  # (ns, nx, 3)
         H = np.einsum("oi,nic->noc", self.C, X) + self.D[None]
         if self.input == "voltage":
             per = np.array([1.0 / self._uscale, 1.0 / sc.force, 1.0 / (sc.force * sc.length)])
             H = H * per
         else:
             per = np.array([1.0 / self._vscale, 1.0 / sc.force, 1.0 / (sc.force * sc.length)])
-            H[..., 0] += self._Dacc[None, :] * flat[:, None]   # base acceleration = alpha * v
+            H[..., 0] += self._Dacc[None, :] * flat[:, None]  # base acceleration = alpha * v
             H = H * per
-            H[..., 0] *= s.reshape(-1)[:, None]        # per metre of base displacement
+            H[..., 0] *= s.reshape(-1)[:, None]  # per metre of base displacement
         return {name: H[:, i].reshape(s.shape + (3,)) for i, name in enumerate(self._names)}
 
     # --- discretisation --------------------------------------------------------------------------
@@ -464,8 +567,8 @@ class Plant:
         x = np.zeros(self._nx)
         if self.input == "voltage":
             full = np.zeros(2 * self.elements + 2)
-            full[0::2] = base / self.scales.length        # every absolute displacement DOF
-            x[:self._na] = self._S * (self._Phi.T @ (self.M @ full[self._act]))
+            full[0::2] = base / self.scales.length  # every absolute displacement DOF
+            x[: self._na] = self._S * (self._Phi.T @ (self.M @ full[self._act]))
         else:
             x[self._ix] = base / self.scales.length
         return x
@@ -578,6 +681,7 @@ class Stepper:
 # ---------------------------------------------------------------------------------------------
 # Sensors.
 
+
 class Sensors:
     """Sensor models of the SIL plant node, seeded so that every run is repeatable.
 
@@ -591,7 +695,7 @@ class Sensors:
     def __init__(self, cfg):
         sc = cfg.sensors
         self.cpr = sc.encoder_cpr
-        self.count_length = 2 * np.pi * cfg.carriage.pinion_radius / sc.encoder_cpr   # m per count
+        self.count_length = 2 * np.pi * cfg.carriage.pinion_radius / sc.encoder_cpr  # m per count
         self.strain_noise, self.force_noise, self.moment_noise = sc.strain_noise, sc.force_noise, sc.moment_noise
         self.rng = np.random.default_rng(sc.seed)
 
@@ -601,11 +705,14 @@ class Sensors:
         counts = np.rint(base / self.count_length).astype(np.int64)
         shape = base.shape
         g = self.rng.standard_normal((3,) + shape)
-        rd = {"encoder_counts": counts, "base": counts * self.count_length,
-              "root_strain": np.asarray(out["root_strain"]) + self.strain_noise * g[0],
-              "wrist_force": np.asarray(out["wrist_force"]) + self.force_noise * g[1],
-              "wrist_moment": np.asarray(out["wrist_moment"]) + self.moment_noise * g[2],
-              "current": np.asarray(out["current"]) if "current" in out else np.full(shape, np.nan)}
+        rd = {
+            "encoder_counts": counts,
+            "base": counts * self.count_length,
+            "root_strain": np.asarray(out["root_strain"]) + self.strain_noise * g[0],
+            "wrist_force": np.asarray(out["wrist_force"]) + self.force_noise * g[1],
+            "wrist_moment": np.asarray(out["wrist_moment"]) + self.moment_noise * g[2],
+            "current": np.asarray(out["current"]) if "current" in out else np.full(shape, np.nan),
+        }
         if shape == ():
             rd = {k: (int(v) if k == "encoder_counts" else float(v)) for k, v in rd.items()}
         return rd

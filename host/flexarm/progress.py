@@ -28,8 +28,9 @@ class Progress:
             self.last = now
             self.shown = True
             pct = 100.0 * done / self.total
-            print(f"{self.label}: {done}/{self.total} ({pct:.0f} %), {now - self.t0:.1f} s",
-                  file=self.stream, flush=True)
+            print(
+                f"{self.label}: {done}/{self.total} ({pct:.0f} %), {now - self.t0:.1f} s", file=self.stream, flush=True
+            )
 
     def __exit__(self, exc_type, exc, tb):
         if self.shown and exc_type is None:

@@ -14,8 +14,20 @@ import cantools
 
 from .paths import DBC
 
-__all__ = ["DBC_PATH", "load_database", "message", "frame_id", "encode", "decode", "signal", "resolution",
-           "signal_range", "invalid_value", "choices", "code"]
+__all__ = [
+    "DBC_PATH",
+    "load_database",
+    "message",
+    "frame_id",
+    "encode",
+    "decode",
+    "signal",
+    "resolution",
+    "signal_range",
+    "invalid_value",
+    "choices",
+    "code",
+]
 
 DBC_PATH = DBC
 
@@ -84,6 +96,7 @@ def code(message_name: str, signal_name: str, name: str) -> int:
     (callers resolve their names at import, so a renamed or missing entry fails at once)."""
     table = {v: k for k, v in choices(message_name, signal_name).items()}
     if name not in table:
-        raise KeyError(f"{DBC.name}: {message_name}.{signal_name} has no value {name!r} "
-                       f"(it has {', '.join(sorted(table))})")
+        raise KeyError(
+            f"{DBC.name}: {message_name}.{signal_name} has no value {name!r} (it has {', '.join(sorted(table))})"
+        )
     return table[name]

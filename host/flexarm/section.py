@@ -15,9 +15,9 @@ __all__ = ["BeamSection", "beam_section"]
 class BeamSection:
     """Stiffnesses and mass per length of the beam (SI)."""
 
-    EI: float      # bending stiffness, N m^2
-    rhoA: float    # mass per length, kg/m
-    EA: float      # axial stiffness, N
+    EI: float  # bending stiffness, N m^2
+    rhoA: float  # mass per length, kg/m
+    EA: float  # axial stiffness, N
     length: float  # l, m
 
 
@@ -25,7 +25,9 @@ def beam_section(beam) -> BeamSection:
     """The section of a config's `[beam]` table (fields youngs_modulus, density, width,
     thickness, length)."""
     b = beam
-    return BeamSection(EI=b.youngs_modulus * b.width * b.thickness**3 / 12.0,
-                   rhoA=b.density * b.width * b.thickness,
-                   EA=b.youngs_modulus * b.width * b.thickness,
-                   length=b.length)
+    return BeamSection(
+        EI=b.youngs_modulus * b.width * b.thickness**3 / 12.0,
+        rhoA=b.density * b.width * b.thickness,
+        EA=b.youngs_modulus * b.width * b.thickness,
+        length=b.length,
+    )

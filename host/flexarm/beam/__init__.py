@@ -21,18 +21,34 @@ from .inverse import InverseDynamics, inverse_dynamics
 from .model import ForwardTF, InverseSolution, InverseTF, RackArm
 from .roots import PoleReport
 from .task import (
-                   Piece,
-                   band_limit,
-                   ramp,
-                   ramp_pieces,
-                   ramp_transform,
-                   task_transforms,
-                   tip_move,
-                   tip_move_pieces,
-                   tip_move_transform,
+    Piece,
+    band_limit,
+    ramp,
+    ramp_pieces,
+    ramp_transform,
+    task_transforms,
+    tip_move,
+    tip_move_pieces,
+    tip_move_transform,
 )
 
-__all__ = ["RackArm", "InverseTF", "InverseSolution", "ForwardTF", "PoleReport", "Piece",
-           "tip_move_pieces", "ramp_pieces", "tip_move_transform", "ramp_transform", "tip_move", "ramp",
-           "task_transforms", "band_limit", "choose_contour", "hosono_terms_for", "InverseDynamics",
-           "inverse_dynamics"]
+__all__ = [
+    "RackArm",
+    "InverseTF",
+    "InverseSolution",
+    "ForwardTF",
+    "PoleReport",
+    "Piece",
+    "tip_move_pieces",
+    "ramp_pieces",
+    "tip_move_transform",
+    "ramp_transform",
+    "tip_move",
+    "ramp",
+    "task_transforms",
+    "band_limit",
+    "choose_contour",
+    "hosono_terms_for",
+    "InverseDynamics",
+    "inverse_dynamics",
+]

@@ -19,10 +19,8 @@ __all__ = ["ROOTS", "basis_derivs", "exp_derivs", "fourth_root", "solve_rows"]
 
 # Fourth roots of unity: the four exponents lam_i = beta * ROOTS.
 ROOTS = np.array([1.0, -1.0, 1.0j, -1.0j])
-_KRYLOV_BELOW = 1.0       # |beta| below which the Krylov series basis is used
-_KRYLOV_TERMS = 14        # series terms; |beta| < 1 gives a truncation error < 1e-60
-
-
+_KRYLOV_BELOW = 1.0  # |beta| below which the Krylov series basis is used
+_KRYLOV_TERMS = 14  # series terms; |beta| < 1 gives a truncation error < 1e-60
 
 
 def fourth_root(b4):
@@ -65,8 +63,8 @@ def _trig_derivs(beta, x):
     rows = [
         [c, s_, ch, sh],
         [-b * s_, b * c, b * sh, b * ch],
-        [-b**2 * c, -b**2 * s_, b**2 * ch, b**2 * sh],
-        [b**3 * s_, -b**3 * c, b**3 * sh, b**3 * ch],
+        [-(b**2) * c, -(b**2) * s_, b**2 * ch, b**2 * sh],
+        [b**3 * s_, -(b**3) * c, b**3 * sh, b**3 * ch],
     ]
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
@@ -89,7 +87,7 @@ def basis_derivs(b4, x, basis: str):
     for kind, mask in groups:
         if not mask.any():
             continue
-        if mask.all():          # one basis for every node: no masked copies
+        if mask.all():  # one basis for every node: no masked copies
             return _one_basis(kind, b4, beta, x)
         bm, qm = b4[mask], beta[mask]
         if kind == "krylov":
@@ -130,4 +128,3 @@ def solve_rows(A, rhs):
     scale = np.max(np.abs(A), axis=-1, keepdims=True)
     scale = np.where(scale > 0, scale, 1.0)
     return np.linalg.solve(A / scale, rhs / scale)
-

@@ -49,16 +49,24 @@ def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
     choice = cfg.inverse.contour
     if choice == "auto":
         choice = "hosono" if bound <= tol_V else "line"
-    out = {"kind": choice, "requested": cfg.inverse.contour, "hosono_a": a,
-           "terms": cfg.inverse.terms, "pole_crossing_bound_V": bound, "tolerance_V": tol_V,
-           "first_rhp_pole_per_s": s1 if math.isfinite(s1) else None,
-           "bandwidth_Hz": cfg.inverse.bandwidth,
-           "smoothing_std_s": math.sqrt(2.0) / band_limit(cfg)}
+    out = {
+        "kind": choice,
+        "requested": cfg.inverse.contour,
+        "hosono_a": a,
+        "terms": cfg.inverse.terms,
+        "pole_crossing_bound_V": bound,
+        "tolerance_V": tol_V,
+        "first_rhp_pole_per_s": s1 if math.isfinite(s1) else None,
+        "bandwidth_Hz": cfg.inverse.bandwidth,
+        "smoothing_std_s": math.sqrt(2.0) / band_limit(cfg),
+    }
     if choice == "line":
         out["sigma_per_s"] = sigma
     elif bound > tol_V:
-        out["warning"] = (f"Hosono's line crosses RHP poles while they matter (bound {bound:.3g} V > "
-                          f"{tol_V:.3g} V): the result holds an unbounded causal part; use contour = auto or line")
+        out["warning"] = (
+            f"Hosono's line crosses RHP poles while they matter (bound {bound:.3g} V > "
+            f"{tol_V:.3g} V): the result holds an unbounded causal part; use contour = auto or line"
+        )
     return out
 
 

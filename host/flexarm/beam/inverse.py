@@ -21,14 +21,14 @@ __all__ = ["InverseDynamics", "inverse_dynamics"]
 class InverseDynamics:
     """Result of `inverse_dynamics` (SI). `lambdas[k]` -> (y, y', y'') at r = lambda l."""
 
-    t: np.ndarray                      # s
-    u: np.ndarray                      # V, armature voltage
-    w_b: np.ndarray                    # m, base (carriage) displacement
-    w_tip: np.ndarray                  # m, desired tip position, band-limited (what u tracks)
-    outputs: dict                      # lambda -> (y m, y' m/s, y'' m/s^2), absolute
-    contour: dict                      # how the Bromwich integral was evaluated
-    poles: np.ndarray                  # RHP poles of u(s), W_b(s) (1/s), sorted by real part
-    residues: np.ndarray               # residue of U(s) (V) at each pole
+    t: np.ndarray  # s
+    u: np.ndarray  # V, armature voltage
+    w_b: np.ndarray  # m, base (carriage) displacement
+    w_tip: np.ndarray  # m, desired tip position, band-limited (what u tracks)
+    outputs: dict  # lambda -> (y m, y' m/s, y'' m/s^2), absolute
+    contour: dict  # how the Bromwich integral was evaluated
+    poles: np.ndarray  # RHP poles of u(s), W_b(s) (1/s), sorted by real part
+    residues: np.ndarray  # residue of U(s) (V) at each pole
     peak_voltage_V: float
     preactuation_start_s: float | None  # first time |u| >= threshold before the task starts
     error_estimate: dict
@@ -65,14 +65,14 @@ class _Memo:
         n = len(self.fractions)
         out = np.empty((flat.size, 3 + n), dtype=complex)
         for i in range(0, flat.size, self.chunk):
-            z = flat[i:i + self.chunk]
+            z = flat[i : i + self.chunk]
             tip, force, moment = task_transforms(self.task, z, self.omega_c)
             with np.errstate(over="ignore", invalid="ignore"):
                 sol = self.arm.inverse(z, tip, force, moment, self.fractions)
-            out[i:i + self.chunk, 0] = sol.u
-            out[i:i + self.chunk, 1] = sol.w_b
-            out[i:i + self.chunk, 2] = tip
-            out[i:i + self.chunk, 3:] = sol.w_at
+            out[i : i + self.chunk, 0] = sol.u
+            out[i : i + self.chunk, 1] = sol.w_b
+            out[i : i + self.chunk, 2] = tip
+            out[i : i + self.chunk, 3:] = sol.w_at
         return out.reshape(s.shape + (3 + n,))
 
     def get(self, s, column: int, power: int = 0):
@@ -138,32 +138,36 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
             for n in groups:
                 idx = pos[terms == n]
                 for j, (col, power) in enumerate(jobs):
-                    results[j, idx] = np.real(laplace.invert(memo.function(col, power), t[idx],
-                                                             a=a, l=n - m, m=m,
-                                                             times_per_call=idx.size))
+                    results[j, idx] = np.real(
+                        laplace.invert(memo.function(col, power), t[idx], a=a, l=n - m, m=m, times_per_call=idx.size)
+                    )
                     done += 1
                     if progress is not None:
                         progress(done, total)
-            if pos.size and pos.size < t.size:     # t = 0: nodes at infinity; hold the limit 0+
+            if pos.size and pos.size < t.size:  # t = 0: nodes at infinity; hold the limit 0+
                 results[:, t <= 0] = results[:, [pos[np.argmin(t[pos])]]]
         else:
             sigma = contour["sigma_per_s"]
             for j, (col, power) in enumerate(jobs):
-                results[j] = np.real(laplace.invert_line(memo.function(col, power), t, sigma,
-                                                         delays=task_delays(task), tol=1e-8))
+                results[j] = np.real(
+                    laplace.invert_line(memo.function(col, power), t, sigma, delays=task_delays(task), tol=1e-8)
+                )
                 done += 1
                 if progress is not None:
                     progress(done, total)
-    except ValueError as exc:          # flexarm.laplace: transform not finite on the nodes
+    except ValueError as exc:  # flexarm.laplace: transform not finite on the nodes
         raise ValueError(f"inverse_dynamics ({contour['kind']} contour): {exc}") from exc
 
     u, w_b, tip_inv = results[:3]
-    outputs = {lam: tuple(results[3 + 3 * k: 6 + 3 * k]) for k, lam in enumerate(lambdas)}
+    outputs = {lam: tuple(results[3 + 3 * k : 6 + 3 * k]) for k, lam in enumerate(lambdas)}
     w_tip = tip_move(task, t, wc)[0]
 
     peak = float(np.max(np.abs(u))) if u.size else 0.0
-    start = min(task.move_start, task.force_onset if task.force_amplitude else math.inf,
-                task.moment_onset if task.moment_amplitude else math.inf)
+    start = min(
+        task.move_start,
+        task.force_onset if task.force_amplitude else math.inf,
+        task.moment_onset if task.moment_amplitude else math.inf,
+    )
     threshold = 1e-3 * peak
     early = np.nonzero((np.abs(u) >= threshold) & (t < start))[0] if peak > 0 else np.zeros(0, dtype=int)
     pre = float(t[early[0]]) if len(early) else None
@@ -175,6 +179,17 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
         "preactuation_threshold_V": threshold,
         "u_at_first_sample_V": float(u[0]) if u.size else 0.0,
     }
-    return InverseDynamics(t=t, u=u, w_b=w_b, w_tip=w_tip, outputs=outputs, contour=contour,
-                           poles=poles, residues=residues, peak_voltage_V=peak,
-                           preactuation_start_s=pre, error_estimate=error, input=arm.input)
+    return InverseDynamics(
+        t=t,
+        u=u,
+        w_b=w_b,
+        w_tip=w_tip,
+        outputs=outputs,
+        contour=contour,
+        poles=poles,
+        residues=residues,
+        peak_voltage_V=peak,
+        preactuation_start_s=pre,
+        error_estimate=error,
+        input=arm.input,
+    )

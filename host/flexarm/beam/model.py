@@ -58,26 +58,26 @@ class RackArm:
     Build it from a validated `rack_arm` config with `RackArm.from_config(cfg)`.
     """
 
-    length: float            # l, m
-    EI: float                # bending stiffness, N m^2
-    rhoA: float              # mass per length, kg/m
-    kelvin_voigt: float      # c, s
-    thickness: float         # m (root strain = (h/2) W''(0))
-    payload_mass: float      # M_p, kg
-    payload_inertia: float   # J_p, kg m^2
-    carriage_mass: float     # M_0, kg
-    rack_damping: float      # c_s, N s/m
-    pinion_radius: float     # r_1, m
-    resistance: float        # R, ohm
-    inductance: float        # L, H
-    torque_constant: float   # K_tau, N m/A
+    length: float  # l, m
+    EI: float  # bending stiffness, N m^2
+    rhoA: float  # mass per length, kg/m
+    kelvin_voigt: float  # c, s
+    thickness: float  # m (root strain = (h/2) W''(0))
+    payload_mass: float  # M_p, kg
+    payload_inertia: float  # J_p, kg m^2
+    carriage_mass: float  # M_0, kg
+    rack_damping: float  # c_s, N s/m
+    pinion_radius: float  # r_1, m
+    resistance: float  # R, ohm
+    inductance: float  # L, H
+    torque_constant: float  # K_tau, N m/A
     back_emf_constant: float  # K_b, V s/rad
-    rotor_inertia: float     # J_m1, kg m^2
-    shaft_inertia: float     # J_m2, kg m^2
-    shaft_radius: float      # r_2, m
-    rotor_friction: float    # eps_1, N m s
-    shaft_friction: float    # eps_2, N m s
-    input: str = "voltage"   # "voltage" or "base_motion"
+    rotor_inertia: float  # J_m1, kg m^2
+    shaft_inertia: float  # J_m2, kg m^2
+    shaft_radius: float  # r_2, m
+    rotor_friction: float  # eps_1, N m s
+    shaft_friction: float  # eps_2, N m s
+    input: str = "voltage"  # "voltage" or "base_motion"
 
     @classmethod
     def from_config(cls, cfg, input: str | None = None) -> RackArm:
@@ -85,27 +85,42 @@ class RackArm:
         b, p, c, m = cfg.beam, cfg.payload, cfg.carriage, cfg.motor
         sec = beam_section(b)
         return cls(
-            length=sec.length, EI=sec.EI, rhoA=sec.rhoA, kelvin_voigt=b.kelvin_voigt,
-            thickness=b.thickness, payload_mass=p.mass, payload_inertia=p.inertia,
-            carriage_mass=c.mass, rack_damping=c.rack_damping, pinion_radius=c.pinion_radius,
-            resistance=m.resistance, inductance=m.inductance, torque_constant=m.torque_constant,
-            back_emf_constant=m.back_emf_constant, rotor_inertia=m.rotor_inertia,
-            shaft_inertia=m.shaft_inertia, shaft_radius=m.shaft_radius,
-            rotor_friction=m.rotor_friction, shaft_friction=m.shaft_friction,
-            input=input or cfg.inverse.input)
+            length=sec.length,
+            EI=sec.EI,
+            rhoA=sec.rhoA,
+            kelvin_voigt=b.kelvin_voigt,
+            thickness=b.thickness,
+            payload_mass=p.mass,
+            payload_inertia=p.inertia,
+            carriage_mass=c.mass,
+            rack_damping=c.rack_damping,
+            pinion_radius=c.pinion_radius,
+            resistance=m.resistance,
+            inductance=m.inductance,
+            torque_constant=m.torque_constant,
+            back_emf_constant=m.back_emf_constant,
+            rotor_inertia=m.rotor_inertia,
+            shaft_inertia=m.shaft_inertia,
+            shaft_radius=m.shaft_radius,
+            rotor_friction=m.rotor_friction,
+            shaft_friction=m.shaft_friction,
+            input=input or cfg.inverse.input,
+        )
 
     # --- SI lumped quantities -----------------------------------------------------------------
     @property
     def effective_mass(self) -> float:
         """M_e = M_0 + J_m1/r_1^2 + J_m2/r_2^2: carriage plus reflected rotor and shaft, kg."""
-        return (self.carriage_mass + self.rotor_inertia / self.pinion_radius**2
-                + self.shaft_inertia / self.shaft_radius**2)
+        return (
+            self.carriage_mass + self.rotor_inertia / self.pinion_radius**2 + self.shaft_inertia / self.shaft_radius**2
+        )
 
     @property
     def mechanical_damping(self) -> float:
         """c_e = c_s + eps_1/r_1^2 + eps_2/r_2^2, N s/m (back-EMF not included)."""
-        return (self.rack_damping + self.rotor_friction / self.pinion_radius**2
-                + self.shaft_friction / self.shaft_radius**2)
+        return (
+            self.rack_damping + self.rotor_friction / self.pinion_radius**2 + self.shaft_friction / self.shaft_radius**2
+        )
 
     @property
     def emf_damping(self) -> float:
@@ -169,7 +184,7 @@ class RackArm:
     def beta4(self, s):
         """beta^4 = -alpha^2 / (1 + eta alpha), alpha = s T0 (eq. 15 with the alpha in place)."""
         alpha = np.asarray(s, dtype=complex) * self.T0
-        return -alpha**2 / (1.0 + self.eta * alpha)
+        return -(alpha**2) / (1.0 + self.eta * alpha)
 
     # --- transfer functions -------------------------------------------------------------------
     def inverse_tf(self, s, fractions: Sequence[float] = (), basis: str = "auto") -> InverseTF:
@@ -185,17 +200,17 @@ class RackArm:
         alpha = s * self.T0
         gamma = 1.0 + self.eta * alpha
         a2 = alpha**2
-        d0, d1, dx = basis_derivs(self.beta4(s), x, basis)      # (..., 4 orders, 4 funcs)
+        d0, d1, dx = basis_derivs(self.beta4(s), x, basis)  # (..., 4 orders, 4 funcs)
         A = np.empty(s.shape + (4, 4), dtype=complex)
-        A[..., 0, :] = d0[..., 1, :]                                       # w'(0) = 0
-        A[..., 1, :] = d1[..., 0, :]                                       # w(1) = tip
-        A[..., 2, :] = (self.Jp * a2)[..., None] * d1[..., 1, :] + gamma[..., None] * d1[..., 2, :]   # (12)
-        A[..., 3, :] = (self.Mp * a2)[..., None] * d1[..., 0, :] - gamma[..., None] * d1[..., 3, :]   # (13)
+        A[..., 0, :] = d0[..., 1, :]  # w'(0) = 0
+        A[..., 1, :] = d1[..., 0, :]  # w(1) = tip
+        A[..., 2, :] = (self.Jp * a2)[..., None] * d1[..., 1, :] + gamma[..., None] * d1[..., 2, :]  # (12)
+        A[..., 3, :] = (self.Mp * a2)[..., None] * d1[..., 0, :] - gamma[..., None] * d1[..., 3, :]  # (13)
         rhs = np.zeros(s.shape + (4, 3), dtype=complex)
-        rhs[..., 1, 0] = 1.0 / self.length           # per metre of tip position
-        rhs[..., 3, 1] = 1.0 / self.force_scale      # per newton of tip force
-        rhs[..., 2, 2] = 1.0 / self.moment_scale     # per newton-metre of tip moment
-        coef = solve_rows(A, rhs)                                              # (..., 4, 3)
+        rhs[..., 1, 0] = 1.0 / self.length  # per metre of tip position
+        rhs[..., 3, 1] = 1.0 / self.force_scale  # per newton of tip force
+        rhs[..., 2, 2] = 1.0 / self.moment_scale  # per newton-metre of tip moment
+        coef = solve_rows(A, rhs)  # (..., 4, 3)
         wb = np.einsum("...i,...ic->...c", d0[..., 0, :], coef)
         shear0 = np.einsum("...i,...ic->...c", d0[..., 3, :], coef)
         u = self.voltage_from_base(alpha, gamma, wb, shear0)
@@ -209,8 +224,9 @@ class RackArm:
         carriage = (self.Je * alpha**2 + self.eps * alpha) * wb + gamma * shear0
         return (1.0 + self.tau_e * alpha) * carriage / self.K1 + self.kb * alpha * wb
 
-    def forward_tf(self, s, fractions: Sequence[float] = (), input: str | None = None,
-                   basis: str = "auto") -> ForwardTF:
+    def forward_tf(
+        self, s, fractions: Sequence[float] = (), input: str | None = None, basis: str = "auto"
+    ) -> ForwardTF:
         """Forward transfer functions at complex `s`, SI.
 
         Columns (last axis, length 3): per unit of the input (volt for `input="voltage"`, metre
@@ -250,16 +266,23 @@ class RackArm:
         return ForwardTF(tip=tip, w_b=wb, w_at=w_at, root_strain=strain, fractions=x, input=input)
 
     # --- inverse problem with given load transforms --------------------------------------------
-    def inverse(self, s, tip=None, force=None, moment=None, fractions: Sequence[float] = (),
-                basis: str = "auto") -> InverseSolution:
+    def inverse(
+        self, s, tip=None, force=None, moment=None, fractions: Sequence[float] = (), basis: str = "auto"
+    ) -> InverseSolution:
         """u(s) (V s), W_b(s) (m s) and W_s(lambda l, s) for desired tip transform `tip` (m s),
         tip force `force` (N s) and moment `moment` (N m s), each an array like s or None."""
         tf = self.inverse_tf(s, fractions, basis)
         s = np.asarray(s, dtype=complex)
-        loads = np.stack([np.zeros(s.shape, complex) if v is None else np.broadcast_to(v, s.shape)
-                          for v in (tip, force, moment)], axis=-1)
-        return InverseSolution(u=np.sum(tf.u * loads, -1), w_b=np.sum(tf.w_b * loads, -1),
-                               w_at=np.sum(tf.w_at * loads[..., None, :], -1), fractions=tf.fractions)
+        loads = np.stack(
+            [np.zeros(s.shape, complex) if v is None else np.broadcast_to(v, s.shape) for v in (tip, force, moment)],
+            axis=-1,
+        )
+        return InverseSolution(
+            u=np.sum(tf.u * loads, -1),
+            w_b=np.sum(tf.w_b * loads, -1),
+            w_at=np.sum(tf.w_at * loads[..., None, :], -1),
+            fractions=tf.fractions,
+        )
 
     def displacement_at(self, fraction, s, tip=None, force=None, moment=None, basis: str = "auto"):
         """Absolute displacement W_s(fraction * l, s) (m s) of the inverse solution: the
@@ -293,25 +316,32 @@ class RackArm:
                 vander = vander * (lam[..., j] - lam[..., i])
         return np.log(sign) + logdet + np.sum(lam * rho, -1) - np.log(vander)
 
-    def rhp_poles(self, sigma_max: float, omega_max: float, sigma_min: float | None = None,
-                  tol: float = 1e-10) -> PoleReport:
+    def rhp_poles(
+        self, sigma_max: float, omega_max: float, sigma_min: float | None = None, tol: float = 1e-10
+    ) -> PoleReport:
         """Poles of u(s) and W_b(s) in the box sigma_min <= Re s <= sigma_max, |Im s| <= omega_max
         (1/s): counted with the argument principle, located by bisecting the box, refined with
         Newton's method on log D. Returns them sorted by real part, with the count."""
         sigma_min = 1e-6 / self.T0 if sigma_min is None else sigma_min
         count = winding_number(self.log_characteristic, sigma_min, sigma_max, -omega_max, omega_max)
         found: list[complex] = []
-        locate_zeros(self.log_characteristic, (sigma_min, sigma_max, -omega_max, omega_max), count,
-                found, tol * max(sigma_max, omega_max), depth=0)
+        locate_zeros(
+            self.log_characteristic,
+            (sigma_min, sigma_max, -omega_max, omega_max),
+            count,
+            found,
+            tol * max(sigma_max, omega_max),
+            depth=0,
+        )
         poles = np.array(sorted(found, key=lambda z: (z.real, z.imag)), dtype=np.complex128)
         return PoleReport(poles=poles, count=count, box=(sigma_min, sigma_max, omega_max))
 
 
 @dataclass
 class InverseTF:
-    u: np.ndarray          # (..., 3) V per [m, N, N m]
-    w_b: np.ndarray        # (..., 3) m per [m, N, N m]
-    w_at: np.ndarray       # (..., n, 3) m per [m, N, N m]
+    u: np.ndarray  # (..., 3) V per [m, N, N m]
+    w_b: np.ndarray  # (..., 3) m per [m, N, N m]
+    w_at: np.ndarray  # (..., n, 3) m per [m, N, N m]
     fractions: np.ndarray
 
 
@@ -319,15 +349,15 @@ class InverseTF:
 class InverseSolution:
     u: np.ndarray
     w_b: np.ndarray
-    w_at: np.ndarray       # (..., n)
+    w_at: np.ndarray  # (..., n)
     fractions: np.ndarray
 
 
 @dataclass
 class ForwardTF:
-    tip: np.ndarray        # (..., 3) m per [input, N, N m]
+    tip: np.ndarray  # (..., 3) m per [input, N, N m]
     w_b: np.ndarray
-    w_at: np.ndarray       # (..., n, 3)
+    w_at: np.ndarray  # (..., n, 3)
     root_strain: np.ndarray
     fractions: np.ndarray
     input: str

@@ -21,11 +21,9 @@ __all__ = ["PoleReport", "winding_number", "locate_zeros"]
 
 @dataclass
 class PoleReport:
-    poles: np.ndarray      # complex, 1/s
-    count: int             # zeros of D counted by the argument principle in the box
-    box: tuple             # (sigma_min, sigma_max, omega_max), 1/s
-
-
+    poles: np.ndarray  # complex, 1/s
+    count: int  # zeros of D counted by the argument principle in the box
+    box: tuple  # (sigma_min, sigma_max, omega_max), 1/s
 
 
 def winding_number(logf: Callable, x0, x1, y0, y1, n0: int = 64) -> int:
@@ -54,8 +52,8 @@ def _newton(logf: Callable, z: complex, tol: float, iters: int = 60) -> complex 
     h = 1e-6 * max(abs(z), 1.0)
     for _ in range(iters):
         lp, lm = logf(np.array([z + h, z - h]))
-        d = lp - lm                            # log(D(z+h)/D(z-h)), principal branch
-        dlog = (d.real + 1j * np.angle(np.exp(1j * d.imag))) / (2 * h)     # D'/D
+        d = lp - lm  # log(D(z+h)/D(z-h)), principal branch
+        dlog = (d.real + 1j * np.angle(np.exp(1j * d.imag))) / (2 * h)  # D'/D
         if not np.isfinite(dlog) or dlog == 0:
             return None
         step = 1.0 / dlog
@@ -88,4 +86,3 @@ def locate_zeros(logf, box, count, out, tol, depth):
     first = winding_number(logf, *parts[0])
     locate_zeros(logf, parts[0], first, out, tol, depth + 1)
     locate_zeros(logf, parts[1], count - first, out, tol, depth + 1)
-

@@ -8,10 +8,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Piece", "tip_move_pieces", "ramp_pieces", "tip_move_transform", "ramp_transform", "tip_move",
-           "ramp", "task_transforms", "band_limit", "task_delays"]
-
-
+__all__ = [
+    "Piece",
+    "tip_move_pieces",
+    "ramp_pieces",
+    "tip_move_transform",
+    "ramp_transform",
+    "tip_move",
+    "ramp",
+    "task_transforms",
+    "band_limit",
+    "task_delays",
+]
 
 
 @dataclass(frozen=True)
@@ -74,6 +82,7 @@ def _smoothed_power(t, delay: float, k: int, omega_c: float | None):
         xp = np.maximum(x, 0.0)
         return (x >= 0).astype(float) if k == 0 else xp**k / math.factorial(k)
     from scipy.special import ndtr
+
     sg = math.sqrt(2.0) / omega_c
     z = x / sg
     Phi, phi = ndtr(z), np.exp(-0.5 * z**2) / math.sqrt(2 * math.pi)
@@ -102,16 +111,19 @@ def tip_move(task, t, omega_c: float | None = None):
 
 def ramp(amplitude: float, onset: float, rise: float, t, omega_c: float | None = None):
     """Load ramp at times t (its own unit); with `omega_c` the band-limited ramp."""
-    return sum(p.coef * _smoothed_power(t, p.delay, 1, omega_c)
-               for p in ramp_pieces(amplitude, onset, rise)) + np.zeros(np.shape(t))
+    return sum(
+        p.coef * _smoothed_power(t, p.delay, 1, omega_c) for p in ramp_pieces(amplitude, onset, rise)
+    ) + np.zeros(np.shape(t))
 
 
 def task_transforms(task, s, omega_c: float | None = None):
     """(tip position m s, tip force N s, tip moment N m s) transforms of `cfg.task` at s; with
     `omega_c` (rad/s) each is multiplied by the Gaussian band limit exp((s/omega_c)^2)."""
-    return (tip_move_transform(task, s, omega_c),
-            ramp_transform(task.force_amplitude, task.force_onset, task.force_rise, s, omega_c),
-            ramp_transform(task.moment_amplitude, task.moment_onset, task.moment_rise, s, omega_c))
+    return (
+        tip_move_transform(task, s, omega_c),
+        ramp_transform(task.force_amplitude, task.force_onset, task.force_rise, s, omega_c),
+        ramp_transform(task.moment_amplitude, task.moment_onset, task.moment_rise, s, omega_c),
+    )
 
 
 def band_limit(cfg) -> float:
@@ -128,6 +140,9 @@ def band_limit(cfg) -> float:
 
 def task_delays(task) -> tuple:
     """All delays of the task's transforms (for the line method's asymptote fit)."""
-    pieces = tip_move_pieces(task) + ramp_pieces(task.force_amplitude, task.force_onset, task.force_rise) \
+    pieces = (
+        tip_move_pieces(task)
+        + ramp_pieces(task.force_amplitude, task.force_onset, task.force_rise)
         + ramp_pieces(task.moment_amplitude, task.moment_onset, task.moment_rise)
+    )
     return tuple(sorted({p.delay for p in pieces}))

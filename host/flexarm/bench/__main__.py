@@ -9,8 +9,7 @@ import flexarm.bench as pkg
 
 
 def main(argv: list[str]) -> int:
-    names = sorted(m.name[len("bench_"):] for m in pkgutil.iter_modules(pkg.__path__)
-                   if m.name.startswith("bench_"))
+    names = sorted(m.name[len("bench_") :] for m in pkgutil.iter_modules(pkg.__path__) if m.name.startswith("bench_"))
     wanted = argv or names
     unknown = sorted(set(wanted) - set(names))
     if unknown:

@@ -22,7 +22,7 @@ def main() -> int:
     cfg = config.load(DEFAULT)
     arm = beam.RackArm.from_config(cfg)
     rng = np.random.default_rng(1)
-    s = (rng.uniform(1, 100, 200000) + 1j * rng.uniform(-1e4, 1e4, 200000))
+    s = rng.uniform(1, 100, 200000) + 1j * rng.uniform(-1e4, 1e4, 200000)
     t0 = time.perf_counter()
     arm.inverse_tf(s, fractions=[0.3])
     t1 = time.perf_counter()
@@ -37,7 +37,9 @@ def main() -> int:
     print(f"{'rhp_poles, box 12000 /s':<38} {t2 - t1:>8.3f} {len(rep.poles):>10d} poles")
     print(f"{'inverse_dynamics, default, 1 lambda':<38} {t3 - t2:>8.3f} {res.t.size:>10d} samples")
     print(f"{'  same, CPU time':<38} {cpu:>8.3f}")
-    print(f"peak {res.peak_voltage_V:.4g} V, contour {res.contour['kind']}, Hosono terms "
-          f"{res.contour.get('terms_range')}, target CPU < {TARGET_S:g} s: "
-          f"{'ok' if cpu < TARGET_S else 'MISSED'}")
+    print(
+        f"peak {res.peak_voltage_V:.4g} V, contour {res.contour['kind']}, Hosono terms "
+        f"{res.contour.get('terms_range')}, target CPU < {TARGET_S:g} s: "
+        f"{'ok' if cpu < TARGET_S else 'MISSED'}"
+    )
     return 0 if cpu < TARGET_S else 1

@@ -21,8 +21,7 @@ RAM_BASE = 0x20000000
 
 def sections(elf: Path) -> list[tuple[str, int, int]]:
     """(name, size, address) of the allocated sections of an ELF (size -A)."""
-    out = subprocess.run(["arm-none-eabi-size", "-A", str(elf)], capture_output=True, text=True,
-                         check=True).stdout
+    out = subprocess.run(["arm-none-eabi-size", "-A", str(elf)], capture_output=True, text=True, check=True).stdout
     rows = []
     for line in out.splitlines():
         parts = line.split()
@@ -37,8 +36,11 @@ def main() -> int:
     if shutil.which("arm-none-eabi-gcc") is None:
         print("cross: arm-none-eabi-gcc not installed (make setup)")
         return 1
-    build = subprocess.run(["make", "--no-print-directory", "-s", "-C", str(ROOT / "firmware"),
-                            "cross", f"BUILD={BUILD}"], capture_output=True, text=True)
+    build = subprocess.run(
+        ["make", "--no-print-directory", "-s", "-C", str(ROOT / "firmware"), "cross", f"BUILD={BUILD}"],
+        capture_output=True,
+        text=True,
+    )
     if build.returncode != 0:
         print(build.stdout[-2000:] + build.stderr[-2000:])
         return 1
@@ -70,14 +72,21 @@ def smoke() -> bool:
     """Run the image's smoke build on QEMU netduinoplus2 and print what it measured (the last
     COMMAND against u_ff, the stack high-water mark)."""
     elf = BUILD / "m4" / "flexarm-m4-smoke.elf"
-    build = subprocess.run(["make", "--no-print-directory", "-s", "-C", str(ROOT / "firmware"),
-                            str(elf), f"BUILD={BUILD}"], capture_output=True, text=True)
+    build = subprocess.run(
+        ["make", "--no-print-directory", "-s", "-C", str(ROOT / "firmware"), str(elf), f"BUILD={BUILD}"],
+        capture_output=True,
+        text=True,
+    )
     if build.returncode != 0:
         print(build.stdout[-2000:] + build.stderr[-2000:])
         return False
     env = dict(os.environ, QEMU_MACHINE="netduinoplus2")
-    run = subprocess.run(["sh", str(ROOT / "firmware" / "port" / "cortex-m4" / "qemu-run"), str(elf)],
-                         capture_output=True, text=True, env=env)
+    run = subprocess.run(
+        ["sh", str(ROOT / "firmware" / "port" / "cortex-m4" / "qemu-run"), str(elf)],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     print("\nsmoke run of the image on QEMU netduinoplus2 (scripted host, feed-forward):")
     for line in run.stdout.splitlines():
         if line.startswith("smoke:") or "Tests" in line:

@@ -25,8 +25,12 @@ LOCKSTEP_STEPS = 300_000
 
 
 def _make(*targets: str) -> str:
-    out = subprocess.run(["make", "--no-print-directory", "-C", str(FIRMWARE), f"BUILD={BUILD}", *targets],
-                         check=True, capture_output=True, text=True)
+    out = subprocess.run(
+        ["make", "--no-print-directory", "-C", str(FIRMWARE), f"BUILD={BUILD}", *targets],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     return out.stdout
 
 
@@ -39,8 +43,22 @@ def _find(pattern: str, text: str) -> re.Match[str]:
 
 
 def _lockstep_rate(tables: str) -> tuple[float, str]:
-    out = subprocess.run([str(LINUX_BIN), "--loopback", "--lockstep", "--mode", "loop", "--tables", tables,
-                          "--steps", str(LOCKSTEP_STEPS)], check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [
+            str(LINUX_BIN),
+            "--loopback",
+            "--lockstep",
+            "--mode",
+            "loop",
+            "--tables",
+            tables,
+            "--steps",
+            str(LOCKSTEP_STEPS),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     rate = float(_find(r"steps_per_s=(\d+)", out).group(1))
     state = _find(r"state=(\w+) fault=(\w+)", out).group(0)
     return rate, state
@@ -51,21 +69,35 @@ def main() -> int:
     m = _find(r"callgrind: steps=(\d+) modes=(\d+) instructions=(\d+) per_step=(\d+)", text)
     per_step = int(m.group(4))
     _make("linux")
-    rows = [("instructions per step (callgrind, N=2)", f"{per_step:d}", f"<= {INSTR_GOAL}",
-             per_step <= INSTR_GOAL)]
+    rows = [("instructions per step (callgrind, N=2)", f"{per_step:d}", f"<= {INSTR_GOAL}", per_step <= INSTR_GOAL)]
     tables = ["fixture"]
-    probe = subprocess.run([str(LINUX_BIN), "--loopback", "--lockstep", "--tables", "host", "--steps", "1"],
-                           capture_output=True, text=True)
+    probe = subprocess.run(
+        [str(LINUX_BIN), "--loopback", "--lockstep", "--tables", "host", "--steps", "1"], capture_output=True, text=True
+    )
     if probe.returncode == 0:
         tables.append("host")
     for t in tables:
         rate, state = _lockstep_rate(t)
-        rows.append((f"lockstep steps/s, loopback, {t} tables", f"{rate:,.0f}", f">= {RATE_GOAL:,}",
-                     rate >= RATE_GOAL))
+        rows.append((f"lockstep steps/s, loopback, {t} tables", f"{rate:,.0f}", f">= {RATE_GOAL:,}", rate >= RATE_GOAL))
         rows.append((f"  ... final {state}", "", "", True))
     # Clock mode (informational): 2000 steps at the tables' 1 kHz, late steps counted only.
-    out = subprocess.run([str(LINUX_BIN), "--loopback", "--mode", "loop", "--tables", "fixture", "--steps", "2000",
-                          "--deadline-misses", "0"], check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [
+            str(LINUX_BIN),
+            "--loopback",
+            "--mode",
+            "loop",
+            "--tables",
+            "fixture",
+            "--steps",
+            "2000",
+            "--deadline-misses",
+            "0",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     wall = float(_find(r"wall_s=([0-9.]+)", out).group(1))
     misses = int(_find(r"deadline_misses=(\d+)", out).group(1))
     rows.append(("clock mode, 2000 steps at 1 kHz: wall s", f"{wall:.3f}", "", True))

@@ -57,22 +57,27 @@ def main() -> int:
         return x, nfev
 
     t45, (x45, nfev45) = _time(rk45, repeat=1)
-    print(f"De Luca's closed loop (spring link, lambda = 0.6, lambda0 = {spring_link.lambda0(arm):.3f}), "
-          f"{horizon:g} s simulated")
+    print(
+        f"De Luca's closed loop (spring link, lambda = 0.6, lambda0 = {spring_link.lambda0(arm):.3f}), "
+        f"{horizon:g} s simulated"
+    )
     print(f"{'integrator':32s} {'wall s / sim s':>15s} {'q2 error at end (rad)':>22s}")
     q_ref = ref.q[-1]
     for name, t, run, _ in rows:
         print(f"{name:32s} {t / horizon:15.4f} {abs(run.q[-1, 1] - q_ref[1]):22.3e}")
-    print(f"{'solve_ivp RK45, rtol 1e-6':32s} {t45 / horizon:15.4f} {abs(x45[1] - q_ref[1]):22.3e}"
-          f"   ({nfev45} rhs evaluations)")
+    print(
+        f"{'solve_ivp RK45, rtol 1e-6':32s} {t45 / horizon:15.4f} {abs(x45[1] - q_ref[1]):22.3e}"
+        f"   ({nfev45} rhs evaluations)"
+    )
 
     rack_cfg = config.load(deluca.CONFIGS / "default.toml")
     refs = firmware.firmware_references(rack_cfg, source="fft")
-    print(f"\nrack arm: firmware law ({rack_cfg.loop.modes}-mode Kalman model), "
-          f"{refs['t'][-1]:g} s at {rack_cfg.loop.sample_period * 1e3:g} ms")
+    print(
+        f"\nrack arm: firmware law ({rack_cfg.loop.modes}-mode Kalman model), "
+        f"{refs['t'][-1]:g} s at {rack_cfg.loop.sample_period * 1e3:g} ms"
+    )
     print(f"{'plant':28s} {'wall s / sim s':>15s} {'tip RMS (m)':>12s} {'peak V':>8s}")
     for plant in ("modal", "fe"):
-        t_loop, res = _time(lambda plant=plant: firmware.closed_loop_check(rack_cfg, refs=refs, plant=plant),
-                            repeat=1)
+        t_loop, res = _time(lambda plant=plant: firmware.closed_loop_check(rack_cfg, refs=refs, plant=plant), repeat=1)
         print(f"{res['plant']:28s} {t_loop / refs['t'][-1]:15.4f} {res['tip_rms']:12.3e} {res['peak_volts']:8.3f}")
     return 0

@@ -40,22 +40,42 @@ def _sasaki_f(t):
     return 2 * (np.maximum(t - 0.5, 0) ** 2 - 2 * np.maximum(t - 1, 0) ** 2 + np.maximum(t - 1.5, 0) ** 2)
 
 
-SEED_TERMS = [(0.5, lambda s: 4 / s ** 3), (1.0, lambda s: -8 / s ** 3), (1.5, lambda s: 4 / s ** 3)]
+SEED_TERMS = [(0.5, lambda s: 4 / s**3), (1.0, lambda s: -8 / s**3), (1.5, lambda s: 4 / s**3)]
 
 # name, numpy F, mpmath F, exact f, smooth?
 CASES = [
     ("1/(s+1)", lambda s: 1 / (s + 1), lambda s: 1 / (s + 1), lambda t: np.exp(-t), True),
-    ("1/((s+.5)^2+4)", lambda s: 1 / ((s + 0.5) ** 2 + 4), lambda s: 1 / ((s + 0.5) ** 2 + 4),
-     lambda t: np.exp(-0.5 * t) * np.sin(2 * t) / 2, True),
-    ("1/s^3", lambda s: 1 / s ** 3, lambda s: 1 / s ** 3, lambda t: t ** 2 / 2, True),
+    (
+        "1/((s+.5)^2+4)",
+        lambda s: 1 / ((s + 0.5) ** 2 + 4),
+        lambda s: 1 / ((s + 0.5) ** 2 + 4),
+        lambda t: np.exp(-0.5 * t) * np.sin(2 * t) / 2,
+        True,
+    ),
+    ("1/s^3", lambda s: 1 / s**3, lambda s: 1 / s**3, lambda t: t**2 / 2, True),
     ("s^-1/2", lambda s: 1 / np.sqrt(s), lambda s: 1 / mpmath.sqrt(s), lambda t: 1 / np.sqrt(np.pi * t), True),
-    ("exp(-sqrt s)", lambda s: np.exp(-np.sqrt(s)), lambda s: mpmath.exp(-mpmath.sqrt(s)),
-     lambda t: np.exp(-1 / (4 * t)) / (2 * np.sqrt(np.pi) * t ** 1.5), True),
+    (
+        "exp(-sqrt s)",
+        lambda s: np.exp(-np.sqrt(s)),
+        lambda s: mpmath.exp(-mpmath.sqrt(s)),
+        lambda t: np.exp(-1 / (4 * t)) / (2 * np.sqrt(np.pi) * t**1.5),
+        True,
+    ),
     ("arctan(1/s)", lambda s: np.arctan(1 / s), lambda s: mpmath.atan(1 / s), lambda t: np.sin(t) / t, True),
-    ("1/sqrt(s^2+1)", lambda s: 1 / np.sqrt(s ** 2 + 1), lambda s: 1 / mpmath.sqrt(s ** 2 + 1),
-     lambda t: special.j0(t), True),
-    ("Sasaki W_s (delayed)", None,
-     lambda s: mpmath.exp(-0.5 * s) * (1 - mpmath.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3), _sasaki_f, False),
+    (
+        "1/sqrt(s^2+1)",
+        lambda s: 1 / np.sqrt(s**2 + 1),
+        lambda s: 1 / mpmath.sqrt(s**2 + 1),
+        lambda t: special.j0(t),
+        True,
+    ),
+    (
+        "Sasaki W_s (delayed)",
+        None,
+        lambda s: mpmath.exp(-0.5 * s) * (1 - mpmath.exp(-0.5 * s)) ** 2 / (0.25 * s**3),
+        _sasaki_f,
+        False,
+    ),
 ]
 
 
@@ -86,12 +106,14 @@ def _mpmath(Fmp, t, method, dps=15):
 
 def _mp_cell(Fmp, f, tm, method, dps=15, repeat=1):
     """(max rel error, time per point) of one mpmath method; nan if it breaks down."""
+
     def run():
         with np.errstate(all="ignore"):
             try:
                 return _rel(_mpmath(Fmp, tm, method, dps), f(tm))
             except (ZeroDivisionError, ValueError, OverflowError):
                 return float("nan")
+
     err, dt = _timed(run, repeat)
     return err, dt / tm.size
 
@@ -113,6 +135,7 @@ def _rungs(ours_plain, variants, ladder):
             return None
         fast = [tp for e, tp in variants if e <= rung[1]]
         return (*rung, rung[2] / min(fast) if fast else None)
+
     return [ratio(below), ratio(above)]
 
 
@@ -132,29 +155,36 @@ def _two_sided_seed():
     def k(x):
         return -(math.exp(-3 * x) if x >= 0 else math.exp(2 * x)) / 5
 
-    def tail(x):                                  # int_{-inf}^x k: the trajectory is 1 after 1.5 s
+    def tail(x):  # int_{-inf}^x k: the trajectory is 1 after 1.5 s
         return -math.exp(2 * x) / 10 if x <= 0 else -0.1 - (1 - math.exp(-3 * x)) / 15
 
     def conv(t):
         pts = sorted({0.5, 1.0, 1.5, min(max(t, 0.5), 1.5)})
-        return tail(t - 1.5) + sum(quad(lambda u: _sasaki_f(u) * k(t - u), a, b, epsabs=1e-15,
-                                        epsrel=1e-13)[0] for a, b in itertools.pairwise(pts) if b > a)
+        return tail(t - 1.5) + sum(
+            quad(lambda u: _sasaki_f(u) * k(t - u), a, b, epsabs=1e-15, epsrel=1e-13)[0]
+            for a, b in itertools.pairwise(pts)
+            if b > a
+        )
 
     t = np.linspace(-2.0, 4.0, 601)
     want = np.array([conv(x) for x in t])
+
     def K(s):
         return 1 / ((s - 2) * (s + 3))
 
     terms = [(tau, (lambda s, G=G: G(s) * K(s))) for tau, G in SEED_TERMS]
     split, dt = _timed(lambda: laplace.invert_delayed(terms, t, method="line", sigma=1.0), repeat=1)
+
     def ws(s):
-        return np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3) * K(s)
+        return np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s**3) * K(s)
 
     whole, info = laplace.invert_line(ws, t, 1.0, delays=(0.5, 1.0, 1.5), full_output=True)
-    print(f"two-sided W_s/((s-2)(s+3)), sigma = 1, t in [-2, 4] ({t.size} points) vs quadrature of "
-          f"the convolution: split {_rel(split, want):.1e} ({dt / t.size * 1e6:.0f} us/point), "
-          f"whole with delays {_rel(whole, want):.1e} ({info['nodes']} nodes); "
-          f"max |f| before 0.5 s: {np.abs(want[t < 0.5]).max():.3e}")
+    print(
+        f"two-sided W_s/((s-2)(s+3)), sigma = 1, t in [-2, 4] ({t.size} points) vs quadrature of "
+        f"the convolution: split {_rel(split, want):.1e} ({dt / t.size * 1e6:.0f} us/point), "
+        f"whole with delays {_rel(whole, want):.1e} ({info['nodes']} nodes); "
+        f"max |f| before 0.5 s: {np.abs(want[t < 0.5]).max():.3e}"
+    )
 
 
 def main() -> int:
@@ -162,15 +192,16 @@ def main() -> int:
     tm = t[np.linspace(0, N_OURS - 1, N_MP).astype(int)]
     cols = ("flexarm hosono", "flexarm corrected") + MP_METHODS
     head = f"{'transform':20s}" + "".join(f" {c:>20s}" for c in cols)
-    print(f"max |error| / max |f| and time per point; flexarm on {N_OURS} points, mpmath on {N_MP}"
-          " at 15 digits; 'corrected' = invert(..., correct=True)")
+    print(
+        f"max |error| / max |f| and time per point; flexarm on {N_OURS} points, mpmath on {N_MP}"
+        " at 15 digits; 'corrected' = invert(..., correct=True)"
+    )
     print(head)
     print("-" * len(head))
     smooth_rows, seed_ok = [], True
     for case in CASES:
         name, _F, Fmp, f, smooth = case
-        plain, corr = [(lambda r: (_rel(r[0], f(t)), r[1] / t.size))(_timed(_ours(case, t, c)))
-                       for c in (False, True)]
+        plain, corr = [(lambda r: (_rel(r[0], f(t)), r[1] / t.size))(_timed(_ours(case, t, c))) for c in (False, True)]
         errs = {m: _mp_cell(Fmp, f, tm, m) for m in MP_METHODS}
         cells = [plain, corr, *errs.values()]
         print(f"{name:20s}" + "".join(f" {e:8.1e} {tp * 1e6:8.1f}us" for e, tp in cells))
@@ -180,14 +211,23 @@ def main() -> int:
         else:
             seed_ok &= all(not plain[0] >= e for e, _ in errs.values())
     print()
-    print("Talbot at reduced working precision (error, time per point) and the time ratio "
-          "Talbot / flexarm at equal or better flexarm accuracy:")
-    print(f"{'transform':20s}" + "".join(f" {'talbot dps=' + str(d):>18s}" for d in TALBOT_DPS)
-          + f" {'rung flexarm matches':>28s} {'next, more accurate rung':>28s}")
+    print(
+        "Talbot at reduced working precision (error, time per point) and the time ratio "
+        "Talbot / flexarm at equal or better flexarm accuracy:"
+    )
+    print(
+        f"{'transform':20s}"
+        + "".join(f" {'talbot dps=' + str(d):>18s}" for d in TALBOT_DPS)
+        + f" {'rung flexarm matches':>28s} {'next, more accurate rung':>28s}"
+    )
     misses, at_rung, next_rung = [], [], []
     for name, _plain, ladder, (below, above) in smooth_rows:
-        print(f"{name:20s}" + "".join(f" {e:7.1e} {tp * 1e6:7.0f}us" for e, tp in ladder.values())
-              + _rung_text(below) + _rung_text(above))
+        print(
+            f"{name:20s}"
+            + "".join(f" {e:7.1e} {tp * 1e6:7.0f}us" for e, tp in ladder.values())
+            + _rung_text(below)
+            + _rung_text(above)
+        )
         # no rung at or below the default: Talbot is more accurate than the default even at its
         # lowest precision; the next rung's ratio (corrected flexarm) is then the comparison
         ref = below if below is not None else above
@@ -197,28 +237,41 @@ def main() -> int:
             at_rung.append(ref[3])
         if above is not None and above[3] is not None:
             next_rung.append(above[3])
+
     # the same Sasaki trajectory on the line (causal, sigma = 1) and un-split on Hosono's line
     def ws(s):
-        return np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s ** 3)
+        return np.exp(-0.5 * s) * (1 - np.exp(-0.5 * s)) ** 2 / (0.25 * s**3)
 
     got, dt = _timed(lambda: laplace.invert_delayed(SEED_TERMS, t, method="line", sigma=1.0), repeat=1)
-    print(f"{'Sasaki W_s, line':20s} {_rel(got, _sasaki_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
-          "(invert_delayed method='line', sigma=1)")
+    print(
+        f"{'Sasaki W_s, line':20s} {_rel(got, _sasaki_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
+        "(invert_delayed method='line', sigma=1)"
+    )
     got, dt = _timed(lambda: laplace.invert(ws, t))
-    print(f"{'Sasaki W_s, unsplit':20s} {_rel(got, _sasaki_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
-          "(Hosono on the whole transform: why invert_delayed splits)")
+    print(
+        f"{'Sasaki W_s, unsplit':20s} {_rel(got, _sasaki_f(t)):9.1e} {dt / t.size * 1e6:8.2f} us  "
+        "(Hosono on the whole transform: why invert_delayed splits)"
+    )
     _two_sided_seed()
     if at_rung:
-        print(f"ratio at the most accurate Talbot rung that flexarm's default matches: "
-              f"min {min(at_rung):.0f}x, median {np.median(at_rung):.0f}x")
+        print(
+            f"ratio at the most accurate Talbot rung that flexarm's default matches: "
+            f"min {min(at_rung):.0f}x, median {np.median(at_rung):.0f}x"
+        )
     if next_rung:
-        print(f"ratio at the next, more accurate rung (flexarm corrected): "
-              f"min {min(next_rung):.0f}x, median {np.median(next_rung):.0f}x")
-    print(f"goal >= {GOAL:.0f}x at equal or better accuracy: "
-          + ("met on all smooth transforms" if not misses else "missed on " + ", ".join(misses))
-          + "; at 15 digits Talbot is more accurate (~1e-16) than double-precision Hosono")
-    print("goal better than every mpmath method on the delayed Sasaki tip trajectory: "
-          + ("met" if seed_ok else "NOT met"))
+        print(
+            f"ratio at the next, more accurate rung (flexarm corrected): "
+            f"min {min(next_rung):.0f}x, median {np.median(next_rung):.0f}x"
+        )
+    print(
+        f"goal >= {GOAL:.0f}x at equal or better accuracy: "
+        + ("met on all smooth transforms" if not misses else "missed on " + ", ".join(misses))
+        + "; at 15 digits Talbot is more accurate (~1e-16) than double-precision Hosono"
+    )
+    print(
+        "goal better than every mpmath method on the delayed Sasaki tip trajectory: "
+        + ("met" if seed_ok else "NOT met")
+    )
     return 0
 
 

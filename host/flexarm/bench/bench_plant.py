@@ -25,8 +25,10 @@ def main() -> int:
     t = np.arange(3000) * cfg.loop.sample_period
     u = _bang_bang(t)
     exact = modes.clamped_free_modes(cfg, 3).omega
-    print(f"{'input':<12} {'elements':>8} {'states':>6} {'build s':>8} {'3000 steps s':>12} "
-          f"{'f1 err':>9} {'f2 err':>9} {'f3 err':>9}")
+    print(
+        f"{'input':<12} {'elements':>8} {'states':>6} {'build s':>8} {'3000 steps s':>12} "
+        f"{'f1 err':>9} {'f2 err':>9} {'f3 err':>9}"
+    )
     status = 0
     for input in ("voltage", "base_motion"):
         for n in (20, 40, 100):
@@ -37,8 +39,10 @@ def main() -> int:
             t2 = time.perf_counter()
             ref = exact if input == "base_motion" else modes.rack_natural_frequencies(cfg, 3)
             err = p.natural_frequencies()[:3] / ref - 1
-            print(f"{input:<12} {n:>8} {p.A.shape[0]:>6} {t1 - t0:>8.3f} {t2 - t1:>12.3f} "
-                  + " ".join(f"{e:>9.1e}" for e in err))
+            print(
+                f"{input:<12} {n:>8} {p.A.shape[0]:>6} {t1 - t0:>8.3f} {t2 - t1:>12.3f} "
+                + " ".join(f"{e:>9.1e}" for e in err)
+            )
             if n == cfg.plant.elements and t2 - t0 > TARGET_S:
                 status = 1
     st = plant.Plant.from_config(cfg).stepper(cfg.loop.sample_period)

@@ -34,17 +34,47 @@ def _rows(out: Path, native: bool) -> list[list[str]]:
         r = json.loads((out / top["scenario_reports"][name]).read_text())
         loop = r.get("host_loop_real_time_factor")
         whole = r.get("host_real_time_factor")
-        rows.append([name, r["plant_node"], r["timing"], str(r["steps"]), f"{r['real_time_factor']:.2f}",
-                     "= bus clock" if native else _fmt(loop), "= bus clock" if native else _fmt(whole),
-                     str(r["deadline_misses"]), f"{1e3 * top['bus_roundtrip']['median_s']:.3f}"])
+        rows.append(
+            [
+                name,
+                r["plant_node"],
+                r["timing"],
+                str(r["steps"]),
+                f"{r['real_time_factor']:.2f}",
+                "= bus clock" if native else _fmt(loop),
+                "= bus clock" if native else _fmt(whole),
+                str(r["deadline_misses"]),
+                f"{1e3 * top['bus_roundtrip']['median_s']:.3f}",
+            ]
+        )
     return rows
 
 
 def main() -> int:
-    head = ["run", "plant node", "timing", "steps", "RTF (bus clock)", "RTF (host wall, steps)",
-            "RTF (host wall, scenario)", "deadline misses", "round trip ms"]
-    subprocess.run(["make", "--no-print-directory", "-C", str(runner.ROOT / "firmware"), "linux", "plant-node",
-                    f"BUILD={runner.ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
+    head = [
+        "run",
+        "plant node",
+        "timing",
+        "steps",
+        "RTF (bus clock)",
+        "RTF (host wall, steps)",
+        "RTF (host wall, scenario)",
+        "deadline misses",
+        "round trip ms",
+    ]
+    subprocess.run(
+        [
+            "make",
+            "--no-print-directory",
+            "-C",
+            str(runner.ROOT / "firmware"),
+            "linux",
+            "plant-node",
+            f"BUILD={runner.ROOT / 'build' / 'firmware'}",
+        ],
+        check=True,
+        capture_output=True,
+    )
     native = vm.native_interface()
     runner.run(CONFIG, RUNS, OUT, bus=native, echo=lambda line: None)
     rows = _rows(OUT, native is not None)

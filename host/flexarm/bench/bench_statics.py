@@ -51,12 +51,13 @@ def rate_single(cfg, arm, P, kw, how="one", runs=5, min_time=0.4):
         if how == "one":
             status = statics.solve_default_one(arm, q0, W_E[k], W_d[k], P, **kw)[-1]
         elif how == "correct":
-            statics.solve_default(arm, q0, W_E[k], W_d[k], P, **kw)      # raises if stuck
+            statics.solve_default(arm, q0, W_E[k], W_d[k], P, **kw)  # raises if stuck
             status = statics.OK
         else:
             status = statics.solve_default_batch(arm, q0[None], W_E[k], W_d[k], P, **kw)[-1][0]
         if status != statics.OK:
             raise RuntimeError("single solve failed")
+
     return _median_rate(solve, W_E.shape[0], runs, min_time)
 
 
@@ -79,13 +80,14 @@ def main() -> int:
     P = statics.weighting_P(cfg5.solver.force_scale, cfg5.solver.moment_scale)
     _, kw = statics.solver_options(cfg5, "default")
 
-    print("corrections per second, 5-DOF example, default solver (V < "
-          f"{cfg5.solver.tolerance:g}), one core")
+    print(f"corrections per second, 5-DOF example, default solver (V < {cfg5.solver.tolerance:g}), one core")
     print("(per wall-clock second, and per CPU second of this process: the machine is shared;")
     print(" medians of several runs)")
     print(f"{'mode':<36} {'per wall s':>11} {'per CPU s':>10} {'max iterations':>15}")
-    its = [statics.solve_default_one(arm5, np.zeros(arm5.n), w_E, w_d, P, **kw)[4]
-           for w_E, w_d in zip(*_problems(cfg5, 100))]
+    its = [
+        statics.solve_default_one(arm5, np.zeros(arm5.n), w_E, w_d, P, **kw)[4]
+        for w_E, w_d in zip(*_problems(cfg5, 100))
+    ]
     single, single_cpu = rate_single(cfg5, arm5, P, kw)
     print(f"{'one at a time (solve_default_one)':<36} {single:>11.0f} {single_cpu:>10.0f} {max(its):>15d}")
     r, rc = rate_single(cfg5, arm5, P, kw, "correct", runs=3, min_time=0.3)
@@ -98,25 +100,37 @@ def main() -> int:
         best = max(best, r)
         print(f"{f'batched, {size} problems':<36} {r:>11.0f} {rc:>10.0f} {it:>15d}")
     met = single >= GOAL and best >= GOAL
-    print(f"goal >= {GOAL:g}/s on one core: {'met' if met else 'MISSED'} (one at a time {single:.0f}, "
-          f"batched best {best:.0f} per wall s)")
+    print(
+        f"goal >= {GOAL:g}/s on one core: {'met' if met else 'MISSED'} (one at a time {single:.0f}, "
+        f"batched best {best:.0f} per wall s)"
+    )
     print("\niterations to the stopping rule, from the encoder set-points")
-    print(f"{'example':<8} {'default':>8} {'nearest':>8} {'seed':>8} {'paper':>13} "
-          f"{'seed time s':>12}")
+    print(f"{'example':<8} {'default':>8} {'nearest':>8} {'seed':>8} {'paper':>13} {'seed time s':>12}")
     for n in (3, 5):
         cfg = config.load(CONFIGS / f"bicchi_{n}dof.toml")
         d = statics.correct_config(cfg)
         arm = statics.Arm.from_config(cfg)
         Pn = statics.weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
-        near = statics.solve_default(arm, np.zeros(n), np.array(cfg.load.wrench), np.array(cfg.task.wrench),
-                                     Pn, tolerance=cfg.solver.tolerance, max_iterations=500,
-                                     secondary="nearest")
+        near = statics.solve_default(
+            arm,
+            np.zeros(n),
+            np.array(cfg.load.wrench),
+            np.array(cfg.task.wrench),
+            Pn,
+            tolerance=cfg.solver.tolerance,
+            max_iterations=500,
+            secondary="nearest",
+        )
         t0 = time.perf_counter()
         s = statics.correct_config(cfg, "seed")
         ts = time.perf_counter() - t0
-        print(f"{f'{n}-DOF':<8} {d.iterations:>8d} {near.iterations:>8d} {s.iterations:>8d} "
-              f"{PAPER_ITERATIONS[n]:>13d} {ts:>12.2f}")
-    print(f"(default and nearest stop at V < {cfg5.solver.tolerance:g}, the seed method at "
-          f"V < {cfg5.solver.seed_tolerance:g} with steps of at most "
-          f"{np.degrees(cfg5.solver.seed_max_step):g} deg)")
+        print(
+            f"{f'{n}-DOF':<8} {d.iterations:>8d} {near.iterations:>8d} {s.iterations:>8d} "
+            f"{PAPER_ITERATIONS[n]:>13d} {ts:>12.2f}"
+        )
+    print(
+        f"(default and nearest stop at V < {cfg5.solver.tolerance:g}, the seed method at "
+        f"V < {cfg5.solver.seed_tolerance:g} with steps of at most "
+        f"{np.degrees(cfg5.solver.seed_max_step):g} deg)"
+    )
     return 0

@@ -24,12 +24,18 @@ def add_parser(sub):
     p = sub.add_parser("correct", help="correct joint set-points for force errors (Bicchi-Melchiorri)")
     p.add_argument("config", help="TOML config (kind dh_arm, or rack_arm for the correction table)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--at-deg", metavar="Q1,Q2,...",
-                   help="evaluate the model at these set-points (deg; m for prismatic joints), no solve; "
-                        "write --at-deg=-1,2,3 when the first value is negative")
+    p.add_argument(
+        "--at-deg",
+        metavar="Q1,Q2,...",
+        help="evaluate the model at these set-points (deg; m for prismatic joints), no solve; "
+        "write --at-deg=-1,2,3 when the first value is negative",
+    )
     p.add_argument("--method", choices=("default", "seed"), help="override [solver] method")
-    p.add_argument("--schedule", action="store_true",
-                   help="dh_arm: corrected set-points at every sample of [schedule] / [[waypoint]]")
+    p.add_argument(
+        "--schedule",
+        action="store_true",
+        help="dh_arm: corrected set-points at every sample of [schedule] / [[waypoint]]",
+    )
     p.set_defaults(run=run)
     return p
 
@@ -38,8 +44,9 @@ def parse_setpoints(text: str, arm: statics.Arm) -> np.ndarray:
     """'q1,q2,...' in deg (m for prismatic joints) -> set-points in rad / m."""
     parts = [p.strip() for p in text.split(",")]
     if len(parts) != arm.n:
-        raise UserError(f"--at-deg: expected {arm.n} comma-separated values (one per joint), got {len(parts)}",
-                        EXIT_USAGE)
+        raise UserError(
+            f"--at-deg: expected {arm.n} comma-separated values (one per joint), got {len(parts)}", EXIT_USAGE
+        )
     try:
         vals = np.array([float(p) for p in parts])
     except ValueError:
@@ -58,13 +65,16 @@ def _family_note(arm, c: statics.Correction) -> str:
     rank = arm.n - c.family_dimension
     if c.family_dimension == 0:
         return f"the task fixes {rank} independent wrench components: the solution is locally unique"
-    return (f"the task fixes only {rank} independent wrench components (rank G = {rank}), so with {arm.n} "
-            f"joints the solutions form a {c.family_dimension}-parameter family; this one is "
-            f"{c.choice}")
+    return (
+        f"the task fixes only {rank} independent wrench components (rank G = {rank}), so with {arm.n} "
+        f"joints the solutions form a {c.family_dimension}-parameter family; this one is "
+        f"{c.choice}"
+    )
 
 
 def report(cfg, arm, c: statics.Correction) -> dict:
     """The JSON object of one correction (SI; angles in deg where the key says so)."""
+
     def point(st, q, e, V, tag):
         return {
             f"tip_pose_{tag}": st.pose.tolist(),
@@ -76,9 +86,16 @@ def report(cfg, arm, c: statics.Correction) -> dict:
             f"joint_torque_{tag}": st.torque.tolist(),
             f"link_deflection_{tag}": st.link_deflection.tolist(),
         }
-    out = {"config": str(cfg.path), "config_hash": cfg.hash, "method": c.method,
-           "iterations": c.iterations, "joint_units": ["deg" if r else "m" for r in arm.revolute],
-           "wrench_end_effector": list(cfg.load.wrench), "wrench_desired": list(cfg.task.wrench)}
+
+    out = {
+        "config": str(cfg.path),
+        "config_hash": cfg.hash,
+        "method": c.method,
+        "iterations": c.iterations,
+        "joint_units": ["deg" if r else "m" for r in arm.revolute],
+        "wrench_end_effector": list(cfg.load.wrench),
+        "wrench_desired": list(cfg.task.wrench),
+    }
     out.update(point(c.initial, c.q_initial, c.e_initial, c.V_initial, "initial"))
     out.update(point(c.final, c.q_final, c.e_final, c.V_final, "final"))
     out["family_dimension"] = c.family_dimension
@@ -114,12 +131,21 @@ def run_rack(cfg, args) -> int:
     l, x = b.length, cfg.loop["lambda"] * b.length
     F, M = cfg.task.force_amplitude, cfg.task.moment_amplitude
     cd = cfg.drive.compliance if "drive" in cfg else 0.0
-    closed = -(cd * F + F * l**3 / (3 * EI) + M * l**2 / (2 * EI)
-               - F * x**2 * (3 * l - x) / (6 * EI) - M * x**2 / (2 * EI))
-    out = {"config": str(cfg.path), "config_hash": cfg.hash, "sample_period_s": cfg.loop.sample_period,
-           "samples": int(t.size), "lambda": cfg.loop["lambda"], "drive_compliance_m_per_N": cd,
-           "dx_b_final_m": float(dx[-1]), "dx_b_closed_form_final_m": closed,
-           "t_s": t.tolist(), "dx_b_m": dx.tolist()}
+    closed = -(
+        cd * F + F * l**3 / (3 * EI) + M * l**2 / (2 * EI) - F * x**2 * (3 * l - x) / (6 * EI) - M * x**2 / (2 * EI)
+    )
+    out = {
+        "config": str(cfg.path),
+        "config_hash": cfg.hash,
+        "sample_period_s": cfg.loop.sample_period,
+        "samples": int(t.size),
+        "lambda": cfg.loop["lambda"],
+        "drive_compliance_m_per_N": cd,
+        "dx_b_final_m": float(dx[-1]),
+        "dx_b_closed_form_final_m": closed,
+        "t_s": t.tolist(),
+        "dx_b_m": dx.tolist(),
+    }
     if args.json:
         print(json.dumps(out))
     else:
@@ -141,14 +167,26 @@ def run_schedule(cfg, args) -> int:
     arm = statics.Arm.from_config(cfg)
     dq = sc.q_corrected - sc.q_nominal
     if args.json:
-        print(json.dumps({"config": str(cfg.path), "config_hash": cfg.hash, "t_s": sc.t.tolist(),
-                          "joint_units": list(sc.units), "q_nominal": sc.q_nominal.tolist(),
-                          "q_corrected": sc.q_corrected.tolist(), "V": sc.V.tolist(),
-                          "iterations": sc.iterations.tolist()}))
+        print(
+            json.dumps(
+                {
+                    "config": str(cfg.path),
+                    "config_hash": cfg.hash,
+                    "t_s": sc.t.tolist(),
+                    "joint_units": list(sc.units),
+                    "q_nominal": sc.q_nominal.tolist(),
+                    "q_corrected": sc.q_corrected.tolist(),
+                    "V": sc.V.tolist(),
+                    "iterations": sc.iterations.tolist(),
+                }
+            )
+        )
     else:
         k = int(np.argmax(np.abs(dq).max(axis=1)))
-        print(f"{cfg.path}: {sc.t.size} samples from {sc.t[0]:g} to {sc.t[-1]:g} s, "
-              f"at most {int(sc.iterations.max())} iterations, max V {sc.V.max():.2e}")
+        print(
+            f"{cfg.path}: {sc.t.size} samples from {sc.t[0]:g} to {sc.t[-1]:g} s, "
+            f"at most {int(sc.iterations.max())} iterations, max V {sc.V.max():.2e}"
+        )
         print(f"  largest correction at t = {sc.t[k]:g} s (deg / m): {_fmt(_deg(arm, dq[k]))}")
     return 0
 
@@ -172,10 +210,20 @@ def run(args) -> int:
         e = w_d - st.wrench[0]
         V = float(statics.lyapunov_V(e, P))
         assert st.G is not None
-        c = statics.Correction(method="at", q_initial=q, q_final=q, initial=st, final=st, e_initial=e,
-                               e_final=e, V_initial=V, V_final=V, iterations=0,
-                               family_dimension=statics.family_dimension(arm, st.G, P, cfg.solver.length_scale),
-                               choice="the given set-points (--at-deg, no solve)")
+        c = statics.Correction(
+            method="at",
+            q_initial=q,
+            q_final=q,
+            initial=st,
+            final=st,
+            e_initial=e,
+            e_final=e,
+            V_initial=V,
+            V_final=V,
+            iterations=0,
+            family_dimension=statics.family_dimension(arm, st.G, P, cfg.solver.length_scale),
+            choice="the given set-points (--at-deg, no solve)",
+        )
     else:
         try:
             c = statics.correct_config(cfg, args.method)

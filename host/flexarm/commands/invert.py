@@ -37,8 +37,9 @@ def add_parser(sub):
     p = sub.add_parser("invert", help="inverse dynamics: armature voltage and base motion for the task")
     p.add_argument("config", help="rack_arm TOML config")
     p.add_argument("--out", default="build/invert", help="output directory (default build/invert)")
-    p.add_argument("--figures", action="store_true",
-                   help="also reproduce Sasaki & Inooka's Fig. 4-10 into --figures-dir")
+    p.add_argument(
+        "--figures", action="store_true", help="also reproduce Sasaki & Inooka's Fig. 4-10 into --figures-dir"
+    )
     p.add_argument("--figures-dir", default="build/figures", help="default build/figures")
     p.set_defaults(run=run)
     return p
@@ -48,9 +49,11 @@ def _solve(cfg, label: str):
     lam = float(cfg.loop["lambda"]) if "loop" in cfg else None
     lambdas = (lam,) if lam is not None else ()
     with Progress(label, 3 + 3 * len(lambdas)) as prog:
-        def step(done, total):          # the total grows with Hosono's term groups
+
+        def step(done, total):  # the total grows with Hosono's term groups
             prog.total = max(int(total), 1)
             prog.step(done)
+
         res = beam.inverse_dynamics(cfg, lambdas=lambdas, progress=step)
     return res, lam
 
@@ -75,13 +78,13 @@ def summary_dict(cfg, res, lam) -> dict:
     out["config"] = str(cfg.path) if cfg.path else None
     out["config_hash"] = cfg.hash
     out["lambda"] = lam
-    out["units"] = {"t": "s", "u": "V", "w_b": "m", "w_tip": "m", "y": "m", "y_dot": "m/s",
-                    "y_ddot": "m/s^2"}
+    out["units"] = {"t": "s", "u": "V", "w_b": "m", "w_tip": "m", "y": "m", "y_dot": "m/s", "y_ddot": "m/s^2"}
     return out
 
 
 def _plot_main(path: Path, cfg, res, lam):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -115,6 +118,7 @@ def _plot_main(path: Path, cfg, res, lam):
 
 def _plot_figure(path: Path, number: int, title: str, signal: str, res):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -135,6 +139,7 @@ def _plot_figure(path: Path, number: int, title: str, signal: str, res):
 
 def _plot_overview(path: Path, rows):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -150,7 +155,7 @@ def _plot_overview(path: Path, rows):
         ax.set_title(f"Fig. {number}: {title}", fontsize=9)
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
-    for ax in axes.flat[len(rows):]:
+    for ax in axes.flat[len(rows) :]:
         ax.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
@@ -161,16 +166,18 @@ def run(args) -> int:
     cfg = config.load(args.config)
     if cfg.kind != "rack_arm":
         from ..cli import UserError
+
         raise UserError(f"invert needs a rack_arm config, got kind {cfg.kind!r}")
     figure_cfgs = {}
-    if args.figures:        # validate every figure config before any work or output
+    if args.figures:  # validate every figure config before any work or output
         for number, (name, _, _) in FIGURES.items():
             figure_cfgs[number] = config.load(CONFIGS / name)
 
     try:
         res, lam = _solve(cfg, "invert")
-    except ValueError as exc:          # the transform was not finite on the contour's nodes
+    except ValueError as exc:  # the transform was not finite on the contour's nodes
         from ..cli import EXIT_STUCK, UserError
+
         raise UserError(str(exc), EXIT_STUCK) from exc
     with staged(args.out) as stage:
         (stage / "inverse.csv").write_text(csv_text(res, lam))
@@ -186,11 +193,14 @@ def run(args) -> int:
                 _plot_figure(stage / f"fig{number:02d}.png", number, title, signal, fres)
                 rows.append((number, fres))
                 (stage / f"fig{number:02d}.json").write_text(
-                    json.dumps(summary_dict(figure_cfgs[number], fres, None), indent=2) + "\n")
+                    json.dumps(summary_dict(figure_cfgs[number], fres, None), indent=2) + "\n"
+                )
             _plot_overview(stage / "overview.png", rows)
         for number, fres in rows:
-            print(f"Fig. {number:2d}: peak {fres.peak_voltage_V:7.3f} V, base peak "
-                  f"{1e3 * np.max(np.abs(fres.w_b)):7.3f} mm, contour {fres.contour['kind']}")
+            print(
+                f"Fig. {number:2d}: peak {fres.peak_voltage_V:7.3f} V, base peak "
+                f"{1e3 * np.max(np.abs(fres.w_b)):7.3f} mm, contour {fres.contour['kind']}"
+            )
         print(f"figures: {args.figures_dir}/fig04.png .. fig10.png")
     return 0
 
@@ -199,18 +209,23 @@ def _report(res, out):
     poles = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in res.poles) or "none"
     c = res.contour
     sigma = f", sigma = {c['sigma_per_s']:.4g} /s" if "sigma_per_s" in c else ""
-    print(f"contour: {c['kind']} (requested {c['requested']}; a = {c['hosono_a']:g}, "
-          f"{c['terms']} terms{sigma})")
+    print(f"contour: {c['kind']} (requested {c['requested']}; a = {c['hosono_a']:g}, {c['terms']} terms{sigma})")
     print(f"RHP poles of u(s), W_b(s) [1/s]: {poles}")
     if "warning" in c:
         print(f"warning: {c['warning']}")
-    print(f"peak voltage {res.peak_voltage_V:.4g} V; pre-actuation from "
-          f"{f'{res.preactuation_start_s:.3f} s' if res.preactuation_start_s is not None else 'none'}"
-          f" (|u| >= {res.error_estimate['preactuation_threshold_V']:.2g} V before the task starts)")
-    print(f"error estimate: tip re-inversion {res.error_estimate['tip_inversion_max_m']:.2g} m, "
-          f"pole-crossing bound {res.error_estimate['pole_crossing_bound_V']:.2g} V")
+    print(
+        f"peak voltage {res.peak_voltage_V:.4g} V; pre-actuation from "
+        f"{f'{res.preactuation_start_s:.3f} s' if res.preactuation_start_s is not None else 'none'}"
+        f" (|u| >= {res.error_estimate['preactuation_threshold_V']:.2g} V before the task starts)"
+    )
+    print(
+        f"error estimate: tip re-inversion {res.error_estimate['tip_inversion_max_m']:.2g} m, "
+        f"pole-crossing bound {res.error_estimate['pole_crossing_bound_V']:.2g} V"
+    )
     first = res.error_estimate["u_at_first_sample_V"]
     if abs(first) >= res.error_estimate["preactuation_threshold_V"] > 0:
-        print(f"warning: u = {first:.3g} V at the first sample: the bounded inverse pre-actuates "
-              "before t = 0 and the table misses that part (start the task later)")
+        print(
+            f"warning: u = {first:.3g} V at the first sample: the bounded inverse pre-actuates "
+            "before t = 0 and the table misses that part (start the task later)"
+        )
     print(f"wrote {out}/inverse.csv, summary.json, inverse.png", file=sys.stdout)

@@ -46,13 +46,17 @@ def run(args) -> int:
         print(json.dumps(rep, indent=1))
         return 0
     print(f"model: {rep['model']}")
-    print(f"lambda = {rep['lambda']:g}, lambda0 = {rep['lambda0']:.4f}: "
-          f"zero dynamics {'stable' if rep['stable'] else 'UNSTABLE'}")
+    print(
+        f"lambda = {rep['lambda']:g}, lambda0 = {rep['lambda0']:.4f}: "
+        f"zero dynamics {'stable' if rep['stable'] else 'UNSTABLE'}"
+    )
     fw = rep.get("lambda0_firmware_basis_by_modes", {})
     for n, l0 in rep.get("lambda0_by_modes", {}).items():
         print(f"  lambda0 with {n} modes: {l0:.4f} (exact loaded modes), {fw[n]:.4f} (bare modes + payload)")
-    print("  zero-dynamics eigenvalues (1/s): " +
-          ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in rep["zero_dynamics_eigenvalues"]))
+    print(
+        "  zero-dynamics eigenvalues (1/s): "
+        + ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in rep["zero_dynamics_eigenvalues"])
+    )
     if "exact" in rep:
         ex = rep["exact"]
         pairs = [f"{l:.2f}: {z:.4g}" for l, z in zip(ex["lambda"], ex["first_real_zero_per_s"]) if z is not None]

@@ -22,18 +22,29 @@ def add_parser(sub):
     p.add_argument("--mode", choices=("ff", "loop", "both"), help="law mode (default: [sil] mode)")
     p.add_argument("--lambda", dest="lam", type=float, metavar="L", help="lambda-output point (default: loop.lambda)")
     timing = p.add_mutually_exclusive_group()
-    timing.add_argument("--lockstep", dest="timing", action="store_const", const="lockstep",
-                        help="plant sends SYNC and waits for each command (default)")
-    timing.add_argument("--realtime", dest="timing", action="store_const", const="realtime",
-                        help="plant and firmware on the wall clock")
+    timing.add_argument(
+        "--lockstep",
+        dest="timing",
+        action="store_const",
+        const="lockstep",
+        help="plant sends SYNC and waits for each command (default)",
+    )
+    timing.add_argument(
+        "--realtime", dest="timing", action="store_const", const="realtime", help="plant and firmware on the wall clock"
+    )
     p.add_argument("--duration", type=float, metavar="S", help="run only the first S seconds of the task")
-    p.add_argument("--scenarios", metavar="LIST",
-                   help="comma-separated runs of the acceptance list, or main (both,ff,loop) or all")
+    p.add_argument(
+        "--scenarios", metavar="LIST", help="comma-separated runs of the acceptance list, or main (both,ff,loop) or all"
+    )
     p.add_argument("--firmware", metavar="PATH", help="firmware binary (default: build/firmware/flexarm-linux)")
-    p.add_argument("--plant-node", choices=("auto", "c", "python"), default="auto",
-                   help="plant node of the lockstep runs: the C node (build/firmware/flexarm-plant-node, "
-                        "fast; garbage and real-time runs stay on Python) or the Python reference "
-                        "(default auto: C when built)")
+    p.add_argument(
+        "--plant-node",
+        choices=("auto", "c", "python"),
+        default="auto",
+        help="plant node of the lockstep runs: the C node (build/firmware/flexarm-plant-node, "
+        "fast; garbage and real-time runs stay on Python) or the Python reference "
+        "(default auto: C when built)",
+    )
     p.add_argument("--out", default="build/sil", help="output directory (default: build/sil)")
     p.set_defaults(run=run)
     return p
@@ -49,19 +60,25 @@ def run(args) -> int:
     names: list[str] = []
     if args.scenarios:
         if args.mode or args.lam is not None or args.timing:
-            raise UserError("--scenarios fixes mode, lambda and timing per run: leave out --mode/--lambda/--lockstep/--realtime")
+            raise UserError(
+                "--scenarios fixes mode, lambda and timing per run: leave out --mode/--lambda/--lockstep/--realtime"
+            )
         for item in args.scenarios.split(","):
             item = item.strip()
             if item == "all":
                 names += known
             elif item == "main":
                 names += list(harness.MAIN_SCENARIOS)
-            elif item.partition("@")[0] in known:      # NAME@c / NAME@python: on that plant node
+            elif item.partition("@")[0] in known:  # NAME@c / NAME@python: on that plant node
                 if item.partition("@")[2] not in ("", *runner.PLANT_NODES):
-                    raise UserError(f"--scenarios: {item!r}: the plant node after @ is one of {', '.join(runner.PLANT_NODES)}")
+                    raise UserError(
+                        f"--scenarios: {item!r}: the plant node after @ is one of {', '.join(runner.PLANT_NODES)}"
+                    )
                 names.append(item)
             else:
-                raise UserError(f"--scenarios: unknown run {item!r} (have: main, all, {', '.join(known)}; NAME@c, NAME@python)")
+                raise UserError(
+                    f"--scenarios: unknown run {item!r} (have: main, all, {', '.join(known)}; NAME@c, NAME@python)"
+                )
         names = list(dict.fromkeys(names))
         # drop, garbage and late are judged against the clean run of the same law: run it first
         clean = s["mode"]
@@ -76,9 +93,16 @@ def run(args) -> int:
     if args.firmware and not Path(args.firmware).exists():
         raise UserError(f"--firmware: no such file {args.firmware}")
     try:
-        return runner.run(Path(args.config), names, Path(args.out), bus=args.bus, custom=custom,
-                          firmware=Path(args.firmware).resolve() if args.firmware else None,
-                          duration=args.duration, plant_node=args.plant_node)
+        return runner.run(
+            Path(args.config),
+            names,
+            Path(args.out),
+            bus=args.bus,
+            custom=custom,
+            firmware=Path(args.firmware).resolve() if args.firmware else None,
+            duration=args.duration,
+            plant_node=args.plant_node,
+        )
     except config.ConfigError:
         raise
     except (ValueError, RuntimeError, FileNotFoundError) as exc:

@@ -26,21 +26,50 @@ def add_parser(sub):
     p.add_argument("config", help="TOML config (kind rack_arm or spring_link)")
     p.add_argument("--lambda", dest="lam", type=float, default=None, help="output point (default: the config's)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--closed-loop", dest="loop", action="store_const", const="closed", default="closed",
-                   help="state feedback u* with PD on y (default)")
+    g.add_argument(
+        "--closed-loop",
+        dest="loop",
+        action="store_const",
+        const="closed",
+        default="closed",
+        help="state feedback u* with PD on y (default)",
+    )
     g.add_argument("--open-loop", dest="loop", action="store_const", const="open", help="open-loop torque generator")
-    p.add_argument("--generator", choices=("full", "reduced"), default="reduced",
-                   help="open-loop generator of model 1: full order (eq. 2-3) or reduced order (eq. 5)")
-    p.add_argument("--method", choices=("rk2", "reference"), default="rk2",
-                   help="model 1 integrator: De Luca's RK2 or a DOP853 reference")
-    p.add_argument("--reference", choices=("beam", "fft"), default="beam",
-                   help="rack_arm: exact reference from beam.inverse_dynamics (default) or our FFT solution")
-    p.add_argument("--plant", choices=("modal", "fe"), default="modal",
-                   help="rack_arm closed loop: loop.plant_modes exact modes, or flexarm.plant's FE model")
-    p.add_argument("--law", choices=("loop", "both"), default="loop",
-                   help="rack_arm closed loop: the firmware's LOOP law or BOTH (u_ff plus PD/by)")
-    p.add_argument("--correction", action="store_true",
-                   help="rack_arm closed loop: add statics.rack_base_correction to y_d, as the firmware does")
+    p.add_argument(
+        "--generator",
+        choices=("full", "reduced"),
+        default="reduced",
+        help="open-loop generator of model 1: full order (eq. 2-3) or reduced order (eq. 5)",
+    )
+    p.add_argument(
+        "--method",
+        choices=("rk2", "reference"),
+        default="rk2",
+        help="model 1 integrator: De Luca's RK2 or a DOP853 reference",
+    )
+    p.add_argument(
+        "--reference",
+        choices=("beam", "fft"),
+        default="beam",
+        help="rack_arm: exact reference from beam.inverse_dynamics (default) or our FFT solution",
+    )
+    p.add_argument(
+        "--plant",
+        choices=("modal", "fe"),
+        default="modal",
+        help="rack_arm closed loop: loop.plant_modes exact modes, or flexarm.plant's FE model",
+    )
+    p.add_argument(
+        "--law",
+        choices=("loop", "both"),
+        default="loop",
+        help="rack_arm closed loop: the firmware's LOOP law or BOTH (u_ff plus PD/by)",
+    )
+    p.add_argument(
+        "--correction",
+        action="store_true",
+        help="rack_arm closed loop: add statics.rack_base_correction to y_d, as the firmware does",
+    )
     p.add_argument("--out", default="build/simulate", help="output directory (default build/simulate)")
     p.set_defaults(run=run)
     return p
@@ -71,16 +100,29 @@ def _spring_link(cfg, args, stage):
     arm = spring_link.SpringLink.from_config(cfg)
     lam0 = spring_link.lambda0(arm)
     if arm.lam >= lam0 and not cfg.loop.allow_unstable:
-        raise UserError(f"lambda = {arm.lam:g} is not below lambda0 = {lam0:.4f}: the zero dynamics is unstable "
-                        "(set loop.allow_unstable = true to watch it diverge)")
+        raise UserError(
+            f"lambda = {arm.lam:g} is not below lambda0 = {lam0:.4f}: the zero dynamics is unstable "
+            "(set loop.allow_unstable = true to watch it diverge)"
+        )
     mode = "closed" if args.loop == "closed" else args.generator
     arm, run = deluca.run_case(cfg, arm.lam, method=args.method, mode=mode)
     y_lam, y_tip = run.output(arm, arm.lam), run.output(arm, 1.0)
-    _write_csv(stage / "simulate.csv", {"t_s": run.t, "y_des_rad": run.y_des, "y_lambda_rad": y_lam,
-                                         "y_tip_rad": y_tip, "d_rad": y_lam - y_tip, "u_Nm": run.u,
-                                         "q1_rad": run.q[:, 0], "q2_rad": run.q[:, 1]})
-    plots.deluca_figure(arm, run, stage / "simulate.png", f"{mode}, {args.method}: lambda = {arm.lam:g}, "
-                      f"lambda0 = {lam0:.3g}")
+    _write_csv(
+        stage / "simulate.csv",
+        {
+            "t_s": run.t,
+            "y_des_rad": run.y_des,
+            "y_lambda_rad": y_lam,
+            "y_tip_rad": y_tip,
+            "d_rad": y_lam - y_tip,
+            "u_Nm": run.u,
+            "q1_rad": run.q[:, 0],
+            "q2_rad": run.q[:, 1],
+        },
+    )
+    plots.deluca_figure(
+        arm, run, stage / "simulate.png", f"{mode}, {args.method}: lambda = {arm.lam:g}, lambda0 = {lam0:.3g}"
+    )
     summary = deluca.key_numbers(cfg, arm, run)
     summary.update(model="spring_link", mode=mode, method=args.method)
     return summary
@@ -100,6 +142,7 @@ def _rack(cfg, args, stage):
         corr = None
         if args.correction:
             from .. import statics
+
             corr = statics.rack_base_correction(cfg)[1]
         if args.law == "both" and refs.get("u_ff") is None:
             raise UserError("--law both needs the feed-forward voltage: use --reference beam")
@@ -107,18 +150,43 @@ def _rack(cfg, args, stage):
     else:
         res = open_loop_rack(cfg, refs)
     t = res["t"]
-    _write_csv(stage / "simulate.csv", {"t_s": t, "y_des_m": res["y_des"], "y_lambda_m": res["y_true"],
-                                         "tip_des_m": res["tip_des"], "tip_m": res["tip"], "x_b_m": res["x_b"],
-                                         "volts_V": res["volts"]})
+    _write_csv(
+        stage / "simulate.csv",
+        {
+            "t_s": t,
+            "y_des_m": res["y_des"],
+            "y_lambda_m": res["y_true"],
+            "tip_des_m": res["tip_des"],
+            "tip_m": res["tip"],
+            "x_b_m": res["x_b"],
+            "volts_V": res["volts"],
+        },
+    )
     plots.closed_loop_figure(res, stage / "simulate.png")
     plots.references_figure(refs, stage / "references.png")
-    keys = ("tip_rms", "tip_rms_fraction", "y_rms", "tip_final_error", "peak_volts", "fault_at",
-            "plant_modes", "model_modes")
+    keys = (
+        "tip_rms",
+        "tip_rms_fraction",
+        "y_rms",
+        "tip_final_error",
+        "peak_volts",
+        "fault_at",
+        "plant_modes",
+        "model_modes",
+    )
     summary = {k: res[k] for k in keys}
-    summary.update(model="rack_arm", mode=args.loop, law=args.law if args.loop == "closed" else None,
-                   correction=bool(args.correction), both_mode_max_real_part=fw.both_mode_stability(cfg), reference=refs["source"],
-                   reference_rms_vs_task_profile_m=refs["rms_difference"], **{"lambda": float(cfg.loop["lambda"])},
-                   lambda0=fw.check_lambda(cfg), plant=res.get("plant"))
+    summary.update(
+        model="rack_arm",
+        mode=args.loop,
+        law=args.law if args.loop == "closed" else None,
+        correction=bool(args.correction),
+        both_mode_max_real_part=fw.both_mode_stability(cfg),
+        reference=refs["source"],
+        reference_rms_vs_task_profile_m=refs["rms_difference"],
+        **{"lambda": float(cfg.loop["lambda"])},
+        lambda0=fw.check_lambda(cfg),
+        plant=res.get("plant"),
+    )
     return summary
 
 
@@ -147,11 +215,23 @@ def open_loop_rack(cfg, refs):
     tip_des = fw.tip_profile(cfg, t)[0]
     stroke = abs(cfg.task.stroke) or 1.0
     err = tip - tip_des
-    return dict(t=t, y_des=refs["y"], y_true=ylam, tip=tip, tip_des=tip_des, x_b=X[:, 0], volts=volts,
-                fault_at=None, tip_rms=float(np.sqrt(np.mean(err**2))),
-                tip_rms_fraction=float(np.sqrt(np.mean(err**2)) / stroke),
-                y_rms=float(np.sqrt(np.mean((ylam - refs["y"]) ** 2))), tip_final_error=float(err[-1]),
-                peak_volts=float(np.max(np.abs(volts))), plant_modes=int(npl - 1), model_modes=int(cfg.loop.modes))
+    return dict(
+        t=t,
+        y_des=refs["y"],
+        y_true=ylam,
+        tip=tip,
+        tip_des=tip_des,
+        x_b=X[:, 0],
+        volts=volts,
+        fault_at=None,
+        tip_rms=float(np.sqrt(np.mean(err**2))),
+        tip_rms_fraction=float(np.sqrt(np.mean(err**2)) / stroke),
+        y_rms=float(np.sqrt(np.mean((ylam - refs["y"]) ** 2))),
+        tip_final_error=float(err[-1]),
+        peak_volts=float(np.max(np.abs(volts))),
+        plant_modes=int(npl - 1),
+        model_modes=int(cfg.loop.modes),
+    )
 
 
 def run(args) -> int:

@@ -32,15 +32,27 @@ def add_parser(sub):
     p = sub.add_parser("tables", help="write the firmware tables as C arrays")
     p.add_argument("config", help="TOML config file")
     p.add_argument("--out", default="tables", help="output directory (default: tables)")
-    p.add_argument("--format", choices=sorted(codegen.FORMATS), default="f32",
-                   help="storage of the time-series tables (default f32)")
-    p.add_argument("--hex", metavar="ADDR", type=_address,
-                   help="also write fa_tables.hex: section .fa_tables linked at ADDR, which must be "
-                        "where the firmware's linker script puts it (stm32f4.ld: 0x08020000)")
-    p.add_argument("--numeric-env", choices=("pinned", "native"), default="pinned",
-                   help="pinned (default): compute in a fresh process on numpy's, OpenBLAS's and "
-                        "libm's baseline code paths, for tables that are byte-identical on any "
-                        "x86-64 CPU; native: in this process, with whatever the CPU selects")
+    p.add_argument(
+        "--format",
+        choices=sorted(codegen.FORMATS),
+        default="f32",
+        help="storage of the time-series tables (default f32)",
+    )
+    p.add_argument(
+        "--hex",
+        metavar="ADDR",
+        type=_address,
+        help="also write fa_tables.hex: section .fa_tables linked at ADDR, which must be "
+        "where the firmware's linker script puts it (stm32f4.ld: 0x08020000)",
+    )
+    p.add_argument(
+        "--numeric-env",
+        choices=("pinned", "native"),
+        default="pinned",
+        help="pinned (default): compute in a fresh process on numpy's, OpenBLAS's and "
+        "libm's baseline code paths, for tables that are byte-identical on any "
+        "x86-64 CPU; native: in this process, with whatever the CPU selects",
+    )
     p.set_defaults(run=run)
     return p
 
@@ -59,8 +71,12 @@ def _address(text: str) -> int:
 def _remove_stale(out: Path, written: set[str]) -> None:
     """Delete files of an earlier run that this run did not write (a table that is gone, the
     HEX of other tables), so the folder never mixes two runs. Only our own file names."""
-    ours = [*out.glob("fa_table_*.[ch]"), *out.glob("fa_tables_index.[ch]"),
-            out / "fa_tables.hex", out / "manifest.json"]
+    ours = [
+        *out.glob("fa_table_*.[ch]"),
+        *out.glob("fa_tables_index.[ch]"),
+        out / "fa_tables.hex",
+        out / "manifest.json",
+    ]
     for path in ours:
         if path.is_file() and path.name not in written:
             path.unlink()
@@ -70,13 +86,16 @@ def _ours(out: Path) -> dict[str, bytes]:
     """Our files already in `out` (the names _remove_stale would consider), name -> bytes."""
     if not out.is_dir():
         return {}
-    names = [*out.glob("fa_table_*.[ch]"), *out.glob("fa_tables_index.[ch]"),
-             out / "fa_tables.hex", out / "manifest.json"]
+    names = [
+        *out.glob("fa_table_*.[ch]"),
+        *out.glob("fa_tables_index.[ch]"),
+        out / "fa_tables.hex",
+        out / "manifest.json",
+    ]
     return {p.name: p.read_bytes() for p in names if p.is_file()}
 
 
-def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None
-             ) -> tuple[list[codegen.Encoded], dict[str, str]]:
+def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None) -> tuple[list[codegen.Encoded], dict[str, str]]:
     """Tables of a loaded config, encoded, and the text of every output file.
     `numeric_env` is what the manifest records about the numeric environment."""
     tables = pipeline.collect(cfg)
@@ -109,8 +128,7 @@ def run(args) -> int:
         raise UserError(f"tables: {exc}") from None
     out = Path(args.out)
     if args.hex is None and _ours(out) == {k: v.encode() for k, v in files.items()}:
-        print(f"tables: {args.out} is up to date ({len(files)} files byte-identical, untouched)",
-              file=sys.stderr)
+        print(f"tables: {args.out} is up to date ({len(files)} files byte-identical, untouched)", file=sys.stderr)
         return 0
     include = FIRMWARE_INCLUDE
     with staged(args.out) as stage:
@@ -127,9 +145,13 @@ def run(args) -> int:
         err = ", ".join(f"{x:.3g}" for x in e.max_error)
         src = "stand-in" if e.table.source.startswith("stand-in") else e.table.source
         fmt = "f32" if e.format == codegen.FORMAT_F32 else "q15"
-        print(f"{e.table.name:<11} {fmt} {e.rows:>6} x {e.cols}  crc 0x{e.crc32:08X}  "
-              f"max error [{err}] {','.join(e.table.units)}  ({src})")
-    print(f"tables: {len(encs)} tables in {args.out}"
-          + (f", fa_tables.hex at 0x{args.hex:08X}" if args.hex is not None else ""),
-          file=sys.stderr)
+        print(
+            f"{e.table.name:<11} {fmt} {e.rows:>6} x {e.cols}  crc 0x{e.crc32:08X}  "
+            f"max error [{err}] {','.join(e.table.units)}  ({src})"
+        )
+    print(
+        f"tables: {len(encs)} tables in {args.out}"
+        + (f", fa_tables.hex at 0x{args.hex:08X}" if args.hex is not None else ""),
+        file=sys.stderr,
+    )
     return 0

@@ -11,5 +11,12 @@ from .rack import lambda0 as rack_lambda0
 from .rack import rack_arm
 from .spring_link import SpringLink
 
-__all__ = ["UnstableZeroDynamics", "closed_loop_check", "firmware_model", "firmware_references", "rack_lambda0",
-           "rack_arm", "SpringLink"]
+__all__ = [
+    "UnstableZeroDynamics",
+    "closed_loop_check",
+    "firmware_model",
+    "firmware_references",
+    "rack_lambda0",
+    "rack_arm",
+    "SpringLink",
+]

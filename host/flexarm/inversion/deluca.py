@@ -36,9 +36,16 @@ def run_case(cfg, lam, method="rk2", mode="closed"):
     """Closed-loop (or generator) run of model 1 at lam with the config's task and PD poles."""
     arm = spring_link.SpringLink.from_config(cfg, lam)
     kp, kd = spring_link.pd_gains(cfg.loop.pd_natural_frequency, cfg.loop.pd_damping_ratio)
-    return arm, spring_link.simulate(arm, spring_link.task_from_config(cfg), mode=mode, method=method,
-                                     step=cfg.loop.sample_period, kp=kp, kd=kd,
-                                     bound=cfg.loop.divergence_bound)
+    return arm, spring_link.simulate(
+        arm,
+        spring_link.task_from_config(cfg),
+        mode=mode,
+        method=method,
+        step=cfg.loop.sample_period,
+        kp=kp,
+        kd=kd,
+        bound=cfg.loop.divergence_bound,
+    )
 
 
 def key_numbers(cfg, arm, run):
@@ -53,7 +60,8 @@ def key_numbers(cfg, arm, run):
     end = t >= k.start + k.duration
     ok = np.isfinite(run.u)
     return {
-        "lambda": run.lam, "lambda0": run.lambda0,
+        "lambda": run.lam,
+        "lambda0": run.lambda0,
         "mean_torque_accel": float(np.mean(run.u[ph1 & ok])) if np.any(ph1 & ok) else None,
         "mean_torque_brake": float(np.mean(run.u[ph2 & ok])) if np.any(ph2 & ok) else None,
         "rigid_torque_accel": float(np.mean(rigid[ph1])),
@@ -63,13 +71,15 @@ def key_numbers(cfg, arm, run):
         "tip_error_max": float(np.nanmax(np.abs(y_tip - run.y_des))),
         "tip_error_final": float(y_tip[-1] - run.y_des[-1]) if run.diverged_at is None else None,
         "tip_error_rms_after_move": float(np.sqrt(np.mean((y_tip[end] - run.y_des[end]) ** 2)))
-        if run.diverged_at is None else None,
+        if run.diverged_at is None
+        else None,
         "diverged_at": run.diverged_at,
     }
 
 
 def write_figures(out):
     from . import plots
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     numbers = {}
@@ -77,8 +87,10 @@ def write_figures(out):
         cfg = config.load(CONFIGS / file)
         arm, run = run_case(cfg, lam)
         numbers[name] = key_numbers(cfg, arm, run)
-        title = f"{'Fig. ' + name[3:] if name.startswith('fig') else 'lambda > lambda0'}: lambda = {lam:g}, " \
-                f"lambda0 = {spring_link.lambda0(arm):.3g}"
+        title = (
+            f"{'Fig. ' + name[3:] if name.startswith('fig') else 'lambda > lambda0'}: lambda = {lam:g}, "
+            f"lambda0 = {spring_link.lambda0(arm):.3g}"
+        )
         plots.deluca_figure(arm, run, out / f"deluca_{name}.png", title)
     cfg = config.load(CONFIGS / "deluca_uniform.toml")
     plots.spring_locus_figure(spring_link.SpringLink.from_config(cfg), out / "deluca_zero_dynamics.png")

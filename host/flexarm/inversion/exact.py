@@ -43,6 +43,7 @@ def _rows(beta, xi, order):
 # ---------------------------------------------------------------------------------------------
 # Zeros of the point transfer function (undamped).
 
+
 def _zero_matrix(zeta, lam, mu, j):
     """Boundary matrix of W'(0) = 0, tip moment and shear (no loads), W(lam) = 0, at beta^4 = zeta
     (zeta = -rho A l^4 s^2 / EI: > 0 on the imaginary axis, < 0 on the real axis). In rows scaled
@@ -51,12 +52,15 @@ def _zero_matrix(zeta, lam, mu, j):
     beta = np.sqrt(np.sqrt(zeta))
     ab = np.abs(beta)[..., None]
     z = zeta[..., None]
-    return np.stack([
-        _rows(beta, 0.0, 1),
-        _rows(beta, 1.0, 2) - j * z / ab * _rows(beta, 1.0, 1),
-        _rows(beta, 1.0, 3) + mu * z / ab**3 * _rows(beta, 1.0, 0),
-        _rows(beta, lam, 0),
-    ], axis=-2)
+    return np.stack(
+        [
+            _rows(beta, 0.0, 1),
+            _rows(beta, 1.0, 2) - j * z / ab * _rows(beta, 1.0, 1),
+            _rows(beta, 1.0, 3) + mu * z / ab**3 * _rows(beta, 1.0, 0),
+            _rows(beta, lam, 0),
+        ],
+        axis=-2,
+    )
 
 
 def _zero_function(zeta, lam, mu, j):
@@ -95,8 +99,11 @@ def point_zeros(cfg, lam, kind="real", beta_max=40.0, step=0.01):
 
     xs = np.arange(step, beta_max, step)
     vals = _zero_function(sign * xs**4, lam, mu, j)[0]
-    roots = [brentq(f, a, b, xtol=1e-13) for a, b, fa, fb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:])
-             if np.sign(fa) != np.sign(fb)]
+    roots = [
+        brentq(f, a, b, xtol=1e-13)
+        for a, b, fa, fb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:])
+        if np.sign(fa) != np.sign(fb)
+    ]
     T0 = np.sqrt(rhoA * l**4 / EI)
     return np.array(roots) ** 2 / T0
 
@@ -113,6 +120,7 @@ def zero_locus(cfg, lams, beta_max=40.0):
 
 # ---------------------------------------------------------------------------------------------
 # The exact lambda-output reference (bounded two-sided solution).
+
 
 def _static_point(lam, EI, l):
     """W(lam) per unit tip displacement, tip force and tip moment, statically (W'(0) = 0,
@@ -137,18 +145,21 @@ def _dynamic_point(s, lams, cfg):
     zeta = -rhoA * l**4 * s**2 / EIs
     beta = np.sqrt(np.sqrt(zeta.astype(complex)))
     ab = np.abs(beta)[:, None]
-    A = np.stack([
-        _rows(beta, 0.0, 1),
-        (EIs / l**2)[:, None] * _rows(beta, 1.0, 2) * ab**2 + (Jp * s**2 / l)[:, None] * _rows(beta, 1.0, 1) * ab,
-        (EIs / l**3)[:, None] * _rows(beta, 1.0, 3) * ab**3 - (Mp * s**2)[:, None] * _rows(beta, 1.0, 0),
-        _rows(beta, 1.0, 0),
-    ], axis=1)
+    A = np.stack(
+        [
+            _rows(beta, 0.0, 1),
+            (EIs / l**2)[:, None] * _rows(beta, 1.0, 2) * ab**2 + (Jp * s**2 / l)[:, None] * _rows(beta, 1.0, 1) * ab,
+            (EIs / l**3)[:, None] * _rows(beta, 1.0, 3) * ab**3 - (Mp * s**2)[:, None] * _rows(beta, 1.0, 0),
+            _rows(beta, 1.0, 0),
+        ],
+        axis=1,
+    )
     rhs = np.zeros((s.size, 4, 3), dtype=complex)
-    rhs[:, 3, 0] = 1.0       # tip displacement
-    rhs[:, 2, 1] = -1.0      # tip force
-    rhs[:, 1, 2] = 1.0       # tip moment
-    coef = np.linalg.solve(A, rhs)                                    # (S, 4, 3)
-    rows = np.stack([_rows(beta, lam, 0) for lam in lams], axis=1)     # (S, L, 4)
+    rhs[:, 3, 0] = 1.0  # tip displacement
+    rhs[:, 2, 1] = -1.0  # tip force
+    rhs[:, 1, 2] = 1.0  # tip moment
+    coef = np.linalg.solve(A, rhs)  # (S, 4, 3)
+    rows = np.stack([_rows(beta, lam, 0) for lam in lams], axis=1)  # (S, L, 4)
     return np.einsum("slb,sbk->slk", rows, coef)
 
 
@@ -174,6 +185,7 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     in time (standard deviation sqrt 2 / w_c).
     """
     from .profiles import bang_bang
+
     sec = beam_section(cfg.beam)
     EI, l = sec.EI, sec.length
     lams = np.atleast_1d(np.asarray(lams, dtype=float))
@@ -196,14 +208,17 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
 
     t0, T = k.move_start, k.move_duration
     # spectra of tip'', F'', M'': bang-bang boxes and the ramps' impulse pairs
-    spectra = np.stack([
-        accel * edges((t0, t0 + T / 2, t0 + T), (1, -2, 1)) / (1j * w),
-        k.force_amplitude / k.force_rise * edges((k.force_onset, k.force_onset + k.force_rise), (1, -1)),
-        k.moment_amplitude / k.moment_rise * edges((k.moment_onset, k.moment_onset + k.moment_rise), (1, -1)),
-    ], axis=-1)                                                        # (S, 3)
-    window = np.exp(-(w / wc) ** 2)
-    H = _dynamic_point(s, lams, cfg)                                   # (S, L, 3)
-    H0 = np.stack([_static_point(x, EI, l) for x in lams])             # (L, 3)
+    spectra = np.stack(
+        [
+            accel * edges((t0, t0 + T / 2, t0 + T), (1, -2, 1)) / (1j * w),
+            k.force_amplitude / k.force_rise * edges((k.force_onset, k.force_onset + k.force_rise), (1, -1)),
+            k.moment_amplitude / k.moment_rise * edges((k.moment_onset, k.moment_onset + k.moment_rise), (1, -1)),
+        ],
+        axis=-1,
+    )  # (S, 3)
+    window = np.exp(-((w / wc) ** 2))
+    H = _dynamic_point(s, lams, cfg)  # (S, L, 3)
+    H0 = np.stack([_static_point(x, EI, l) for x in lams])  # (L, 3)
     # s -> 0 (the basis is degenerate there, so use the limit): the loads' kernels are the static
     # compliance over EI (1 + c s), so (H - H0)/s^2 ~ -c H0/s, while F'', M'' ~ i w x amplitude:
     # the DC of the dynamic part is the Kelvin-Voigt creep lag -c (H0_F F + H0_M M).
@@ -214,7 +229,7 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     idx = np.rint((t - t_lo) / dt).astype(int)
 
     def back(spec):
-        return np.fft.irfft(spec / dt, n=N, axis=0)[idx].T             # (L, len(t))
+        return np.fft.irfft(spec / dt, n=N, axis=0)[idx].T  # (L, len(t))
 
     tip = bang_bang(t, t0, T, accel)
 
@@ -224,8 +239,11 @@ def lambda_reference(cfg, lams, t, oversample=4, pad=2.0, bandwidth=None):
     Fr, Mr = ramp(k.force_onset, k.force_rise), ramp(k.moment_onset, k.moment_rise)
     res = []
     for order in range(2):
-        qs = (H0[:, 0:1] * tip[order] + H0[:, 1:2] * k.force_amplitude * Fr[order]
-              + H0[:, 2:3] * k.moment_amplitude * Mr[order])
+        qs = (
+            H0[:, 0:1] * tip[order]
+            + H0[:, 1:2] * k.force_amplitude * Fr[order]
+            + H0[:, 2:3] * k.moment_amplitude * Mr[order]
+        )
         res.append(_gaussian_smooth(qs, t[1] - t[0], np.sqrt(2) / wc) + back(dyn * s[:, None] ** order))
     res.append(back(full_dd))
     return res[0], res[1], res[2]

@@ -22,10 +22,25 @@ from .. import beam, loads
 from ..timegrid import loop_grid
 from . import exact, profiles, rack
 
-__all__ = ["UnstableZeroDynamics", "zoh", "encoder_m_per_count", "measurement_noise", "kalman_gain", "pd_gains",
-           "FIRMWARE_PAYLOAD", "LAMBDA0_PAYLOAD", "check_lambda", "firmware_model", "reduced_order_generator",
-           "task_loads", "tip_profile", "firmware_references", "ModalPlant", "closed_loop_check",
-           "both_mode_stability"]
+__all__ = [
+    "UnstableZeroDynamics",
+    "zoh",
+    "encoder_m_per_count",
+    "measurement_noise",
+    "kalman_gain",
+    "pd_gains",
+    "FIRMWARE_PAYLOAD",
+    "LAMBDA0_PAYLOAD",
+    "check_lambda",
+    "firmware_model",
+    "reduced_order_generator",
+    "task_loads",
+    "tip_profile",
+    "firmware_references",
+    "ModalPlant",
+    "closed_loop_check",
+    "both_mode_stability",
+]
 
 
 class UnstableZeroDynamics(ValueError):
@@ -83,7 +98,8 @@ def check_lambda(cfg, arm=None):
     if not rack.zero_dynamics_stable(arm, lam) and not cfg.loop.allow_unstable:
         raise UnstableZeroDynamics(
             f"loop.lambda = {lam:g} is not below lambda0 = {lam0:.4f} of the {cfg.loop.modes}-mode model "
-            "(unstable zero dynamics); choose a smaller lambda or set loop.allow_unstable = true")
+            "(unstable zero dynamics); choose a smaller lambda or set loop.allow_unstable = true"
+        )
     return lam0
 
 
@@ -116,17 +132,31 @@ def firmware_model(cfg):
     m, c = cfg.motor, cfg.carriage
     lp = cfg.loop
     return {
-        "n": n, "period_s": dt,
-        "A": Ad, "B": Bd[:, 0], "E": Ed, "C": C, "L": L,
-        "ay": ay, "by": by, "ew": ew, "cy": arm.cy.copy(),
-        "Kp": Kp, "Kd": Kd,
-        "R": m.resistance, "K_tau": m.torque_constant, "K_b": m.back_emf_constant, "r1": c.pinion_radius,
-        "supply_V": m.supply_voltage, "slew_V_per_s": lp.slew_rate,
+        "n": n,
+        "period_s": dt,
+        "A": Ad,
+        "B": Bd[:, 0],
+        "E": Ed,
+        "C": C,
+        "L": L,
+        "ay": ay,
+        "by": by,
+        "ew": ew,
+        "cy": arm.cy.copy(),
+        "Kp": Kp,
+        "Kd": Kd,
+        "R": m.resistance,
+        "K_tau": m.torque_constant,
+        "K_b": m.back_emf_constant,
+        "r1": c.pinion_radius,
+        "supply_V": m.supply_voltage,
+        "slew_V_per_s": lp.slew_rate,
         "y_err_max": lp.y_err_max,
         "state_max": np.r_[np.full(n, lp.position_max), np.full(n, lp.velocity_max)],
         "encoder_m_per_count": encoder_m_per_count(cfg),
         "strain_per_unit": lp.strain_per_count,
-        "lambda": float(lp["lambda"]), "lambda0": float(lam0),
+        "lambda": float(lp["lambda"]),
+        "lambda0": float(lam0),
     }
 
 
@@ -166,7 +196,7 @@ def reduced_order_generator(cfg, y, yd, ydd, t, n_modes=None):
     X = np.full((t.size, 2 * N), np.nan)
     for k in range(t.size):
         X[k] = x
-        if not np.all(np.abs(x) < 1e6):   # unstable zero dynamics (lambda >= lambda0): stop, NaN after
+        if not np.all(np.abs(x) < 1e6):  # unstable zero dynamics (lambda >= lambda0): stop, NaN after
             break
         x = Ad @ x + Bd @ np.r_[ydd[k], w[k]]
     qm, qmd = X[:, :N], X[:, N:]
@@ -206,13 +236,25 @@ def firmware_references(cfg, source="beam"):
     q, _, _ = reduced_order_generator(cfg, yr, ydr, yddr, t)
     arm = rack.rack_arm(cfg)
     tip_r = q @ arm.point(1.0)
-    return {"t": t, "y": y, "yd": yd, "ydd": ydd, "y_reduced": yr, "yd_reduced": ydr, "ydd_reduced": yddr,
-            "tip_reduced": tip_r, "rms_difference": float(np.sqrt(np.mean((y - yr) ** 2))),
-            "source": source, "lambda": lam, "u_ff": u_ff}
+    return {
+        "t": t,
+        "y": y,
+        "yd": yd,
+        "ydd": ydd,
+        "y_reduced": yr,
+        "yd_reduced": ydr,
+        "ydd_reduced": yddr,
+        "tip_reduced": tip_r,
+        "rms_difference": float(np.sqrt(np.mean((y - yr) ** 2))),
+        "source": source,
+        "lambda": lam,
+        "u_ff": u_ff,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
 # Closed-loop pre-check of the firmware's law.
+
 
 class ModalPlant:
     """Many-mode plant for the pre-check: rack_arm with `modes` exact modes, the drive's back-EMF
@@ -228,8 +270,12 @@ class ModalPlant:
         self.Bd, self.Ed = BEd[:, 0], BEd[:, 1:]
         n = arm.n
         z = np.zeros(n)
-        self.rows = {"tip": np.r_[arm.point(1.0), z], "point": np.r_[arm.point(arm.lam), z],
-                     "base": np.r_[1.0, np.zeros(2 * n - 1)], "root_strain": np.r_[arm.strain, z]}
+        self.rows = {
+            "tip": np.r_[arm.point(1.0), z],
+            "point": np.r_[arm.point(arm.lam), z],
+            "base": np.r_[1.0, np.zeros(2 * n - 1)],
+            "root_strain": np.r_[arm.strain, z],
+        }
         self.tip_acc = np.r_[arm.point(1.0)]
         self.slope_acc = np.r_[0.0, arm.modes.phi(1.0, 1) / arm.length]
         self.Mp, self.Jp = cfg.payload.mass, cfg.payload.inertia
@@ -264,12 +310,16 @@ class _Sensors:
 
     def read(self, out, noise=True):
         g = self.rng.standard_normal(3) * self.noise if noise else np.zeros(3)
-        return (np.rint(out["base"] / self.count) * self.count, out["root_strain"] + g[0],
-                np.array([out["wrist_force"] + g[1], out["wrist_moment"] + g[2]]))
+        return (
+            np.rint(out["base"] / self.count) * self.count,
+            out["root_strain"] + g[0],
+            np.array([out["wrist_force"] + g[1], out["wrist_moment"] + g[2]]),
+        )
 
 
-def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None, noise=True,
-                      mode="loop", correction=None):
+def closed_loop_check(
+    cfg, refs=None, plant="modal", plant_modes=None, seed=None, noise=True, mode="loop", correction=None
+):
     """Run the firmware's LOOP law (fa_tables.h) at the loop rate against a high-order plant.
 
     plant "modal": the rack arm with `plant_modes` (default loop.plant_modes) exact modes;
@@ -293,6 +343,7 @@ def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None
     n = int(m["n"])
     if plant == "fe":
         from .. import plant as fe
+
         model = fe.Plant.from_config(cfg)
         pl = model.stepper(dt)
         plant_desc = f"FE plant, {model.elements} elements"
@@ -342,13 +393,19 @@ def closed_loop_check(cfg, refs=None, plant="modal", plant_modes=None, seed=None
     stroke = abs(cfg.task.stroke) or 1.0
     err = out["tip"] - tip_des
     out.update(
-        t=t, y_des=refs["y"], tip_des=tip_des, fault_at=fault_at, plant=plant_desc,
+        t=t,
+        y_des=refs["y"],
+        tip_des=tip_des,
+        fault_at=fault_at,
+        plant=plant_desc,
         tip_rms=float(np.sqrt(np.mean(err**2))),
         tip_rms_fraction=float(np.sqrt(np.mean(err**2)) / stroke),
         y_rms=float(np.sqrt(np.mean((out["y_true"] - refs["y"]) ** 2))),
         tip_final_error=float(err[-1]),
         peak_volts=float(np.max(np.abs(out["volts"]))),
-        plant_modes=int(pl.modes) if plant != "fe" else None, model_modes=int(n - 1))
+        plant_modes=int(pl.modes) if plant != "fe" else None,
+        model_modes=int(n - 1),
+    )
     return out
 
 

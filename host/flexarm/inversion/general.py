@@ -15,8 +15,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DecouplingSingular", "forward_acceleration", "inversion_input", "full_order_rhs", "closed_loop_rhs",
-           "reduced_order_coordinates", "reduced_order_rhs"]
+__all__ = [
+    "DecouplingSingular",
+    "forward_acceleration",
+    "inversion_input",
+    "full_order_rhs",
+    "closed_loop_rhs",
+    "reduced_order_coordinates",
+    "reduced_order_rhs",
+]
 
 
 class DecouplingSingular(ValueError):

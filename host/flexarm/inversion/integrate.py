@@ -37,7 +37,7 @@ def rk2(rhs, x0, t, bound=np.inf):
     for k in range(t.size):
         if k:
             h = t[k] - t[k - 1]
-            k1 = xdot                     # rhs(t[k-1], x), evaluated with the aux output
+            k1 = xdot  # rhs(t[k-1], x), evaluated with the aux output
             k2, _ = rhs(t[k - 1] + 0.5 * h, x + 0.5 * h * k1)
             x = x + h * k2
             xdot, aux = rhs(t[k], x)

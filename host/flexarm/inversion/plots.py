@@ -10,8 +10,7 @@ import numpy as np
 
 from . import exact, rack, spring_link
 
-__all__ = ["deluca_figure", "rack_locus_figure", "spring_locus_figure", "references_figure",
-           "closed_loop_figure"]
+__all__ = ["deluca_figure", "rack_locus_figure", "spring_locus_figure", "references_figure", "closed_loop_figure"]
 
 
 def deluca_figure(arm, run, path, title):
@@ -53,7 +52,7 @@ def rack_locus_figure(cfg, path, lams=None, modes=(1, 2, 3, 4)):
             nu = 1 / r.real
             im.append(np.sqrt(nu[nu > 0]).min() if np.any(nu > 0) else np.nan)
             re.append(np.sqrt(-nu[nu < 0]).min() if np.any(nu < 0) else np.nan)
-        line, = ax.semilogy(lams, im, label=f"N={N}: lowest imaginary zero")
+        (line,) = ax.semilogy(lams, im, label=f"N={N}: lowest imaginary zero")
         ax.semilogy(lams, re, "--", color=line.get_color(), label=f"N={N}: real zero (NMP)")
         ax.axvline(rack.lambda0(arm), color=line.get_color(), lw=0.6, ls=":")
     loc = exact.zero_locus(cfg, lams[lams >= 0.1])

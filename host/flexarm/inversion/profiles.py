@@ -19,8 +19,9 @@ def bang_bang(t, start, duration, accel):
     first = tau < half
     y = np.where(first, 0.5 * accel * tau**2, accel * half**2 - 0.5 * accel * (T - tau) ** 2)
     yd = np.where(first, accel * tau, accel * (T - tau))
-    ydd = np.where((t >= start) & (t < start + half), accel,
-                   np.where((t >= start + half) & (t < start + T), -accel, 0.0))
+    ydd = np.where(
+        (t >= start) & (t < start + half), accel, np.where((t >= start + half) & (t < start + T), -accel, 0.0)
+    )
     return y, yd, ydd
 
 

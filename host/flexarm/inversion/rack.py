@@ -25,9 +25,21 @@ import scipy.linalg as sla
 
 from ..section import beam_section
 
-__all__ = ["gauss", "QuadratureMatrices", "SharedModes", "clamped_free_modes", "ModalRackArm", "PAYLOAD_MODELS",
-           "rack_arm", "zero_dynamics_matrices", "zero_dynamics_stiffness_ratios", "zero_dynamics_eigenvalues",
-           "zero_dynamics_stable", "lambda0", "transmission_zeros"]
+__all__ = [
+    "gauss",
+    "QuadratureMatrices",
+    "SharedModes",
+    "clamped_free_modes",
+    "ModalRackArm",
+    "PAYLOAD_MODELS",
+    "rack_arm",
+    "zero_dynamics_matrices",
+    "zero_dynamics_stiffness_ratios",
+    "zero_dynamics_eigenvalues",
+    "zero_dynamics_stable",
+    "lambda0",
+    "transmission_zeros",
+]
 
 _GAUSS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -44,10 +56,10 @@ class QuadratureMatrices:
     """Modal integrals by Gauss quadrature over the beam, for any class with `phi(xi, k)`,
     `mu`, `j` and the nodes `_xg`, `_wg`."""
 
-    mu: float                  # payload mass / (rho A l)
-    j: float                   # payload inertia / (rho A l^3)
-    _xg: np.ndarray            # Gauss nodes on [0, 1]
-    _wg: np.ndarray            # and their weights
+    mu: float  # payload mass / (rho A l)
+    j: float  # payload inertia / (rho A l^3)
+    _xg: np.ndarray  # Gauss nodes on [0, 1]
+    _wg: np.ndarray  # and their weights
 
     def phi(self, xi, k=0):
         """phi_i^(k)(xi) in xi-derivatives; shape xi.shape + (n,)."""
@@ -109,6 +121,7 @@ def clamped_free_modes(cfg, n, reference=None):
             _MODE_CACHE[key] = reference(int(n), mu, j)
         else:
             from .. import modes
+
             _MODE_CACHE[key] = SharedModes(modes.clamped_free_modes(cfg, int(n)), rhoA, l, mu, j)
     return _MODE_CACHE[key]
 
@@ -117,14 +130,14 @@ def clamped_free_modes(cfg, n, reference=None):
 class ModalRackArm:
     """Matrices of the N-mode model (SI). Coordinates q = [x_b, q_1..q_N]."""
 
-    M: np.ndarray         # inertia (n x n)
-    D: np.ndarray         # damping
-    K: np.ndarray         # stiffness
-    G: np.ndarray         # input of f (n x 1)
-    Gw: np.ndarray        # input of w = [F_tip, M_tip] (n x 2)
-    cy: np.ndarray        # output row for y at lambda (n)
-    strain: np.ndarray    # root surface strain per coordinate (n)
-    back_emf: float       # K_tau K_b / (R r1^2): damping the drive adds on x_b' (N s/m)
+    M: np.ndarray  # inertia (n x n)
+    D: np.ndarray  # damping
+    K: np.ndarray  # stiffness
+    G: np.ndarray  # input of f (n x 1)
+    Gw: np.ndarray  # input of w = [F_tip, M_tip] (n x 2)
+    cy: np.ndarray  # output row for y at lambda (n)
+    strain: np.ndarray  # root surface strain per coordinate (n)
+    back_emf: float  # K_tau K_b / (R r1^2): damping the drive adds on x_b' (N s/m)
     volts_to_force: float  # K_tau / (R r1)
     lam: float
     modes: QuadratureMatrices
@@ -178,6 +191,7 @@ PAYLOAD_MODELS = ("modes", "lumped", "wrist")
 def _bare(cfg):
     """The same config without payload (for the bare beam's modes)."""
     from .. import config as config_mod
+
     d = cfg.to_dict()
     d["payload"] = {"mass": 0.0, "inertia": 0.0}
     return config_mod.validate(d, cfg.path)
@@ -221,12 +235,14 @@ def rack_arm(cfg, n_modes=None, lam=None, modes_reference=None, payload="modes")
     cy = np.r_[1.0, md.phi(lam)]
     strain = np.r_[0.0, cfg.beam.thickness / 2 * md.phi(0.0, 2) / l**2]
     back_emf = m.torque_constant * m.back_emf_constant / (m.resistance * c.pinion_radius**2)
-    return ModalRackArm(M, D, K, G, Gw, cy, strain, back_emf, m.torque_constant / (m.resistance * c.pinion_radius),
-                   lam, md, l)
+    return ModalRackArm(
+        M, D, K, G, Gw, cy, strain, back_emf, m.torque_constant / (m.resistance * c.pinion_radius), lam, md, l
+    )
 
 
 # ---------------------------------------------------------------------------------------------
 # Zero dynamics and lambda0.
+
 
 def zero_dynamics_matrices(arm, lam):
     """(M_q - b phi(lam)^T, D_q, K_q): with y = 0, x_b'' = -phi^T q'' in the modal rows gives

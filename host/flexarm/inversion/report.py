@@ -36,6 +36,7 @@ def rack_report(cfg, lam=None, exact_lams=None):
     zero-dynamics eigenvalues at lambda; the exact beam's first real zero versus lambda (it exists
     for every lambda > 0: the exact lambda0 is 0)."""
     from .firmware import LAMBDA0_PAYLOAD
+
     lam = float(cfg.loop["lambda"] if lam is None else lam)
     arm = rack.rack_arm(cfg, lam=lam, payload=LAMBDA0_PAYLOAD)
     counts = sorted({1, 2, 3, 4, int(cfg.loop.modes), int(cfg.loop.plant_modes)})
@@ -56,13 +57,14 @@ def rack_report(cfg, lam=None, exact_lams=None):
         "stable": rack.zero_dynamics_stable(arm, lam),
         "zero_dynamics_locus": [
             {"lambda": float(x), "eigenvalues": _pairs(rack.zero_dynamics_eigenvalues(arm, x))}
-            for x in np.linspace(0.0, 1.0, 21)],
+            for x in np.linspace(0.0, 1.0, 21)
+        ],
         "exact": {
             "lambda": [float(x) for x in lams],
             "first_real_zero_per_s": first_real,
             "note": "the distributed beam has a real right-half-plane zero at every lambda > 0 "
-                    "(beyond |beta| = 40 for small lambda): exact lambda0 = 0; a truncated model only "
-                    "moves the loss of stability to a finite lambda0 that falls as modes are added",
+            "(beyond |beta| = 40 for small lambda): exact lambda0 = 0; a truncated model only "
+            "moves the loss of stability to a finite lambda0 that falls as modes are added",
         },
     }
 

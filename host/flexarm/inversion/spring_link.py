@@ -15,9 +15,21 @@ import numpy as np
 
 from . import general, integrate, profiles
 
-__all__ = ["SpringLink", "output_weight", "inversion_torque", "lambda0", "zero_dynamics",
-           "unobservable_dynamics", "zero_dynamics_eigenvalues", "rigid_torque", "SpringLinkRun", "simulate",
-           "task_from_config", "pd_gains", "SpringLinkAngle"]
+__all__ = [
+    "SpringLink",
+    "output_weight",
+    "inversion_torque",
+    "lambda0",
+    "zero_dynamics",
+    "unobservable_dynamics",
+    "zero_dynamics_eigenvalues",
+    "rigid_torque",
+    "SpringLinkRun",
+    "simulate",
+    "task_from_config",
+    "pd_gains",
+    "SpringLinkAngle",
+]
 
 
 @dataclass(frozen=True)
@@ -86,9 +98,20 @@ class SpringLink:
     @classmethod
     def from_config(cls, cfg, lam=None):
         ln, j = cfg.link, cfg.joint
-        return cls(ln.l1, ln.l2, ln.lc1, ln.lc2, ln.m1, ln.m2, ln.I1, ln.I2,
-                   j.motor_friction, j.spring_damping, j.spring_stiffness,
-                   float(cfg.loop["lambda"] if lam is None else lam))
+        return cls(
+            ln.l1,
+            ln.l2,
+            ln.lc1,
+            ln.lc2,
+            ln.m1,
+            ln.m2,
+            ln.I1,
+            ln.I2,
+            j.motor_friction,
+            j.spring_damping,
+            j.spring_stiffness,
+            float(cfg.loop["lambda"] if lam is None else lam),
+        )
 
 
 def output_weight(l1, l2, lam):
@@ -141,14 +164,15 @@ def rigid_torque(arm, qdd, qd):
 # ---------------------------------------------------------------------------------------------
 # Generators and closed loop on De Luca's task.
 
+
 @dataclass
 class SpringLinkRun:
     """One simulation of model 1: grid, coordinates, torque and the desired profile."""
 
     t: np.ndarray
-    q: np.ndarray          # (T, 2)
-    qd: np.ndarray         # (T, 2)
-    u: np.ndarray          # (T,)
+    q: np.ndarray  # (T, 2)
+    qd: np.ndarray  # (T, 2)
+    u: np.ndarray  # (T,)
     y_des: np.ndarray
     lam: float
     lambda0: float
@@ -177,8 +201,10 @@ def simulate(arm, task, mode="closed", method="rk2", step=1e-3, kp=0.0, kd=0.0, 
             y_, yd_, ydd_ = des(tt)
             qadd, u, q, qd = general.reduced_order_rhs(arm, x[:1], x[1:], y_, yd_, ydd_, free)
             return np.r_[x[1], qadd], np.r_[u, q, qd]
+
         x0 = np.zeros(2)
     else:
+
         def rhs(tt, x):
             y_, yd_, ydd_ = des(tt)
             q, qd = x[:2], x[2:]
@@ -187,6 +213,7 @@ def simulate(arm, task, mode="closed", method="rk2", step=1e-3, kp=0.0, kd=0.0, 
             else:
                 qdd, u = general.closed_loop_rhs(arm, q, qd, y_, yd_, ydd_, kp, kd)
             return np.r_[qd, qdd], np.r_[u, q, qd]
+
         x0 = np.zeros(4)
 
     if method == "rk2":

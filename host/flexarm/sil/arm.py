@@ -49,7 +49,7 @@ class SilArm:
         self._Ad = self.stepper.Ad
         self._supply = self.model.drive.supply if self.model.saturate else np.inf
         task = cfg.task
-        t = np.arange(steps(task.end_time, self.period) + 200) * self.period   # the loads, once
+        t = np.arange(steps(task.end_time, self.period) + 200) * self.period  # the loads, once
         self._F = beam.ramp(task.force_amplitude, task.force_onset, task.force_rise, t).tolist()
         self._M = beam.ramp(task.moment_amplitude, task.moment_onset, task.moment_rise, t).tolist()
         self.reset()
@@ -58,7 +58,7 @@ class SilArm:
         """At rest, undeformed, t = 0, the sensor noise generator re-seeded."""
         self.x = self.model.initial_state()
         self.k = 0
-        self.y = self._C @ self.x                # no input held yet: the D-term is zero
+        self.y = self._C @ self.x  # no input held yet: the D-term is zero
         self.sensor_model = fe.Sensors(self._cfg)
         self.last_reading: dict | None = None
 
@@ -68,7 +68,7 @@ class SilArm:
 
     def loads(self) -> tuple[float, float]:
         """Tip force (N) and moment (N m) the environment applies during the present step."""
-        k = min(self.k, len(self._F) - 1)          # the ramps are constant after the task
+        k = min(self.k, len(self._F) - 1)  # the ramps are constant after the task
         return self._F[k], self._M[k]
 
     def sensors(self) -> dict:
@@ -77,10 +77,12 @@ class SilArm:
         sm = self.sensor_model
         y = self.y
         g = sm.rng.standard_normal(3)
-        self.last_reading = {"encoder_counts": int(np.rint(y[1] / sm.count_length)),
-                             "root_strain": float(y[3] + sm.strain_noise * g[0]),
-                             "tip_force": float(y[4] + sm.force_noise * g[1]),
-                             "tip_moment": float(y[5] + sm.moment_noise * g[2])}
+        self.last_reading = {
+            "encoder_counts": int(np.rint(y[1] / sm.count_length)),
+            "root_strain": float(y[3] + sm.strain_noise * g[0]),
+            "tip_force": float(y[4] + sm.force_noise * g[1]),
+            "tip_moment": float(y[5] + sm.moment_noise * g[2]),
+        }
         return self.last_reading
 
     def step(self, volts: float) -> None:

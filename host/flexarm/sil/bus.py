@@ -12,14 +12,14 @@ import can
 
 __all__ = ["VIRTUAL", "open_bus", "roundtrip", "PythonLogger", "logger", "CandumpLogger"]
 
-VIRTUAL = "virtual:"           # iface prefix of python-can's in-process bus (tests, no kernel CAN)
+VIRTUAL = "virtual:"  # iface prefix of python-can's in-process bus (tests, no kernel CAN)
 
 
 def open_bus(iface: str, receive_own: bool = False) -> can.BusABC:
     """A raw SocketCAN socket on `iface` (classic CAN frames); "virtual:NAME" is python-can's
     in-process virtual bus, for tests of the node logic where the kernel has no CAN."""
     if iface.startswith(VIRTUAL):
-        return can.Bus(interface="virtual", channel=iface[len(VIRTUAL):], receive_own_messages=receive_own)
+        return can.Bus(interface="virtual", channel=iface[len(VIRTUAL) :], receive_own_messages=receive_own)
     return can.Bus(interface="socketcan", channel=iface, receive_own_messages=receive_own)
 
 
@@ -42,8 +42,7 @@ def roundtrip(iface: str, count: int = 200) -> dict:
     finally:
         a.shutdown()
         b.shutdown()
-    return {"iface": iface, "frames": count, "median_s": statistics.median(lat),
-            "max_s": max(lat)}
+    return {"iface": iface, "frames": count, "median_s": statistics.median(lat), "max_s": max(lat)}
 
 
 class PythonLogger:
@@ -82,12 +81,11 @@ class CandumpLogger:
         self._fh = open(self.path, "wb")  # noqa: SIM115
         # -L: log format "(sec.usec) iface ID#DATA"; -d: also report frames dropped by the
         # logger's own socket, so a gap in the log is visible.
-        self._proc = subprocess.Popen([exe, "-L", "-d", iface],
-                                      stdout=self._fh, stderr=subprocess.DEVNULL)
-        time.sleep(0.05)       # let candump bind before the first frame
+        self._proc = subprocess.Popen([exe, "-L", "-d", iface], stdout=self._fh, stderr=subprocess.DEVNULL)
+        time.sleep(0.05)  # let candump bind before the first frame
 
     def stop(self) -> None:
-        time.sleep(0.05)       # the last frames are in the socket buffer: let candump write them
+        time.sleep(0.05)  # the last frames are in the socket buffer: let candump write them
         self._proc.terminate()
         try:
             self._proc.wait(timeout=5)

@@ -19,8 +19,17 @@ from .arm import desired_tip
 from .harness import SYNC_WATCHDOG_S, sil_settings
 from .run import Run, Scenario, fault_name
 
-__all__ = ["DIVERGENCE", "SENSOR_TIMEOUT", "signals", "zero_after_fault", "counters", "evaluate", "EXPECT",
-           "diagnosis", "passed"]
+__all__ = [
+    "DIVERGENCE",
+    "SENSOR_TIMEOUT",
+    "signals",
+    "zero_after_fault",
+    "counters",
+    "evaluate",
+    "EXPECT",
+    "diagnosis",
+    "passed",
+]
 
 DIVERGENCE = fault_name("DIVERGENCE")
 SENSOR_TIMEOUT = fault_name("SENSOR_TIMEOUT")
@@ -39,9 +48,23 @@ def signals(run: Run, cfg, y_ref: np.ndarray, correction: np.ndarray | None = No
         if correction is not None:
             yd += float(correction[min(r.k, len(correction) - 1), 0])
         s = r.sensors or {}
-        rows.append((t, nan, r.truth["tip"], yd, r.truth["y"], nan, r.volts, r.truth["base"],
-                     s.get("encoder_counts", nan), s.get("root_strain", nan), s.get("tip_force", nan),
-                     s.get("tip_moment", nan), float(r.status["state"]) if r.status else nan))
+        rows.append(
+            (
+                t,
+                nan,
+                r.truth["tip"],
+                yd,
+                r.truth["y"],
+                nan,
+                r.volts,
+                r.truth["base"],
+                s.get("encoder_counts", nan),
+                s.get("root_strain", nan),
+                s.get("tip_force", nan),
+                s.get("tip_moment", nan),
+                float(r.status["state"]) if r.status else nan,
+            )
+        )
     sig = rep.Signals.from_rows(rows)
     if len(sig):
         sig.columns["tip_desired"] = desired_tip(cfg, sig["t"])
@@ -66,8 +89,11 @@ def counters(run: Run) -> dict:
     assert node is not None
     c = node.counters
     st = node.status
-    since_first = {k: st.totals[k] - (int(st.first[k]) if st.first else 0) for k in st.totals} \
-        if st.first else {k: 0 for k in st.totals}
+    since_first = (
+        {k: st.totals[k] - (int(st.first[k]) if st.first else 0) for k in st.totals}
+        if st.first
+        else {k: 0 for k in st.totals}
+    )
     fw_rejected = {k: v for k, v in since_first.items() if k.startswith("rejected_")}
     first_dm = int(st.first["deadline_misses"]) if st.first else 0
     return {
@@ -86,8 +112,9 @@ def counters(run: Run) -> dict:
     }
 
 
-def evaluate(run: Run, cfg, sig: rep.Signals, ctx: dict, nominal: dict | None = None,
-             n_steps: int | None = None) -> dict:
+def evaluate(
+    run: Run, cfg, sig: rep.Signals, ctx: dict, nominal: dict | None = None, n_steps: int | None = None
+) -> dict:
     """The report of one run. ctx: bus, vm (bool), lambda, lambda0, consistency (name ->
     (value, bound, pass)). nominal: the report of the clean run with the same mode (drop and
     garbage compare with it). n_steps: the steps the task asked for."""
@@ -110,24 +137,41 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
     T = cfg.loop.sample_period
     supply = cfg.motor.supply_voltage
     stroke = abs(cfg.task.stroke)
-    metrics = rep.error_metrics(sig) if len(sig) else {k: None for k in (
-        "rms_tip_error_m", "max_tip_error_m", "rms_lambda_output_error_m", "peak_voltage_V")}
+    metrics = (
+        rep.error_metrics(sig)
+        if len(sig)
+        else {k: None for k in ("rms_tip_error_m", "max_tip_error_m", "rms_lambda_output_error_m", "peak_voltage_V")}
+    )
     cnt = counters(run)
     deadline = cnt["firmware_deadline_misses"] + cnt["node_deadline_misses"]
     steps = len(run.records)
     if n_steps is None:
         n_steps = timegrid.steps(cfg.task.end_time, T)
     report = {
-        "scenario": sc.name, "doc": sc.doc, "bus": ctx["bus"], "timing": sc.timing, "mode": sc.mode,
-        "lambda": ctx["lambda"], "lambda0": ctx["lambda0"], "steps": steps, **metrics,
-        "deadline_misses": deadline, "frames_lost": cnt["frames_lost"],
-        "rejected_frames": cnt["rejected_frames"], "fault": run.fault,
-        "fault_step": run.fault_step, "final_state": run.final_state,
+        "scenario": sc.name,
+        "doc": sc.doc,
+        "bus": ctx["bus"],
+        "timing": sc.timing,
+        "mode": sc.mode,
+        "lambda": ctx["lambda"],
+        "lambda0": ctx["lambda0"],
+        "steps": steps,
+        **metrics,
+        "deadline_misses": deadline,
+        "frames_lost": cnt["frames_lost"],
+        "rejected_frames": cnt["rejected_frames"],
+        "fault": run.fault,
+        "fault_step": run.fault_step,
+        "final_state": run.final_state,
         "real_time_factor": (steps * T / run.wall_s) if run.wall_s > 0 else None,
-        "wall_s": run.wall_s, "counters": cnt, "firmware_exit_status": run.firmware_rc,
+        "wall_s": run.wall_s,
+        "counters": cnt,
+        "firmware_exit_status": run.firmware_rc,
         "sync_frames": run.node.sync_step if run.node is not None else None,
         "first_answer_s": _first_answer(run),
-        "error": run.error, "tables": ctx.get("tables"), "checks": [],
+        "error": run.error,
+        "tables": ctx.get("tables"),
+        "checks": [],
     }
     report["diagnosis"] = diagnosis(run, sig, T, ctx.get("plant_modes_hz"))
     checks = report["checks"]
@@ -136,14 +180,28 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
         checks.append(_check(name, value, bound, ok))
     if run.error is not None or steps == 0:
         return report
-    j = _Judge(run=run, sc=sc, s=s, T=T, supply=supply, stroke=stroke, metrics=metrics, cnt=cnt, deadline=deadline,
-               sig=sig, ctx=ctx, nominal=nominal, report=report)
+    j = _Judge(
+        run=run,
+        sc=sc,
+        s=s,
+        T=T,
+        supply=supply,
+        stroke=stroke,
+        metrics=metrics,
+        cnt=cnt,
+        deadline=deadline,
+        sig=sig,
+        ctx=ctx,
+        nominal=nominal,
+        report=report,
+    )
     j.clean = [
         _check("no fault", run.fault, None, run.fault is None),
         _check("no missed deadline", deadline, 0, deadline == 0),
         _check("no frame lost", cnt["frames_lost"], 0, cnt["frames_lost"] == 0),
-        _check("peak voltage within the supply (V)", metrics["peak_voltage_V"], supply,
-               metrics["peak_voltage_V"] <= supply),
+        _check(
+            "peak voltage within the supply (V)", metrics["peak_voltage_V"], supply, metrics["peak_voltage_V"] <= supply
+        ),
         _check("task completed (steps)", steps, n_steps, steps >= n_steps),
     ]
     judge = EXPECT.get(sc.expect)
@@ -155,12 +213,13 @@ def _evaluate(run, cfg, sig, ctx, nominal, n_steps):
 @dataclass
 class _Judge:
     """What every scenario's checks may look at (one run, its settings and its report)."""
+
     run: Run
     sc: Scenario
-    s: dict                       # the [sil] settings
+    s: dict  # the [sil] settings
     T: float
     supply: float
-    stroke: float                 # |task.stroke|, m
+    stroke: float  # |task.stroke|, m
     metrics: dict
     cnt: dict
     deadline: int
@@ -168,7 +227,7 @@ class _Judge:
     ctx: dict
     nominal: dict | None
     report: dict
-    clean: list = field(default_factory=list)   # the checks of a clean run
+    clean: list = field(default_factory=list)  # the checks of a clean run
 
 
 def _nominal(j: _Judge) -> list:
@@ -185,11 +244,16 @@ def _divergence(j: _Judge) -> list:
     run = j.run
     zero, worst = zero_after_fault(run, j.s["fault_zero_steps"])
     j.report["saturated_steps_before_fault"] = sum(
-        1 for r in run.records if (run.fault_step is None or r.k < run.fault_step) and abs(r.volts) >= j.supply)
+        1 for r in run.records if (run.fault_step is None or r.k < run.fault_step) and abs(r.volts) >= j.supply
+    )
     return [
         _check("divergence fault", run.fault, DIVERGENCE, run.fault == DIVERGENCE),
-        _check("fault within steps", run.fault_step, j.s["divergence_steps_max"],
-               run.fault_step is not None and run.fault_step <= j.s["divergence_steps_max"]),
+        _check(
+            "fault within steps",
+            run.fault_step,
+            j.s["divergence_steps_max"],
+            run.fault_step is not None and run.fault_step <= j.s["divergence_steps_max"],
+        ),
         _check("ends at 0 V, not at the supply (max |V| after the fault)", worst, 0.0, zero),
     ]
 
@@ -202,10 +266,13 @@ def _drop(j: _Judge) -> list:
         rms_tip = j.metrics["rms_tip_error_m"]
         bound = j.s["drop_error_factor"] * nominal["rms_tip_error_m"]
         return [c for c in j.clean if c.name != "no frame lost"] + [
-            _check("RMS tip error within factor x nominal (m)", rms_tip, bound, rms_tip <= bound)]
+            _check("RMS tip error within factor x nominal (m)", rms_tip, bound, rms_tip <= bound)
+        ]
     zero, worst = zero_after_fault(run, j.s["fault_zero_steps"])
-    return [_check("clean sensor-timeout fault", run.fault, SENSOR_TIMEOUT, run.fault == SENSOR_TIMEOUT),
-            _check("0 V after the fault (max |V|)", worst, 0.0, zero)]
+    return [
+        _check("clean sensor-timeout fault", run.fault, SENSOR_TIMEOUT, run.fault == SENSOR_TIMEOUT),
+        _check("0 V after the fault (max |V|)", worst, 0.0, zero),
+    ]
 
 
 def _stop(j: _Judge) -> list:
@@ -215,8 +282,12 @@ def _stop(j: _Judge) -> list:
     late = (run.fault_step - stop) * j.T if run.fault_step is not None and stop is not None else None
     return [
         _check("sensor-timeout fault", run.fault, SENSOR_TIMEOUT, run.fault == SENSOR_TIMEOUT),
-        _check("fault after the stop within (s)", late, j.s["stop_fault_time"],
-               late is not None and 0 <= late <= j.s["stop_fault_time"]),
+        _check(
+            "fault after the stop within (s)",
+            late,
+            j.s["stop_fault_time"],
+            late is not None and 0 <= late <= j.s["stop_fault_time"],
+        ),
         _check("0 V after the fault (max |V|)", worst, 0.0, zero),
     ]
 
@@ -231,13 +302,16 @@ def _nosync_checks(run: Run, sc: Scenario) -> list:
     after the last SYNC; 0 V from then on (the node sends SYNC again once it saw the fault)."""
     zero, worst = zero_after_fault(run, 0)
     silence = run.node.counters.sync_silence_s if run.node is not None else None
-    lo, hi = SYNC_WATCHDOG_S, 1.1 * SYNC_WATCHDOG_S + 0.02     # + 20 ms: the node's own latency
+    lo, hi = SYNC_WATCHDOG_S, 1.1 * SYNC_WATCHDOG_S + 0.02  # + 20 ms: the node's own latency
     return [
         _check("watchdog fault", run.fault, WATCHDOG, run.fault == WATCHDOG),
-        _check("at the first step without SYNC", run.fault_step, sc.faults.sync_stop_at_step,
-               run.fault_step == sc.faults.sync_stop_at_step),
-        _check("last SYNC to the fault (s)", silence, f"[{lo:g}, {hi:g}]",
-               silence is not None and lo <= silence <= hi),
+        _check(
+            "at the first step without SYNC",
+            run.fault_step,
+            sc.faults.sync_stop_at_step,
+            run.fault_step == sc.faults.sync_stop_at_step,
+        ),
+        _check("last SYNC to the fault (s)", silence, f"[{lo:g}, {hi:g}]", silence is not None and lo <= silence <= hi),
         _check("0 V from the fault on (max |V|)", worst, 0.0, zero),
     ]
 
@@ -248,18 +322,29 @@ def _garbage(j: _Judge) -> list:
     fw = cnt["rejected_by_firmware"]
     out = list(j.clean) + [
         _check("garbage injected", inj, "> 0", inj > 0),
-        _check("firmware rejected every garbage frame", fw["rejected_dlc"] + fw["rejected_id"], inj,
-               fw["rejected_dlc"] + fw["rejected_id"] == inj),
-        _check("plant node rejected every garbage frame", cnt["rejected_by_plant_node"], inj,
-               cnt["rejected_by_plant_node"] == inj),
+        _check(
+            "firmware rejected every garbage frame",
+            fw["rejected_dlc"] + fw["rejected_id"],
+            inj,
+            fw["rejected_dlc"] + fw["rejected_id"] == inj,
+        ),
+        _check(
+            "plant node rejected every garbage frame",
+            cnt["rejected_by_plant_node"],
+            inj,
+            cnt["rejected_by_plant_node"] == inj,
+        ),
     ]
     if nominal is not None and nominal.get("_volts") is not None:
         ref = np.asarray(nominal["_volts"])
         mine = j.sig["volts"]
         n = min(len(ref), len(mine))
         diff = float(np.max(np.abs(ref[:n] - mine[:n]))) if n else float("nan")
-        out.append(_check("output unchanged vs the clean run (max |dV|)", diff, 0.0,
-                          n == len(ref) == len(mine) and diff == 0.0))
+        out.append(
+            _check(
+                "output unchanged vs the clean run (max |dV|)", diff, 0.0, n == len(ref) == len(mine) and diff == 0.0
+            )
+        )
     else:
         out.append(_check("clean run for comparison", None, "present", False))
     return out
@@ -271,15 +356,22 @@ def _late(j: _Judge) -> list:
     nominal, sig = j.nominal, j.sig
     out = list(j.clean)
     if nominal is not None and nominal.get("_volts") is not None:
-        same = all(len(nominal[k]) == len(sig[c]) and np.array_equal(nominal[k], sig[c])
-                   for k, c in (("_volts", "volts"), ("_tip", "tip")))
+        same = all(
+            len(nominal[k]) == len(sig[c]) and np.array_equal(nominal[k], sig[c])
+            for k, c in (("_volts", "volts"), ("_tip", "tip"))
+        )
         out.append(_check("volts and tip bit-identical to the clean run", same, True, same))
         # the firmware's start-up time varies (the first start in a VM boot pages its binary
         # in from 9p), so the proof of the delay is the time to its first answer itself
         first = j.report["first_answer_s"]
-        out.append(_check("firmware really started later (s from its launch to its "
-                          "first STATUS)", first, f">= {j.sc.firmware_delay_s:g}",
-                          first is not None and first >= j.sc.firmware_delay_s))
+        out.append(
+            _check(
+                "firmware really started later (s from its launch to its first STATUS)",
+                first,
+                f">= {j.sc.firmware_delay_s:g}",
+                first is not None and first >= j.sc.firmware_delay_s,
+            )
+        )
     else:
         out.append(_check("clean run for comparison", None, "present", False))
     return out
@@ -291,28 +383,44 @@ def _realtime(j: _Judge) -> list:
     # host's clock nothing about timing is judged.
     frac = j.deadline / max(len(j.run.records), 1)
     vm_run = j.ctx.get("vm", False)
-    out = [_check("deadline misses per step" + (" (VM: reported, not judged)" if vm_run else ""),
-                  frac, j.s["realtime_miss_fraction"], frac <= j.s["realtime_miss_fraction"] or vm_run)]
+    out = [
+        _check(
+            "deadline misses per step" + (" (VM: reported, not judged)" if vm_run else ""),
+            frac,
+            j.s["realtime_miss_fraction"],
+            frac <= j.s["realtime_miss_fraction"] or vm_run,
+        )
+    ]
     if not vm_run or j.s["vm_clock"] == "icount":
         out += [c for c in j.clean if c.name not in ("no missed deadline", "no frame lost")]
     return out
 
 
 # The checks of each kind of scenario (Scenario.expect), beside the ones every run gets.
-EXPECT = {"nominal": _nominal, "divergence": _divergence, "drop": _drop, "stop": _stop,
-          "nosync": _nosync, "garbage": _garbage, "late": _late, "realtime": _realtime}
+EXPECT = {
+    "nominal": _nominal,
+    "divergence": _divergence,
+    "drop": _drop,
+    "stop": _stop,
+    "nosync": _nosync,
+    "garbage": _garbage,
+    "late": _late,
+    "realtime": _realtime,
+}
 
 
 def diagnosis(run: Run, sig: rep.Signals, T: float, plant_modes_hz=None, window_s: float = 0.3) -> dict:
     """What the volts did before a fault: the dominant frequency of the command over the last
     `window_s` (Hann window, mean removed), beside the FE plant's natural frequencies, so that
     a loop that excites a plant mode is named at once."""
-    out: dict[str, Any] = {"plant_modes_hz": list(plant_modes_hz) if plant_modes_hz is not None else None,
-           "oscillation_hz": None}
+    out: dict[str, Any] = {
+        "plant_modes_hz": list(plant_modes_hz) if plant_modes_hz is not None else None,
+        "oscillation_hz": None,
+    }
     if run.fault_step is None or not len(sig):
         return out
     n = int(round(window_s / T))
-    v = sig["volts"][max(0, run.fault_step - n):run.fault_step]
+    v = sig["volts"][max(0, run.fault_step - n) : run.fault_step]
     if len(v) < 16:
         return out
     v = (v - v.mean()) * np.hanning(len(v))

@@ -36,8 +36,13 @@ def load_db(path: Path = DBC):
 
 class Codec:
     # STATUS counters that run modulo their range (the host differences them).
-    STATUS_COUNTERS: ClassVar[dict[str, int]] = {"rejected_dlc": 64, "rejected_id": 64, "rejected_stale": 64, "rejected_state": 64,
-                       "send_failures": 16}
+    STATUS_COUNTERS: ClassVar[dict[str, int]] = {
+        "rejected_dlc": 64,
+        "rejected_id": 64,
+        "rejected_stale": 64,
+        "rejected_state": 64,
+        "send_failures": 16,
+    }
 
     def __init__(self, strain_per_unit: float, db=None):
         self.db = db or load_db()
@@ -48,8 +53,7 @@ class Codec:
         self._range = {s.name: s for s in self.m_sensors.signals}
 
     def _frame(self, msg, values, strict=True) -> can.Message:
-        return can.Message(arbitration_id=msg.frame_id, is_extended_id=False,
-                           data=msg.encode(values, strict=strict))
+        return can.Message(arbitration_id=msg.frame_id, is_extended_id=False, data=msg.encode(values, strict=strict))
 
     @staticmethod
     def saturate(msg, values: dict) -> dict:
@@ -87,7 +91,7 @@ class Codec:
         lo, hi = s.minimum, s.maximum
         if lo <= raw <= hi:
             return raw
-        return -(2 ** (s.length - 1)) * s.scale          # physical value of the invalid raw code
+        return -(2 ** (s.length - 1)) * s.scale  # physical value of the invalid raw code
 
     def sensors(self, s: dict, seq: int) -> can.Message:
         """SENSORS from the plant's readings: encoder counts, strain (-), force (N), moment (N m)."""
@@ -104,8 +108,7 @@ class Codec:
         return self._frame(self.m_sensors, values, strict=False)
 
     def control(self, request: str, mode: str, seq: int) -> can.Message:
-        return self.frame("CONTROL", {"request": request, "control_mode": mode,
-                                      "control_seq": int(seq) % 256})
+        return self.frame("CONTROL", {"request": request, "control_mode": mode, "control_seq": int(seq) % 256})
 
     def decode(self, msg: can.Message) -> tuple[str | None, dict | None]:
         if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:

@@ -38,36 +38,111 @@ from . import bus as sbus
 from . import run as h
 from .plant_node import PlantNode, StepRecord
 
-__all__ = ["EXECUTABLE", "MAGIC", "VERSION", "HEADER_INTS", "HEADER_DOUBLES", "RECORD", "FRAME", "F_READING",
-           "F_SENT", "F_COMMAND", "F_STATUS", "END_OK", "END_START", "END_SILENT", "CAN_EFF_MASK",
-           "NOISE_MARGIN", "eligible", "available", "write_plan", "run_stepper", "PlantNodeResult", "read_results",
-           "replay", "LOG_IN_NODE", "run_lockstep"]
+__all__ = [
+    "EXECUTABLE",
+    "MAGIC",
+    "VERSION",
+    "HEADER_INTS",
+    "HEADER_DOUBLES",
+    "RECORD",
+    "FRAME",
+    "F_READING",
+    "F_SENT",
+    "F_COMMAND",
+    "F_STATUS",
+    "END_OK",
+    "END_START",
+    "END_SILENT",
+    "CAN_EFF_MASK",
+    "NOISE_MARGIN",
+    "eligible",
+    "available",
+    "write_plan",
+    "run_stepper",
+    "PlantNodeResult",
+    "read_results",
+    "replay",
+    "LOG_IN_NODE",
+    "run_lockstep",
+]
 
 EXECUTABLE = PLANT_NODE
 MAGIC, VERSION = b"FAPN", 1
-HEADER_INTS = ("n", "nloads", "nnoise", "nsteps", "ndrop", "stop_at", "sensor_seq", "sync_step",
-               "control_seq", "handshake_max", "after_fault", "silent_max", "k", "enc_invalid",
-               "strain_invalid", "force_invalid", "moment_invalid")
-HEADER_DOUBLES = ("timeout", "supply", "count_length", "strain_per_unit", "strain_noise", "force_noise",
-                  "moment_noise", "volts", "enc_lo", "enc_hi", "strain_lo", "strain_hi", "force_lo",
-                  "force_hi", "force_scale", "force_offset", "moment_lo", "moment_hi", "moment_scale",
-                  "moment_offset", "volt_scale", "volt_offset")
-RECORD = np.dtype([("k", "<i4"), ("flags", "<u4"), ("tip", "<f8"), ("base", "<f8"), ("y", "<f8"),
-                   ("encoder_counts", "<i4"), ("nrx", "<u4"), ("root_strain", "<f8"), ("tip_force", "<f8"),
-                   ("tip_moment", "<f8"), ("volts", "<f8"), ("command", "u1", 8), ("status", "u1", 8)])
-FRAME = np.dtype([("id", "<u4"), ("dlc", "u1"), ("dir", "u1"), ("pad", "u1", 2), ("data", "u1", 8),
-                  ("t", "<f8")])
+HEADER_INTS = (
+    "n",
+    "nloads",
+    "nnoise",
+    "nsteps",
+    "ndrop",
+    "stop_at",
+    "sensor_seq",
+    "sync_step",
+    "control_seq",
+    "handshake_max",
+    "after_fault",
+    "silent_max",
+    "k",
+    "enc_invalid",
+    "strain_invalid",
+    "force_invalid",
+    "moment_invalid",
+)
+HEADER_DOUBLES = (
+    "timeout",
+    "supply",
+    "count_length",
+    "strain_per_unit",
+    "strain_noise",
+    "force_noise",
+    "moment_noise",
+    "volts",
+    "enc_lo",
+    "enc_hi",
+    "strain_lo",
+    "strain_hi",
+    "force_lo",
+    "force_hi",
+    "force_scale",
+    "force_offset",
+    "moment_lo",
+    "moment_hi",
+    "moment_scale",
+    "moment_offset",
+    "volt_scale",
+    "volt_offset",
+)
+RECORD = np.dtype(
+    [
+        ("k", "<i4"),
+        ("flags", "<u4"),
+        ("tip", "<f8"),
+        ("base", "<f8"),
+        ("y", "<f8"),
+        ("encoder_counts", "<i4"),
+        ("nrx", "<u4"),
+        ("root_strain", "<f8"),
+        ("tip_force", "<f8"),
+        ("tip_moment", "<f8"),
+        ("volts", "<f8"),
+        ("command", "u1", 8),
+        ("status", "u1", 8),
+    ]
+)
+FRAME = np.dtype([("id", "<u4"), ("dlc", "u1"), ("dir", "u1"), ("pad", "u1", 2), ("data", "u1", 8), ("t", "<f8")])
 F_READING, F_SENT, F_COMMAND, F_STATUS = 1, 2, 4, 8
 END_OK, END_START, END_SILENT = 0, 1, 2
-CAN_EFF_MASK = 0x1FFFFFFF              # 29-bit id of an extended frame (linux/can.h)
-NOISE_MARGIN = 16                     # readings beyond the longest run the plan allows
+CAN_EFF_MASK = 0x1FFFFFFF  # 29-bit id of an extended frame (linux/can.h)
+NOISE_MARGIN = 16  # readings beyond the longest run the plan allows
 assert RECORD.itemsize == 88 and FRAME.itemsize == 24
 
 
 def eligible(scenario) -> bool:
     """Runs the C node does: lockstep, without garbage injection or a SYNC stop."""
-    return (scenario.timing == "lockstep" and not scenario.faults.garbage_per_step
-            and scenario.faults.sync_stop_at_step is None)
+    return (
+        scenario.timing == "lockstep"
+        and not scenario.faults.garbage_per_step
+        and scenario.faults.sync_stop_at_step is None
+    )
 
 
 def available(exe: Path = EXECUTABLE) -> bool:
@@ -79,12 +154,22 @@ def _signal_limits(codec, name: str) -> tuple[float, float, float, float, int]:
     return float(s.minimum), float(s.maximum), float(s.scale), float(s.offset), -(2 ** (s.length - 1))
 
 
-def write_plan(path: Path, plant, node: PlantNode | None, n_steps: int, readings: int, drop=None,
-               stop_at: int | None = None, handshake_max: int = 300, after_fault: int = 20,
-               silent_max: int = 20) -> None:
+def write_plan(
+    path: Path,
+    plant,
+    node: PlantNode | None,
+    n_steps: int,
+    readings: int,
+    drop=None,
+    stop_at: int | None = None,
+    handshake_max: int = 300,
+    after_fault: int = 20,
+    silent_max: int = 20,
+) -> None:
     """The C node's input: the plant as it stands (state, outputs, step count) and `readings`
     noise draws from a copy of its generator (the plant's own generator is not advanced)."""
     from .codec import Codec
+
     codec = node.codec if node is not None else Codec(plant.strain_per_unit)
     enc = _signal_limits(codec, "encoder_counts")
     strain = _signal_limits(codec, "root_strain_raw")
@@ -95,30 +180,71 @@ def write_plan(path: Path, plant, node: PlantNode | None, n_steps: int, readings
     drop = np.zeros(0, np.uint8) if drop is None else np.asarray(drop, bool).astype(np.uint8)
     sm = plant.sensor_model
     n = plant._Ad.shape[0]
-    ints = dict(n=n, nloads=len(plant._F), nnoise=readings, nsteps=n_steps, ndrop=len(drop),
-                stop_at=-1 if stop_at is None else int(stop_at),
-                sensor_seq=node.sensor_seq if node else 0, sync_step=node.sync_step if node else 0,
-                control_seq=node.control_seq if node else 0, handshake_max=handshake_max,
-                after_fault=after_fault, silent_max=silent_max, k=plant.k, enc_invalid=enc[4],
-                strain_invalid=strain[4], force_invalid=force[4], moment_invalid=moment[4])
-    dbl = dict(timeout=node.timeout if node else 0.5, supply=plant._supply, count_length=sm.count_length,
-               strain_per_unit=codec.strain_per_unit, strain_noise=sm.strain_noise,
-               force_noise=sm.force_noise, moment_noise=sm.moment_noise,
-               volts=node.volts if node else 0.0, enc_lo=enc[0], enc_hi=enc[1], strain_lo=strain[0],
-               strain_hi=strain[1], force_lo=force[0], force_hi=force[1], force_scale=force[2],
-               force_offset=force[3], moment_lo=moment[0], moment_hi=moment[1], moment_scale=moment[2],
-               moment_offset=moment[3], volt_scale=float(volt.scale), volt_offset=float(volt.offset))
+    ints = dict(
+        n=n,
+        nloads=len(plant._F),
+        nnoise=readings,
+        nsteps=n_steps,
+        ndrop=len(drop),
+        stop_at=-1 if stop_at is None else int(stop_at),
+        sensor_seq=node.sensor_seq if node else 0,
+        sync_step=node.sync_step if node else 0,
+        control_seq=node.control_seq if node else 0,
+        handshake_max=handshake_max,
+        after_fault=after_fault,
+        silent_max=silent_max,
+        k=plant.k,
+        enc_invalid=enc[4],
+        strain_invalid=strain[4],
+        force_invalid=force[4],
+        moment_invalid=moment[4],
+    )
+    dbl = dict(
+        timeout=node.timeout if node else 0.5,
+        supply=plant._supply,
+        count_length=sm.count_length,
+        strain_per_unit=codec.strain_per_unit,
+        strain_noise=sm.strain_noise,
+        force_noise=sm.force_noise,
+        moment_noise=sm.moment_noise,
+        volts=node.volts if node else 0.0,
+        enc_lo=enc[0],
+        enc_hi=enc[1],
+        strain_lo=strain[0],
+        strain_hi=strain[1],
+        force_lo=force[0],
+        force_hi=force[1],
+        force_scale=force[2],
+        force_offset=force[3],
+        moment_lo=moment[0],
+        moment_hi=moment[1],
+        moment_scale=moment[2],
+        moment_offset=moment[3],
+        volt_scale=float(volt.scale),
+        volt_offset=float(volt.offset),
+    )
 
     def f64(a):
         return np.ascontiguousarray(a, dtype="<f8").tobytes()
 
-    blob = b"".join([
-        MAGIC, struct.pack("<I", VERSION),
-        struct.pack(f"<{len(HEADER_INTS)}i", *(int(ints[k]) for k in HEADER_INTS)),
-        struct.pack(f"<{len(HEADER_DOUBLES)}d", *(float(dbl[k]) for k in HEADER_DOUBLES)),
-        f64(plant.x), f64(plant.y), f64(plant._Ad), f64(plant._Bd), f64(plant._C), f64(plant._Ds),
-        f64(plant._F), f64(plant._M), f64(noise), drop.tobytes(),
-    ])
+    blob = b"".join(
+        [
+            MAGIC,
+            struct.pack("<I", VERSION),
+            struct.pack(f"<{len(HEADER_INTS)}i", *(int(ints[k]) for k in HEADER_INTS)),
+            struct.pack(f"<{len(HEADER_DOUBLES)}d", *(float(dbl[k]) for k in HEADER_DOUBLES)),
+            f64(plant.x),
+            f64(plant.y),
+            f64(plant._Ad),
+            f64(plant._Bd),
+            f64(plant._C),
+            f64(plant._Ds),
+            f64(plant._F),
+            f64(plant._M),
+            f64(noise),
+            drop.tobytes(),
+        ]
+    )
     Path(path).write_bytes(blob)
 
 
@@ -130,8 +256,19 @@ def run_stepper(plant, volts, work: Path, exe: Path = EXECUTABLE) -> np.ndarray:
     work = Path(work)
     write_plan(work / "stepper.plan", plant, None, len(volts), len(volts))
     (work / "volts.bin").write_bytes(volts.astype("<f8").tobytes())
-    subprocess.run([str(exe), "--stepper", str(work / "stepper.plan"), "--volts", str(work / "volts.bin"),
-                    "--out", str(work / "stepper.out")], check=True, capture_output=True)
+    subprocess.run(
+        [
+            str(exe),
+            "--stepper",
+            str(work / "stepper.plan"),
+            "--volts",
+            str(work / "volts.bin"),
+            "--out",
+            str(work / "stepper.out"),
+        ],
+        check=True,
+        capture_output=True,
+    )
     return np.fromfile(work / "stepper.out", "<f8").reshape(len(volts), 10)
 
 
@@ -156,19 +293,38 @@ def read_results(path: Path) -> PlantNodeResult:
     off = 68
     records = np.frombuffer(raw, RECORD, nrec, off)
     frames = np.frombuffer(raw, FRAME, nframes, off + nrec * RECORD.itemsize)
-    keys = ("steps", "commands_missing", "status_missing", "sensors_dropped", "sensor_seq", "sync_step",
-            "control_seq", "draws")
-    return PlantNodeResult(head[0], struct.unpack("<i", struct.pack("<I", head[1]))[0], records, frames,
-                  dict(zip(keys, head[4:12])), loop_s, volts)
+    keys = (
+        "steps",
+        "commands_missing",
+        "status_missing",
+        "sensors_dropped",
+        "sensor_seq",
+        "sync_step",
+        "control_seq",
+        "draws",
+    )
+    return PlantNodeResult(
+        head[0],
+        struct.unpack("<i", struct.pack("<I", head[1]))[0],
+        records,
+        frames,
+        dict(zip(keys, head[4:12])),
+        loop_s,
+        volts,
+    )
 
 
 def _message(fr) -> can.Message:
     cid = int(fr["id"])
     dlc = int(fr["dlc"])
-    return can.Message(arbitration_id=cid & CAN_EFF_MASK if cid & 0x80000000 else cid & 0x7FF,
-                       is_extended_id=bool(cid & 0x80000000), is_remote_frame=bool(cid & 0x40000000),
-                       is_error_frame=bool(cid & 0x20000000), dlc=dlc,
-                       data=bytes(fr["data"][:min(dlc, 8)]))
+    return can.Message(
+        arbitration_id=cid & CAN_EFF_MASK if cid & 0x80000000 else cid & 0x7FF,
+        is_extended_id=bool(cid & 0x80000000),
+        is_remote_frame=bool(cid & 0x40000000),
+        is_error_frame=bool(cid & 0x20000000),
+        dlc=dlc,
+        data=bytes(fr["data"][: min(dlc, 8)]),
+    )
 
 
 def replay(res: PlantNodeResult, node: PlantNode) -> list[StepRecord]:
@@ -177,27 +333,41 @@ def replay(res: PlantNodeResult, node: PlantNode) -> list[StepRecord]:
     by the Python codec)."""
     rx = [_message(fr) for fr in res.frames if fr["dir"] == 0]
     ids = {node.codec.db.get_message_by_name(n).frame_id: n for n in ("COMMAND", "STATUS")}
-    newest: dict[str, bytes | None] = {"COMMAND": None, "STATUS": None}     # payload of the newest one taken
+    newest: dict[str, bytes | None] = {"COMMAND": None, "STATUS": None}  # payload of the newest one taken
     out, done = [], 0
     for r in res.records:
-        for msg in rx[done:int(r["nrx"])]:
+        for msg in rx[done : int(r["nrx"])]:
             if node._take(msg) in newest and msg.arbitration_id in ids:
                 newest[ids[msg.arbitration_id]] = bytes(msg.data)
         done = int(r["nrx"])
         flags = int(r["flags"])
         sensors = None
         if flags & F_READING:
-            sensors = {"encoder_counts": int(r["encoder_counts"]), "root_strain": float(r["root_strain"]),
-                       "tip_force": float(r["tip_force"]), "tip_moment": float(r["tip_moment"])}
+            sensors = {
+                "encoder_counts": int(r["encoder_counts"]),
+                "root_strain": float(r["root_strain"]),
+                "tip_force": float(r["tip_force"]),
+                "tip_moment": float(r["tip_moment"]),
+            }
         # the step's COMMAND and STATUS are the newest ones taken when its wait ended (as in
         # PlantNode.wait_reply); the record's copies of their payloads must say so
         cmd = node.last_command if flags & F_COMMAND else None
         st = node.status.last if flags & F_STATUS else None
-        if (cmd is not None and newest["COMMAND"] != bytes(r["command"])) or \
-                (st is not None and newest["STATUS"] != bytes(r["status"])):
+        if (cmd is not None and newest["COMMAND"] != bytes(r["command"])) or (
+            st is not None and newest["STATUS"] != bytes(r["status"])
+        ):
             raise RuntimeError(f"plant node (C): step {int(r['k'])}: COMMAND/STATUS differ from the frames received")
-        out.append(StepRecord(int(r["k"]), {"tip": float(r["tip"]), "base": float(r["base"]), "y": float(r["y"])},
-                              sensors, bool(flags & F_SENT), float(r["volts"]), cmd, st))
+        out.append(
+            StepRecord(
+                int(r["k"]),
+                {"tip": float(r["tip"]), "base": float(r["base"]), "y": float(r["y"])},
+                sensors,
+                bool(flags & F_SENT),
+                float(r["volts"]),
+                cmd,
+                st,
+            )
+        )
     for msg in rx[done:]:
         node._take(msg)
     c = res.counters
@@ -215,8 +385,9 @@ def replay(res: PlantNodeResult, node: PlantNode) -> list[StepRecord]:
 LOG_IN_NODE = True
 
 
-def run_lockstep(argv, iface: str, node: PlantNode, run, n_steps: int, drop, out_dir: Path,
-                 logger, say=lambda text: None):
+def run_lockstep(
+    argv, iface: str, node: PlantNode, run, n_steps: int, drop, out_dir: Path, logger, say=lambda text: None
+):
     """The task on the C node, from START to the still step after STOP (harness.run_scenario
     after a good hand-shake). Fills `run` as harness._run_lockstep would and stops `logger`.
     Returns `finish()`, to call once the firmware has stopped: the frames after the C node's
@@ -225,9 +396,19 @@ def run_lockstep(argv, iface: str, node: PlantNode, run, n_steps: int, drop, out
     out_dir = Path(out_dir)
     plan, result, log = out_dir / "plant-node.plan", out_dir / "plant-node.out", out_dir / "plant-node.log"
     readings = n_steps + h.AFTER_FAULT_STEPS + h.HANDSHAKE_STEPS_MAX + NOISE_MARGIN
-    write_plan(plan, node.plant, node, n_steps, readings, drop, node.faults.stop_at_step,
-               h.HANDSHAKE_STEPS_MAX, h.AFTER_FAULT_STEPS, h.SILENT_STEPS_MAX)
-    node.close()                      # a socket nobody reads would queue every frame of the run
+    write_plan(
+        plan,
+        node.plant,
+        node,
+        n_steps,
+        readings,
+        drop,
+        node.faults.stop_at_step,
+        h.HANDSHAKE_STEPS_MAX,
+        h.AFTER_FAULT_STEPS,
+        h.SILENT_STEPS_MAX,
+    )
+    node.close()  # a socket nobody reads would queue every frame of the run
     logger_running = True
     try:
         if LOG_IN_NODE:
@@ -235,8 +416,9 @@ def run_lockstep(argv, iface: str, node: PlantNode, run, n_steps: int, drop, out
             logger_running = False
         cmd = [*map(str, argv), "--iface", iface, "--in", str(plan), "--out", str(result)]
         say("loop-begin")
-        proc = subprocess.run(cmd + (["--log", str(log)] if LOG_IN_NODE else []),
-                              stdin=subprocess.DEVNULL, capture_output=True, text=True)
+        proc = subprocess.run(
+            cmd + (["--log", str(log)] if LOG_IN_NODE else []), stdin=subprocess.DEVNULL, capture_output=True, text=True
+        )
         say("loop-end")
     finally:
         if logger_running:
@@ -266,7 +448,7 @@ def _collect(proc, result: Path, log: Path, plan: Path, run, node: PlantNode, n_
         run.error = f"plant node (C) failed with exit status {proc.returncode}: {proc.stderr.strip()[-300:]}"
         return
     res = read_results(result)
-    if LOG_IN_NODE:                   # the hand-shake's frames (candump), then the run's
+    if LOG_IN_NODE:  # the hand-shake's frames (candump), then the run's
         with open(out_dir / "frames.log", "ab") as fh:
             fh.write(log.read_bytes())
         log.unlink()

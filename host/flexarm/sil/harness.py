@@ -44,15 +44,25 @@ from .run import (
     state_code,
 )
 
-__all__ = ["REPEAT_EVERY", "HANDSHAKE_WALL_S", "LATE_START_S", "MAIN_SCENARIOS", "sil_settings", "scenarios",
-           "Firmware", "FirmwareProcess", "task_steps", "run_scenario"]
+__all__ = [
+    "REPEAT_EVERY",
+    "HANDSHAKE_WALL_S",
+    "LATE_START_S",
+    "MAIN_SCENARIOS",
+    "sil_settings",
+    "scenarios",
+    "Firmware",
+    "FirmwareProcess",
+    "task_steps",
+    "run_scenario",
+]
 
-REPEAT_EVERY = 25             # a request the firmware has not acted on is sent again
-HANDSHAKE_WALL_S = 60.0       # wall time allowed for the whole hand-shake
-SYNC_WATCHDOG_S = 0.1         # flexarm-linux's watchdog bound in lockstep (WATCHDOG_LOCKSTEP_US)
-LATE_START_S = 2.0            # "late": firmware started after the node (lockstep must not care);
-                              # longer than a normal start-up in the VM (0.2-1.5 s), so that its
-                              # first answer tells a delayed start from a slow one
+REPEAT_EVERY = 25  # a request the firmware has not acted on is sent again
+HANDSHAKE_WALL_S = 60.0  # wall time allowed for the whole hand-shake
+SYNC_WATCHDOG_S = 0.1  # flexarm-linux's watchdog bound in lockstep (WATCHDOG_LOCKSTEP_US)
+LATE_START_S = 2.0  # "late": firmware started after the node (lockstep must not care);
+# longer than a normal start-up in the VM (0.2-1.5 s), so that its
+# first answer tells a delayed start from a slow one
 
 
 MAIN_SCENARIOS = ("both", "ff", "loop")
@@ -75,26 +85,62 @@ def scenarios(cfg) -> dict[str, Scenario]:
         Scenario("both", "both", doc="default task, feed-forward plus lambda-loop"),
         Scenario("ff", "ff", doc="default task, feed-forward only"),
         Scenario("loop", "loop", doc="default task, lambda-loop only"),
-        Scenario("unstable", main, lam=s["unstable_lambda"], expect="divergence",
-                 doc="lambda above lambda0 (allow_unstable): divergence fault and 0 V, not saturation"),
-        Scenario("drop", main, faults=Faults(drop_sensor_fraction=s["drop_fraction"], seed=seed + 101),
-                 expect="drop", doc="a fraction of the SENSORS frames dropped"),
-        Scenario("stop", main, faults=Faults(stop_at_step=stop_step, seed=seed), expect="stop",
-                 doc="the plant stops mid-run (no sensors, SYNC goes on): sensor-timeout fault and 0 V"),
-        Scenario("garbage", main, faults=Faults(garbage_per_step=s["garbage_per_step"], seed=seed + 202),
-                 expect="garbage", doc="invalid frames on the bus: rejected and counted, output unchanged"),
-        Scenario("realtime", main, timing="realtime", expect="realtime",
-                 doc="the default task on the wall clock at the loop rate"),
-        Scenario("nosync", main, faults=Faults(sync_stop_at_step=stop_step, seed=seed), expect="nosync",
-                 doc="the SYNC frames stop mid-run (sensors go on): watchdog fault and 0 V within its bound"),
-        Scenario("late", main, expect="late", firmware_delay_s=LATE_START_S,
-                 doc=f"firmware started {LATE_START_S} s after the plant node: the same signals as the clean run"),
+        Scenario(
+            "unstable",
+            main,
+            lam=s["unstable_lambda"],
+            expect="divergence",
+            doc="lambda above lambda0 (allow_unstable): divergence fault and 0 V, not saturation",
+        ),
+        Scenario(
+            "drop",
+            main,
+            faults=Faults(drop_sensor_fraction=s["drop_fraction"], seed=seed + 101),
+            expect="drop",
+            doc="a fraction of the SENSORS frames dropped",
+        ),
+        Scenario(
+            "stop",
+            main,
+            faults=Faults(stop_at_step=stop_step, seed=seed),
+            expect="stop",
+            doc="the plant stops mid-run (no sensors, SYNC goes on): sensor-timeout fault and 0 V",
+        ),
+        Scenario(
+            "garbage",
+            main,
+            faults=Faults(garbage_per_step=s["garbage_per_step"], seed=seed + 202),
+            expect="garbage",
+            doc="invalid frames on the bus: rejected and counted, output unchanged",
+        ),
+        Scenario(
+            "realtime",
+            main,
+            timing="realtime",
+            expect="realtime",
+            doc="the default task on the wall clock at the loop rate",
+        ),
+        Scenario(
+            "nosync",
+            main,
+            faults=Faults(sync_stop_at_step=stop_step, seed=seed),
+            expect="nosync",
+            doc="the SYNC frames stop mid-run (sensors go on): watchdog fault and 0 V within its bound",
+        ),
+        Scenario(
+            "late",
+            main,
+            expect="late",
+            firmware_delay_s=LATE_START_S,
+            doc=f"firmware started {LATE_START_S} s after the plant node: the same signals as the clean run",
+        ),
     ]
     return {sc.name: sc for sc in out}
 
 
 # ---------------------------------------------------------------------------------------------
 # The firmware process.
+
 
 @dataclass(frozen=True)
 class Firmware:
@@ -103,13 +149,13 @@ class Firmware:
     `start(iface, timing, log_path)` returns a handle with `stop() -> exit status`; a test
     double with the same two methods can stand in for the binary.
     """
+
     argv: tuple[str, ...]
-    realtime_args: tuple[str, ...] = ()     # appended for runs on the firmware's own clock
+    realtime_args: tuple[str, ...] = ()  # appended for runs on the firmware's own clock
 
     def command(self, iface: str, timing: str) -> list[str]:
         """flexarm-linux steps on SYNC with --lockstep, else on its own clock."""
-        return [*self.argv, "--iface", iface] + (["--lockstep"] if timing == "lockstep" else
-                                                  list(self.realtime_args))
+        return [*self.argv, "--iface", iface] + (["--lockstep"] if timing == "lockstep" else list(self.realtime_args))
 
     def start(self, iface: str, timing: str, log_path: Path, delay_s: float = 0.0) -> FirmwareProcess:
         """The process; with `delay_s` it sleeps that long first (the node is already stepping)."""
@@ -123,9 +169,8 @@ class FirmwareProcess:
     def __init__(self, argv: list[str], log_path: Path):
         # open for the firmware process's whole life (closed in stop())
         self._log = open(log_path, "wb")  # noqa: SIM115
-        self.started = time.monotonic()     # the launch (any start delay comes after it)
-        self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=self._log,
-                                     stderr=subprocess.STDOUT)
+        self.started = time.monotonic()  # the launch (any start delay comes after it)
+        self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT)
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -144,6 +189,7 @@ class FirmwareProcess:
 
 # ---------------------------------------------------------------------------------------------
 # One run.
+
 
 def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | None:
     """Boot -> idle, set mode, arm. Returns an error text, or None when armed. Gives up at
@@ -178,9 +224,11 @@ def _handshake(node: PlantNode, mode: str, step, alive=lambda: True) -> str | No
         step()
         return until(lambda st: state_code(st) == ARMED, "ARM")
 
-    return (until(lambda st: state_code(st) == IDLE)
-            or until(lambda st: state_code(st) == IDLE and int(st["mode"]) == MODE_IDS[mode], "SET_MODE", MODE_NAMES[mode])
-            or arm())
+    return (
+        until(lambda st: state_code(st) == IDLE)
+        or until(lambda st: state_code(st) == IDLE and int(st["mode"]) == MODE_IDS[mode], "SET_MODE", MODE_NAMES[mode])
+        or arm()
+    )
 
 
 def task_steps(cfg, duration: float | None = None) -> int:
@@ -189,9 +237,18 @@ def task_steps(cfg, duration: float | None = None) -> int:
     return steps(end, cfg.loop.sample_period)
 
 
-def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
-                 duration: float | None = None, progress=None, plant_node: tuple | None = None,
-                 echo=None) -> Run:
+def run_scenario(
+    sc: Scenario,
+    cfg,
+    fw,
+    iface: str,
+    plant,
+    out_dir: Path,
+    duration: float | None = None,
+    progress=None,
+    plant_node: tuple | None = None,
+    echo=None,
+) -> Run:
     """Run one scenario on `iface` with `plant`; frames to out_dir/frames.log, firmware output
     to out_dir/firmware.log. `fw.start(iface, timing, log_path)` starts the firmware.
 
@@ -210,8 +267,11 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
     logger = sbus.logger(iface, out_dir / "frames.log")
     node = open_node(iface, plant, codec, period, lam, sc.faults, s["command_timeout"])
     run.node = node
-    firmware = (fw.start(iface, sc.timing, out_dir / "firmware.log", sc.firmware_delay_s) if sc.firmware_delay_s
-                else fw.start(iface, sc.timing, out_dir / "firmware.log"))
+    firmware = (
+        fw.start(iface, sc.timing, out_dir / "firmware.log", sc.firmware_delay_s)
+        if sc.firmware_delay_s
+        else fw.start(iface, sc.timing, out_dir / "firmware.log")
+    )
     run.firmware_started = getattr(firmware, "started", None)
     say = echo or (lambda text: None)
     handed_over = False
@@ -223,8 +283,7 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
             if run.error is None and use_c:
                 handed_over = True
                 run.plant_node = "c"
-                finish_c = fast_node.run_lockstep(plant_node, iface, node, run, n_steps, drop, out_dir,
-                                                  logger, say)
+                finish_c = fast_node.run_lockstep(plant_node, iface, node, run, n_steps, drop, out_dir, logger, say)
             elif run.error is None:
                 say("loop-begin")
                 _run_lockstep(node, run, n_steps, drop, progress)
@@ -235,7 +294,7 @@ def run_scenario(sc: Scenario, cfg, fw, iface: str, plant, out_dir: Path,
                 say("loop-begin")
                 _run_realtime(node, run, n_steps, drop, progress)
                 say("loop-end")
-        if not handed_over:              # the C node ends its run with the same two steps
+        if not handed_over:  # the C node ends its run with the same two steps
             node.send_control("STOP")
             if sc.timing == "lockstep":
                 node.lockstep(-1, advance=False)

@@ -38,43 +38,46 @@ __all__ = ["Faults", "Counters", "StepRecord", "FirmwareStatus", "PlantNode", "o
 @dataclass(frozen=True)
 class Faults:
     """What goes wrong on purpose in a run; the default is a clean run."""
-    drop_sensor_fraction: float = 0.0   # SENSORS frames not sent (per step, random)
-    stop_at_step: int | None = None     # the plant goes silent from this running step on
-    garbage_per_step: float = 0.0       # mean garbage frames injected per step (Poisson)
+
+    drop_sensor_fraction: float = 0.0  # SENSORS frames not sent (per step, random)
+    stop_at_step: int | None = None  # the plant goes silent from this running step on
+    garbage_per_step: float = 0.0  # mean garbage frames injected per step (Poisson)
     sync_stop_at_step: int | None = None  # lockstep: no SYNC from this running step on until
-                                          # the firmware reports a fault (sensors go on)
+    # the firmware reports a fault (sensors go on)
     seed: int = 0
 
 
 @dataclass
 class Counters:
     steps: int = 0
-    commands_missing: int = 0           # lockstep: no COMMAND within the timeout
+    commands_missing: int = 0  # lockstep: no COMMAND within the timeout
     sync_silence_s: float | None = None  # sync_stop_at_step: last SYNC to the fault's STATUS
-    commands_late: int = 0              # real time: no new COMMAND since the previous tick
-    commands_lost: int = 0              # gaps in command_seq
-    status_missing: int = 0             # lockstep: no STATUS within the timeout
-    node_deadline_misses: int = 0       # real time: the node's own late ticks
+    commands_late: int = 0  # real time: no new COMMAND since the previous tick
+    commands_lost: int = 0  # gaps in command_seq
+    status_missing: int = 0  # lockstep: no STATUS within the timeout
+    node_deadline_misses: int = 0  # real time: the node's own late ticks
     sensors_dropped: int = 0
     garbage_sent: int = 0
-    garbage_seen: int = 0               # invalid frames the node itself received and rejected
+    garbage_seen: int = 0  # invalid frames the node itself received and rejected
 
 
 @dataclass
 class StepRecord:
     """One control step as the plant saw it: state before the step and what it was told."""
+
     k: int
-    truth: dict                         # tip, base, y (m) before the step
-    sensors: dict | None                # what was read (None: plant stopped)
-    sent: bool                          # the SENSORS frame went out
-    volts: float                        # applied over the step
-    command: dict | None                # this step's COMMAND (None: missing or late)
-    status: dict | None                 # newest STATUS
+    truth: dict  # tip, base, y (m) before the step
+    sensors: dict | None  # what was read (None: plant stopped)
+    sent: bool  # the SENSORS frame went out
+    volts: float  # applied over the step
+    command: dict | None  # this step's COMMAND (None: missing or late)
+    status: dict | None  # newest STATUS
 
 
 @dataclass
 class FirmwareStatus:
     """Newest STATUS, with the DBC's modulo counters unwrapped to running totals."""
+
     last: dict | None = None
     first: dict | None = None
     totals: dict = field(default_factory=lambda: {k: 0 for k in Codec.STATUS_COUNTERS})
@@ -89,7 +92,7 @@ class FirmwareStatus:
             self.first = st
             for k in Codec.STATUS_COUNTERS:
                 self.totals[k] = int(st[k])
-        self.deadline_misses = int(st["deadline_misses"])   # saturating, not modulo
+        self.deadline_misses = int(st["deadline_misses"])  # saturating, not modulo
         self.last = st
         self.frames += 1
 
@@ -97,9 +100,17 @@ class FirmwareStatus:
 class PlantNode:
     """The HOST node of the DBC around a plant stepping object."""
 
-    def __init__(self, bus: can.BusABC, plant, codec: Codec, period_s: float, lam: float,
-                 faults: Faults = Faults(), command_timeout_s: float = 0.5,
-                 injector: can.BusABC | None = None):
+    def __init__(
+        self,
+        bus: can.BusABC,
+        plant,
+        codec: Codec,
+        period_s: float,
+        lam: float,
+        faults: Faults = Faults(),
+        command_timeout_s: float = 0.5,
+        injector: can.BusABC | None = None,
+    ):
         self.bus, self.plant, self.codec = bus, plant, codec
         self.period = float(period_s)
         self.lam = float(lam)
@@ -111,13 +122,13 @@ class PlantNode:
         self.status = FirmwareStatus()
         self.heartbeat: dict | None = None
         self.sync_step = 0
-        self.first_status_t: float | None = None   # time.monotonic() of the firmware's first STATUS
+        self.first_status_t: float | None = None  # time.monotonic() of the firmware's first STATUS
         self.sensor_seq = 0
         self.control_seq = 0
         self.volts = 0.0
         self.last_command: dict | None = None
         self._cmd_seq: int | None = None
-        self._last_sync_t: float | None = None       # sync_stop_at_step: SYNC times
+        self._last_sync_t: float | None = None  # sync_stop_at_step: SYNC times
         self._sync_t: float | None = None
 
     # -- frames out ---------------------------------------------------------------------------
@@ -207,22 +218,31 @@ class PlantNode:
         """One lockstep control step. advance=False keeps the plant still (hand-shake steps);
         a stopped plant (faults.stop_at_step) sends no sensors and does not move."""
         stopped = self.faults.stop_at_step is not None and k >= self.faults.stop_at_step and advance
-        silent = (self.faults.sync_stop_at_step is not None and k >= self.faults.sync_stop_at_step
-                  and advance and not (self.status.last and int(self.status.last["fault"])))
+        silent = (
+            self.faults.sync_stop_at_step is not None
+            and k >= self.faults.sync_stop_at_step
+            and advance
+            and not (self.status.last and int(self.status.last["fault"]))
+        )
         truth = self.truth()
         reading = None if stopped else self.plant.sensors()
         sent = False if stopped else self.send_sensors(None if drop else reading)
-        if advance:                     # garbage only while the task runs (counted per run)
+        if advance:  # garbage only while the task runs (counted per run)
             self.inject_garbage()
-        if silent:                      # no SYNC: only the firmware's watchdog can answer
+        if silent:  # no SYNC: only the firmware's watchdog can answer
             if self._sync_t is None:
                 self._sync_t = self._last_sync_t
         else:
             self.send_sync()
             self._last_sync_t = time.monotonic()
         command, status = self.wait_reply(count=advance and not silent)
-        if (silent and status is not None and int(status["fault"]) and self.counters.sync_silence_s is None
-                and self._sync_t is not None):
+        if (
+            silent
+            and status is not None
+            and int(status["fault"])
+            and self.counters.sync_silence_s is None
+            and self._sync_t is not None
+        ):
             self.counters.sync_silence_s = time.monotonic() - self._sync_t
         if command is not None:
             self.volts = float(command["armature_voltage"])
@@ -260,8 +280,7 @@ class PlantNode:
                 sent = self.send_sensors(None if dropped else reading)
                 self.inject_garbage()
             self.counters.steps += 1
-            if on_step(StepRecord(k, truth, reading, sent, self.volts, cmd if fresh else None,
-                                  self.status.last)):
+            if on_step(StepRecord(k, truth, reading, sent, self.volts, cmd if fresh else None, self.status.last)):
                 break
 
     def close(self):
@@ -270,8 +289,15 @@ class PlantNode:
                 b.shutdown()
 
 
-def open_node(iface: str, plant, codec: Codec, period_s: float, lam: float, faults: Faults = Faults(),
-              command_timeout_s: float = 0.5) -> PlantNode:
+def open_node(
+    iface: str,
+    plant,
+    codec: Codec,
+    period_s: float,
+    lam: float,
+    faults: Faults = Faults(),
+    command_timeout_s: float = 0.5,
+) -> PlantNode:
     """A plant node on `iface`, with its own socket for garbage injection when asked for."""
     injector = sbus.open_bus(iface) if faults.garbage_per_step else None
     return PlantNode(sbus.open_bus(iface), plant, codec, period_s, lam, faults, command_timeout_s, injector)

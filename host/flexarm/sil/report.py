@@ -15,14 +15,33 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SIGNALS", "Check", "Signals", "rms", "error_metrics", "write_json", "plot", "TABLE_COLUMNS",
-           "summary_table"]
+__all__ = [
+    "SIGNALS",
+    "Check",
+    "Signals",
+    "rms",
+    "error_metrics",
+    "write_json",
+    "plot",
+    "TABLE_COLUMNS",
+    "summary_table",
+]
 
 # Columns of signals.csv, in order, with their SI units.
 SIGNALS = (
-    ("t", "s"), ("tip_desired", "m"), ("tip", "m"), ("y_desired", "m"), ("y", "m"),
-    ("y_estimate", "m"), ("volts", "V"), ("base", "m"), ("encoder", "count"),
-    ("strain", "-"), ("force", "N"), ("moment", "N m"), ("state", "-"),
+    ("t", "s"),
+    ("tip_desired", "m"),
+    ("tip", "m"),
+    ("y_desired", "m"),
+    ("y", "m"),
+    ("y_estimate", "m"),
+    ("volts", "V"),
+    ("base", "m"),
+    ("encoder", "count"),
+    ("strain", "-"),
+    ("force", "N"),
+    ("moment", "N m"),
+    ("state", "-"),
 )
 
 
@@ -34,13 +53,18 @@ class Check:
     passed: bool
 
     def to_dict(self):
-        return {"name": self.name, "value": _jsonable(self.value), "bound": _jsonable(self.bound),
-                "pass": bool(self.passed)}
+        return {
+            "name": self.name,
+            "value": _jsonable(self.value),
+            "bound": _jsonable(self.bound),
+            "pass": bool(self.passed),
+        }
 
 
 @dataclass
 class Signals:
     """Per-step log of one run, SI units; every array has one entry per control step."""
+
     columns: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
@@ -104,12 +128,14 @@ def write_json(path: Path, report: dict) -> None:
         if isinstance(o, (list, tuple)):
             return [clean(v) for v in o]
         return _jsonable(o)
+
     path.write_text(json.dumps(clean(report), indent=2, sort_keys=False) + "\n")
 
 
 def plot(path: Path, sig: Signals, title: str) -> None:
     """Four panels: tip vs desired, lambda-output vs desired, armature volts, root strain."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -139,15 +165,26 @@ def plot(path: Path, sig: Signals, title: str) -> None:
 
 
 TABLE_COLUMNS = (
-    ("scenario", "{}"), ("plant_node", "{}"), ("mode", "{}"), ("lambda", "{:.3f}"), ("steps", "{}"),
-    ("rms_tip_error_m", "{:.3e}"), ("max_tip_error_m", "{:.3e}"), ("peak_voltage_V", "{:.2f}"),
-    ("deadline_misses", "{}"), ("frames_lost", "{}"), ("rejected_frames", "{}"),
-    ("fault", "{}"), ("real_time_factor", "{:.2f}"), ("pass", "{}"),
+    ("scenario", "{}"),
+    ("plant_node", "{}"),
+    ("mode", "{}"),
+    ("lambda", "{:.3f}"),
+    ("steps", "{}"),
+    ("rms_tip_error_m", "{:.3e}"),
+    ("max_tip_error_m", "{:.3e}"),
+    ("peak_voltage_V", "{:.2f}"),
+    ("deadline_misses", "{}"),
+    ("frames_lost", "{}"),
+    ("rejected_frames", "{}"),
+    ("fault", "{}"),
+    ("real_time_factor", "{:.2f}"),
+    ("pass", "{}"),
 )
 
 
 def summary_table(reports: list[dict]) -> str:
     """One line per run, fixed-width, for the terminal and docs/sil.md."""
+
     def cell(r, key, fmt):
         v = r.get(key)
         if key == "pass":
@@ -158,6 +195,7 @@ def summary_table(reports: list[dict]) -> str:
             return fmt.format(v)
         except (ValueError, TypeError):
             return str(v)
+
     head = [k for k, _ in TABLE_COLUMNS]
     rows = [[cell(r, k, f) for k, f in TABLE_COLUMNS] for r in reports]
     widths = [max(len(h), *(len(row[i]) for row in rows)) if rows else len(h) for i, h in enumerate(head)]

@@ -14,22 +14,40 @@ from dataclasses import dataclass, field
 from .. import protocol
 from .plant_node import Faults, PlantNode, StepRecord
 
-__all__ = ["Scenario", "Run", "observe", "state_code", "STATE_NAMES", "FAULT_NAMES", "MODE_NAMES",
-           "MODE_IDS", "IDLE", "ARMED", "RUNNING", "DONE", "FAULT", "fault_name",
-           "HANDSHAKE_STEPS_MAX", "AFTER_FAULT_STEPS", "SILENT_STEPS_MAX"]
+__all__ = [
+    "Scenario",
+    "Run",
+    "observe",
+    "state_code",
+    "STATE_NAMES",
+    "FAULT_NAMES",
+    "MODE_NAMES",
+    "MODE_IDS",
+    "IDLE",
+    "ARMED",
+    "RUNNING",
+    "DONE",
+    "FAULT",
+    "fault_name",
+    "HANDSHAKE_STEPS_MAX",
+    "AFTER_FAULT_STEPS",
+    "SILENT_STEPS_MAX",
+]
 
 STATE_NAMES: dict[int, str] = protocol.choices("STATUS", "state")
-FAULT_NAMES: dict[int, str | None] = {k: None if v == "NONE" else v
-                                      for k, v in protocol.choices("STATUS", "fault").items()}
+FAULT_NAMES: dict[int, str | None] = {
+    k: None if v == "NONE" else v for k, v in protocol.choices("STATUS", "fault").items()
+}
 # The scenarios' short mode names and the DBC's names for them.
 MODE_NAMES = {"ff": "FEEDFORWARD", "loop": "LOOP", "both": "BOTH"}
 MODE_IDS = {short: protocol.code("CONTROL", "control_mode", name) for short, name in MODE_NAMES.items()}
-IDLE, ARMED, RUNNING, DONE, FAULT = (protocol.code("STATUS", "state", name)
-                                     for name in ("IDLE", "ARMED", "RUNNING", "DONE", "FAULT"))
+IDLE, ARMED, RUNNING, DONE, FAULT = (
+    protocol.code("STATUS", "state", name) for name in ("IDLE", "ARMED", "RUNNING", "DONE", "FAULT")
+)
 
-HANDSHAKE_STEPS_MAX = 300     # steps allowed for each of boot -> idle, set mode, arm, start
-AFTER_FAULT_STEPS = 20        # steps still run after a fault, to see that 0 V holds
-SILENT_STEPS_MAX = 20         # lockstep: consecutive steps without a COMMAND end the run
+HANDSHAKE_STEPS_MAX = 300  # steps allowed for each of boot -> idle, set mode, arm, start
+AFTER_FAULT_STEPS = 20  # steps still run after a fault, to see that 0 V holds
+SILENT_STEPS_MAX = 20  # lockstep: consecutive steps without a COMMAND end the run
 
 
 def fault_name(name: str) -> str:
@@ -41,31 +59,33 @@ def fault_name(name: str) -> str:
 @dataclass(frozen=True)
 class Scenario:
     """One SIL run. `expect` names the set of checks the run is judged by."""
+
     name: str
-    mode: str = "both"                 # ff | loop | both
-    timing: str = "lockstep"           # lockstep | realtime
-    lam: float | None = None           # None: the config's loop.lambda
+    mode: str = "both"  # ff | loop | both
+    timing: str = "lockstep"  # lockstep | realtime
+    lam: float | None = None  # None: the config's loop.lambda
     faults: Faults = field(default_factory=Faults)
-    expect: str = "nominal"            # nominal | divergence | drop | stop | garbage | realtime | late
-                                       # | nosync
+    expect: str = "nominal"  # nominal | divergence | drop | stop | garbage | realtime | late
+    # | nosync
     doc: str = ""
-    firmware_delay_s: float = 0.0      # the firmware process starts this long after the plant node
+    firmware_delay_s: float = 0.0  # the firmware process starts this long after the plant node
 
 
 @dataclass
 class Run:
     """What the harness collected in one scenario."""
+
     scenario: Scenario
-    records: list = field(default_factory=list)     # StepRecord per running step
+    records: list = field(default_factory=list)  # StepRecord per running step
     fault: str | None = None
     fault_step: int | None = None
     final_state: str | None = None
     wall_s: float = 0.0
-    error: str | None = None              # hand-shake or process failure, None when clean
+    error: str | None = None  # hand-shake or process failure, None when clean
     firmware_rc: int | None = None
     node: PlantNode | None = None
     heartbeat: dict | None = None
-    plant_node: str = "python"            # which node ran the task: "python" or "c" (fast_node)
+    plant_node: str = "python"  # which node ran the task: "python" or "c" (fast_node)
     firmware_started: float | None = None  # time.monotonic() at the firmware's launch
 
 

@@ -30,9 +30,22 @@ from . import tables as tbl
 from .arm import SilArm
 from .harness import Firmware, Scenario, run_scenario, scenarios, sil_settings, task_steps
 
-__all__ = ["DEFAULT_TABLES", "FLEXARM", "DEFAULT_FIRMWARE", "dump_toml", "config_for_lambda", "lam_tag",
-           "build_firmware", "prepare", "PLANT_NODES", "split_name", "plant_node_command", "execute", "run",
-           "finish"]
+__all__ = [
+    "DEFAULT_TABLES",
+    "FLEXARM",
+    "DEFAULT_FIRMWARE",
+    "dump_toml",
+    "config_for_lambda",
+    "lam_tag",
+    "build_firmware",
+    "prepare",
+    "PLANT_NODES",
+    "split_name",
+    "plant_node_command",
+    "execute",
+    "run",
+    "finish",
+]
 
 DEFAULT_TABLES = TABLES
 # The CLI by import (under `python -m flexarm.cli` its UserError would be another class).
@@ -42,6 +55,7 @@ DEFAULT_FIRMWARE = FIRMWARE_LINUX
 
 # ---------------------------------------------------------------------------------------------
 # Configs for other lambdas.
+
 
 def _toml_value(v) -> str:
     if isinstance(v, bool):
@@ -86,6 +100,7 @@ def lam_tag(lam: float) -> str:
 # ---------------------------------------------------------------------------------------------
 # Host side.
 
+
 def _run(cmd: list[str], what: str) -> None:
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     if res.returncode != 0:
@@ -100,17 +115,34 @@ def build_firmware(tables_dir: Path, build_dir: Path) -> Path:
     both are pointed at `tables_dir` (its -I comes first, through CFLAGS)."""
     tables_dir, build_dir = Path(tables_dir).resolve(), Path(build_dir).resolve()
     sources = " ".join(str(p) for p in sorted(tables_dir.glob("*.c")))
-    _run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux",
-          f"BUILD={build_dir}", f"HOST_TABLES={sources}", f"CFLAGS=-O2 -g -I{tables_dir}"],
-         "firmware build")
+    _run(
+        [
+            "make",
+            "--no-print-directory",
+            "-C",
+            str(ROOT / "firmware"),
+            "linux",
+            f"BUILD={build_dir}",
+            f"HOST_TABLES={sources}",
+            f"CFLAGS=-O2 -g -I{tables_dir}",
+        ],
+        "firmware build",
+    )
     exe = build_dir / "flexarm-linux"
     if not exe.exists():
         raise RuntimeError(f"firmware build wrote no {exe}")
     return exe
 
 
-def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = None,
-            firmware: Path | None = None, duration: float | None = None, plant_node: str = "auto") -> Path:
+def prepare(
+    cfg_path: Path,
+    names: list[str],
+    out: Path,
+    custom: dict | None = None,
+    firmware: Path | None = None,
+    duration: float | None = None,
+    plant_node: str = "auto",
+) -> Path:
     """Configs, tables and firmware builds for the scenarios; returns the plan's path.
 
     The config is copied into the plan's folder first: the runs use that copy, whatever
@@ -126,8 +158,11 @@ def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = N
         raise ValueError(f"plant node: one of {', '.join(PLANT_NODES)}, not {plant_node!r}")
     chosen = [all_sc[split_name(n)[0]] for n in names]
     if custom is not None:
-        chosen = [Scenario("run", custom["mode"], custom["timing"], custom.get("lam"),
-                           doc="one run as asked on the command line")]
+        chosen = [
+            Scenario(
+                "run", custom["mode"], custom["timing"], custom.get("lam"), doc="one run as asked on the command line"
+            )
+        ]
     builds = {}
     for sc in chosen:
         lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
@@ -135,23 +170,35 @@ def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = N
         if tag in builds:
             continue
         own = abs(lam - cfg.loop["lambda"]) == 0
-        tables_ok = own and (DEFAULT_TABLES / "manifest.json").exists() and \
-            tbl.manifest(DEFAULT_TABLES)["config_hash"] == cfg.hash
+        tables_ok = (
+            own
+            and (DEFAULT_TABLES / "manifest.json").exists()
+            and tbl.manifest(DEFAULT_TABLES)["config_hash"] == cfg.hash
+        )
         if own and tables_ok and (firmware or DEFAULT_FIRMWARE).exists():
-            builds[tag] = {"lambda": lam, "config": str(Path(cfg_path).resolve()),
-                           "tables": str(DEFAULT_TABLES), "firmware": [str(firmware or DEFAULT_FIRMWARE)]}
+            builds[tag] = {
+                "lambda": lam,
+                "config": str(Path(cfg_path).resolve()),
+                "tables": str(DEFAULT_TABLES),
+                "firmware": [str(firmware or DEFAULT_FIRMWARE)],
+            }
             continue
         d = prep / tag
         d.mkdir(parents=True, exist_ok=True)
         cfile = d / "config.toml"
         cfile.write_text(dump_toml(config_for_lambda(cfg, lam)))
-        config.load(cfile)                       # the derived config must validate
-        _run([*FLEXARM, "tables", str(cfile), "--out", str(d / "tables")],
-             f"tables for lambda = {lam}")
+        config.load(cfile)  # the derived config must validate
+        _run([*FLEXARM, "tables", str(cfile), "--out", str(d / "tables")], f"tables for lambda = {lam}")
         exe = build_firmware(d / "tables", d / "firmware")
         builds[tag] = {"lambda": lam, "config": str(cfile), "tables": str(d / "tables"), "firmware": [str(exe)]}
-    plan = {"config": str(Path(cfg_path).resolve()), "scenarios": list(names) if custom is None else ["run"],
-            "custom": custom, "duration": duration, "builds": builds, "plant_node": plant_node}
+    plan = {
+        "config": str(Path(cfg_path).resolve()),
+        "scenarios": list(names) if custom is None else ["run"],
+        "custom": custom,
+        "duration": duration,
+        "builds": builds,
+        "plant_node": plant_node,
+    }
     path = prep / "plan.json"
     path.write_text(json.dumps(plan, indent=2) + "\n")
     return path
@@ -159,6 +206,7 @@ def prepare(cfg_path: Path, names: list[str], out: Path, custom: dict | None = N
 
 # ---------------------------------------------------------------------------------------------
 # On the bus.
+
 
 def _consistency(cfg, build: dict, plant: SilArm, model: dict, heartbeat: dict | None) -> dict:
     """Facts that must hold for the run to mean anything: name -> (value, bound, pass)."""
@@ -173,12 +221,21 @@ def _consistency(cfg, build: dict, plant: SilArm, model: dict, heartbeat: dict |
     return {
         "tables made from this config (hash)": (h[:16], cfg.hash[:16], h == cfg.hash),
         "firmware runs these tables (heartbeat hash)": (hb, hb_want, hb == hb_want),
-        "encoder scale firmware = plant (m/count)": (enc, plant.encoder_m_per_count,
-                                                      rel(enc, plant.encoder_m_per_count)),
-        "strain scale firmware = plant (per count)": (strain, plant.strain_per_unit,
-                                                       rel(strain, plant.strain_per_unit)),
-        "supply firmware = plant (V)": (float(model["supply_V"]), cfg.motor.supply_voltage,
-                                        rel(float(model["supply_V"]), cfg.motor.supply_voltage)),
+        "encoder scale firmware = plant (m/count)": (
+            enc,
+            plant.encoder_m_per_count,
+            rel(enc, plant.encoder_m_per_count),
+        ),
+        "strain scale firmware = plant (per count)": (
+            strain,
+            plant.strain_per_unit,
+            rel(strain, plant.strain_per_unit),
+        ),
+        "supply firmware = plant (V)": (
+            float(model["supply_V"]),
+            cfg.motor.supply_voltage,
+            rel(float(model["supply_V"]), cfg.motor.supply_voltage),
+        ),
     }
 
 
@@ -186,7 +243,7 @@ PLANT_NODES = ("auto", "c", "python")
 
 
 def split_name(name: str) -> tuple[str, str | None]:
-    """"ff@python" -> ("ff", "python"): a scenario run on a given plant node (side by side)."""
+    """ "ff@python" -> ("ff", "python"): a scenario run on a given plant node (side by side)."""
     base, _, node = name.partition("@")
     if node and node not in PLANT_NODES:
         raise ValueError(f"{name}: plant node is one of {', '.join(PLANT_NODES)}")
@@ -198,8 +255,9 @@ def _scenario_list(plan: dict, cfg) -> list[tuple[Scenario, str]]:
     default = plan.get("plant_node") or "auto"
     if plan.get("custom"):
         c = plan["custom"]
-        return [(Scenario("run", c["mode"], c["timing"], c.get("lam"), doc="one run as asked on the command line"),
-                 default)]
+        return [
+            (Scenario("run", c["mode"], c["timing"], c.get("lam"), doc="one run as asked on the command line"), default)
+        ]
     all_sc = scenarios(cfg)
     out = []
     for name in plan["scenarios"]:
@@ -228,17 +286,22 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
     plan = json.loads(Path(plan_path).read_text())
     cfg = config.load(plan["config"])
     clock = sil_settings(cfg)["vm_clock"]
-    bus = (f"{iface} (VM: virtme-ng, vcan, TCG, clock {'icount 1 ns/insn' if clock == 'icount' else 'host'})"
-           if in_vm else f"{iface} (native)")
+    bus = (
+        f"{iface} (VM: virtme-ng, vcan, TCG, clock {'icount 1 ns/insn' if clock == 'icount' else 'host'})"
+        if in_vm
+        else f"{iface} (native)"
+    )
     if iface.startswith("virtual:"):
         bus = f"{iface} (python-can in-process virtual bus)"
     main_mode = sil_settings(cfg)["mode"]
     reports: list[dict] = []
     nominal: dict[str, dict] = {}
     out.mkdir(parents=True, exist_ok=True)
-    probe = sbus.roundtrip(iface, 100)          # the bus works end to end before any run
-    echo(f"sil: bus {iface}: python-can round trip median {1e3 * probe['median_s']:.3f} ms, "
-         f"max {1e3 * probe['max_s']:.3f} ms over {probe['frames']} frames")
+    probe = sbus.roundtrip(iface, 100)  # the bus works end to end before any run
+    echo(
+        f"sil: bus {iface}: python-can round trip median {1e3 * probe['median_s']:.3f} ms, "
+        f"max {1e3 * probe['max_s']:.3f} ms over {probe['frames']} frames"
+    )
     for sc, node_choice in _scenario_list(plan, cfg):
         lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
         build = plan["builds"][lam_tag(lam)]
@@ -258,33 +321,54 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         # On the host clock a TCG guest misses deadlines whatever the code does: count them,
         # do not fault on them (the firmware's option for real-time runs on a loaded host).
         rt_args = ("--deadline-misses", "0") if in_vm and clock == "host" else ()
-        run = run_scenario(sc, cfg_s, Firmware(prefix + tuple(build["firmware"]), rt_args), iface, plant, d,
-                           duration=plan.get("duration"), plant_node=plant_node_command(node_choice, sc, in_vm),
-                           echo=lambda text, name=sc.name: echo(f"sil: {text} {name}"))
+        run = run_scenario(
+            sc,
+            cfg_s,
+            Firmware(prefix + tuple(build["firmware"]), rt_args),
+            iface,
+            plant,
+            d,
+            duration=plan.get("duration"),
+            plant_node=plant_node_command(node_choice, sc, in_vm),
+            echo=lambda text, name=sc.name: echo(f"sil: {text} {name}"),
+        )
         sig = checks.signals(run, cfg_s, y_ref, correction)
-        ctx = {"bus": bus, "vm": in_vm, "lambda": lam, "lambda0": float(model["lambda0"]),
-               "plant_modes_hz": plant.modes_hz(4),
-               "consistency": _consistency(cfg_s, build, plant, model, run.heartbeat)}
+        ctx = {
+            "bus": bus,
+            "vm": in_vm,
+            "lambda": lam,
+            "lambda0": float(model["lambda0"]),
+            "plant_modes_hz": plant.modes_hz(4),
+            "consistency": _consistency(cfg_s, build, plant, model, run.heartbeat),
+        }
         nom = nominal.get(sc.mode) if sc.expect in ("drop", "garbage", "late") else None
         r = checks.evaluate(run, cfg_s, sig, ctx, nom, task_steps(cfg_s, plan.get("duration")))
-        r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log",
-                      "plot": "plot.png"}
+        r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log", "plot": "plot.png"}
         r["sample_period_s"] = cfg_s.loop.sample_period
         r["plant_node"] = run.plant_node
         (d / "signals.csv").write_text(sig.to_csv())
         rep.write_json(d / "report.json", r)
         if sc.expect == "nominal" and sc.timing == "lockstep" and sc.mode not in nominal:
-            nominal[sc.mode] = {**r, "_volts": sig["volts"].copy() if len(sig) else None,
-                                "_tip": sig["tip"].copy() if len(sig) else None}
+            nominal[sc.mode] = {
+                **r,
+                "_volts": sig["volts"].copy() if len(sig) else None,
+                "_tip": sig["tip"].copy() if len(sig) else None,
+            }
         reports.append(r)
         ok = checks.passed(r)
-        echo(f"sil: {sc.name}: {'pass' if ok else 'FAIL'} ({len(run.records)} steps, "
-             f"{time.monotonic() - t0:.1f} s)" + ("" if ok else "; failed: " + ", ".join(
-                 c["name"] for c in r["checks"] if not c["pass"])))
+        echo(
+            f"sil: {sc.name}: {'pass' if ok else 'FAIL'} ({len(run.records)} steps, "
+            f"{time.monotonic() - t0:.1f} s)"
+            + ("" if ok else "; failed: " + ", ".join(c["name"] for c in r["checks"] if not c["pass"]))
+        )
     primary = next((r for r in reports if r["scenario"] == main_mode), reports[0])
-    top = {**primary, "runs": [{k: r.get(k) for k, _ in rep.TABLE_COLUMNS if k != "pass"}
-                               | {"pass": checks.passed(r)} for r in reports],
-           "all_pass": all(checks.passed(r) for r in reports)}
+    top = {
+        **primary,
+        "runs": [
+            {k: r.get(k) for k, _ in rep.TABLE_COLUMNS if k != "pass"} | {"pass": checks.passed(r)} for r in reports
+        ],
+        "all_pass": all(checks.passed(r) for r in reports),
+    }
     top["scenario_reports"] = {r["scenario"]: f"{r['scenario']}/report.json" for r in reports}
     top["bus_roundtrip"] = probe
     rep.write_json(out / "report.json", top)
@@ -297,16 +381,26 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
 # ---------------------------------------------------------------------------------------------
 # Where the bus comes from.
 
-def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, custom: dict | None = None,
-        firmware: Path | None = None, duration: float | None = None, echo=print,
-        plant_node: str = "auto") -> int:
+
+def run(
+    cfg_path: Path,
+    names: list[str],
+    out: Path,
+    bus: str | None = None,
+    custom: dict | None = None,
+    firmware: Path | None = None,
+    duration: float | None = None,
+    echo=print,
+    plant_node: str = "auto",
+) -> int:
     """Prepare on the host, then execute natively or in a throwaway VM. Exit status."""
     cfg = config.load(cfg_path)
     s = sil_settings(cfg)
     out = Path(out).resolve()
     if bus is not None and not bus.startswith("virtual:") and vm.native_interface(bus) is None:
-        raise ValueError(f"--bus {bus}: no such CAN interface up on this kernel "
-                         f"(have: {', '.join(vm.can_interfaces()) or 'none'})")
+        raise ValueError(
+            f"--bus {bus}: no such CAN interface up on this kernel (have: {', '.join(vm.can_interfaces()) or 'none'})"
+        )
     iface = bus or vm.native_interface()
     for stale in (out / "report.json", out / "summary.txt"):
         stale.unlink(missing_ok=True)
@@ -315,8 +409,10 @@ def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, cus
         rc = execute(plan, iface, out, in_vm=False, echo=echo)
         finish(out)
         return rc
-    echo(f"sil: no CAN on this kernel: booting a throwaway VM (virtme-ng, TCG, {s['vm_cpus']} CPU, "
-         f"{s['vm_memory']} MiB) with vcan0")
+    echo(
+        f"sil: no CAN on this kernel: booting a throwaway VM (virtme-ng, TCG, {s['vm_cpus']} CPU, "
+        f"{s['vm_memory']} MiB) with vcan0"
+    )
     cmd = [sys.executable, "-m", "flexarm.sil.inside", str(plan), str(out)]
     marks: dict[str, float] = {}
 
@@ -329,8 +425,15 @@ def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, cus
             marks[f"end:{words[1].rstrip(':')}"] = time.monotonic()
             echo(line)
 
-    res = vm.run_in_vm(cmd, rwdir=out.parent, cwd=ROOT, cpus=s["vm_cpus"], memory=f"{s['vm_memory']}M",
-                       echo=on_line, qemu_opts=vm.ICOUNT if s["vm_clock"] == "icount" else None)
+    res = vm.run_in_vm(
+        cmd,
+        rwdir=out.parent,
+        cwd=ROOT,
+        cpus=s["vm_cpus"],
+        memory=f"{s['vm_memory']}M",
+        echo=on_line,
+        qemu_opts=vm.ICOUNT if s["vm_clock"] == "icount" else None,
+    )
     (out / "vm-console.log").write_text(res.output)
     if not (out / "report.json").exists():
         raise RuntimeError(f"the VM run wrote no report (exit {res.returncode}); see {out / 'vm-console.log'}")
@@ -349,7 +452,7 @@ def finish(out: Path, marks: dict | None = None) -> None:
         r = json.loads(path.read_text())
         if marks and f"start:{name}" in marks and f"end:{name}" in marks:
             wall = marks[f"end:{name}"] - marks[f"start:{name}"]
-            r["host_wall_s"] = wall              # the whole scenario: start-up, hand-shake, run
+            r["host_wall_s"] = wall  # the whole scenario: start-up, hand-shake, run
             r["host_real_time_factor"] = r["steps"] * r["sample_period_s"] / wall if wall > 0 else None
             if f"loop-begin:{name}" in marks and f"loop-end:{name}" in marks:
                 # the task's steps alone (START to the end of the task), the lockstep RTF
@@ -360,8 +463,11 @@ def finish(out: Path, marks: dict | None = None) -> None:
         csv_path = path.parent / "signals.csv"
         sig = rep.Signals.from_csv(csv_path.read_text())
         if len(sig):
-            rep.plot(path.parent / "plot.png", sig, f"SIL {name}: mode {r['mode']}, lambda {r['lambda']:g}, "
-                     f"{r['timing']}, {r['bus']}")
+            rep.plot(
+                path.parent / "plot.png",
+                sig,
+                f"SIL {name}: mode {r['mode']}, lambda {r['lambda']:g}, {r['timing']}, {r['bus']}",
+            )
         for row in top["runs"]:
             if row["scenario"] == name and "host_wall_s" in r:
                 row["host_wall_s"] = r["host_wall_s"]

@@ -36,14 +36,14 @@ def read_table(tables_dir: Path, name: str) -> np.ndarray:
     if m is None:
         raise ValueError(f"{tables_dir}/fa_table_{name}.c: no data array")
     body = re.sub(r"/\*.*?\*/", " ", m.group(1), flags=re.S)
-    body = re.sub(r"\.\w+\s*=", " ", body)          # designated initialisers of the MODEL struct
+    body = re.sub(r"\.\w+\s*=", " ", body)  # designated initialisers of the MODEL struct
     raw = np.array([float(x) for x in _NUMBER.findall(body)])
     rows, cols = int(info["rows"]), int(info["cols"])
     if raw.size != rows * cols:
         raise ValueError(f"{name}: {raw.size} values, manifest says {rows} x {cols}")
     if info["format"] == "q15":
         raw = raw * float(np.float32(info["scale"])) / codegen.Q15_ONE
-    else:   # the C literals are the shortest decimals of float32 values: round back to them
+    else:  # the C literals are the shortest decimals of float32 values: round back to them
         raw = raw.astype(np.float32).astype(float)
     return raw.reshape(rows, cols)
 

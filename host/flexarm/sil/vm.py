@@ -19,10 +19,22 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["ARPHRD_CAN", "PREFERRED", "VM_IFACE", "ICOUNT", "can_interfaces", "native_interface",
-           "kernel_image", "vng_executable", "VMResult", "guest_script", "vng_command", "run_in_vm"]
+__all__ = [
+    "ARPHRD_CAN",
+    "PREFERRED",
+    "VM_IFACE",
+    "ICOUNT",
+    "can_interfaces",
+    "native_interface",
+    "kernel_image",
+    "vng_executable",
+    "VMResult",
+    "guest_script",
+    "vng_command",
+    "run_in_vm",
+]
 
-ARPHRD_CAN = 280              # /sys/class/net/IFACE/type of a CAN interface (linux/if_arp.h)
+ARPHRD_CAN = 280  # /sys/class/net/IFACE/type of a CAN interface (linux/if_arp.h)
 PREFERRED = ("vcan0", "can0")
 VM_IFACE = "vcan0"
 # Guest clock from the instruction count: 1 ns per guest instruction (a 1 GIPS machine), and
@@ -40,7 +52,7 @@ def can_interfaces(sysfs: Path = Path("/sys/class/net")) -> list[str]:
             flags = int((dev / "flags").read_text(), 16)
         except (OSError, ValueError):
             continue
-        if kind == ARPHRD_CAN and flags & 0x1:      # IFF_UP
+        if kind == ARPHRD_CAN and flags & 0x1:  # IFF_UP
             out.append(dev.name)
     return out
 
@@ -58,8 +70,10 @@ def native_interface(requested: str | None = None, sysfs: Path = Path("/sys/clas
 
 def kernel_image(boot: Path = Path("/boot")) -> Path:
     """The newest Debian kernel image under /boot (what the VM boots)."""
-    images = sorted(boot.glob("vmlinuz-*"), key=lambda p: [int(x) if x.isdigit() else x
-                                                             for x in p.name.replace("-", ".").split(".")])
+    images = sorted(
+        boot.glob("vmlinuz-*"),
+        key=lambda p: [int(x) if x.isdigit() else x for x in p.name.replace("-", ".").split(".")],
+    )
     if not images:
         raise FileNotFoundError("no /boot/vmlinuz-* (install linux-image-amd64: run make)")
     return images[-1]
@@ -79,29 +93,56 @@ def vng_executable() -> str:
 @dataclass(frozen=True)
 class VMResult:
     returncode: int
-    output: str               # guest console (stdout and stderr of the command)
+    output: str  # guest console (stdout and stderr of the command)
     boot_and_run_s: float
 
 
 def guest_script(command: list[str], iface: str = VM_IFACE) -> str:
     """Shell run inside the guest: make `iface` a vcan interface, then run `command`."""
     q = shlex.quote(iface)
-    return (f"modprobe vcan && ip link add dev {q} type vcan && ip link set up {q} "
-            f"&& exec {shlex.join(command)}")
+    return f"modprobe vcan && ip link add dev {q} type vcan && ip link set up {q} && exec {shlex.join(command)}"
 
 
-def vng_command(command: list[str], rwdir: Path, cwd: Path, cpus: int = 1, memory: str = "1G",
-                kernel: Path | None = None, qemu_opts: str | None = None) -> list[str]:
+def vng_command(
+    command: list[str],
+    rwdir: Path,
+    cwd: Path,
+    cpus: int = 1,
+    memory: str = "1G",
+    kernel: Path | None = None,
+    qemu_opts: str | None = None,
+) -> list[str]:
     """The vng command line that boots a VM and runs `command` there with vcan0 up."""
     extra = ["--qemu-opts", qemu_opts] if qemu_opts else []
-    return [vng_executable(), "--disable-kvm", "-r", str(kernel or kernel_image()),
-            "--cpus", str(cpus), "--memory", memory, "--rwdir", str(rwdir), "--cwd", str(cwd),
-            *extra, "--exec", guest_script(command)]
+    return [
+        vng_executable(),
+        "--disable-kvm",
+        "-r",
+        str(kernel or kernel_image()),
+        "--cpus",
+        str(cpus),
+        "--memory",
+        memory,
+        "--rwdir",
+        str(rwdir),
+        "--cwd",
+        str(cwd),
+        *extra,
+        "--exec",
+        guest_script(command),
+    ]
 
 
-def run_in_vm(command: list[str], rwdir: Path, cwd: Path | None = None, cpus: int = 1,
-              memory: str = "1G", timeout_s: float = 1800.0, echo=None,
-              qemu_opts: str | None = None) -> VMResult:
+def run_in_vm(
+    command: list[str],
+    rwdir: Path,
+    cwd: Path | None = None,
+    cpus: int = 1,
+    memory: str = "1G",
+    timeout_s: float = 1800.0,
+    echo=None,
+    qemu_opts: str | None = None,
+) -> VMResult:
     """Boot a throwaway VM, create vcan0, run `command` (argv) in `cwd`; return its exit status.
 
     `rwdir` is the only folder the guest may write. `echo(line)` receives console lines as
@@ -115,8 +156,15 @@ def run_in_vm(command: list[str], rwdir: Path, cwd: Path | None = None, cpus: in
     argv = vng_command(command, rwdir, cwd, cpus, memory, qemu_opts=qemu_opts)
     t0 = time.monotonic()
     lines: list[str] = []
-    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, env=env, text=True, errors="replace")
+    proc = subprocess.Popen(
+        argv,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env=env,
+        text=True,
+        errors="replace",
+    )
 
     def pump():
         assert proc.stdout is not None

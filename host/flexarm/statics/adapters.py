@@ -15,8 +15,15 @@ from .arm import PRISMATIC, Arm, Joint
 from .recursion import wrench_recursion_batch
 from .solvers import OK, STATUS_TEXT, Correction, StuckError, correct, solve_default_batch, weighting_P
 
-__all__ = ["solver_options", "correct_config", "ScheduleCorrection", "dh_joint_corrections", "rack_arm_as_dh",
-           "rack_tip_wrench", "rack_base_correction"]
+__all__ = [
+    "solver_options",
+    "correct_config",
+    "ScheduleCorrection",
+    "dh_joint_corrections",
+    "rack_arm_as_dh",
+    "rack_tip_wrench",
+    "rack_base_correction",
+]
 
 
 def solver_options(cfg, method: str | None = None) -> tuple[str, dict]:
@@ -24,10 +31,15 @@ def solver_options(cfg, method: str | None = None) -> tuple[str, dict]:
     s = cfg.solver
     method = method or s.method
     if method == "seed":
-        return method, dict(tolerance=s.seed_tolerance, max_iterations=s.seed_max_iterations,
-                            max_step=s.seed_max_step, length_scale=s.length_scale)
-    return method, dict(tolerance=s.tolerance, max_iterations=s.max_iterations,
-                        length_scale=s.length_scale, secondary=s.secondary)
+        return method, dict(
+            tolerance=s.seed_tolerance,
+            max_iterations=s.seed_max_iterations,
+            max_step=s.seed_max_step,
+            length_scale=s.length_scale,
+        )
+    return method, dict(
+        tolerance=s.tolerance, max_iterations=s.max_iterations, length_scale=s.length_scale, secondary=s.secondary
+    )
 
 
 def correct_config(cfg, method: str | None = None, q0=None) -> Correction:
@@ -43,6 +55,7 @@ def correct_config(cfg, method: str | None = None, q0=None) -> Correction:
 class ScheduleCorrection:
     """Corrected set-points along a schedule: t [s], q_nominal and q_corrected (N, n) in the joint
     units (rad for revolute, m for prismatic joints, see `units`)."""
+
     t: np.ndarray
     q_nominal: np.ndarray
     q_corrected: np.ndarray
@@ -77,8 +90,9 @@ def dh_joint_corrections(cfg) -> ScheduleCorrection:
     bad = np.nonzero(status != OK)[0]
     if bad.size:
         k = bad[0]
-        raise StuckError(f"schedule sample t = {t[k]:g} s: {STATUS_TEXT[status[k]]}; V = {V[k]:.3g}",
-                         Q[k], float(V[k]), int(it[k]))
+        raise StuckError(
+            f"schedule sample t = {t[k]:g} s: {STATUS_TEXT[status[k]]}; V = {V[k]:.3g}", Q[k], float(V[k]), int(it[k])
+        )
     units = tuple("rad" if r else "m" for r in arm.revolute)
     return ScheduleCorrection(t=t, q_nominal=Qn, q_corrected=Q, V=V, iterations=it, units=units)
 
@@ -93,8 +107,22 @@ def rack_arm_as_dh(cfg, length: float | None = None, drive: bool = True) -> Arm:
     sec = beam_section(cfg.beam)
     c = cfg.drive.compliance if (drive and "drive" in cfg) else 0.0
     L = sec.length if length is None else length
-    return Arm((Joint(PRISMATIC, a=L, alpha=0.0, d=0.0, theta=0.0, compliance=c, EA=sec.EA, EJy=sec.EI,
-                      EJz=math.inf, GJo=math.inf),))
+    return Arm(
+        (
+            Joint(
+                PRISMATIC,
+                a=L,
+                alpha=0.0,
+                d=0.0,
+                theta=0.0,
+                compliance=c,
+                EA=sec.EA,
+                EJy=sec.EI,
+                EJz=math.inf,
+                GJo=math.inf,
+            ),
+        )
+    )
 
 
 def rack_tip_wrench(F, M) -> np.ndarray:
@@ -128,8 +156,7 @@ def rack_base_correction(cfg):
         # the wrench at the section lambda l, carried there along the undeformed beam
         Wc = W.copy()
         Wc[:, 3:] += np.cross(np.array([(1.0 - lam) * L, 0.0, 0.0]), W[:, :3])
-        out = wrench_recursion_batch(rack_arm_as_dh(cfg, lam * L, drive=False), np.zeros((t.size, 1)),
-                                     Wc).pose[:, 2, 3]
+        out = wrench_recursion_batch(rack_arm_as_dh(cfg, lam * L, drive=False), np.zeros((t.size, 1)), Wc).pose[:, 2, 3]
     else:
         out = np.zeros_like(t)
     return t, -(tip - out)

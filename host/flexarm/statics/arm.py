@@ -24,6 +24,7 @@ class Joint:
     `compliance` is rad/(N m) for a revolute joint, m/N for a prismatic one (0: rigid). The link
     stiffnesses are EA [N], EJ_y and EJ_z [N m^2] (bending about y_i and z_i), GJ_o [N m^2].
     """
+
     type: str
     a: float
     alpha: float
@@ -51,7 +52,7 @@ class Arm:
                 raise ValueError(f"joint type {j.type!r}")
         self.revolute = np.array([j.type == REVOLUTE for j in self.joints])
         self.C = np.stack([link_compliance(j.a, j.EA, j.EJy, j.EJz, j.GJo) for j in self.joints])
-        self.RM = np.stack([rot_x(j.alpha) for j in self.joints])            # Tx(a) Rx(alpha)
+        self.RM = np.stack([rot_x(j.alpha) for j in self.joints])  # Tx(a) Rx(alpha)
         self.pM = np.array([[j.a, 0.0, 0.0] for j in self.joints])
         # joint axis z_{i-1} seen in the undeformed frame i
         self.axis = np.array([[0.0, math.sin(j.alpha), math.cos(j.alpha)] for j in self.joints])
@@ -61,9 +62,23 @@ class Arm:
     @classmethod
     def from_config(cls, cfg) -> Arm:
         """Arm of a `dh_arm` config."""
-        return cls(tuple(Joint(j.type, j.a, j.alpha, j.d, j.theta, j.compliance, j.axial_stiffness,
-                               j.bending_stiffness_y, j.bending_stiffness_z, j.torsional_stiffness)
-                         for j in cfg.joint))
+        return cls(
+            tuple(
+                Joint(
+                    j.type,
+                    j.a,
+                    j.alpha,
+                    j.d,
+                    j.theta,
+                    j.compliance,
+                    j.axial_stiffness,
+                    j.bending_stiffness_y,
+                    j.bending_stiffness_z,
+                    j.torsional_stiffness,
+                )
+                for j in cfg.joint
+            )
+        )
 
     def rigid_pose(self, q) -> np.ndarray:
         """Forward kinematics without any compliance (what the encoders report)."""

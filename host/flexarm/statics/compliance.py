@@ -18,6 +18,6 @@ def link_compliance(length: float, EA: float, EJy: float, EJz: float, GJo: float
     C = np.zeros((6, 6))
     C[0, 0] = L / EA
     C[1, 1], C[1, 5], C[5, 1], C[5, 5] = L**3 / (3 * EJz), L**2 / (2 * EJz), L**2 / (2 * EJz), L / EJz
-    C[2, 2], C[2, 4], C[4, 2], C[4, 4] = L**3 / (3 * EJy), -L**2 / (2 * EJy), -L**2 / (2 * EJy), L / EJy
+    C[2, 2], C[2, 4], C[4, 2], C[4, 4] = L**3 / (3 * EJy), -(L**2) / (2 * EJy), -(L**2) / (2 * EJy), L / EJy
     C[3, 3] = L / GJo
     return C

@@ -22,15 +22,16 @@ class Statics:
 
     Arrays carry a leading batch axis when the recursion ran on a stack of problems.
     """
-    q: np.ndarray              # (n,) set-points [rad or m]
-    wrench: np.ndarray         # (n+1, 6) w_i in frame i about its origin; [0] = ^B w, [n] = ^E w
-    torque: np.ndarray         # (n,) joint torque [N m] (force [N] for prismatic joints)
-    joint_deflection: np.ndarray   # (n,) delta_i [rad or m]
-    link_deflection: np.ndarray    # (n, 6) (dd, dtheta) of link i's end, frame i [m, rad]
+
+    q: np.ndarray  # (n,) set-points [rad or m]
+    wrench: np.ndarray  # (n+1, 6) w_i in frame i about its origin; [0] = ^B w, [n] = ^E w
+    torque: np.ndarray  # (n,) joint torque [N m] (force [N] for prismatic joints)
+    joint_deflection: np.ndarray  # (n,) delta_i [rad or m]
+    link_deflection: np.ndarray  # (n, 6) (dd, dtheta) of link i's end, frame i [m, rad]
     equivalent_rotation: np.ndarray  # (n,) delta_i + link end rotation about the joint axis
-    transforms: np.ndarray     # (n, 4, 4) deformed T_{i-1,i}
-    pose: np.ndarray           # (4, 4) deformed ^B T_E
-    G: np.ndarray | None = None    # (6, n) d(^B w)/dq
+    transforms: np.ndarray  # (n, 4, 4) deformed T_{i-1,i}
+    pose: np.ndarray  # (4, 4) deformed ^B T_E
+    G: np.ndarray | None = None  # (6, n) d(^B w)/dq
 
     @property
     def K_BE(self) -> np.ndarray:
@@ -42,8 +43,17 @@ class Statics:
 
     def __getitem__(self, b) -> Statics:
         """One problem of a batch."""
-        fields = ("q", "wrench", "torque", "joint_deflection", "link_deflection", "equivalent_rotation",
-                  "transforms", "pose", "G")
+        fields = (
+            "q",
+            "wrench",
+            "torque",
+            "joint_deflection",
+            "link_deflection",
+            "equivalent_rotation",
+            "transforms",
+            "pose",
+            "G",
+        )
         values: dict[str, Any] = {f: v[b] if (v := getattr(self, f)) is not None else None for f in fields}
         return Statics(**values)
 
@@ -65,25 +75,25 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
     Tr = np.zeros((B, n, 4, 4))
     Tr[..., 3, 3] = 1.0
     dW = np.zeros((B, n, 6)) if jacobian else None
-    for i in range(n - 1, -1, -1):                    # link i + 1 in the paper's 1-based count
+    for i in range(n - 1, -1, -1):  # link i + 1 in the paper's 1-based count
         jt, rev, c = arm.joints[i], arm.revolute[i], arm.cj[i]
         wk = W[:, i + 1]
-        u = wk @ arm.C[i].T                           # eq. 11: (dd, dtheta) of the link end
+        u = wk @ arm.C[i].T  # eq. 11: (dd, dtheta) of the link end
         Rf, Jf = _rotation_and_jacobian(u[:, 3:])
-        RB = arm.RM[i] @ Rf                           # Tx(a) Rx(alpha) F_flex
+        RB = arm.RM[i] @ Rf  # Tx(a) Rx(alpha) F_flex
         pB = arm.pM[i] + u[:, :3] @ arm.RM[i].T
         fJ = _mv(RB, wk[:, :3])
         mB = _mv(RB, wk[:, 3:])
         SpB = skew(pB)
-        mJ = _mv(SpB, fJ) + mB                        # wrench just after the joint spring
+        mJ = _mv(SpB, fJ) + mB  # wrench just after the joint spring
         tau = mJ[:, 2] if rev else fJ[:, 2]
-        dl = c * tau                                  # joint deflection (encoder before spring)
+        dl = c * tau  # joint deflection (encoder before spring)
         pJ = np.zeros((B, 3))
         if rev:
             RJ = rot_z(jt.theta + Q[:, i] + dl)
             pJ[:, 2] = jt.d
         else:
-            RJ = rot_z(jt.theta)                      # (3, 3), broadcast over the batch
+            RJ = rot_z(jt.theta)  # (3, 3), broadcast over the batch
             pJ[:, 2] = jt.d + Q[:, i] + dl
         f0 = _mv(RJ, fJ)
         RmJ = _mv(RJ, mJ)
@@ -98,7 +108,7 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
             # dR = skew(omega) R, so every product rule is a cross product.
             dw = dW
             assert dw is not None
-            du = dw @ arm.C[i].T                      # eq. 11 is linear in w
+            du = dw @ arm.C[i].T  # eq. 11 is linear in w
             omB = du[..., 3:] @ _T(arm.RM[i] @ Jf)
             dpB = du[..., :3] @ arm.RM[i].T
             # a x b for a stack a (B, n, 3) and one b (B, 3) per problem is a @ skew(b)
@@ -107,19 +117,27 @@ def wrench_recursion_batch(arm: Arm, Q, W_E, jacobian: bool = False) -> Statics:
             dfJ = omB @ SfJ + dw[..., :3] @ RBt
             dmJ = dpB @ SfJ - dfJ @ SpB + omB @ skew(mB) + dw[..., 3:] @ RBt
             dphi = c * (dmJ[..., 2] if rev else dfJ[..., 2])
-            dphi[:, i] += 1.0                         # d q_i / d q_i
+            dphi[:, i] += 1.0  # d q_i / d q_i
             RJt = _T(RJ)
             df = dfJ @ RJt
             dm = dmJ @ RJt
-            if rev:                                   # omega_J = dphi e_z, p_J fixed
+            if rev:  # omega_J = dphi e_z, p_J fixed
                 df = df + dphi[..., None] * _ez_cross(f0)[:, None]
                 dm = dm + dphi[..., None] * _ez_cross(RmJ)[:, None] - df @ SpJ
-            else:                                     # dp_J = dphi e_z, R_J fixed
+            else:  # dp_J = dphi e_z, R_J fixed
                 dm = dm - df @ SpJ + dphi[..., None] * _ez_cross(f0)[:, None]
             dW = np.concatenate((df, dm), axis=-1)
-    return Statics(q=Q, wrench=W, torque=torque, joint_deflection=delta, link_deflection=U,
-                   equivalent_rotation=delta + _along_axis(arm, U), transforms=Tr,
-                   pose=_chain(Tr.swapaxes(0, 1)), G=_T(dW) if jacobian else None)
+    return Statics(
+        q=Q,
+        wrench=W,
+        torque=torque,
+        joint_deflection=delta,
+        link_deflection=U,
+        equivalent_rotation=delta + _along_axis(arm, U),
+        transforms=Tr,
+        pose=_chain(Tr.swapaxes(0, 1)),
+        G=_T(dW) if jacobian else None,
+    )
 
 
 def _chain(Tr):

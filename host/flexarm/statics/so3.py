@@ -19,7 +19,7 @@ def _skew_basis() -> np.ndarray:
     return L.reshape(3, 9)
 
 
-_SKEW = _skew_basis()      # skew(v) = (v @ _SKEW).reshape(3, 3): one product instead of six stores
+_SKEW = _skew_basis()  # skew(v) = (v @ _SKEW).reshape(3, 3): one product instead of six stores
 
 
 def skew(v: np.ndarray) -> np.ndarray:

@@ -13,11 +13,25 @@ from .arm import Arm
 from .recursion import Statics, wrench_recursion_batch
 from .scalar import _recursion_one, wrench_recursion
 
-ONE_DEGREE = math.radians(1.0)   # rad: the paper's limit on a joint's step
+ONE_DEGREE = math.radians(1.0)  # rad: the paper's limit on a joint's step
 
-__all__ = ["StuckError", "weighting_P", "lyapunov_V", "OK", "STUCK_NULL", "STUCK_DESCENT", "NOT_CONVERGED",
-           "STATUS_TEXT", "Correction", "family_dimension", "solve_default_batch", "solve_default_one",
-           "solve_default", "solve_bicchi", "correct"]
+__all__ = [
+    "StuckError",
+    "weighting_P",
+    "lyapunov_V",
+    "OK",
+    "STUCK_NULL",
+    "STUCK_DESCENT",
+    "NOT_CONVERGED",
+    "STATUS_TEXT",
+    "Correction",
+    "family_dimension",
+    "solve_default_batch",
+    "solve_default_one",
+    "solve_default",
+    "solve_bicchi",
+    "correct",
+]
 
 
 class StuckError(RuntimeError):
@@ -53,6 +67,7 @@ STATUS_TEXT = {
 @dataclass
 class Correction:
     """Result of one set-point correction (SI: rad or m, N, N m)."""
+
     method: str
     q_initial: np.ndarray
     q_final: np.ndarray
@@ -63,8 +78,8 @@ class Correction:
     V_initial: float
     V_final: float
     iterations: int
-    family_dimension: int      # n - rank(G) at the solution: set-points the task leaves free
-    choice: str                # which member of the solution family the solver returned
+    family_dimension: int  # n - rank(G) at the solution: set-points the task leaves free
+    choice: str  # which member of the solution family the solver returned
 
 
 def _joint_scale(arm: Arm, length_scale: float) -> np.ndarray:
@@ -88,15 +103,31 @@ def family_dimension(arm: Arm, G: np.ndarray, P: np.ndarray, length_scale: float
 
 def _choice_text(secondary: str, length_scale: float) -> str:
     if secondary == "nearest":
-        return ("the solution nearest to the encoder set-points in joint space (|q - q_enc| in rad, "
-                f"prismatic joints in units of {length_scale:g} m)")
-    return ("where minimum-norm Gauss-Newton steps from the encoder set-points end (each step is "
-            "the smallest change that cancels the linearised error; not the nearest solution)")
+        return (
+            "the solution nearest to the encoder set-points in joint space (|q - q_enc| in rad, "
+            f"prismatic joints in units of {length_scale:g} m)"
+        )
+    return (
+        "where minimum-norm Gauss-Newton steps from the encoder set-points end (each step is "
+        "the smallest change that cancels the linearised error; not the nearest solution)"
+    )
 
 
-def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_iterations=20,
-                        length_scale=1.0, secondary="none", Q_ref=None, q_tolerance=1e-10,
-                        max_step=0.5):
+def solve_default_batch(
+    arm: Arm,
+    Q0,
+    W_E,
+    W_d,
+    P,
+    *,
+    tolerance=1e-12,
+    max_iterations=20,
+    length_scale=1.0,
+    secondary="none",
+    Q_ref=None,
+    q_tolerance=1e-10,
+    max_step=0.5,
+):
     """Gauss-Newton on V for a stack of B problems with the analytic G.
 
     A step solves P^(1/2) G dq = P^(1/2) e in least squares with the smallest |dq| (joint units:
@@ -116,10 +147,23 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
     W_d = np.broadcast_to(np.asarray(W_d, dtype=float), (B, 6))
     if secondary == "nearest":
         Q_ref = Q if Q_ref is None else np.broadcast_to(np.asarray(Q_ref, dtype=float), Q.shape)
-        runs = [solve_default_one(arm, Q[b], W_E[b], W_d[b], P, tolerance=tolerance,
-                                  max_iterations=max_iterations, length_scale=length_scale,
-                                  secondary=secondary, q_ref=Q_ref[b], q_tolerance=q_tolerance,
-                                  max_step=max_step) for b in range(B)]
+        runs = [
+            solve_default_one(
+                arm,
+                Q[b],
+                W_E[b],
+                W_d[b],
+                P,
+                tolerance=tolerance,
+                max_iterations=max_iterations,
+                length_scale=length_scale,
+                secondary=secondary,
+                q_ref=Q_ref[b],
+                q_tolerance=q_tolerance,
+                max_step=max_step,
+            )
+            for b in range(B)
+        ]
         Q, E, V, G, iterations, status = (np.array(x) for x in zip(*runs))
         return Q, E, V, G, iterations, status
     scale = _joint_scale(arm, length_scale)
@@ -174,9 +218,21 @@ def solve_default_batch(arm: Arm, Q0, W_E, W_d, P, *, tolerance=1e-12, max_itera
     return Q, E, V, G, iterations, status
 
 
-def solve_default_one(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=20,
-                      length_scale=1.0, secondary="none", q_ref=None, q_tolerance=1e-10,
-                      max_step=0.5):
+def solve_default_one(
+    arm: Arm,
+    q0,
+    w_E,
+    w_d,
+    P,
+    *,
+    tolerance=1e-12,
+    max_iterations=20,
+    length_scale=1.0,
+    secondary="none",
+    q_ref=None,
+    q_tolerance=1e-10,
+    max_step=0.5,
+):
     """solve_default_batch for one problem (same steps, stopping rule and stuck detection), on the
     scalar recursion _recursion_one; with secondary = "nearest", `_nearest_one` follows from the
     solution found. Returns (q, e, V, G, iterations, status) without the batch axis.
@@ -215,13 +271,44 @@ def solve_default_one(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterati
     if secondary != "nearest":
         return q, e, V, G, iterations, status
     q_ref = np.array(q0, dtype=float) if q_ref is None else np.asarray(q_ref, dtype=float)
-    return _nearest_one(arm, q, e, V, G, w_E, w_d, P, q_ref, scale, tolerance=tolerance,
-                        q_tolerance=q_tolerance, max_step=max_step, iterations=iterations,
-                        max_iterations=max_iterations)
+    return _nearest_one(
+        arm,
+        q,
+        e,
+        V,
+        G,
+        w_E,
+        w_d,
+        P,
+        q_ref,
+        scale,
+        tolerance=tolerance,
+        q_tolerance=q_tolerance,
+        max_step=max_step,
+        iterations=iterations,
+        max_iterations=max_iterations,
+    )
 
 
-def _nearest_one(arm: Arm, q, e, V, G, w_E, w_d, P, q_ref, scale, *, tolerance, q_tolerance,
-                 max_step, iterations, max_iterations, h=1e-7):
+def _nearest_one(
+    arm: Arm,
+    q,
+    e,
+    V,
+    G,
+    w_E,
+    w_d,
+    P,
+    q_ref,
+    scale,
+    *,
+    tolerance,
+    q_tolerance,
+    max_step,
+    iterations,
+    max_iterations,
+    h=1e-7,
+):
     """Second phase of secondary = "nearest": from a solution, SQP steps to the solution nearest
     q_ref, min |x - x_ref|^2 / 2 subject to c(x) = P^(1/2) e = 0 (x = q / scale).
 
@@ -271,25 +358,34 @@ def _nearest_one(arm: Arm, q, e, V, G, w_E, w_d, P, q_ref, scale, *, tolerance, 
         iterations += 1
 
 
-def solve_default(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=20,
-                  length_scale=1.0, secondary="none", q_ref=None) -> Correction:
+def solve_default(
+    arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-12, max_iterations=20, length_scale=1.0, secondary="none", q_ref=None
+) -> Correction:
     """The default solver (Gauss-Newton, see solve_default_batch) for one problem.
 
     Raises StuckError instead of returning a point that is not a solution.
     """
     q0 = np.asarray(q0, dtype=float)
     q, _e, V, _G, it, status = solve_default_one(
-        arm, q0, w_E, w_d, P, tolerance=tolerance, max_iterations=max_iterations,
-        length_scale=length_scale, secondary=secondary, q_ref=q_ref)
+        arm,
+        q0,
+        w_E,
+        w_d,
+        P,
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+        length_scale=length_scale,
+        secondary=secondary,
+        q_ref=q_ref,
+    )
     if status != OK:
-        raise StuckError(f"default method {STATUS_TEXT[status]}; V = {V:.3g} after "
-                         f"{it} iterations", q, V, it)
-    return _finish("default", arm, q0, q, w_E, w_d, P, it, length_scale,
-                   _choice_text(secondary, length_scale))
+        raise StuckError(f"default method {STATUS_TEXT[status]}; V = {V:.3g} after {it} iterations", q, V, it)
+    return _finish("default", arm, q0, q, w_E, w_d, P, it, length_scale, _choice_text(secondary, length_scale))
 
 
-def solve_bicchi(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=100000,
-               max_step=ONE_DEGREE, length_scale=1.0) -> Correction:
+def solve_bicchi(
+    arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=100000, max_step=ONE_DEGREE, length_scale=1.0
+) -> Correction:
     """Bicchi & Melchiorri's discrete algorithm: q_{n+1} = q_n + T lambda_n S_n G_n^T P e_n.
 
     T lambda_n = (g^T S g) / ((G S g)^T P (G S g)), g = G^T P e, is the exact minimiser of the
@@ -309,17 +405,25 @@ def solve_bicchi(arm: Arm, q0, w_E, w_d, P, *, tolerance=1e-6, max_iterations=10
         e = w_d - st.wrench[0]
         V = float(lyapunov_V(e, P))
         if tolerance > V:
-            return _finish("seed", arm, q0, q, w_E, w_d, P, it, length_scale,
-                           "where Bicchi & Melchiorri's steepest descent from the encoder set-points ends")
+            return _finish(
+                "seed",
+                arm,
+                q0,
+                q,
+                w_E,
+                w_d,
+                P,
+                it,
+                length_scale,
+                "where Bicchi & Melchiorri's steepest descent from the encoder set-points ends",
+            )
         if it == max_iterations:
-            raise StuckError(f"seed method {STATUS_TEXT[NOT_CONVERGED]}; V = {V:.3g} after {it} "
-                             "iterations", q, V, it)
+            raise StuckError(f"seed method {STATUS_TEXT[NOT_CONVERGED]}; V = {V:.3g} after {it} iterations", q, V, it)
         assert st.G is not None
         if _null_gradient(st.G[None], P, e[None])[0]:
             raise StuckError(f"seed method {STATUS_TEXT[STUCK_NULL]}; V = {V:.3g}", q, V, it)
         if it > 0 and V_prev - V <= 1e-9 * V_prev:
-            raise StuckError(f"seed method {STATUS_TEXT[STUCK_DESCENT]}; V = {V:.3g} after {it} "
-                             "iterations", q, V, it)
+            raise StuckError(f"seed method {STATUS_TEXT[STUCK_DESCENT]}; V = {V:.3g} after {it} iterations", q, V, it)
         V_prev = V
         g = st.G.T @ (P @ e)
         Sg = g * scale**2
@@ -337,10 +441,20 @@ def _finish(method, arm, q0, q, w_E, w_d, P, iterations, length_scale, choice) -
     fin = wrench_recursion(arm, q, w_E, jacobian=True)
     e0, e1 = w_d - ini.wrench[0], w_d - fin.wrench[0]
     assert fin.G is not None
-    return Correction(method=method, q_initial=q0, q_final=q, initial=ini, final=fin,
-                      e_initial=e0, e_final=e1, V_initial=float(lyapunov_V(e0, P)),
-                      V_final=float(lyapunov_V(e1, P)), iterations=iterations,
-                      family_dimension=family_dimension(arm, fin.G, P, length_scale), choice=choice)
+    return Correction(
+        method=method,
+        q_initial=q0,
+        q_final=q,
+        initial=ini,
+        final=fin,
+        e_initial=e0,
+        e_final=e1,
+        V_initial=float(lyapunov_V(e0, P)),
+        V_final=float(lyapunov_V(e1, P)),
+        iterations=iterations,
+        family_dimension=family_dimension(arm, fin.G, P, length_scale),
+        choice=choice,
+    )
 
 
 def correct(arm: Arm, q0, w_E, w_d, P, method="default", **kw) -> Correction:
