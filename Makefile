@@ -67,6 +67,7 @@ $(STAMP): host/requirements.lock host/pyproject.toml Makefile
 # run comes first so that the Unity suite's summary stays the closing line.
 test: $(STAMP)
 	@status=0; \
+	$(MAKE) --no-print-directory lint || status=1; \
 	$(MAKE) --no-print-directory test-host || status=1; \
 	$(MAKE) --no-print-directory fuzz-short || status=1; \
 	$(MAKE) --no-print-directory test-firmware || status=1; \
