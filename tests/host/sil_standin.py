@@ -2,7 +2,7 @@
 
 A deliberately small Python controller that speaks the DBC like the firmware does (SYNC-driven
 lockstep or its own clock, CONTROL requests, COMMAND/STATUS every step, HEARTBEAT, rejected
-frames counted by kind, sensor timeout after 5 steps, divergence bound, a 100 ms watchdog on
+frames counted by kind, sensor timeout after 5 steps, divergence bound, a wall-clock watchdog on
 missing steps in lockstep), so that the plant
 node and the harness can be tested on python-can's in-process virtual bus where the kernel has
 no CAN. Its law is a PD on the carriage encoder around the task's bang-bang move, nothing more.
@@ -23,14 +23,19 @@ from flexarm.sil.run import ARMED, DONE, FAULT, IDLE, RUNNING
 
 SENSOR_TIMEOUT, DIVERGENCE, WATCHDOG = (protocol.code("STATUS", "fault", n)
                                        for n in ("SENSOR_TIMEOUT", "DIVERGENCE", "WATCHDOG"))
-WATCHDOG_S = 0.1                         # as flexarm-linux in lockstep
+# The double's watchdog runs on the wall clock of a Python thread that shares the GIL and, in a
+# loaded test run, two cores with other work: 100 ms (flexarm-linux's lockstep bound) can pass
+# between two SYNCs without anything being wrong. So it waits 1 s unless a test asks for the
+# firmware's bound (the nosync test, which judges the reaction against that bound).
+WATCHDOG_S = 1.0
 
 
 class StandIn:
     """Start with `start(iface, timing, log_path)` like harness.Firmware; `stop()` -> 0."""
 
     def __init__(self, cfg, m_per_count: float, config_hash: str, kp=400.0, kd=40.0, y_err_max=0.02,
-                 mute_after: int | None = None):
+                 mute_after: int | None = None, watchdog_s: float = WATCHDOG_S):
+        self.watchdog_s = watchdog_s
         self.mute_after = mute_after   # silent from this running step on, watchdog included (a hung process)
         self.cfg, self.m_per_count = cfg, m_per_count
         self.hash2 = bytes.fromhex(config_hash)[0] | bytes.fromhex(config_hash)[1] << 8
@@ -134,10 +139,10 @@ class StandIn:
         self._report(volts)
 
     def _watchdog(self):
-        """No step for WATCHDOG_S while running or done: fault, 0 V and STATUS at once."""
+        """No step for watchdog_s while running or done: fault, 0 V and STATUS at once."""
         if self.mute_after is not None:      # a hung process: its watchdog hangs with it
             return
-        if self.state in (RUNNING, DONE) and time.monotonic() - self.last_step_t > WATCHDOG_S:
+        if self.state in (RUNNING, DONE) and time.monotonic() - self.last_step_t > self.watchdog_s:
             self.state, self.fault = FAULT, WATCHDOG
             self._report(0.0)
 

@@ -25,9 +25,9 @@ def cfg():
     return config.load(DEFAULT)
 
 
-def run(standin, cfg, sc, tmp_path, duration=DURATION):
+def run(standin, cfg, sc, tmp_path, duration=DURATION, **double):
     plant = SilArm(cfg)
-    fw = standin(cfg, plant.encoder_m_per_count, cfg.hash)
+    fw = standin(cfg, plant.encoder_m_per_count, cfg.hash, **double)
     r = harness.run_scenario(sc, cfg, fw, f"virtual:t{next(_bus_names)}", plant, tmp_path / sc.name,
                              duration=duration)
     return r, fw
@@ -93,7 +93,7 @@ def test_plant_stop_ends_in_sensor_timeout_and_zero_volts(standin, cfg, tmp_path
 
 def test_syncs_stopped_mid_run_end_in_the_watchdog_fault_and_zero_volts(standin, cfg, tmp_path):
     sc = harness.scenarios(cfg)["nosync"]
-    r, _ = run(standin, cfg, sc, tmp_path)
+    r, _ = run(standin, cfg, sc, tmp_path, watchdog_s=harness.SYNC_WATCHDOG_S)
     stop = sc.faults.sync_stop_at_step
     assert r.fault == "WATCHDOG" and r.fault_step == stop
     assert max(abs(x.volts) for x in r.records if x.k < stop) > 0.01
