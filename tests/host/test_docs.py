@@ -160,3 +160,22 @@ def test_docs_are_not_a_dated_log(page):
                     r"\bthe default until\b", r"\bon an idle machine\b", r"\bmeasured here\b"):
         m = re.search(pattern, text, re.IGNORECASE)
         assert m is None, f"{page.name}: {m.group(0)!r}: give the command that reproduces a figure instead"
+
+
+# a repository path in a code span: `host/flexarm/beam/inverse.py`, `tests/firmware/`, ...
+REPO_PATH = re.compile(r"`((?:host|firmware|tests|tables|docs|\.ci)/[\w./-]*?)`")
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.relative_to(ROOT).as_posix() for p in PAGES])
+def test_repository_paths_named_in_the_docs_exist(page):
+    """A module or folder a page names in a code span is there (renames leave no stale paths).
+    Generated outputs (build/...) and glob patterns are not checked."""
+    missing = []
+    for line in _prose_lines(page):
+        for m in REPO_PATH.finditer(line):
+            path = m.group(1).rstrip(".")
+            if any(c in path for c in "*?<>") or path.endswith("NAME.py"):
+                continue
+            if not (ROOT / path).exists():
+                missing.append(path)
+    assert not missing, f"{page.name} names paths that do not exist: {missing}"
