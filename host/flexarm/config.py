@@ -235,8 +235,12 @@ RACK_ARM = Schema(
                     "contour",
                     "str",
                     "",
-                    "Bromwich contour: auto (chosen from the poles), hosono, or line (fixed abscissa)",
-                    one_of("auto", "hosono", "line"),
+                    "Bromwich contour: auto (= fft); fft (fixed line Re s = sigma between 0 and the "
+                    "first RHP pole, its trapezoid sum over the time grid as one FFT: a few thousand evaluations of "
+                    "the exact model, aliasing, truncation and round-off estimated and checked); hosono (Hosono's "
+                    "series on Re s = a/t, causal: at early times it crosses the RHP poles); line (the fixed line "
+                    "refined node by node by flexarm.laplace.invert_line)",
+                    one_of("auto", "fft", "hosono", "line"),
                 ),
                 F("hosono_a", "float", "-", "Hosono's parameter a (error ~ e^{-2a})", positive),
                 F(
@@ -244,7 +248,7 @@ RACK_ARM = Schema(
                     "int",
                     "-",
                     "least Hosono series terms per time (lengthened with t to cover "
-                    "the band; the line contour refines its own nodes)",
+                    "the band; the fft and line contours choose their own nodes)",
                     positive,
                 ),
                 F(

@@ -64,7 +64,7 @@ def test_fe_plant_driven_by_u_follows_the_desired_tip(default_run):
     assert move_rms(cfg, t, err) < 0.01 * cfg.task.stroke
     # measured 2e-5 m with 2 ms steps (1e-7 m with 1 ms); a wrong sign in eq. 14 costs millimetres
     assert np.max(np.abs(err)) < 1e-4
-    assert res.contour["kind"] == "hosono"
+    assert res.contour["kind"] == "fft"
 
 
 def test_fe_plant_driven_by_w_b_follows_the_desired_tip(default_run):
@@ -149,14 +149,14 @@ def test_stiff_beam_needs_the_rigid_body_voltage():
 
 def test_early_move_needs_the_two_sided_inverse():
     """A move 0.1 s after t = 0: Hosono's line would cross the first RHP pole while the bounded
-    inverse is still pre-actuating. auto must pick the fixed line, report it, and the result is
-    non-causal (u != 0 before the move) and drives the FE plant along the tip path; Hosono forced
-    on the same task gives the unbounded causal inverse instead."""
+    inverse is still pre-actuating. auto must pick a fixed line left of that pole, report it, and
+    the result is non-causal (u != 0 before the move) and drives the FE plant along the tip path;
+    Hosono forced on the same task gives the unbounded causal inverse instead."""
     plant = pytest.importorskip("flexarm.plant")
     cfg = make_cfg(task__move_start=0.1, task__force_onset=0.1, task__moment_onset=0.1)
     t, tm = mid_grid(cfg)
     res = beam.inverse_dynamics(cfg, t=tm)
-    assert res.contour["kind"] == "line" and res.contour["requested"] == "auto"
+    assert res.contour["kind"] == "fft" and res.contour["requested"] == "auto"
     assert res.contour["pole_crossing_bound_V"] > res.contour["tolerance_V"]
     assert 0 < res.contour["sigma_per_s"] < res.poles[0].real
     before = tm < 0.1
@@ -200,7 +200,7 @@ def test_cli_writes_csv_summary_and_plot(tmp_path):
     out = tmp_path / "out"
     r = flexarm("invert", cfg_path, "--out", out)
     assert r.returncode == 0, r.stderr
-    assert "contour: hosono" in r.stdout and "RHP poles" in r.stdout
+    assert "contour: fft" in r.stdout and "RHP poles" in r.stdout
     rows = list(csv.reader((out / "inverse.csv").open()))
     assert rows[0][:4] == ["t", "u", "w_b", "w_tip"]
     data = np.array(rows[1:], dtype=float)
@@ -226,15 +226,19 @@ def test_cli_bad_config_exits_2_and_writes_nothing(tmp_path):
 
 def test_band_limited_inverse_is_independent_of_contour_and_terms():
     """With the band limit the inverse exists: Hosono with 400 or 800 minimum terms and the
-    fixed line give the same u and w_b (without it, the peak went 1.3, 2.8, 6.8 V for 200, 400,
-    800 terms)."""
+    fixed line, refined or as one FFT, give the same u and w_b (without it, the peak went 1.3,
+    2.8, 6.8 V for 200, 400, 800 terms)."""
     t = np.arange(0.3, 1.7, 0.01)
     runs = [beam.inverse_dynamics(make_cfg(**kw), t=t)
-            for kw in ({}, {"inverse__terms": 800}, {"inverse__contour": "line"})]
-    assert [r.contour["kind"] for r in runs] == ["hosono", "hosono", "line"]
+            for kw in ({"inverse__contour": "hosono"}, {"inverse__contour": "hosono", "inverse__terms": 800},
+                       {"inverse__contour": "line"}, {})]
+    assert [r.contour["kind"] for r in runs] == ["hosono", "hosono", "line", "fft"]
     for r in runs[1:]:
         np.testing.assert_allclose(r.u, runs[0].u, atol=1e-7 * runs[0].peak_voltage_V)
         np.testing.assert_allclose(r.w_b, runs[0].w_b, atol=1e-10)
+    # the two lines within the refined one's tolerance (1e-8 of each signal's largest value)
+    np.testing.assert_allclose(runs[3].u, runs[2].u, atol=1e-8 * runs[2].peak_voltage_V)
+    np.testing.assert_allclose(runs[3].w_b, runs[2].w_b, atol=1e-8 * np.abs(runs[2].w_b).max())
 
 
 def test_cli_warns_when_preactuation_starts_before_the_table(tmp_path):
@@ -244,8 +248,8 @@ def test_cli_warns_when_preactuation_starts_before_the_table(tmp_path):
     out = tmp_path / "out"
     r = flexarm("invert", cfg_path, "--out", out)
     assert r.returncode == 0, r.stderr
-    assert "contour: line" in r.stdout
+    assert "contour: fft" in r.stdout
     assert "warning: u =" in r.stdout and "before t = 0" in r.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["contour"]["kind"] == "line"
+    assert summary["contour"]["kind"] == "fft"
     assert abs(summary["error_estimate"]["u_at_first_sample_V"]) >= summary["error_estimate"]["preactuation_threshold_V"]

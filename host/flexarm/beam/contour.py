@@ -1,12 +1,14 @@
-"""How the Bromwich integral of the inverse is evaluated: Hosono's series or the fixed line.
+"""How the Bromwich integral of the inverse is evaluated: the fixed line (as one FFT or refined)
+or Hosono's series.
 
 Band limit and contour. With Kelvin-Voigt damping |u(i w)| per tip metre grows like
 exp(0.92 (w T0/eta)^(1/4)), faster than any power, so the exact inverse of a move with jumps in
 acceleration does not exist; `inverse_dynamics` multiplies the task transforms by the entire
 function exp((s/w_c)^2) (a Gaussian smoothing of the task, `cfg.inverse.bandwidth`). The time
-signals then come either from Hosono's series on Re s = a/t (when no RHP pole crossing matters,
-see `choose_contour`) or from the fixed line Re s = sigma between 0 and the first RHP pole
-(two-sided, `flexarm.laplace.invert_line`); both give the same function where both apply.
+signals then come from the fixed line Re s = sigma between 0 and the first RHP pole (two-sided;
+by default its trapezoid sum over the grid as one FFT, `flexarm.fftline`, else refined by
+`flexarm.laplace.invert_line`) or from Hosono's series on Re s = a/t (causal: right only where
+no RHP pole crossing matters, see `choose_contour`); they give the same function where they apply.
 """
 
 from __future__ import annotations
@@ -32,12 +34,16 @@ def pole_residues(fun: Callable, poles, radius_rel: float = 1e-4, n: int = 32):
 
 
 def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
-    """Pick how to evaluate the Bromwich integral from the RHP poles (docs/design.md#the-tip-is-non-minimum-phase):
+    """Pick how to evaluate the Bromwich integral ("auto" is "fft") and report the RHP poles
+    (docs/design.md#the-tip-is-non-minimum-phase):
 
+    "fft": the fixed line Re s = sigma in the strip 0 < Re s < Re s_1, its trapezoid sum over
+    the time grid as one FFT (`flexarm.fftline`, error estimated and checked there).
     Hosono's line sits at Re s = a/t. At times t < a / Re(s_k) it passes right of the pole s_k
     and adds a causal term of size up to |Res_k| e^a, absent from the bounded (two-sided)
-    inverse. "hosono" is kept when that bound is below tol_V (default 1e-5 of the supply);
-    otherwise the fixed line Re s = sigma in the strip 0 < Re s < Re s_1 is used ("line")."""
+    inverse; when that bound exceeds tol_V (default 1e-5 of the supply) a forced "hosono" gets
+    a warning. "line": the same strip with `flexarm.laplace.invert_line` (refined node by node,
+    one evaluation per output)."""
     a = cfg.inverse.hosono_a
     tol_V = 1e-5 * cfg.motor.supply_voltage if tol_V is None else tol_V
     bounds = np.abs(residues) * math.exp(a)
@@ -48,7 +54,7 @@ def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
     sigma = min(0.25 * s1, 2.0 / cfg.task.end_time)
     choice = cfg.inverse.contour
     if choice == "auto":
-        choice = "hosono" if bound <= tol_V else "line"
+        choice = "fft"
     out = {
         "kind": choice,
         "requested": cfg.inverse.contour,
@@ -62,7 +68,7 @@ def choose_contour(cfg, poles, residues, tol_V: float | None = None) -> dict:
     }
     if choice == "line":
         out["sigma_per_s"] = sigma
-    elif bound > tol_V:
+    elif choice == "hosono" and bound > tol_V:
         out["warning"] = (
             f"Hosono's line crosses RHP poles while they matter (bound {bound:.3g} V > "
             f"{tol_V:.3g} V): the result holds an unbounded causal part; use contour = auto or line"

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import laplace
+from .. import fftline, laplace
 from ..timegrid import inverse_grid
 from .contour import choose_contour, hosono_terms_for, pole_residues
 from .model import RackArm
@@ -88,16 +88,57 @@ class _Memo:
         return lambda s: self.get(s, column, power)
 
 
-def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) -> InverseDynamics:
+def _fft_columns(memo: _Memo, jobs, t, task, omega_c: float, s1: float, tol: float):
+    """The jobs' (column, power of s) inverses on the fixed line by `fftline.invert_fft`: all
+    columns from one evaluation of the exact model per node. The strip is (-s1, s1): s1 is the
+    first RHP pole; the first LHP pole is its damped mirror (undamped: exactly -s1), a guess
+    that the aliasing estimate checks."""
+
+    def columns(s):
+        v = memo._evaluate(s)
+        return np.stack([v[..., c] * s**p for c, p in jobs], axis=-1)
+
+    delays = task_delays(task)
+    return fftline.invert_fft(columns, t, strip=(-s1, s1), events=(delays[0], delays[-1]), omega_c=omega_c, tol=tol)
+
+
+def _fft_bound(contour: dict, keys) -> float | None:
+    """Sum of the fft line's aliasing, truncation and round-off estimates, max over the outputs
+    `keys` (None for the other contours)."""
+    est = contour.get("fft_estimates")
+    if est is None:
+        return None
+    return max(sum(est[e][k] for e in ("alias_estimate", "truncation_estimate", "roundoff_estimate")) for k in keys)
+
+
+def _job_names(lambdas) -> list:
+    names = ["u_V", "w_b_m", "w_tip_m"]
+    for lam in lambdas:
+        names += [f"y@{lam:g}_m", f"y_dot@{lam:g}_m/s", f"y_ddot@{lam:g}_m/s^2"]
+    return names
+
+
+def inverse_dynamics(
+    cfg,
+    lambdas: Sequence[float] = (),
+    t=None,
+    progress=None,
+    *,
+    fft_tol: float = 1e-12,
+    line_tol: float = 1e-8,
+    hosono_cover: float = 4.5,
+) -> InverseDynamics:
     """Inverse dynamics of the config's arm and task in the time domain (SI).
 
     On the grid 0, dt, ..., end_time (dt = cfg.inverse.sample_period) or on `t`: armature
     voltage u, base displacement w_b and the desired tip w_tip, and for each lambda in
     `lambdas` the absolute displacement y, y', y'' at r = lambda l (inverting Y, s Y, s^2 Y of
     the same solution). The task is band-limited by `cfg.inverse.bandwidth` (see `band_limit`).
-    The contour follows `cfg.inverse.contour` ("auto" picks it from the RHP poles, see
-    `choose_contour`); Hosono's series is lengthened with t so that it covers the band
-    (`hosono_terms_for`). `progress(done, total)` is called as the pieces finish.
+    The contour follows `cfg.inverse.contour` ("auto" is "fft", see `choose_contour`); Hosono's
+    series is lengthened with t so that it covers the band (`hosono_terms_for`).
+    `progress(done, total)` is called as the pieces finish. fft_tol, line_tol: relative targets
+    of the "fft" and "line" error estimates; hosono_cover: band covered by Hosono's nodes, in
+    units of omega_c (raise them for reference runs).
     Stable signature: used by the tables and inversion code.
     """
     arm = RackArm.from_config(cfg)
@@ -130,7 +171,7 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
         if contour["kind"] == "hosono":
             m = min(20, cfg.inverse.terms // 2)
             pos = np.nonzero(t > 0)[0]
-            terms = hosono_terms_for(t[pos], wc, cfg.inverse.terms)
+            terms = hosono_terms_for(t[pos], wc, cfg.inverse.terms, cover=hosono_cover)
             groups = sorted(set(terms.tolist()))
             contour["euler_m"] = m
             contour["terms_range"] = [int(terms.min()), int(terms.max())] if terms.size else [0, 0]
@@ -146,11 +187,41 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
                         progress(done, total)
             if pos.size and pos.size < t.size:  # t = 0: nodes at infinity; hold the limit 0+
                 results[:, t <= 0] = results[:, [pos[np.argmin(t[pos])]]]
+        elif contour["kind"] == "fft":
+            s1 = contour["first_rhp_pole_per_s"] or report.box[1]
+            results, fft = _fft_columns(memo, jobs, t, task, wc, s1, fft_tol)
+            names = _job_names(lambdas)
+            for key in (
+                "sigma_per_s",
+                "period_s",
+                "h_rad_per_s",
+                "cutoff_rad_per_s",
+                "line_nodes",
+                "nodes",
+                "fft",
+                "strip_per_s",
+                "support_s",
+                "step_time_s",
+            ):
+                contour[key] = fft[key]
+            contour["fft_estimates"] = {
+                key: dict(zip(names, (float(x) for x in fft[key])))
+                for key in ("alias_estimate", "truncation_estimate", "roundoff_estimate", "residue_check")
+            }
+            contour["fft_estimates"]["tolerance"] = fft_tol
+            if not fft["tolerance_met"]:
+                contour["warning"] = (
+                    f"fft line: error estimates above {fft_tol:g} of the signals "
+                    f"with {fft['line_nodes']} nodes (see fft_estimates)"
+                )
+            done = total
+            if progress is not None:
+                progress(done, total)
         else:
             sigma = contour["sigma_per_s"]
             for j, (col, power) in enumerate(jobs):
                 results[j] = np.real(
-                    laplace.invert_line(memo.function(col, power), t, sigma, delays=task_delays(task), tol=1e-8)
+                    laplace.invert_line(memo.function(col, power), t, sigma, delays=task_delays(task), tol=line_tol)
                 )
                 done += 1
                 if progress is not None:
@@ -176,6 +247,8 @@ def inverse_dynamics(cfg, lambdas: Sequence[float] = (), t=None, progress=None) 
         "band_limit_tip_max_m": float(np.max(np.abs(w_tip - tip_move(task, t)[0]))) if t.size else 0.0,
         "pole_crossing_bound_V": contour["pole_crossing_bound_V"],
         "hosono_alias_V": math.exp(-2 * a) * peak if contour["kind"] == "hosono" else None,
+        "fft_bound_V": _fft_bound(contour, ["u_V"]),
+        "fft_bound_m": _fft_bound(contour, ["w_b_m"] + [f"y@{lam:g}_m" for lam in lambdas]),
         "preactuation_threshold_V": threshold,
         "u_at_first_sample_V": float(u[0]) if u.size else 0.0,
     }

@@ -208,8 +208,14 @@ def run(args) -> int:
 def _report(res, out):
     poles = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in res.poles) or "none"
     c = res.contour
-    sigma = f", sigma = {c['sigma_per_s']:.4g} /s" if "sigma_per_s" in c else ""
-    print(f"contour: {c['kind']} (requested {c['requested']}; a = {c['hosono_a']:g}, {c['terms']} terms{sigma})")
+    if c["kind"] == "fft":
+        print(
+            f"contour: fft (requested {c['requested']}; line sigma = {c['sigma_per_s']:.4g} /s, "
+            f"period {c['period_s']:.4g} s, {c['nodes']} evaluations of the model)"
+        )
+    else:
+        sigma = f", sigma = {c['sigma_per_s']:.4g} /s" if "sigma_per_s" in c else ""
+        print(f"contour: {c['kind']} (requested {c['requested']}; a = {c['hosono_a']:g}, {c['terms']} terms{sigma})")
     print(f"RHP poles of u(s), W_b(s) [1/s]: {poles}")
     if "warning" in c:
         print(f"warning: {c['warning']}")
@@ -218,10 +224,18 @@ def _report(res, out):
         f"{f'{res.preactuation_start_s:.3f} s' if res.preactuation_start_s is not None else 'none'}"
         f" (|u| >= {res.error_estimate['preactuation_threshold_V']:.2g} V before the task starts)"
     )
-    print(
-        f"error estimate: tip re-inversion {res.error_estimate['tip_inversion_max_m']:.2g} m, "
-        f"pole-crossing bound {res.error_estimate['pole_crossing_bound_V']:.2g} V"
-    )
+    e = res.error_estimate
+    if e.get("fft_bound_V") is not None:
+        print(
+            f"error estimate: tip re-inversion {e['tip_inversion_max_m']:.2g} m, fft line "
+            f"(aliasing + truncation + round-off) {e['fft_bound_V']:.2g} V on u, "
+            f"{e['fft_bound_m']:.2g} m on w_b and y"
+        )
+    else:
+        print(
+            f"error estimate: tip re-inversion {e['tip_inversion_max_m']:.2g} m, "
+            f"pole-crossing bound {e['pole_crossing_bound_V']:.2g} V"
+        )
     first = res.error_estimate["u_at_first_sample_V"]
     if abs(first) >= res.error_estimate["preactuation_threshold_V"] > 0:
         print(
