@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -12,6 +13,7 @@ from .. import fftline, laplace
 from ..timegrid import inverse_grid
 from .contour import choose_contour, hosono_terms_for, pole_residues
 from .model import RackArm
+from .roots import PoleReport
 from .task import band_limit, task_delays, task_transforms, tip_move
 
 __all__ = ["InverseDynamics", "inverse_dynamics"]
@@ -33,6 +35,7 @@ class InverseDynamics:
     preactuation_start_s: float | None  # first time |u| >= threshold before the task starts
     error_estimate: dict
     input: str = "voltage"
+    current: np.ndarray | None = None  # A, armature current (u - K_b w_b'/r_1) / (R + L d/dt)
 
     def summary(self) -> dict:
         """JSON-ready summary (poles as [re, im] pairs)."""
@@ -43,6 +46,7 @@ class InverseDynamics:
             "pole_residues_V": [[float(r.real), float(r.imag)] for r in self.residues],
             "peak_voltage_V": self.peak_voltage_V,
             "peak_base_displacement_m": float(np.max(np.abs(self.w_b))),
+            "peak_current_A": float(np.max(np.abs(self.current))) if self.current is not None else None,
             "preactuation_start_s": self.preactuation_start_s,
             "error_estimate": self.error_estimate,
             "samples": int(self.t.size),
@@ -61,9 +65,11 @@ class _Memo:
         self.value = None
 
     def _evaluate(self, s):
+        """Columns u, w_b, tip, w_at per fraction, armature current (last)."""
         flat = s.reshape(-1)
         n = len(self.fractions)
-        out = np.empty((flat.size, 3 + n), dtype=complex)
+        arm = self.arm
+        out = np.empty((flat.size, 4 + n), dtype=complex)
         for i in range(0, flat.size, self.chunk):
             z = flat[i : i + self.chunk]
             tip, force, moment = task_transforms(self.task, z, self.omega_c)
@@ -72,8 +78,12 @@ class _Memo:
             out[i : i + self.chunk, 0] = sol.u
             out[i : i + self.chunk, 1] = sol.w_b
             out[i : i + self.chunk, 2] = tip
-            out[i : i + self.chunk, 3:] = sol.w_at
-        return out.reshape(s.shape + (3 + n,))
+            out[i : i + self.chunk, 3 : 3 + n] = sol.w_at
+            # I = (U - (K_b/r_1) s W_b) / (R + L s): the drive's armature current
+            out[i : i + self.chunk, 3 + n] = (sol.u - arm.back_emf_constant / arm.pinion_radius * z * sol.w_b) / (
+                arm.resistance + arm.inductance * z
+            )
+        return out.reshape(s.shape + (4 + n,))
 
     def get(self, s, column: int, power: int = 0):
         s = np.asarray(s, dtype=complex)
@@ -86,6 +96,13 @@ class _Memo:
 
     def function(self, column: int, power: int = 0) -> Callable:
         return lambda s: self.get(s, column, power)
+
+
+@functools.lru_cache(maxsize=32)
+def _rhp_poles(arm: RackArm, box: float) -> PoleReport:
+    """arm.rhp_poles on the square box, kept per (arm, box): the poles are the arm's, not the
+    task's, and loops over tasks (flexarm.fastest, sweeps) would search them again each time."""
+    return arm.rhp_poles(box, box)
 
 
 def _fft_columns(memo: _Memo, jobs, t, task, omega_c: float, s1: float, tol: float):
@@ -115,7 +132,7 @@ def _job_names(lambdas) -> list:
     names = ["u_V", "w_b_m", "w_tip_m"]
     for lam in lambdas:
         names += [f"y@{lam:g}_m", f"y_dot@{lam:g}_m/s", f"y_ddot@{lam:g}_m/s^2"]
-    return names
+    return names + ["i_A"]
 
 
 def inverse_dynamics(
@@ -151,8 +168,8 @@ def inverse_dynamics(
 
     tpos = t[t > 0]
     sig_max = a / (tpos.min() if tpos.size else cfg.inverse.sample_period)
-    report = arm.rhp_poles(sig_max, sig_max)
-    poles = report.poles
+    report = _rhp_poles(arm, sig_max)
+    poles = report.poles.copy()  # the cached report stays as it is
 
     def u_of_s(s):
         with np.errstate(over="ignore", invalid="ignore"):
@@ -165,6 +182,7 @@ def inverse_dynamics(
     contour["pole_box_per_s"] = [float(x) for x in report.box]
 
     jobs = [(0, 0), (1, 0), (2, 0)] + [(3 + k, p) for k in range(len(lambdas)) for p in (0, 1, 2)]
+    jobs.append((3 + len(lambdas), 0))  # the armature current
     results = np.zeros((len(jobs), t.size))
     done, total = 0, len(jobs)
     try:
@@ -230,6 +248,7 @@ def inverse_dynamics(
         raise ValueError(f"inverse_dynamics ({contour['kind']} contour): {exc}") from exc
 
     u, w_b, tip_inv = results[:3]
+    current = results[-1]
     outputs = {lam: tuple(results[3 + 3 * k : 6 + 3 * k]) for k, lam in enumerate(lambdas)}
     w_tip = tip_move(task, t, wc)[0]
 
@@ -249,6 +268,7 @@ def inverse_dynamics(
         "hosono_alias_V": math.exp(-2 * a) * peak if contour["kind"] == "hosono" else None,
         "fft_bound_V": _fft_bound(contour, ["u_V"]),
         "fft_bound_m": _fft_bound(contour, ["w_b_m"] + [f"y@{lam:g}_m" for lam in lambdas]),
+        "fft_bound_A": _fft_bound(contour, ["i_A"]),
         "preactuation_threshold_V": threshold,
         "u_at_first_sample_V": float(u[0]) if u.size else 0.0,
     }
@@ -265,4 +285,5 @@ def inverse_dynamics(
         preactuation_start_s=pre,
         error_estimate=error,
         input=arm.input,
+        current=current,
     )
