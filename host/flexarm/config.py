@@ -201,6 +201,15 @@ RACK_ARM = Schema(
                 F("rotor_friction", "float", "N m s", "viscous friction eps_1 of the rotor", nonnegative),
                 F("shaft_friction", "float", "N m s", "viscous friction eps_2 of the shaft", nonnegative),
                 F("supply_voltage", "float", "V", "drive supply: commands saturate at +/- this", positive),
+                F(
+                    "current_limit",
+                    "float",
+                    "A",
+                    "armature current limit of the drive: the largest |i| it delivers (flexarm invert --fastest "
+                    "keeps the exact inverse's |i| = |u - K_b omega|/R, with L > 0 through R + L d/dt, within it)",
+                    positive,
+                    default=5.0,
+                ),
             ),
         ),
         Section(

@@ -1,9 +1,13 @@
-"""`flexarm invert CONFIG [--out DIR] [--figures]`: inverse dynamics of the rack arm (Sasaki).
+"""`flexarm invert CONFIG [--out DIR] [--figures] [--fastest [--margin M]]`: inverse dynamics of
+the rack arm (Sasaki).
 
-Writes DIR/inverse.csv (t, u, w_b, w_tip, then y, y', y'' at r = lambda l of cfg.loop), DIR/
-summary.json (contour, RHP poles, peak voltage, pre-actuation start, error estimate) and
-DIR/inverse.png. `--figures` also recomputes Sasaki & Inooka's Fig. 4-10 from host/configs/sasaki_*.toml
-into build/figures/ (one PNG and JSON summary each, and overview.png).
+Writes DIR/inverse.csv (t, u, w_b, w_tip, then y, y', y'' at r = lambda l of cfg.loop, then the
+armature current i), DIR/summary.json (contour, RHP poles, peak voltage and current,
+pre-actuation start, error estimate) and DIR/inverse.png. `--fastest` first finds the shortest
+task.move_duration whose exact inverse keeps |u| <= M * motor.supply_voltage and the armature
+current within motor.current_limit (`flexarm.fastest`, bisection), prints it and writes the
+inverse at that duration. `--figures` also recomputes Sasaki & Inooka's Fig. 4-10 from
+host/configs/sasaki_*.toml into build/figures/ (one PNG and JSON summary each, and overview.png).
 """
 
 from __future__ import annotations
@@ -16,10 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import beam, config
+from .. import beam, config, fastest
 from ..outputs import staged
 from ..paths import CONFIGS
 from ..progress import Progress
+
+FASTEST_MARGIN = 0.8
 
 # figure number -> (config file, what the paper plots, signal)
 FIGURES = {
@@ -41,6 +47,19 @@ def add_parser(sub):
         "--figures", action="store_true", help="also reproduce Sasaki & Inooka's Fig. 4-10 into --figures-dir"
     )
     p.add_argument("--figures-dir", default="build/figures", help="default build/figures")
+    p.add_argument(
+        "--fastest",
+        action="store_true",
+        help="shortest move duration (same stroke and profile) within the drive's voltage and current "
+        "limits; writes the inverse at that duration",
+    )
+    p.add_argument(
+        "--margin",
+        type=float,
+        default=None,
+        help="with --fastest: fraction M in (0, 1] of motor.supply_voltage that u may use "
+        f"(default {FASTEST_MARGIN:g}: the rest is the feedback loop's headroom)",
+    )
     p.set_defaults(run=run)
     return p
 
@@ -59,11 +78,14 @@ def _solve(cfg, label: str):
 
 
 def csv_text(res: beam.InverseDynamics, lam) -> str:
-    """inverse.csv: header row, SI columns t, u, w_b, w_tip, then y, y', y'' at lambda."""
+    """inverse.csv: header row, SI columns t, u, w_b, w_tip, then y, y', y'' at lambda, then the
+    armature current i."""
     cols = {"t": res.t, "u": res.u, "w_b": res.w_b, "w_tip": res.w_tip}
     if lam is not None:
         y, yd, ydd = res.outputs[lam]
         cols.update({"y": y, "y_dot": yd, "y_ddot": ydd})
+    if res.current is not None:
+        cols["i"] = res.current
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
@@ -78,7 +100,16 @@ def summary_dict(cfg, res, lam) -> dict:
     out["config"] = str(cfg.path) if cfg.path else None
     out["config_hash"] = cfg.hash
     out["lambda"] = lam
-    out["units"] = {"t": "s", "u": "V", "w_b": "m", "w_tip": "m", "y": "m", "y_dot": "m/s", "y_ddot": "m/s^2"}
+    out["units"] = {
+        "t": "s",
+        "u": "V",
+        "w_b": "m",
+        "w_tip": "m",
+        "y": "m",
+        "y_dot": "m/s",
+        "y_ddot": "m/s^2",
+        "i": "A",
+    }
     return out
 
 
@@ -163,25 +194,34 @@ def _plot_overview(path: Path, rows):
 
 
 def run(args) -> int:
+    from ..cli import EXIT_STUCK, UserError
+
     cfg = config.load(args.config)
     if cfg.kind != "rack_arm":
-        from ..cli import UserError
-
         raise UserError(f"invert needs a rack_arm config, got kind {cfg.kind!r}")
+    if args.margin is not None and not args.fastest:
+        raise UserError("--margin applies to --fastest only")
     figure_cfgs = {}
     if args.figures:  # validate every figure config before any work or output
         for number, (name, _, _) in FIGURES.items():
             figure_cfgs[number] = config.load(CONFIGS / name)
 
+    fast = None
     try:
+        if args.fastest:
+            fast = _fastest(cfg, FASTEST_MARGIN if args.margin is None else args.margin)
+            cfg = fast.cfg
         res, lam = _solve(cfg, "invert")
+    except fastest.Infeasible as exc:
+        raise UserError(str(exc)) from exc
     except ValueError as exc:  # the transform was not finite on the contour's nodes
-        from ..cli import EXIT_STUCK, UserError
-
         raise UserError(str(exc), EXIT_STUCK) from exc
+    summary = summary_dict(cfg, res, lam)
+    if fast is not None:
+        summary["fastest"] = {**fast.summary(), "config": args.config}
     with staged(args.out) as stage:
         (stage / "inverse.csv").write_text(csv_text(res, lam))
-        (stage / "summary.json").write_text(json.dumps(summary_dict(cfg, res, lam), indent=2) + "\n")
+        (stage / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         _plot_main(stage / "inverse.png", cfg, res, lam)
     _report(res, args.out)
 
@@ -205,6 +245,29 @@ def run(args) -> int:
     return 0
 
 
+def _fastest(cfg, margin: float):
+    """`--fastest`: the bisection with progress on stderr; prints what it found."""
+    if not 0.0 < margin <= 1.0:  # also NaN: checked before any work
+        raise fastest.Infeasible(f"--margin must be in (0, 1], got {margin:g}")
+    with Progress("fastest: inversions", fastest.expected_inversions(cfg)) as prog:
+        fast = fastest.fastest_move(cfg, margin, progress=prog.step)
+    why = {
+        "voltage": "voltage-limited",
+        "current": "current-limited",
+        "grid": "limits not reached at 10 samples of the grid",
+    }[fast.limited_by]
+    print(
+        f"fastest move: {fast.duration_s:.4f} s for the {cfg.task.stroke:g} m stroke ({why}; "
+        f"{fast.inversions} inversions, bracket {fast.bracket_s[0]:.4f}-{fast.bracket_s[1]:.4f} s)"
+    )
+    print(
+        f"  peak |u| {fast.peak_voltage_V:.4g} V (limit {margin:g} x {cfg.motor.supply_voltage:g} V = "
+        f"{fast.voltage_limit_V:.4g} V), peak armature current {fast.peak_current_A:.4g} A "
+        f"(limit {fast.current_limit_A:.4g} A)"
+    )
+    return fast
+
+
 def _report(res, out):
     poles = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in res.poles) or "none"
     c = res.contour
@@ -220,7 +283,8 @@ def _report(res, out):
     if "warning" in c:
         print(f"warning: {c['warning']}")
     print(
-        f"peak voltage {res.peak_voltage_V:.4g} V; pre-actuation from "
+        f"peak voltage {res.peak_voltage_V:.4g} V, peak armature current "
+        f"{res.summary()['peak_current_A']:.4g} A; pre-actuation from "
         f"{f'{res.preactuation_start_s:.3f} s' if res.preactuation_start_s is not None else 'none'}"
         f" (|u| >= {res.error_estimate['preactuation_threshold_V']:.2g} V before the task starts)"
     )
