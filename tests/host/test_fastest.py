@@ -85,9 +85,10 @@ def test_bisection_finds_what_a_scan_of_durations_finds(limit_A, bound):
         u, i = fastest.peaks(beam.inverse_dynamics(fastest.with_duration(cfg, d), t=fastest.peak_grid(cfg)))
         ok = u <= margin * cfg.motor.supply_voltage and i <= limit_A
         assert ok == (d >= hi), (d, u, i)
-    # the binding limit is (nearly) reached at the answer
+    # the binding limit is reached at the answer, up to what the 1e-4 s bracket changes: the
+    # peaks go like D^-2 at most (acceleration), so by 2e-4/D
     used = {"voltage": fast.peak_voltage_V / fast.voltage_limit_V, "current": fast.peak_current_A / limit_A}
-    assert used[bound] > 0.99
+    assert 1 - 2e-4 / fast.duration_s <= used[bound] <= 1
 
 
 def test_cli_fastest_writes_the_inverse_at_that_duration(tmp_path, capsys):

@@ -27,24 +27,27 @@ def pole_inverse(p, x, anticausal: bool):
     return np.exp(p * x + p * p * V / 2) * Phi((x + p * V) / sg)
 
 
-def rational_pair(rhp, lhp, gain=1.0):
+def rational_pair(rhp, lhp, gain=1.0, step=True):
     """F(s) = gain exp(V s^2/2 - TAU s) / (s prod(s - p)) for the poles rhp (anticausal) and lhp
-    (causal, complex ones with their conjugates), and its inverse f(t) by partial fractions."""
+    (causal, complex ones with their conjugates), and its inverse f(t) by partial fractions;
+    step=False leaves out the 1/s."""
     poles = [complex(p) for p in rhp] + [complex(p) for p in lhp]
     poles += [complex(p).conjugate() for p in lhp if complex(p).imag != 0]
     kinds = [True] * len(rhp) + [False] * (len(poles) - len(rhp))
 
     def F(s):
-        out = gain * np.exp(V * s**2 / 2 - TAU * s) / s
+        out = gain * np.exp(V * s**2 / 2 - TAU * s) / (s if step else 1.0)
         for p in poles:
             out = out / (s - p)
         return out
 
     def f(t):
         x = np.asarray(t, dtype=float) - TAU
-        total = gain / np.prod([-p for p in poles]) * Phi(x / math.sqrt(V)) + 0j
+        total = np.zeros(x.shape, complex)
+        if step:
+            total += gain / np.prod([-p for p in poles]) * Phi(x / math.sqrt(V))
         for k, (p, anti) in enumerate(zip(poles, kinds)):
-            c = gain / (p * np.prod([p - q for j, q in enumerate(poles) if j != k]))
+            c = gain / ((p if step else 1.0) * np.prod([p - q for j, q in enumerate(poles) if j != k]))
             total = total + c * pole_inverse(p, x, anti)
         return total.real
 
@@ -102,8 +105,10 @@ def test_fft_and_direct_sum_agree_on_the_same_nodes():
     w = h * np.arange(301)
     ref = h / np.pi * np.exp(0.2 * t) * ((vals[1:, :, None] * np.exp(1j * np.outer(w[1:], t))[:, None, :]).sum(0).real
                                          + 0.5 * vals[0, :, None].real)
-    np.testing.assert_allclose(fast, ref, atol=1e-12 * np.abs(ref).max())
-    np.testing.assert_allclose(slow, ref, atol=1e-12 * np.abs(ref).max())
+    # sums of 301 terms: round-off ~ eps sqrt(301) (h/pi) e^{sigma t} sum |v|
+    tol = 4 * np.finfo(float).eps * math.sqrt(301) * h / np.pi * np.exp(0.2 * t.max()) * np.abs(vals).sum(0).max()
+    np.testing.assert_allclose(fast, ref, atol=tol)
+    np.testing.assert_allclose(slow, ref, atol=tol)
 
 
 def test_slow_decay_after_the_events_grows_the_period():
@@ -113,7 +118,7 @@ def test_slow_decay_after_the_events_grows_the_period():
     got, info = fftline.invert_fft(F, T, strip=(-50.0, 4.0), events=(TAU, TAU), omega_c=WC)
     first = 2 * (info["support_s"][1] - info["support_s"][0])
     assert info["tolerance_met"] and info["period_s"] >= 4 * first
-    assert np.abs(got[0] - f(T)).max() <= 1e-11 * np.abs(f(T)).max()
+    assert np.abs(got[0] - f(T)).max() <= 1e-12 * np.abs(f(T)).max()
 
 
 def test_aliasing_estimate_bounds_the_error_when_the_budget_stops_it():
@@ -146,14 +151,10 @@ def test_a_pole_inside_the_residue_circle_is_reported():
 
 
 def test_without_a_pole_at_zero():
-    F0, f0 = rational_pair([4.0], [-3.0])
-    F = lambda s: F0(s) * s                                   # noqa: E731  (no pole at 0)
-    dx = np.gradient(f0(T), T)                                # s F <-> f'
-    got, info = fftline.invert_fft(F, T, strip=(-3.0, 4.0), events=(TAU, TAU), omega_c=WC,
-                                   pole_at_zero=False)
+    F, f = rational_pair([4.0], [-1.5 + 8j], gain=30.0, step=False)
+    got, info = fftline.invert_fft(F, T, strip=(-1.5, 4.0), events=(TAU, TAU), omega_c=WC, pole_at_zero=False)
     assert "residue_at_zero" not in info and info["tolerance_met"]
-    inner = slice(5, -5)      # the finite difference's own error is ~ h^2 f''' / 6
-    assert np.abs(got[0] - dx)[inner].max() <= 1e-4 * np.abs(dx).max()
+    assert np.abs(got[0] - f(T)).max() <= 1e-12 * np.abs(f(T)).max()
 
 
 def test_bad_input():

@@ -116,12 +116,16 @@ def test_fft_reports_its_line_and_estimates(pair):
 
 
 def test_static_end_values_are_the_residues_at_zero(pair):
-    """The step the line subtracts is the static balance: u = -R r_1 F / K_tau at the end."""
+    """The step the line subtracts is the static balance: u = -R r_1 F / K_tau at the end, where
+    the transients have decayed (e^{-s_1 1.5 s} < 1e-14), within the line's own estimates."""
     _, cfg, new, _, _, _ = pair
     m, task = cfg.motor, cfg.task
     u_static = -m.resistance * cfg.carriage.pinion_radius / m.torque_constant * task.force_amplitude
-    assert new.u[-1] == pytest.approx(u_static, rel=1e-9)
-    assert new.outputs[LAM][1][-1] == pytest.approx(0.0, abs=1e-9)          # y' at rest
+    assert abs(new.u[-1] - u_static) <= new.error_estimate["fft_bound_V"] + EPS * abs(u_static)
+    est = new.contour["fft_estimates"]
+    key = f"y_dot@{LAM:g}_m/s"
+    bound = sum(est[k][key] for k in ("alias_estimate", "truncation_estimate", "roundoff_estimate"))
+    assert abs(new.outputs[LAM][1][-1]) <= bound  # y' at rest
 
 
 def test_fe_plant_follows_the_tip_on_the_long_arm():
@@ -137,4 +141,5 @@ def test_fe_plant_follows_the_tip_on_the_long_arm():
     M = beam.ramp(task.moment_amplitude, task.moment_onset, task.moment_rise, t + dt / 2, wc)
     tip = plant.Plant.from_config(cfg, input="voltage").simulate(t, res.u, F, M).tip
     err = tip - beam.tip_move(task, t)[0]
-    assert np.max(np.abs(err)) < 1e-3 * task.stroke
+    # as on the default arm (tests/host/test_invert.py): the hold's error, measured 4.3e-6 m here
+    assert np.max(np.abs(err)) < 1e-4
