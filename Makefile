@@ -7,7 +7,8 @@
 #   make lint     ruff (lint, format check) and mypy on host/flexarm, cppcheck on firmware/
 #   make bench    every benchmark, printed as tables
 #   make lambda   De Luca, Lucibello & Ulivi's Fig. 4-8 into build/figures, lambda0 and zero loci
-#   make tables   firmware tables (C arrays, manifest) from the default config into tables/
+#   make tables   firmware tables (C arrays, manifest) from the default config into tables/;
+#                 CONFIG=... for any other config, into build/tables/<config stem>/
 #   make cross    Cortex-M4 (STM32F4) image with the tables in flash, flash/RAM use printed
 #   make coverage line coverage of firmware/core/ by the Unity tests (fails below 90 %)
 #   make fuzz     libFuzzer on the firmware core (ASan + UBSan) until 10 M frames, then the
@@ -110,13 +111,17 @@ lambda: $(STAMP)
 	$(PY) -m flexarm.inversion.deluca $(BUILD)/figures
 	$(FLEXARM) lambda $(CONFIG) --plot --out $(BUILD)/lambda
 
-# Firmware tables from the default config into tables/ (committed; a test checks they match).
-# The command computes in a pinned numeric environment (byte-identical on any x86-64 CPU) and
-# leaves tables/ untouched when it already holds those bytes, so `make sil` and friends change
-# it only when the default config or the code that produces the tables changed.
+# Firmware tables of CONFIG: the default config's into tables/ (committed; a test checks they
+# match), any other config's into build/tables/<config stem>/ (a dh_arm config with a schedule
+# gives the serial arm's joint set). The command computes in a pinned numeric environment
+# (byte-identical on any x86-64 CPU) and leaves the folder untouched when it already holds those
+# bytes, so `make sil` and friends change tables/ only when the default config or the code that
+# produces the tables changed.
+DEFAULT_CONFIG := $(ROOT)/host/configs/default.toml
+TABLES_OUT = $(if $(filter $(DEFAULT_CONFIG),$(abspath $(CONFIG))),$(ROOT)/tables,$(BUILD)/tables/$(basename $(notdir $(CONFIG))))
 .PHONY: tables cross
 tables: $(STAMP)
-	$(FLEXARM) tables host/configs/default.toml --out $(ROOT)/tables
+	$(FLEXARM) tables $(CONFIG) --out $(TABLES_OUT)
 
 # Software in the loop, the main job: feed-forward plus lambda-loop, feed-forward only
 # and loop only, lockstep, one report (build/sil/report.json, summary.txt, one folder per run).

@@ -43,6 +43,12 @@ __all__ = [
     "UNITS_LEN",
     "Q15_ONE",
     "TABLE_IDS",
+    "JOINT_TABLE_IDS",
+    "JOINT_MAX",
+    "JOINT_UNITS",
+    "table_id",
+    "table_set",
+    "units_field",
     "MODEL_MAX_N",
     "MODEL_MAX_STATE",
     "MODEL_SENSORS",
@@ -87,6 +93,18 @@ TABLE_IDS = {
     "model": (5, "FA_TABLE_MODEL"),
 }
 
+#: The serial (Denavit-Hartenberg) arm's table set, from a dh_arm config: ids of their own, so a
+#: firmware build can never mistake one set for the other (fa_tables.h, fa_joint_table_id_t).
+JOINT_TABLE_IDS = {
+    "joint_setpoint": (16, "FA_TABLE_JOINT_SETPOINT"),
+    "joint_nominal": (17, "FA_TABLE_JOINT_NOMINAL"),
+    "joint_limits": (18, "FA_TABLE_JOINT_LIMITS"),
+}
+JOINT_MAX = 8  # FA_JOINT_MAX: columns of a joint table (the JOINT_SETPOINT joint index is 0..7)
+#: Joint tables carry one unit letter per column in the header's units[16] ("rad" -> 'r',
+#: "m" -> 'm'), so that 8 joints fit: "rrmrrrrr".
+JOINT_UNITS = {"rad": "r", "m": "m"}
+
 # Bounds of the firmware's boot check (tablecheck.h, protocol.h; a test compares them).
 PERIOD_MIN_S, PERIOD_MAX_S = 1e-5, 0.1  # FA_PERIOD_MIN_S, FA_PERIOD_MAX_S (as float32)
 RUN_STEPS_MAX = 1 << 24  # FA_RUN_STEPS_MAX: t0 / period + rows <= this
@@ -130,6 +148,28 @@ MODEL_FIELDS: tuple[tuple[str, tuple[int, ...]], ...] = (
 MODEL_FLOATS = sum(int(np.prod(s)) for _, s in MODEL_FIELDS)
 
 
+def table_id(name: str) -> tuple[int, str]:
+    """(id, C enum constant) of a table of either set; KeyError for an unknown name."""
+    return TABLE_IDS[name] if name in TABLE_IDS else JOINT_TABLE_IDS[name]
+
+
+def table_set(names) -> dict[str, tuple[int, str]]:
+    """The id map of the set the table names belong to (rack arm or joint set)."""
+    names = set(names)
+    return JOINT_TABLE_IDS if names and names <= set(JOINT_TABLE_IDS) else TABLE_IDS
+
+
+def units_field(table) -> str:
+    """The header's units string: comma-separated units, or for a joint table one letter per
+    column (JOINT_UNITS)."""
+    if table.name in JOINT_TABLE_IDS:
+        bad = [u for u in table.units if u not in JOINT_UNITS]
+        if bad:
+            raise CodegenError(f"{table.name}: joint units are rad or m, got {bad[0]!r}")
+        return "".join(JOINT_UNITS[u] for u in table.units)
+    return ",".join(table.units)
+
+
 class CodegenError(ValueError):
     """Arrays that cannot become a valid table (shape, NaN, units too long, ...)."""
 
@@ -171,7 +211,7 @@ class Encoded:
 
     @property
     def id(self) -> int:
-        return TABLE_IDS[self.table.name][0]
+        return table_id(self.table.name)[0]
 
 
 # --- MODEL table layout ---------------------------------------------------------------------
@@ -229,14 +269,14 @@ def quantise_q15(values: np.ndarray) -> tuple[np.ndarray, float]:
 def header_bytes(table: Table, fmt_code: int, scale: float, rows: int, cols: int, config_hash: str) -> bytes:
     """The header fields under the CRC (fa_tables.h): magic u32, schema u16, format u16, id,
     rows, cols u32, period, t0, scale float32, units[16] NUL-padded, config_hash[8]; 56 bytes."""
-    units = ",".join(table.units).encode()
+    units = units_field(table).encode()
     return (
         struct.pack(
             "<IHHIIIfff",
             MAGIC,
             SCHEMA,
             fmt_code,
-            TABLE_IDS[table.name][0],
+            table_id(table.name)[0],
             rows,
             cols,
             np.float32(table.period_s),
@@ -252,14 +292,19 @@ def encode(table: Table, fmt: str = "f32", config_hash: str = "0" * 16) -> Encod
     """Check a table against the contract and convert it to its stored form; the CRC is taken
     with `config_hash` (render() takes it again with the set's hash when they differ)."""
     data = np.asarray(table.data, dtype=float)
-    if table.name not in TABLE_IDS:
+    if table.name not in TABLE_IDS and table.name not in JOINT_TABLE_IDS:
         raise CodegenError(f"unknown table {table.name!r}")
     if data.ndim != 2 or data.shape[0] < 1 or data.shape[1] < 1:
         raise CodegenError(f"{table.name}: data must be (rows, cols), got shape {data.shape}")
     if not np.all(np.isfinite(data)):
         bad = int(np.argmax(~np.isfinite(data).all(axis=1)))
         raise CodegenError(f"{table.name}: non-finite value in row {bad}")
-    units = ",".join(table.units)
+    if table.name in JOINT_TABLE_IDS:
+        if not 1 <= data.shape[1] <= JOINT_MAX:
+            raise CodegenError(f"{table.name}: {data.shape[1]} joints, the firmware streams at most {JOINT_MAX}")
+        if len(table.units) != data.shape[1]:
+            raise CodegenError(f"{table.name}: {len(table.units)} units for {data.shape[1]} joints")
+    units = units_field(table)
     if len(table.units) not in (1, data.shape[1]) or len(units.encode()) >= UNITS_LEN:
         raise CodegenError(
             f"{table.name}: units {units!r} do not fit {data.shape[1]} columns in {UNITS_LEN - 1} characters"
@@ -292,7 +337,7 @@ def _with_hash(enc: Encoded, config_hash: str) -> Encoded:
     return replace(enc, crc32=zlib.crc32(enc.raw.tobytes(), zlib.crc32(head)) & 0xFFFFFFFF, config_hash=config_hash)
 
 
-def check_set(encs: list[Encoded]) -> None:
+def _check_rack_set(encs: list[Encoded]) -> None:
     """Refuse a set that the firmware's boot check would refuse (CodegenError naming the table):
     one table per id, one sample period for all (within [PERIOD_MIN_S, PERIOD_MAX_S], compared
     as the float32 the firmware stores) and one start t0 >= 0 with t0 / period + rows <=
@@ -302,35 +347,94 @@ def check_set(encs: list[Encoded]) -> None:
     missing = sorted(set(TABLE_IDS) - set(by_name))
     if missing or len(by_name) != len(encs):
         raise CodegenError(f"table set: need one table of each of {sorted(TABLE_IDS)}, missing {missing}")
-    f32 = np.float32
     ref = by_name["y_ref"].table
-    period, t0 = f32(ref.period_s), f32(ref.t0_s)
-    if not f32(PERIOD_MIN_S) <= period <= f32(PERIOD_MAX_S):
-        raise CodegenError(
-            f"y_ref: period {float(period):g} s outside the firmware's [{PERIOD_MIN_S:g}, {PERIOD_MAX_S:g}] s"
-        )
-    for e in sorted(encs, key=lambda e: e.id):
-        t = e.table
-        if f32(t.period_s) != period:
-            raise CodegenError(
-                f"{t.name}: period {t.period_s:g} s differs from y_ref's {ref.period_s:g} s "
-                "(the firmware streams every table on the loop period)"
-            )
-        if f32(t.t0_s) != t0:
-            raise CodegenError(f"{t.name}: start t0 {t.t0_s:g} s differs from y_ref's {ref.t0_s:g} s")
-        if not (t0 >= 0 and float(t0) / float(period) + e.rows <= RUN_STEPS_MAX):
-            raise CodegenError(
-                f"{t.name}: t0 {t.t0_s:g} s and {e.rows} rows exceed the firmware's {RUN_STEPS_MAX} steps"
-            )
-        if e.raw.nbytes > TABLE_MAX_BYTES:
-            raise CodegenError(f"{t.name}: {e.raw.nbytes} bytes, the firmware takes at most {TABLE_MAX_BYTES}")
+    period = _check_grid(encs, ref)
     model = unpack_model(np.asarray(by_name["model"].raw, dtype=float))
+    f32 = np.float32
     if f32(model["period_s"]) != period:
         raise CodegenError(f"model: discretised at {model['period_s']:g} s, the tables' period is {ref.period_s:g} s")
     if not model["supply_V"] <= f32(COMMAND_VOLTS_MAX):
         raise CodegenError(
             f"model: supply_V = {model['supply_V']:g} V above the COMMAND range (+/- {COMMAND_VOLTS_MAX} V)"
         )
+
+
+def _check_grid(encs: list[Encoded], ref: Table) -> np.float32:
+    """One sample period (within the firmware's bounds, as float32) and one start for all tables
+    of a set, the run's steps and every table's bytes within the firmware's limits; returns the
+    period as the firmware stores it."""
+    f32 = np.float32
+    period, t0 = f32(ref.period_s), f32(ref.t0_s)
+    if not f32(PERIOD_MIN_S) <= period <= f32(PERIOD_MAX_S):
+        raise CodegenError(
+            f"{ref.name}: period {float(period):g} s outside the firmware's [{PERIOD_MIN_S:g}, {PERIOD_MAX_S:g}] s"
+        )
+    for e in sorted(encs, key=lambda e: e.id):
+        t = e.table
+        if f32(t.period_s) != period:
+            raise CodegenError(
+                f"{t.name}: period {t.period_s:g} s differs from {ref.name}'s {ref.period_s:g} s "
+                "(the firmware streams every table on the loop period)"
+            )
+        if f32(t.t0_s) != t0:
+            raise CodegenError(f"{t.name}: start t0 {t.t0_s:g} s differs from {ref.name}'s {ref.t0_s:g} s")
+        if not (t0 >= 0 and float(t0) / float(period) + e.rows <= RUN_STEPS_MAX):
+            raise CodegenError(
+                f"{t.name}: t0 {t.t0_s:g} s and {e.rows} rows exceed the firmware's {RUN_STEPS_MAX} steps"
+            )
+        if e.raw.nbytes > TABLE_MAX_BYTES:
+            raise CodegenError(f"{t.name}: {e.raw.nbytes} bytes, the firmware takes at most {TABLE_MAX_BYTES}")
+    return period
+
+
+def _stored(e: Encoded) -> np.ndarray:
+    """The values as the firmware reads them (SI), rows x cols."""
+    if e.format == FORMAT_F32:
+        return np.asarray(e.raw, dtype=np.float32).astype(float).reshape(e.rows, e.cols)
+    return (np.float32(e.scale) * e.raw.astype(np.float32) / np.float32(Q15_ONE)).astype(float).reshape(e.rows, e.cols)
+
+
+def _check_joint_set(encs: list[Encoded]) -> None:
+    """Refuse a joint set that the firmware's check (core/sarm_tables.c) would refuse: the three
+    joint tables once each, one grid, the same joints (count and units) in all, one row of
+    limits, every limit positive, set-point tables of the same length whose rows never step by more
+    than the tracking bound (the drives could not follow such a jump without the divergence
+    fault)."""
+    by_name = {e.table.name: e for e in encs}
+    missing = sorted(set(JOINT_TABLE_IDS) - set(by_name))
+    if missing or len(by_name) != len(encs):
+        raise CodegenError(f"joint table set: need one table of each of {sorted(JOINT_TABLE_IDS)}, missing {missing}")
+    sp, nom, lim = by_name["joint_setpoint"], by_name["joint_nominal"], by_name["joint_limits"]
+    _check_grid(encs, sp.table)
+    for e in (nom, lim):
+        if e.cols != sp.cols or tuple(e.table.units) != tuple(sp.table.units):
+            raise CodegenError(f"{e.table.name}: joints {e.table.units} differ from joint_setpoint's {sp.table.units}")
+    if nom.rows != sp.rows:
+        raise CodegenError(f"joint_nominal: {nom.rows} rows, joint_setpoint has {sp.rows}")
+    if lim.rows != 1:
+        raise CodegenError(f"joint_limits: {lim.rows} rows, the firmware reads one (the tracking bound)")
+    bound = _stored(lim)[0]
+    if not np.all(bound > 0):
+        raise CodegenError("joint_limits: every tracking bound must be > 0")
+    for e in (sp, nom):
+        q = _stored(e)
+        if q.shape[0] > 1:
+            jump = np.abs(np.diff(q, axis=0))
+            k, j = np.unravel_index(int(np.argmax(jump / bound)), jump.shape)
+            if jump[k, j] > bound[j]:
+                raise CodegenError(
+                    f"{e.table.name}: joint {j + 1} steps by {jump[k, j]:.3g} {e.table.units[j]} after row {k}, "
+                    f"more than its tracking bound {bound[j]:.3g}"
+                )
+
+
+def check_set(encs: list[Encoded]) -> None:
+    """Refuse a set (rack arm or joint set, by its names) that the firmware's boot check would
+    refuse (CodegenError naming the table)."""
+    if table_set(e.table.name for e in encs) is JOINT_TABLE_IDS:
+        _check_joint_set(encs)
+    else:
+        _check_rack_set(encs)
 
 
 # --- C text ---------------------------------------------------------------------------------
@@ -381,7 +485,7 @@ def table_source(enc: Encoded, config_hash: str) -> str:
     enc = _with_hash(enc, config_hash)
     name, t = enc.table.name, enc.table
     hash_bytes = bytes.fromhex(config_hash[:16])
-    units = ",".join(t.units)
+    units = units_field(t)
     if name == "model":
         fields = unpack_model(np.asarray(enc.raw, dtype=float))
         body = []
@@ -415,7 +519,7 @@ def table_source(enc: Encoded, config_hash: str) -> str:
         f"    .magic = FA_TABLE_MAGIC,\n"
         f"    .schema = FA_TABLE_SCHEMA,\n"
         f"    .format = {'FA_FORMAT_F32' if enc.format == FORMAT_F32 else 'FA_FORMAT_Q15'},\n"
-        f"    .id = {TABLE_IDS[name][1]},\n"
+        f"    .id = {table_id(name)[1]},\n"
         f"    .rows = FA_TABLE_{name.upper()}_ROWS,\n"
         f"    .cols = FA_TABLE_{name.upper()}_COLS,\n"
         f"    .period_s = {c_float(t.period_s)},\n"
@@ -429,32 +533,42 @@ def table_source(enc: Encoded, config_hash: str) -> str:
     )
 
 
+def _index_names(encs: list[Encoded]) -> tuple[str, str, int]:
+    """(C array, count macro, first id) of the set's directory."""
+    if table_set(e.table.name for e in encs) is JOINT_TABLE_IDS:
+        return "fa_joint_tables", "FA_JOINT_TABLE_COUNT", min(i for i, _ in JOINT_TABLE_IDS.values())
+    return "fa_tables", "FA_TABLE_COUNT", 1
+
+
 def index_header(encs: list[Encoded], config_hash: str) -> str:
     names = sorted((e.id, e.table.name) for e in encs)
     incl = "".join(f'#include "fa_table_{n}.h"\n' for _, n in names)
+    array, count, first = _index_names(encs)
+    what = f"Directory of all tables, indexed by id - {first}."
     return (
-        _banner("Directory of all tables, indexed by id - 1.", config_hash)
-        + "#ifndef FLEXARM_TABLES_INDEX_H\n#define FLEXARM_TABLES_INDEX_H\n\n"
+        _banner(what, config_hash) + "#ifndef FLEXARM_TABLES_INDEX_H\n#define FLEXARM_TABLES_INDEX_H\n\n"
         '#include "fa_tables.h"\n' + incl + "\n"
-        "/* fa_tables[id - 1] is the table with that id (first in section .fa_tables). */\n"
-        "extern const fa_table_t *const fa_tables[FA_TABLE_COUNT];\n\n#endif\n"
+        f"/* {array}[id - {first}] is the table with that id (first in section .fa_tables). */\n"
+        f"extern const fa_table_t *const {array}[{count}];\n\n#endif\n"
     )
 
 
 def index_source(encs: list[Encoded], config_hash: str) -> str:
     by_id = {e.id: e.table.name for e in encs}
-    missing = sorted(set(i for i, _ in TABLE_IDS.values()) - set(by_id))
+    ids = table_set(by_id.values())
+    missing = sorted(set(i for i, _ in ids.values()) - set(by_id))
     if missing:
         raise CodegenError(f"no table for id(s) {missing}")
+    array, count, first = _index_names(encs)
     entries = "".join(f"    &fa_table_{by_id[i]},\n" for i in sorted(by_id))
     return (
-        _banner("Directory of all tables, indexed by id - 1.", config_hash) + '#include "fa_tables_index.h"\n\n'
-        f"typedef char fa_tables_count_check[(FA_TABLE_COUNT == {len(by_id)}) ? 1 : -1];\n\n"
+        _banner(f"Directory of all tables, indexed by id - {first}.", config_hash) + '#include "fa_tables_index.h"\n\n'
+        f"typedef char fa_tables_count_check[({count} == {len(by_id)}) ? 1 : -1];\n\n"
         "/* Its own input section, which the linker scripts place first in .fa_tables. */\n"
         "#if defined(__GNUC__)\n"
         '__attribute__((section(".fa_tables.index"), used))\n'
         "#endif\n"
-        "const fa_table_t *const fa_tables[FA_TABLE_COUNT] = {\n" + entries + "};\n"
+        f"const fa_table_t *const {array}[{count}] = {{\n" + entries + "};\n"
     )
 
 

@@ -722,8 +722,26 @@ DH_ARM = Schema(
                     "sample_period",
                     "float",
                     "s",
-                    "time step of the table; waypoints are interpolated linearly",
+                    "time step of the table; waypoints are interpolated linearly; the serial-arm "
+                    "firmware streams one row per step at this period",
                     positive,
+                ),
+                F(
+                    "tracking_error_max_rad",
+                    "float",
+                    "rad",
+                    "serial-arm firmware: a revolute joint's encoder farther than this from its "
+                    "set-point faults the run (divergence); no table row may step by more",
+                    positive,
+                    default=0.01,
+                ),
+                F(
+                    "tracking_error_max_m",
+                    "float",
+                    "m",
+                    "the same for a prismatic joint",
+                    positive,
+                    default=0.001,
                 ),
             ),
             optional=True,
@@ -738,6 +756,22 @@ DH_ARM = Schema(
                 F("wrench_desired", "floats", "N, N m", "^B w_d at this time"),
             ),
             repeated=True,
+            optional=True,
+        ),
+        Section(
+            "sil",
+            "Software in the loop of the serial arm (`flexarm sil` on a dh_arm config with a schedule).",
+            (
+                F(
+                    "servo_time_constant",
+                    "float",
+                    "s",
+                    "each joint servo of the SIL plant follows its set-point as a first-order lag "
+                    "with this time constant",
+                    positive,
+                    default=0.005,
+                ),
+            ),
             optional=True,
         ),
     ),

@@ -30,7 +30,7 @@ from .codegen import Table
 from .progress import Progress
 from .timegrid import time_grid
 
-__all__ = ["collect"]
+__all__ = ["collect", "collect_rack", "collect_joint", "joint_refusal"]
 
 
 def _jsonable(x):
@@ -72,7 +72,97 @@ def _model_table(cfg) -> Table:
 
 
 def collect(cfg) -> list[Table]:
-    """Every table of the firmware for config `cfg`, in SI units."""
+    """Every table of the firmware for config `cfg`, in SI units: the rack arm's set for a
+    rack_arm config, the serial arm's joint set for a dh_arm config."""
+    if cfg.kind == "dh_arm":
+        return collect_joint(cfg)
+    if cfg.kind != "rack_arm":
+        raise codegen.CodegenError(f"needs a rack_arm or dh_arm config, got kind {cfg.kind!r}")
+    return collect_rack(cfg)
+
+
+def joint_refusal(cfg) -> str | None:
+    """Why a dh_arm config cannot give a joint table set (None when it can): no schedule, or
+    more joints than the firmware streams. Cheap: checked before any computation."""
+    n = len(cfg.joint)
+    if "schedule" not in cfg:
+        return (
+            f"{cfg.path}: no [schedule] with [[waypoint]]s: the joint set-point table samples the schedule "
+            "(docs/tables.md#serial-arm-joint-tables)"
+        )
+    if n > codegen.JOINT_MAX:
+        return f"{cfg.path}: {n} joints, the serial-arm firmware streams at most {codegen.JOINT_MAX} (JOINT_SETPOINT)"
+    return None
+
+
+def collect_joint(cfg) -> list[Table]:
+    """The serial arm's tables of a dh_arm config with a [schedule]:
+
+    | table          | rows x cols        | content                                            |
+    | -------------- | ------------------ | -------------------------------------------------- |
+    | joint_setpoint | samples x joints   | corrected set-points (flexarm.statics.dh_joint_corrections) |
+    | joint_nominal  | samples x joints   | the schedule's nominal set-points (interpolated)   |
+    | joint_limits   | 1 x joints         | tracking bound per joint ([schedule] tracking_error_max_rad / _m) |
+
+    Units per joint: rad (revolute) or m (prismatic). Time base: row k is the schedule at
+    waypoint[0].time + k * sample_period; the firmware's run time starts at START, so it holds
+    row 0 until the first waypoint's time and the last row after the last one. Raises
+    CodegenError for a config joint_refusal refuses; statics.StuckError names the first sample
+    without a solution.
+    """
+    why = joint_refusal(cfg)
+    if why is not None:
+        raise codegen.CodegenError(why)
+    sc = statics.dh_joint_corrections(cfg)
+    period, t0 = float(cfg.schedule.sample_period), float(sc.t[0])
+    units = tuple(sc.units)
+    s = cfg.schedule
+    bound = np.array([[s.tracking_error_max_rad if u == "rad" else s.tracking_error_max_m for u in units]])
+    src = "flexarm.statics.dh_joint_corrections"
+    dq = sc.q_corrected - sc.q_nominal
+    notes = _jsonable(
+        {
+            "samples": int(sc.t.size),
+            "t_end_s": float(sc.t[-1]),
+            "V_max": float(sc.V.max()),
+            "iterations_max": int(sc.iterations.max()),
+            "correction_max_abs": np.abs(dq).max(axis=0),
+        }
+    )
+    return [
+        Table(
+            "joint_setpoint",
+            sc.q_corrected,
+            units,
+            period,
+            t0,
+            src,
+            "Corrected joint set-points (Bicchi-Melchiorri) along the schedule, streamed to the joint drives.",
+            notes,
+        ),
+        Table(
+            "joint_nominal",
+            sc.q_nominal,
+            units,
+            period,
+            t0,
+            f"{src} (the schedule's nominal set-points)",
+            "Nominal (uncorrected) joint set-points along the schedule.",
+        ),
+        Table(
+            "joint_limits",
+            bound,
+            units,
+            period,
+            t0,
+            "config [schedule] tracking_error_max_rad, tracking_error_max_m",
+            "Tracking bound per joint: encoder farther from its set-point faults the run.",
+        ),
+    ]
+
+
+def collect_rack(cfg) -> list[Table]:
+    """The rack arm's tables of a rack_arm config, in SI units."""
     lam = float(cfg.loop["lambda"])
     dt_inv, dt_loop = cfg.inverse.sample_period, cfg.loop.sample_period
     if np.float32(dt_inv) != np.float32(dt_loop):  # before the slow parts (codegen.check_set)

@@ -30,6 +30,8 @@ def run(args) -> int:
     from ..inversion import plots, report, spring_link
 
     cfg = config.load(args.config)
+    if cfg.kind not in ("rack_arm", "spring_link"):
+        raise UserError(f"lambda: needs a rack_arm or spring_link config, got kind {cfg.kind!r}")
     if args.lam is not None and not 0.0 <= args.lam <= 1.0:
         raise UserError(f"--lambda must be in [0, 1], got {args.lam}")
     rep = report.report(cfg, args.lam)

@@ -238,6 +238,8 @@ def run(args) -> int:
     from ..cli import UserError
 
     cfg = config.load(args.config)
+    if cfg.kind not in ("rack_arm", "spring_link"):
+        raise UserError(f"simulate: needs a rack_arm or spring_link config, got kind {cfg.kind!r}")
     if args.lam is not None and not 0.0 <= args.lam <= 1.0:
         raise UserError(f"--lambda must be in [0, 1], got {args.lam}")
     cfg = _with_lambda(cfg, args.lam)

@@ -1,5 +1,11 @@
 """`flexarm tables CONFIG --out DIR`: write the firmware's tables as C arrays (+ manifest.json).
 
+A rack_arm config gives the rack arm's set (u_ff, w_b_ref, y_ref, correction, model); a dh_arm
+config with a [schedule] gives the serial arm's joint set (joint_setpoint, joint_nominal,
+joint_limits; flexarm.pipeline.collect_joint). A dh_arm config without a schedule or with more
+than 8 joints, or a config of another kind, is refused in one line (exit 2) before any work;
+a schedule sample without a solution ends with exit 3, like `flexarm correct --schedule`.
+
 With `--format q15` the time series are stored as int16 with one full scale per table (the
 MODEL table stays float32); the worst quantisation error of every column is printed and kept in
 the manifest. With `--hex ADDR` the tables are also linked for the Cortex-M4 with section
@@ -19,8 +25,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .. import codegen, config, numenv, pipeline
-from ..cli import UserError
+from .. import codegen, config, numenv, pipeline, statics
+from ..cli import EXIT_STUCK, UserError
 from ..outputs import staged
 from ..paths import FIRMWARE_CORE
 from ..progress import Progress
@@ -109,11 +115,23 @@ def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None) -> tuple[li
     return encs, codegen.render(encs, cfg.hash, name, numeric_env)
 
 
+def refusal(cfg) -> str | None:
+    """Why `flexarm tables` cannot make tables of this config (None when it can); no work."""
+    if cfg.kind == "dh_arm":
+        return pipeline.joint_refusal(cfg)
+    if cfg.kind != "rack_arm":
+        return f"{cfg.path}: kind {cfg.kind!r} has no firmware tables (rack_arm or dh_arm with a [schedule])"
+    return None
+
+
 def run(args) -> int:
     pinned = args.numeric_env == "pinned"
+    cfg = config.load(args.config)  # refusals first, before a child process or any work
+    why = refusal(cfg)
+    if why is not None:
+        raise UserError(f"tables: {why}")
     if pinned and not numenv.is_active():
         return numenv.run_pinned(args.argv)
-    cfg = config.load(args.config)
     if pinned:
         try:
             numenv.verify()
@@ -126,6 +144,8 @@ def run(args) -> int:
         encs, files = generate(cfg, args.format, env)
     except codegen.CodegenError as exc:
         raise UserError(f"tables: {exc}") from None
+    except statics.StuckError as exc:
+        raise UserError(f"tables: {exc}", EXIT_STUCK) from None
     out = Path(args.out)
     if args.hex is None and _ours(out) == {k: v.encode() for k, v in files.items()}:
         print(f"tables: {args.out} is up to date ({len(files)} files byte-identical, untouched)", file=sys.stderr)
@@ -146,7 +166,7 @@ def run(args) -> int:
         src = "stand-in" if e.table.source.startswith("stand-in") else e.table.source
         fmt = "f32" if e.format == codegen.FORMAT_F32 else "q15"
         print(
-            f"{e.table.name:<11} {fmt} {e.rows:>6} x {e.cols}  crc 0x{e.crc32:08X}  "
+            f"{e.table.name:<14} {fmt} {e.rows:>6} x {e.cols}  crc 0x{e.crc32:08X}  "
             f"max error [{err}] {','.join(e.table.units)}  ({src})"
         )
     print(
