@@ -46,6 +46,24 @@ typedef enum {
     FA_TABLE_COUNT = 5
 } fa_table_id_t;
 
+/* The serial (Denavit-Hartenberg) arm's set, written from a dh_arm config with a [schedule]
+ * (flexarm tables; the serial-arm build, sarm.h, streams it). Ids of their own, so neither build
+ * can take the other's set. Columns are joints, base to tip, 1..FA_JOINT_MAX; values in rad
+ * (revolute joint) or m (prismatic joint). units holds one letter per column, 'r' (rad) or 'm'
+ * (m), NUL-padded, the same string in all three tables: 8 joints fit the 16 characters. Rows are
+ * the schedule's samples at period_s from t0_s = the first waypoint's time; the run time starts
+ * at START, so the first row holds until t0_s and the last one after the end. */
+typedef enum {
+    FA_TABLE_JOINT_SETPOINT = 16, /* rows x joints: corrected set-points (Bicchi-Melchiorri) */
+    FA_TABLE_JOINT_NOMINAL = 17,  /* rows x joints: the schedule's nominal set-points, as long */
+    FA_TABLE_JOINT_LIMITS = 18,   /* 1 x joints: tracking bound |encoder - set-point sent|; no
+                                     row of the set-point tables steps by more              */
+    FA_JOINT_TABLE_FIRST = 16,
+    FA_JOINT_TABLE_COUNT = 3
+} fa_joint_table_id_t;
+
+#define FA_JOINT_MAX 8u /* joints of the serial arm: JOINT_SETPOINT's sp_joint is 0..7 */
+
 typedef struct {
     uint32_t magic;          /* FA_TABLE_MAGIC */
     uint16_t schema;         /* FA_TABLE_SCHEMA */
