@@ -7,6 +7,7 @@
 #   make -C firmware coverage                       line coverage of core/ (gcovr), >= 90 % or fail
 #   make -C firmware linux                          $(BUILD)/flexarm-linux (SocketCAN port)
 #   make -C firmware plant-node                     $(BUILD)/flexarm-plant-node (SIL plant node, C)
+#   make -C firmware serial [JOINT_TABLES=DIR]      $(BUILD)/flexarm-serial (serial arm, SocketCAN)
 #   make -C firmware callgrind                      instructions per control step (valgrind)
 #   make -C firmware fuzz                           libFuzzer on the core (clang), >= FUZZ_FRAMES
 #                                                   frames under ASan + UBSan, then coverage of core/
@@ -114,6 +115,21 @@ $(LINUX_BIN): $(LINUX_SRC) $(LINUX_HDR) $(HOST_TABLES) $(call core_objs,host) $(
 	    -o $@ $(LINUX_SRC) $(HOST_TABLES) $(call core_objs,host) -lm
 
 $(LINUX_TEST_BIN): $(LINUX_BIN)
+
+# The serial-arm build (port/linux/serial/main.c over core/sarm.c): the joint tables of the folder
+# JOINT_TABLES (written by `flexarm tables` from a dh_arm config) linked in, or without it only the
+# test set of tests/firmware/sarm_fixture.h. The SIL builds one per config into its own BUILD.
+SERIAL_BIN   := $(BUILD)/flexarm-serial
+JOINT_TABLES ?=
+JOINT_SRC    := $(if $(JOINT_TABLES),$(wildcard $(JOINT_TABLES)/*.c))
+.PHONY: serial
+serial: $(SERIAL_BIN)
+
+$(SERIAL_BIN): port/linux/serial/main.c port/linux/socketcan.c $(LINUX_HDR) $(JOINT_SRC) \
+               $(call core_objs,host) $(TEST_DIR)/sarm_fixture.h
+	$(CC) $(CSTD) $(CFLAGS) $(if $(JOINT_SRC),-DFA_HAVE_JOINT_TABLES -I$(JOINT_TABLES)) $(CORE_INC) \
+	    -Iport/linux -I$(TEST_DIR) -o $@ port/linux/serial/main.c port/linux/socketcan.c $(JOINT_SRC) \
+	    $(call core_objs,host) -lm
 
 # The SIL plant node's lockstep run in C (sil/plant_node.c): host tooling beside the Linux port,
 # same warning flags, frames packed by the generated codec. host/flexarm/sil/fast_node.py runs it.

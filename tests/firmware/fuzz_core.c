@@ -18,7 +18,9 @@
  * N = 2, 3: the committed tables corrupted by the next 7 bytes: table, field, flags (CRC
  * taken again, set or flip), value; a data value takes 2 more bytes, its index; the copy is
  * checked inside its region, as on a target);
- * bit 2 lockstep; bit 3 with set 1: the fixture's U_FF stored as Q15. Operations: one byte op (value % 12) and its operands, until the input ends;
+ * bit 2 lockstep; bit 3 with set 1: the fixture's U_FF stored as Q15; bit 4: the serial-arm
+ * controller instead (fuzz_sarm.h: its joint sets, operations and invariants). Operations: one
+ * byte op (value % 12) and its operands, until the input ends;
  * see run_op. FA_FUZZ_REPLAY builds a plain main that runs files (for coverage with gcov). */
 #include <assert.h>
 #include <stdio.h>
@@ -384,6 +386,8 @@ static void run_op(in_t *in, int lockstep)
     }
 }
 
+#include "fuzz_sarm.h"
+
 int LLVMFuzzerInitialize(int *argc, char ***argv);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
@@ -404,6 +408,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     p.q15_uff = 0.0f;
     p.modes = 2;
     fx_build(&fixture2, &p);
+    sz_init_sets();
     atexit(report);
     return 0;
 }
@@ -414,6 +419,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     uint8_t head = byte(&in);
     int lockstep = (head & 4u) != 0u;
     fa_port_t port = {&fz, port_send, port_recv, port_now};
+    if (head & 0x10u) return fuzz_sarm(&in, head);
     memset(&fz, 0, sizeof fz);
     peak_volts = 0.0f;
     fz.now = 1000000u;

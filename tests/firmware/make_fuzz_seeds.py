@@ -11,6 +11,8 @@ from pathlib import Path
 
 TEXT = Path(__file__).resolve().parent / "fuzz_seeds.txt"
 REAL, FIX1, FIX2, CORRUPT, LOCKSTEP, Q15 = 0, 1, 2, 3, 4, 8
+SERIAL = 16                      # the serial-arm controller (fuzz_sarm.h); sets 0..3 are its own
+SERIAL8, SERIAL_Q15, SERIAL_CORRUPT = 1, 2, 3
 FF, LOOP, BOTH = 1, 2, 3
 
 
@@ -71,6 +73,16 @@ SEEDS = {
     "fixture1_q15_both": bytes([FIX1 | Q15]) + start(BOTH) + run(60),
     "halt_mode_time_jump": bytes([FIX1]) + start(BOTH) + run(20) + bytes([8]) + bytes([9, 2])
         + bytes([11, 0xFF, 0xFF, 0xFF, 0x7F, 20]) + start(LOOP) + run(2) + watchdog(40),
+    # serial arm: op 10 arms and starts, op 7 runs 4 n steps with the servos (every drop-th step
+    # without joint drop % 8), op 9 picks the stream, op 1 one joint state
+    "serial3_run_done_stop": bytes([SERIAL, 10, 7, 15, 0, 2, 3, 0, 7, 2, 0, 10, 7, 1, 0]),
+    "serial8_lockstep_t0_watchdog": bytes([SERIAL | SERIAL8 | LOCKSTEP, 10, 7, 12, 0, 6, 30, 7, 1, 0]),
+    "serial3_joint_dropped": bytes([SERIAL, 10, 7, 6, 3]),
+    "serial_q15_nominal": bytes([SERIAL | SERIAL_Q15, 9, 1, 10, 7, 12, 0, 8, 2, 4, 0]),
+    "serial_nan_encoder_clear": bytes([SERIAL, 10, 7, 2, 0, 1, 1, 0, 0x0E, 2, 4, 0, 7, 1, 0, 2, 4, 0]),
+    "serial_divergence": bytes([SERIAL, 10, 7, 2, 0, 1, 0, 100, 0x01, 3, 0, 0, 7, 1, 0]),
+    "serial_corrupt_jump_recrc": bytes([SERIAL | SERIAL_CORRUPT, 0, 11, 1]) + struct.pack("<I", f32(0.5)) + bytes([10, 7, 2, 0]),
+    "serial_corrupt_units": bytes([SERIAL | SERIAL_CORRUPT, 2, 8, 1]) + struct.pack("<I", 0x6401) + bytes([10, 7, 2, 0]),
 }
 
 
