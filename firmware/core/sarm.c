@@ -32,14 +32,15 @@ static fa_fault_t bind_tables(fa_sarm_t *c)
     c->n = 0u;
     if (f != FA_FAULT_NONE) return f;
     sp = table(c, c->nominal ? FA_TABLE_JOINT_NOMINAL : FA_TABLE_JOINT_SETPOINT);
-    fa_stream_init(&c->stream, sp);
+    c->stream = sp;
     c->n = c->tables.joints;
     for (uint32_t j = 0; j < c->n; ++j) c->bound[j] = fa_joint_value(table(c, FA_TABLE_JOINT_LIMITS), j);
     /* the check bounds period and t0 / period + rows (FA_RUN_STEPS_MAX): the casts are in range */
     c->period_s = sp->period_s;
     c->period_us = (uint32_t)(c->period_s * 1e6f + 0.5f);
-    /* first run step past the table's end: t_end / period is a whole number up to rounding */
-    c->end_step = (uint32_t)(c->stream.t_end / c->period_s + 0.5f) + 1u;
+    /* t0 is a whole number of periods (the host writes it so) up to float rounding */
+    c->t0_steps = (uint32_t)(sp->t0_s / c->period_s + 0.5f);
+    c->end_step = c->t0_steps + sp->rows;
     c->watchdog_us = (uint64_t)FA_WATCHDOG_PERIODS * c->period_us;
     return FA_FAULT_NONE;
 }
@@ -68,13 +69,21 @@ static void fault(fa_sarm_t *c, fa_fault_t cause)
     fa_sup_fault(&c->sup, cause);
 }
 
+/* Row of the streamed table at run step k, as stored: the first before t0, the last after. */
+static void row_at(const fa_sarm_t *c, uint32_t k, float *q)
+{
+    uint32_t r = k > c->t0_steps ? k - c->t0_steps : 0u;
+    if (r >= c->stream->rows) r = c->stream->rows - 1u;
+    for (uint32_t j = 0; j < c->n; ++j) q[j] = fa_joint_value(c->stream, r * c->n + j);
+}
+
 /* Every joint has a valid encoder within its bound of the streamed table's first row, and so
  * has the set-point held since the last run (if any): arming never sends a jump. */
 static int at_start_pose(const fa_sarm_t *c)
 {
     float q0[FA_JOINT_MAX];
     if (c->n == 0u || c->enc_valid != all_joints(c)) return 0;
-    fa_stream_sample(&c->stream, -1.0f, q0); /* before t0: the first row */
+    row_at(c, 0u, q0);
     for (uint32_t j = 0; j < c->n; ++j) {
         if (!(absf(c->enc[j] - q0[j]) <= c->bound[j])) return 0;
         if (c->have_sent && !(absf(c->q_sent[j] - q0[j]) <= c->bound[j])) return 0;
@@ -281,7 +290,7 @@ static void drive_step(fa_sarm_t *c)
         }
     }
     if (c->run_step >= c->end_step) fa_sup_finish(&c->sup);
-    fa_stream_sample(&c->stream, (float)c->run_step * c->period_s, q);
+    row_at(c, c->run_step, q);
     if (c->run_step < c->end_step) c->run_step++;
     for (uint32_t j = 0; j < c->n; ++j) c->q_sent[j] = q[j];
 }
@@ -298,7 +307,7 @@ void fa_sarm_step(fa_sarm_t *c, uint64_t release_us)
         }
     }
     if (c->sup.state == FA_STATE_ARMED) { /* the start pose */
-        fa_stream_sample(&c->stream, -1.0f, c->q_sent);
+        row_at(c, 0u, c->q_sent);
         c->have_sent = 1;
         c->holding = 0;
     } else if (fa_sup_driving(&c->sup)) {
@@ -340,7 +349,7 @@ int fa_sarm_set_nominal(fa_sarm_t *c, int nominal)
 {
     if (c->sup.state != FA_STATE_IDLE) return 0; /* the arm check was made on the other table */
     c->nominal = (uint8_t)(nominal != 0);
-    if (c->n > 0u) fa_stream_init(&c->stream, table(c, c->nominal ? FA_TABLE_JOINT_NOMINAL : FA_TABLE_JOINT_SETPOINT));
+    if (c->n > 0u) c->stream = table(c, c->nominal ? FA_TABLE_JOINT_NOMINAL : FA_TABLE_JOINT_SETPOINT);
     return 1;
 }
 

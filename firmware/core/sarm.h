@@ -13,8 +13,9 @@
  *   armed                             the streamed table's first row (ARM is refused unless
  *                                     every encoder, and the set-point held from an earlier
  *                                     run, lies within its tracking bound of it)
- *   running                           the table at the run time (t = steps since START x period,
- *                                     the first row before t0, the last after the end)
+ *   running                           row k - t0 / period at run step k (steps since START):
+ *                                     the first row before t0, the last after the end; the
+ *                                     table's period is the step's, so rows are sent as stored
  *   done                              the last row
  *   after STOP, in FAULT, and in idle after a cleared fault: the last set-point sent, hold
  *   flag set, every step: a stop or a fault never moves a joint, and no step sends a jump.
@@ -37,7 +38,6 @@
 #include "fa_tables.h"
 #include "port.h"
 #include "sarm_tables.h"
-#include "streamer.h"
 #include "supervisor.h"
 
 typedef struct {
@@ -49,8 +49,9 @@ typedef struct {
     uint32_t n;                /* joints (0 until the tables pass the check) */
     float period_s;
     uint32_t period_us;
-    uint32_t end_step;         /* first run step past the table's end */
-    fa_stream_t stream;        /* of the streamed table */
+    uint32_t end_step;         /* first run step past the table's last row */
+    uint32_t t0_steps;         /* run step of the first row: t0 / period */
+    const fa_table_t *stream;  /* the streamed table (JOINT_SETPOINT or JOINT_NOMINAL) */
     uint8_t nominal;           /* 1: JOINT_NOMINAL is streamed, else JOINT_SETPOINT */
     float bound[FA_JOINT_MAX]; /* tracking bound per joint (JOINT_LIMITS) */
 

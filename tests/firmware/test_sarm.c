@@ -67,12 +67,12 @@ static void test_before_t0_the_first_row_holds(void)
 {
     boot(2u, 8u, 0.05f, 0); /* the schedule starts 5 steps after START */
     run_to_running();
-    for (uint32_t k = 0; k <= 5u; ++k) { /* run steps 0..5: t <= t0 */
+    for (uint32_t k = 0; k <= 5u; ++k) { /* run steps 0..5: t <= t0, the first row */
         sx_loop_step(&c, &p, &servo);
-        TEST_ASSERT_FLOAT_WITHIN(1e-9f, s.sp[1], p.sp[1]);
+        TEST_ASSERT_EQUAL_FLOAT(s.sp[1], p.sp[1]);
     }
-    sx_loop_step(&c, &p, &servo);
-    TEST_ASSERT_FLOAT_WITHIN(1e-9f, s.sp[1 * 2u + 1u], p.sp[1]);
+    sx_loop_step(&c, &p, &servo); /* run step 6: the second row, as stored */
+    TEST_ASSERT_EQUAL_FLOAT(s.sp[1 * 2u + 1u], p.sp[1]);
     TEST_ASSERT_EQUAL_UINT32(13u, c.end_step); /* t0 / T + rows - 1 = 12 is the last row's step */
 }
 

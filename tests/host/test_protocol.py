@@ -21,7 +21,8 @@ NAMES = [m.name for m in protocol.load_database().messages]
 def test_messages_are_classic_can_with_unique_standard_ids():
     db = protocol.load_database()
     ids = [m.frame_id for m in db.messages]
-    assert sorted(NAMES) == ["COMMAND", "CONTROL", "HEARTBEAT", "SENSORS", "STATUS", "SYNC"]
+    assert sorted(NAMES) == ["COMMAND", "CONTROL", "HEARTBEAT", "JOINT_SETPOINT", "JOINT_STATE", "SENSORS", "STATUS",
+                             "SYNC", "WRENCH"]
     assert len(set(ids)) == len(ids)
     for m in db.messages:
         assert not m.is_extended_frame and 0 < m.length <= 8 and m.frame_id < 0x800
@@ -49,6 +50,22 @@ def test_round_trip_at_resolution(name, data):
     for s in msg.signals:
         assert back[s.name] == pytest.approx(values[s.name], abs=s.scale / 2)
         assert by_id[s.name] == back[s.name]
+
+
+def test_joint_frames_carry_float32_positions_and_eight_joints():
+    """The serial arm's frames: positions as IEEE float32 (what the tables store, bit for bit),
+    joint indices 0..7 (FA_JOINT_MAX), one wrench component of 12 per WRENCH frame."""
+    import struct
+
+    for name, sig in (("JOINT_SETPOINT", "sp_position"), ("JOINT_STATE", "js_position"), ("WRENCH", "wr_value")):
+        s = protocol.signal(name, sig)
+        assert s.is_float and s.length == 32
+    for name, sig in (("JOINT_SETPOINT", "sp_joint"), ("JOINT_STATE", "js_joint")):
+        assert protocol.signal_range(name, sig) == (0, 7)
+    assert protocol.signal_range("WRENCH", "wr_index") == (0, 11)
+    q = struct.unpack("<f", struct.pack("<f", -0.06582))[0]
+    values = dict(sp_joint=4, sp_hold=1, sp_nominal=0, sp_seq=9, sp_position=q, sp_step=65535)
+    assert protocol.decode("JOINT_SETPOINT", protocol.encode("JOINT_SETPOINT", values))["sp_position"] == q
 
 
 def test_out_of_range_values_are_refused_and_lengths_checked():

@@ -1,5 +1,9 @@
 """`flexarm sil [CONFIG]`: firmware + finite-element plant on a (virtual) CAN bus, with checks.
 
+A dh_arm config with a [schedule] runs the serial arm instead (flexarm.sil.serial): the
+serial-arm firmware streaming its joint tables to a plant of joint servos and the quasi-static
+arm, scenarios corrected, nominal, stop and drop (--scenarios picks some).
+
 Without --scenarios: one run of the task as the options say (mode, lambda, timing). With
 --scenarios: named runs of the acceptance list (`main` = both, ff, loop; `all` = every one) on
 one bus; in a VM all of them share one boot. Writes OUT/report.json (and one folder per run)
@@ -50,10 +54,38 @@ def add_parser(sub):
     return p
 
 
+def run_serial(cfg, args) -> int:
+    """A dh_arm config: the serial arm's scenarios (flexarm.sil.serial)."""
+    from ..sil import serial
+
+    why = serial.refusal(cfg)
+    if why is not None:
+        raise UserError(f"sil: {why}")
+    if args.mode or args.lam is not None or args.timing == "realtime" or args.duration is not None or args.firmware:
+        raise UserError(
+            "sil: a dh_arm config runs the serial arm's lockstep scenarios: leave out --mode, --lambda, "
+            "--realtime, --duration and --firmware"
+        )
+    names = list(serial.SCENARIOS)
+    if args.scenarios and args.scenarios not in ("all", "main"):
+        names = [n.strip() for n in args.scenarios.split(",")]
+        bad = [n for n in names if n not in serial.SCENARIOS]
+        if bad:
+            raise UserError(f"sil: unknown serial-arm scenario {bad[0]!r} (have: {', '.join(serial.SCENARIOS)})")
+    try:
+        return serial.run(Path(args.config), names, Path(args.out), bus=args.bus)
+    except (ValueError, RuntimeError, FileNotFoundError) as exc:
+        raise UserError(str(exc), code=1) from None
+
+
 def run(args) -> int:
     from ..sil import harness, runner
 
     cfg = config.load(args.config)
+    if cfg.kind == "dh_arm":
+        return run_serial(cfg, args)
+    if cfg.kind != "rack_arm":
+        raise UserError(f"sil: needs a rack_arm or dh_arm config, got kind {cfg.kind!r}")
     s = harness.sil_settings(cfg)
     known = list(harness.scenarios(cfg))
     custom = None
