@@ -116,5 +116,19 @@ def test_schedule_table(capsys):
     q = np.array(d["q_corrected"])
     assert q.shape == (len(d["t_s"]), 5) and np.allclose(q[0], 0.0)
     assert max(d["V"]) < 1e-6
-    code, out, err = run(capsys, CONFIGS / "bicchi_3dof.toml", "--schedule")
+    code, out, err = run(capsys, CONFIGS / "deluca_uniform.toml", "--schedule")
+    assert code == 2 and "rack_arm" in err
+
+
+def test_schedule_needs_a_schedule(capsys, tmp_path):
+    import tomllib
+
+    from flexarm import config
+    from flexarm.sil.runner import dump_toml
+
+    data = tomllib.loads((CONFIGS / "bicchi_3dof.toml").read_text())
+    del data["schedule"], data["waypoint"]
+    path = tmp_path / "no_schedule.toml"
+    path.write_text(dump_toml(config.validate(data).to_dict()))
+    code, out, err = run(capsys, path, "--schedule")
     assert code == 2 and "no [schedule]" in err

@@ -394,11 +394,11 @@ def test_batched_solver_equals_one_by_one(bicchi):
 def test_schedule_corrections_solve_every_sample(bicchi):
     cfg, arm = bicchi(5)
     sc = S.dh_joint_corrections(cfg)
-    assert sc.t[0] == 0.0 and sc.t[-1] == pytest.approx(1.0) and np.allclose(np.diff(sc.t), 0.01)
+    assert sc.t[0] == 0.0 and sc.t[-1] == pytest.approx(1.2) and np.allclose(np.diff(sc.t), 0.01)
     assert sc.units == ("rad",) * 5
     assert np.allclose(sc.q_corrected[0], 0.0)                  # no load, no correction
-    for k in (13, 50, 100):
-        s = sc.t[k]
+    for k in (13, 50, 100, 110, 120):                           # the ramp, then the hold to 1.2 s
+        s = min(sc.t[k], 1.0)
         st = S.wrench_recursion(arm, sc.q_corrected[k], s * np.array(cfg.load.wrench))
         assert np.abs(s * np.array(cfg.task.wrench) - st.wrench[0]).max() < 1e-5
     assert np.allclose(sc.q_corrected[-1], S.correct_config(cfg).q_final, atol=1e-9)
