@@ -243,7 +243,7 @@ def test_q15_reports_worst_error_per_column(tmp_path, small_config, capsys):
             assert err <= 0.5 * t["scale"] / 32768 + 2.0**-22 * max(t["max_abs"])
             assert peak <= t["scale"]
         assert "int16_t fa_table_" + t["name"] in (out / f"fa_table_{t['name']}.c").read_text()
-        assert f"{t['name']:<11} q15" in printed
+        assert f"{t['name']:<14} q15" in printed
 
 
 # --- sources ----------------------------------------------------------------------------------
