@@ -394,6 +394,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 static void report(void)
 {
     fprintf(stderr, "fuzz: frames=%llu\n", frames_total);
+    fprintf(stderr, "fuzz: serial_frames=%llu\n", serial_frames);
 }
 
 int LLVMFuzzerInitialize(int *argc, char ***argv)

@@ -35,6 +35,9 @@ typedef struct {
 } sz_t;
 
 static sz_t sz;
+/* Frames into the serial controller, counted apart from frames_total (the rack controller's,
+ * make fuzz's goal), so that the serial inputs do not shorten the rack's share of a run. */
+static unsigned long long serial_frames;
 
 static void sz_init_sets(void)
 {
@@ -119,7 +122,7 @@ static uint64_t sz_now(void *user)
 
 static int sz_feed(const fa_frame_t *f)
 {
-    frames_total++;
+    serial_frames++;
     if (f->id == FLEXARM_CONTROL_FRAME_ID && f->dlc == FLEXARM_CONTROL_LENGTH && f->data[0] == FA_REQ_CLEAR_FAULT) {
         sz.clear_seen = 1;
     }
@@ -204,7 +207,7 @@ static void sz_op(in_t *in, int lockstep)
     case 4: { /* poll */
         uint8_t k = byte(in) % 9u, max = byte(in) % 12u;
         for (uint8_t i = 0; i < k && sz.qh - sz.qt < 16u; ++i) sz_raw(in, &sz.q[sz.qh++ % 16u]);
-        frames_total += (sz.qh - sz.qt) < max ? (sz.qh - sz.qt) : max;
+        serial_frames += (sz.qh - sz.qt) < max ? (sz.qh - sz.qt) : max;
         if (fa_sarm_poll(&sz.c, max) > 0u && lockstep) sz_step(0u);
         break;
     }
