@@ -41,6 +41,11 @@ __all__ = [
     "validate",
     "CROSS_CHECKS",
     "load",
+    "TRUTH_KINDS",
+    "TRUTH_SECTIONS",
+    "check_truth",
+    "truth_config",
+    "load_truth",
     "markdown_reference",
 ]
 
@@ -167,16 +172,33 @@ RACK_ARM = Schema(
         ),
         Section(
             "drive",
-            "Static compliance of the drive between the motor encoder and the carriage "
-            "(pinion teeth, rack, shaft torsion reflected through r_1); leave the section out for a "
-            "stiff drive. Used by the static correction table (flexarm correct).",
+            "The drive train between the motor (with its encoder) and the carriage: pinion teeth, rack and "
+            "shaft torsion reflected through r_1; leave the section out for a stiff drive. The static "
+            "correction table (flexarm correct) uses the compliance; the finite-element plant makes the "
+            "motor a body of its own on this spring and dead band (docs/rig.md).",
             (
                 F(
                     "compliance",
                     "float",
                     "m/N",
-                    "carriage travel per newton of load at a fixed motor angle",
+                    "carriage travel per newton of load at a fixed motor angle (0: a stiff drive)",
                     nonnegative,
+                ),
+                F(
+                    "damping",
+                    "float",
+                    "N s/m",
+                    "viscous damping in the drive's spring (acts while the teeth are in contact)",
+                    between(0.0, 1e6),
+                    default=0.0,
+                ),
+                F(
+                    "backlash",
+                    "float",
+                    "m",
+                    "total dead band of pinion and rack, as carriage travel (0: none); needs compliance > 0",
+                    between(0.0, 0.01),
+                    default=0.0,
                 ),
             ),
             optional=True,
@@ -371,7 +393,14 @@ RACK_ARM = Schema(
                     "Hermite cubic beam elements (above 100 the stiff top modes cost double-precision accuracy)",
                     between(20, 100),
                 ),
-                F("substeps", "int", "-", "exact (matrix-exponential) sub-steps per control step", between(1, 1000)),
+                F(
+                    "substeps",
+                    "int",
+                    "-",
+                    "exact (matrix-exponential) sub-steps per control step; friction, current limit and "
+                    "backlash are decided at the start of each (docs/rig.md)",
+                    between(1, 1000),
+                ),
             ),
         ),
         Section(
@@ -390,6 +419,88 @@ RACK_ARM = Schema(
                 F("moment_noise", "float", "N m", "standard deviation of the wrist moment reading", nonnegative),
                 F("seed", "int", "-", "seed of the noise generator: equal seeds give equal runs", nonnegative),
             ),
+        ),
+        Section(
+            "rig",
+            "Effects of the real rig that the tables and the firmware's model leave out; the finite-element "
+            "plant (SIL, flexarm simulate --plant fe) runs them. Each is off at its default; leave the "
+            "section out for none (docs/rig.md).",
+            (
+                F(
+                    "coulomb_friction",
+                    "float",
+                    "N",
+                    "Coulomb (kinetic) friction F_c between carriage and rack, beside carriage.rack_damping",
+                    between(0.0, 1e6),
+                    default=0.0,
+                ),
+                F(
+                    "static_friction_ratio",
+                    "float",
+                    "-",
+                    "static (breakaway) friction as a multiple of coulomb_friction: F_s = ratio F_c",
+                    between(1.0, 10.0),
+                    default=1.0,
+                ),
+                F(
+                    "encoder_scale_error",
+                    "float",
+                    "-",
+                    "relative scale error of the encoder: it counts (1 + this) times the motor's travel",
+                    between(-0.5, 0.5),
+                    default=0.0,
+                ),
+                F(
+                    "strain_gain_error",
+                    "float",
+                    "-",
+                    "relative gain error of the strain gauge: it reads (1 + this) times the strain, plus its offset",
+                    between(-0.5, 0.5),
+                    default=0.0,
+                ),
+                F(
+                    "strain_offset",
+                    "float",
+                    "-",
+                    "offset of the strain gauge reading (an unbalanced bridge)",
+                    between(-1e-3, 1e-3),
+                    default=0.0,
+                ),
+                F(
+                    "force_offset",
+                    "float",
+                    "N",
+                    "offset of the wrist sensor's force reading",
+                    between(-1e3, 1e3),
+                    default=0.0,
+                ),
+                F(
+                    "moment_offset",
+                    "float",
+                    "N m",
+                    "offset of the wrist sensor's moment reading",
+                    between(-1e3, 1e3),
+                    default=0.0,
+                ),
+                F(
+                    "latency_steps",
+                    "int",
+                    "-",
+                    "the firmware gets the SENSORS reading of this many control steps ago",
+                    between(0, 64),
+                    default=0,
+                ),
+                F(
+                    "jitter",
+                    "float",
+                    "s",
+                    "real-time runs: each SENSORS frame leaves up to this late (uniform, seeded from sensors.seed); "
+                    "less than loop.sample_period",
+                    between(0.0, 1.0),
+                    default=0.0,
+                ),
+            ),
+            optional=True,
         ),
         Section(
             "sil",
@@ -831,13 +942,23 @@ class ConfigNode:
 
 
 class Config(ConfigNode):
-    """A validated config. `kind`, `path` and `hash` (SHA-256 of the canonical content)."""
+    """A validated config. `kind`, `path` and `hash` (SHA-256 of the canonical content, the
+    [truth] table left out: the tables a design gives do not depend on the arm it is run
+    against). `overrides`: the truth fields that made this config from a design (`truth_config`),
+    empty for a design."""
 
-    def __init__(self, data: Mapping[str, Any], path: Path | None):
+    def __init__(self, data: Mapping[str, Any], path: Path | None, overrides: Mapping[str, Any] | None = None):
         super().__init__(data)
-        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        design = {k: v for k, v in self.to_dict().items() if k != "truth"}
+        canonical = json.dumps(design, sort_keys=True, separators=(",", ":"))
         object.__setattr__(self, "hash", hashlib.sha256(canonical.encode()).hexdigest())
         object.__setattr__(self, "path", path)
+        object.__setattr__(self, "overrides", MappingProxyType(dict(overrides or {})))
+
+    @property
+    def truth_table(self) -> dict:
+        """The config's own [truth] overrides, dotted name -> value ({} when it has none)."""
+        return self["truth"].to_dict() if "truth" in self else {}
 
 
 def _check_value(where: str, f: Field, value: Any):
@@ -910,6 +1031,8 @@ def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
     schema = SCHEMAS[kind]
     known = {s.name: s for s in schema.sections}
     for key in data:
+        if key == "truth" and kind in TRUTH_KINDS:
+            continue
         if key != "kind" and key not in known:
             raise ConfigError(key, "unknown section")
     out: dict[str, Any] = {"kind": kind}
@@ -928,7 +1051,97 @@ def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
     check = CROSS_CHECKS.get(kind)
     if check is not None:
         check(out)
+    if "truth" in data and kind in TRUTH_KINDS:
+        overrides = check_truth(data["truth"], schema)
+        _truth_arm(out, overrides, path)  # the truth arm must be a valid arm too
+        out["truth"] = overrides
     return Config(out, path)
+
+
+# ---------------------------------------------------------------------------------------------
+# Truth: the arm the plant runs, when it is not the design.
+
+#: Kinds whose configs may carry a [truth] table.
+TRUTH_KINDS = ("rack_arm",)
+#: Sections a truth may override: the physical arm, its drive train, its sensors and the rig's
+#: effects. The task, the inverse, the loop (the firmware's law and model settings), the
+#: plant's discretisation and the SIL settings always come from the design.
+TRUTH_SECTIONS = ("beam", "payload", "carriage", "drive", "motor", "sensors", "rig")
+
+
+def _flatten(table: Mapping[str, Any], where: str, prefix: str = "") -> dict:
+    """{"payload": {"mass": 1}} and {"payload.mass": 1} alike -> {"payload.mass": 1}."""
+    if not isinstance(table, Mapping):
+        raise ConfigError(where, "expected a table of SECTION.FIELD = value")
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, where, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def check_truth(table: Any, schema: Schema | None = None, where: str = "truth") -> dict:
+    """A [truth] table checked field by field: dotted names of physical fields (TRUTH_SECTIONS),
+    each value by that field's own rule. Returns {dotted name: value}, sorted by name."""
+    schema = schema or RACK_ARM
+    sections = {s.name: s for s in schema.sections}
+    out = {}
+    for name, value in _flatten(table, where).items():
+        here = f"{where}.{name}"
+        sec, _, fname = name.partition(".")
+        if not fname or "." in fname:
+            raise ConfigError(here, 'expected SECTION.FIELD (e.g. "payload.mass")')
+        if sec not in sections:
+            raise ConfigError(here, "unknown section")
+        if sec not in TRUTH_SECTIONS:
+            raise ConfigError(here, "not a physical field: a truth overrides only " + ", ".join(TRUTH_SECTIONS))
+        f = sections[sec].fields_by_name.get(fname)
+        if f is None:
+            raise ConfigError(here, "unknown field")
+        out[name] = _check_value(here, f, value)
+    return dict(sorted(out.items()))
+
+
+def _truth_arm(design: Mapping[str, Any], overrides: Mapping[str, Any], path: Path | None) -> Config:
+    """The design's fields with `overrides` applied, validated as a config of its own."""
+    d = json.loads(json.dumps({k: v for k, v in design.items() if k != "truth"}))
+    for name, value in overrides.items():
+        sec, _, fname = name.partition(".")
+        d.setdefault(sec, {})[fname] = value
+    try:
+        return Config(validate(d, path).to_dict(), path, overrides)
+    except ConfigError as exc:
+        raise ConfigError(f"truth: {exc.where}", exc.problem) from None
+
+
+def truth_config(cfg: Config, extra: Mapping[str, Any] | None = None) -> Config:
+    """The arm the plant runs: the design `cfg` with its [truth] table and then `extra` (a
+    `--truth` file's table, checked with `check_truth`) applied; `cfg` itself when neither
+    overrides anything. Its `overrides` name what differs; its hash is not the design's."""
+    overrides = {**cfg.truth_table, **dict(extra or {})}
+    if not overrides:
+        return cfg
+    return _truth_arm(cfg.to_dict(), dict(sorted(overrides.items())), cfg.path)
+
+
+def load_truth(path: str | Path) -> dict:
+    """A `--truth` file: a TOML file with one [truth] table and nothing else; its checked
+    overrides (whether they make a valid arm is checked against the design by `truth_config`)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ConfigError(str(path), f"cannot read: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(str(path), f"not valid TOML: {exc}") from None
+    other = sorted(k for k in data if k != "truth")
+    if other or "truth" not in data:
+        found = ", ".join(other) if other else "no [truth] table"
+        raise ConfigError(str(path), f"a truth file holds one [truth] table and nothing else (found {found})")
+    return check_truth(data["truth"], RACK_ARM, where=f"{path}: truth")
 
 
 # The firmware's COMMAND frame carries +/- 32.767 V (armature_voltage in
@@ -950,6 +1163,22 @@ def _rack_arm_cross_checks(c: dict):
     for p in ("inverse", "loop"):
         if c[p]["sample_period"] >= task["end_time"]:
             raise ConfigError(f"{p}.sample_period", "must be shorter than task.end_time")
+    drive = c.get("drive")
+    if drive is not None:
+        m = c["motor"]
+        if drive["compliance"] > 0 and m["rotor_inertia"] + m["shaft_inertia"] <= 0:
+            raise ConfigError(
+                "drive.compliance",
+                "a compliant drive needs the motor's inertia (motor.rotor_inertia + motor.shaft_inertia > 0): "
+                "the plant makes the motor a body of its own",
+            )
+        if drive["backlash"] > 0 and drive["compliance"] <= 0:
+            raise ConfigError(
+                "drive.backlash", "needs drive.compliance > 0 (teeth that close a dead band meet through a spring)"
+            )
+    rig = c.get("rig")
+    if rig is not None and rig["jitter"] >= c["loop"]["sample_period"]:
+        raise ConfigError("rig.jitter", f"must be less than loop.sample_period ({c['loop']['sample_period']} s)")
 
 
 def _spring_link_cross_checks(c: dict):
@@ -1025,4 +1254,17 @@ def markdown_reference() -> str:
                     constraint = (constraint + f"; default {f.default!r}").lstrip("; ")
                 lines.append(f"| `{f.name}` | {f.type} | {f.unit or ''} | {constraint} | {f.doc} |")
             lines.append("")
+        if schema.kind in TRUTH_KINDS:
+            lines += [
+                "`[truth]` (optional table): the arm the plant runs when it is not the design: "
+                'dotted names of fields of the sections above and values, e.g. `"payload.mass" = 0.065`. '
+                "The tables and the firmware's model come from the design; the finite-element plant of the SIL "
+                "and of the forward checks (`flexarm simulate`) runs the design with these fields replaced. "
+                "Each value is checked by its field's rule and the arm they make by every rule of the kind. "
+                "Only the physical sections may be overridden: " + ", ".join(f"[{n}]" for n in TRUTH_SECTIONS) + "; "
+                "the task, the inverse, the loop, the plant's discretisation and the SIL settings stay the "
+                "design's. The config hash (which the tables carry) leaves [truth] out. `flexarm sil --truth FILE` "
+                "and `flexarm simulate --truth FILE` add a file's [truth] table to the config's (its entries win).",
+                "",
+            ]
     return "\n".join(lines)

@@ -80,7 +80,7 @@ def dump_toml(data: dict) -> str:
         tables = body if isinstance(body, list) else [body]
         for t in tables:
             lines += ["", f"[[{name}]]" if isinstance(body, list) else f"[{name}]"]
-            lines += [f"{k} = {_toml_value(v)}" for k, v in t.items()]
+            lines += [f"{json.dumps(k) if '.' in k else k} = {_toml_value(v)}" for k, v in t.items()]
     return "\n".join(lines) + "\n"
 
 
