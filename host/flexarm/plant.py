@@ -67,6 +67,9 @@ __all__ = [
     "displacement_row",
     "Drive",
     "drive_from_config",
+    "RigDrive",
+    "RIG_INPUTS",
+    "RIG_OUTPUTS",
     "Plant",
     "Result",
     "Stepper",
@@ -191,12 +194,46 @@ def drive_from_config(cfg) -> Drive:
     )
 
 
+@dataclass(frozen=True)
+class RigDrive:
+    """How the drive of a rig plant differs from eq. (6)'s rigid one (`flexarm.rig` builds these
+    from a config; docs/rig.md).
+
+    With `motor_mass` > 0 the motor is a body of its own: its reflected inertia J_m1/r_1^2 +
+    J_m2/r_2^2 [kg] and viscous friction `motor_damping` eps_1/r_1^2 + eps_2/r_2^2 [N s/m] sit on
+    a motor coordinate x_m = r_1 theta_m (the encoder's travel), the carriage keeps M_0 and
+    `rack_damping` c_s, and the two are joined by the drive's spring `stiffness` [N/m] and
+    `damping` [N s/m] while `engaged` (teeth in contact; not engaged: apart in the dead band).
+    With `motor_mass` = 0 the motor is lumped into the carriage as in eq. (6).
+    `current_drive`: the drive holds the armature current (at its limit): the current is the
+    input and the back-EMF no longer damps the motion (with L > 0 the current state is held).
+    """
+
+    motor_mass: float = 0.0
+    motor_damping: float = 0.0
+    rack_damping: float = 0.0
+    stiffness: float = 0.0
+    damping: float = 0.0
+    engaged: bool = True
+    current_drive: bool = False
+
+
+#: Inputs of a rig plant, in this order: the drive (volts, or amps with current_drive), the tip
+#: force [N] and moment [N m], a force on the carriage [N] (friction) and a force pair [N] that
+#: pushes the carriage forward and the motor back (the spring's offset in the dead band).
+RIG_INPUTS = ("drive", "tip_force", "tip_moment", "carriage_force", "drive_pair")
+#: Outputs only a rig plant has: the motor's travel x_m = r_1 theta_m (what the encoder counts)
+#: and velocity, and the drive's deflection x_m - x_b and its rate.
+RIG_OUTPUTS = ("motor", "motor_velocity", "drive_deflection", "drive_deflection_rate")
+
+
 class Plant:
     """Continuous-time FE model x' = A x + B w (nondimensional), w = [drive, F, M].
 
     drive is the armature voltage (``input="voltage"``) or the base velocity (``"base_motion"``).
     Build with `Plant.from_config`; `simulate` runs a whole input history, `stepper` gives the
-    step-by-step object of the SIL plant node.
+    step-by-step object of the SIL plant node. With `rig` (a `RigDrive`, voltage input only) w
+    has the five inputs of RIG_INPUTS and the outputs include RIG_OUTPUTS.
     """
 
     def __init__(
@@ -208,11 +245,17 @@ class Plant:
         substeps: int = 1,
         fraction: float = 1.0,
         saturate: bool = True,
+        rig: RigDrive | None = None,
     ):
         if input not in INPUTS:
             raise ValueError(f"input must be one of {INPUTS}, not {input!r}")
         if elements < 1 or substeps < 1:
             raise ValueError("elements and substeps must be >= 1")
+        if rig is not None and input != "voltage":
+            raise ValueError("a rig drive needs the voltage input")
+        self.rig = rig
+        self.body = rig is not None and rig.motor_mass > 0  # the motor is a body of its own
+        self._nw = 3 if rig is None else len(RIG_INPUTS)
         self.scales, self.drive, self.input = s, drive, input
         self.elements, self.substeps, self.fraction, self.saturate = elements, substeps, fraction, saturate
         n = elements
@@ -227,16 +270,26 @@ class Plant:
         act = np.arange(2, 2 * n + 2) if base_motion else np.r_[0, 2 : 2 * n + 2]
         self._act = act
         na = len(act)
+        nb = na  # beam (and carriage) DOFs; with a motor body it is the last coordinate, na - 1
         M = Mf[np.ix_(act, act)].copy()
         K = Kf[np.ix_(act, act)].copy()
         self.has_current = input == "voltage" and drive.inductance > 0
         c_carriage = 0.0  # damping on the carriage DOF (nondim)
-        if not base_motion:
+        c_motor = 0.0  # ... and on the motor body
+        emf_damping = 0.0 if self.has_current else drive.force_per_amp * drive.emf_per_speed / drive.resistance
+        if rig is not None and rig.current_drive:
+            emf_damping = 0.0  # the drive holds the current whatever the speed
+        if not base_motion and not self.body:
             M[0, 0] += s.m0
             c = drive.carriage_damping
             if not self.has_current:
-                c += drive.force_per_amp * drive.emf_per_speed / drive.resistance
+                c += emf_damping
             c_carriage = c * s.T0 / s.mass
+        elif self.body:
+            assert rig is not None
+            M[0, 0] += s.m0 - rig.motor_mass / s.mass  # the carriage's M_0 alone
+            c_carriage = rig.rack_damping * s.T0 / s.mass
+            c_motor = (rig.motor_damping + emf_damping) * s.T0 / s.mass
         self.M, self.K = M, K
         # Undamped modes of the FE model, M-orthonormal. The state is modal: the Kelvin-Voigt
         # damping c K is diagonal there, and a matrix exponential of the modal system stays
@@ -245,12 +298,26 @@ class Plant:
         lam = np.clip(lam, 0.0, None)
         if not base_motion:
             lam[0] = 0.0  # rigid-body mode of the free carriage
+        if self.body:
+            # the motor body: one more coordinate, uncoupled in M and K (its rigid mode); the
+            # drive's spring couples it below, so c K stays diagonal in these modes
+            assert rig is not None
+            mm = rig.motor_mass / s.mass
+            na += 1
+            M = np.pad(M, ((0, 1), (0, 1)))
+            M[nb, nb] = mm
+            self.M, self.K = M, np.pad(K, ((0, 1), (0, 1)))
+            lam = np.r_[lam, 0.0]
+            Phi = np.pad(Phi, ((0, 1), (0, 1)))
+            Phi[nb, nb] = 1.0 / np.sqrt(mm)
         self._lam, self._Phi = lam, Phi
+        self._nb = nb
         om = np.sqrt(lam)
         S = np.maximum(om, 1.0)  # modal position state xi = S eta
         self._S = S
         loc = {dof: i for i, dof in enumerate(act)}
-        Bq = np.zeros((na, 3))
+        nw = self._nw
+        Bq = np.zeros((na, nw))
         Bq[loc[tip_w], 1] = 1.0
         Bq[loc[tip_th], 2] = 1.0
         # state: [xi (na), psi (na), x_b or current (if any), elastic root moment (if c > 0)]
@@ -260,14 +327,15 @@ class Plant:
         self._ix = ix
         X, P = slice(0, na), slice(na, 2 * na)
         phi0 = Phi[0]  # carriage row (voltage) of the modal matrix
+        phim = Phi[nb] if self.body else phi0  # where the motor's force acts: its body, or the carriage
         # modal rates: eta' = Ez z + Ew w; modal forces g = Gz z + Gw w (Phi^T f)
         Ez = np.zeros((na, nx))
         Ez[:, P] = np.eye(na)
-        Ew = np.zeros((na, 3))
+        Ew = np.zeros((na, nw))
         Gz = np.zeros((na, nx))
         Gw = Phi.T @ Bq
         A = np.zeros((nx, nx))
-        B = np.zeros((nx, 3))
+        B = np.zeros((nx, nw))
         if base_motion:
             r = np.zeros(na)
             r[0::2] = 1.0  # rigid translation of the free DOFs
@@ -278,18 +346,34 @@ class Plant:
         elif self.has_current:
             tau_e = drive.inductance / drive.resistance / s.T0
             kb = drive.emf_per_speed * self._vscale / self._uscale
-            Gz[:, ix] = phi0  # motor force on the carriage DOF
-            A[ix, P] = -kb / tau_e * phi0  # tau_e i' = u - i - kb v_carriage
-            A[ix, ix] = -1.0 / tau_e
-            B[ix, 0] = 1.0 / tau_e
+            Gz[:, ix] = phim  # motor force on the carriage DOF (or the motor body)
+            if rig is None or not rig.current_drive:  # a held current has no dynamics
+                A[ix, P] = -kb / tau_e * phim  # tau_e i' = u - i - kb v_motor
+                A[ix, ix] = -1.0 / tau_e
+                B[ix, 0] = 1.0 / tau_e
         else:
-            Gw[:, 0] = phi0  # algebraic current: force = u (scaled)
+            Gw[:, 0] = phim  # algebraic current: force = u (scaled), or the held current
+        if rig is not None:
+            Gw[:, 3] = phi0  # a force on the carriage
+            Gw[:, 4] = phi0 - phim  # the pair: carriage forward, motor back (0 for a rigid drive)
         eta_z = np.zeros((na, nx))
         eta_z[:, X] = np.diag(1.0 / S)
         Dcs = c_carriage * np.outer(phi0, phi0) if not base_motion else np.zeros((na, na))
+        Kc = None  # the drive's spring in modal coordinates (motor body, engaged)
+        if self.body:
+            assert rig is not None
+            dvec = phim - phi0  # x_m - x_b per modal coordinate
+            Dcs = Dcs + c_motor * np.outer(phim, phim)
+            if rig.engaged:
+                to_k = s.length**3 / s.EI  # N/m -> nondimensional stiffness
+                Dcs = Dcs + rig.damping * s.T0 / s.mass * np.outer(dvec, dvec)
+                Kc = rig.stiffness * to_k * np.outer(dvec, dvec)
+        self._Kc = Kc
         D = s.eta_c * np.diag(lam) + Dcs
         # psi' = g - Lambda eta - D eta'
         Pz = Gz - lam[:, None] * eta_z - D @ Ez
+        if Kc is not None:
+            Pz = Pz - Kc @ eta_z
         Pw = Gw - D @ Ew
         A[X] = S[:, None] * Ez
         B[X] = S[:, None] * Ew
@@ -299,10 +383,10 @@ class Plant:
         self._nx, self._na = nx, na
         # maps to nodal quantities over the active DOFs (nondimensional)
         maps = {
-            "q": (Phi @ eta_z, np.zeros((na, 3))),  # displacement (relative in base motion)
+            "q": (Phi @ eta_z, np.zeros((na, nw))),  # displacement (relative in base motion)
             "qdot": (Phi @ Ez, Phi @ Ew),  # its rate
             "acc": (Phi @ Pz, Phi @ Pw),  # absolute acceleration
-            "vel": (Phi @ Ez[:, :], np.zeros((na, 3))),  # absolute velocity (voltage)
+            "vel": (Phi @ Ez[:, :], np.zeros((na, nw))),  # absolute velocity (voltage)
         }
         if base_motion:
             vz = np.zeros((na, nx))
@@ -319,6 +403,7 @@ class Plant:
         substeps: int | None = None,
         fraction: float | None = None,
         saturate: bool = True,
+        rig: RigDrive | None = None,
     ):
         """Plant of a rack_arm config; `elements`, `substeps`, `fraction` override cfg.plant/cfg.loop."""
         return cls(
@@ -329,6 +414,7 @@ class Plant:
             substeps=cfg.plant.substeps if substeps is None else substeps,
             fraction=cfg.loop["lambda"] if fraction is None else fraction,
             saturate=saturate,
+            rig=rig,
         )
 
     # --- outputs ---------------------------------------------------------------------------------
@@ -337,13 +423,16 @@ class Plant:
         act = self._act
         base_motion = self.input == "base_motion"
 
+        nw, nb = self._nw, self._nb
+
         def full(name):
-            """Map of `name` over the full free-free DOF vector (inactive DOFs at zero)."""
+            """Map of `name` over the full free-free DOF vector (inactive DOFs at zero; a motor
+            body is no DOF of the beam)."""
             z, w = maps[name]
             fz = np.zeros((2 * n + 2, nx))
-            fw = np.zeros((2 * n + 2, 3))
-            fz[act] = z
-            fw[act] = w
+            fw = np.zeros((2 * n + 2, nw))
+            fz[act] = z[:nb]
+            fw[act] = w[:nb]
             return fz, fw
 
         rel, _ = full("q")  # relative (base motion) or absolute (voltage) coords
@@ -367,13 +456,13 @@ class Plant:
         C = {}
         D = {}
         C["tip"] = absq[tip_w] * L
-        D["tip"] = np.zeros(3)
+        D["tip"] = np.zeros(nw)
         C["tip_slope"] = absq[tip_th]
-        D["tip_slope"] = np.zeros(3)
+        D["tip_slope"] = np.zeros(nw)
         C["base"] = absq[0] * L
-        D["base"] = np.zeros(3)
+        D["base"] = np.zeros(nw)
         C["point"] = pt @ absq * L
-        D["point"] = np.zeros(3)
+        D["point"] = np.zeros(nw)
         C["base_velocity"] = absv_z[0] * v0
         D["base_velocity"] = absv_w[0] * v0
         C["tip_velocity"] = absv_z[tip_w] * v0
@@ -400,28 +489,40 @@ class Plant:
             self.A[f] = (Rz[1] - e_f) / eta
             self.B[f] = Rw[1] / eta
             C["root_strain"] = e_f * strain
-            D["root_strain"] = np.zeros(3)
+            D["root_strain"] = np.zeros(nw)
             if base_motion:
                 self.B[f, 0] -= k_imp / eta**2
                 D["root_strain"] = np.array([k_imp / eta, 0.0, 0.0]) * strain
         else:
             C["root_strain"] = Rz[1] * strain
             D["root_strain"] = Rw[1] * strain
-        e_F = np.array([0.0, 1.0, 0.0])
-        e_M = np.array([0.0, 0.0, 1.0])
+        e_F, e_M = np.eye(nw)[1], np.eye(nw)[2]
         C["wrist_force"] = -s.mu * acc_z[tip_w] * F0
         D["wrist_force"] = (e_F - s.mu * acc_w[tip_w]) * F0
         C["wrist_moment"] = -s.j * acc_z[tip_th] * Mo
         D["wrist_moment"] = (e_M - s.j * acc_w[tip_th]) * Mo
+        # the motor's travel and velocity (nondimensional rows): its body's coordinate, or the carriage's
+        motor_qz = maps["q"][0][nb] if self.body else absq[0]
+        motor_vz = maps["vel"][0][nb] if self.body else absv_z[0]
         if self.input == "voltage":
             if self.has_current:
                 C["current"] = np.eye(nx)[self._ix] * self._iscale
-                D["current"] = np.zeros(3)
-            else:  # i = (u - K_b v_b / r_1) / R, in scaled units i = u - kb v
+                D["current"] = np.zeros(nw)
+            elif self.rig is not None and self.rig.current_drive:  # the held current is the input
+                C["current"] = np.zeros(nx)
+                D["current"] = np.eye(nw)[0] * self._iscale
+            else:  # i = (u - K_b v_m / r_1) / R, in scaled units i = u - kb v
                 kb = self.drive.emf_per_speed * v0 / self._uscale
-                C["current"] = -kb * absv_z[0] * self._iscale
-                D["current"] = np.array([1.0, 0.0, 0.0]) * self._iscale
-        self._names = tuple(k for k in OUTPUTS if k in C)
+                C["current"] = -kb * motor_vz * self._iscale
+                D["current"] = np.eye(nw)[0] * self._iscale
+        if self.rig is not None:
+            C["motor"], D["motor"] = motor_qz * L, np.zeros(nw)
+            C["motor_velocity"], D["motor_velocity"] = motor_vz * v0, np.zeros(nw)
+            # the deflection as one row (not the difference of two travels of ~0.1 m)
+            C["drive_deflection"] = (motor_qz - absq[0]) * L
+            C["drive_deflection_rate"] = (motor_vz - absv_z[0]) * v0
+            D["drive_deflection"], D["drive_deflection_rate"] = np.zeros(nw), np.zeros(nw)
+        self._names = tuple(k for k in OUTPUTS + RIG_OUTPUTS if k in C)
         self.C = np.array([C[k] for k in self._names])
         self.D = np.array([D[k] for k in self._names])
         # Feedthrough of the base acceleration (base-motion input only). With the velocity held
@@ -458,6 +559,8 @@ class Plant:
         eta = z[..., :na] / self._S
         psi = z[..., na : 2 * na]
         e = 0.5 * np.sum(psi**2, axis=-1) + 0.5 * np.sum(self._lam * eta**2, axis=-1)
+        if self._Kc is not None:  # the drive's spring (engaged, no dead band offset)
+            e = e + 0.5 * np.einsum("...i,ij,...j->...", eta, self._Kc, eta)
         return e * self.scales.force * self.scales.length
 
     def displacement_at(self, states, fraction: float):
@@ -468,28 +571,51 @@ class Plant:
 
     # --- inputs ----------------------------------------------------------------------------------
     def _scale_inputs(self, drive, F, M):
-        """SI inputs -> nondimensional w (..., 3); drive is volts or base velocity (m/s)."""
+        """SI inputs -> nondimensional w (..., 3); drive is volts or base velocity (m/s). A rig
+        plant's w has its two extra inputs (RIG_INPUTS) at zero, its drive in amps with
+        current_drive."""
         s = self.scales
         drive = np.asarray(drive, dtype=float)
-        if self.input == "voltage":
+        if self.rig is not None and self.rig.current_drive:
+            d = drive / self._iscale
+        elif self.input == "voltage":
             if self.saturate:
                 drive = np.clip(drive, -self.drive.supply, self.drive.supply)
             d = drive / self._uscale
         else:
             d = drive / self._vscale
-        return np.stack(
-            np.broadcast_arrays(d, np.asarray(F, float) / s.force, np.asarray(M, float) / (s.force * s.length)), axis=-1
-        )
+        cols = [d, np.asarray(F, float) / s.force, np.asarray(M, float) / (s.force * s.length)]
+        if self.rig is not None:
+            cols += [np.zeros(()), np.zeros(())]
+        return np.stack(np.broadcast_arrays(*cols), axis=-1)
+
+    def input_scale(self) -> np.ndarray:
+        """Nondimensional input per SI unit of each input (no supply clip): w = input_scale() * w_SI."""
+        s = self.scales
+        first = 1.0 / (self._iscale if self.rig is not None and self.rig.current_drive else self._uscale)
+        if self.input == "base_motion":
+            first = 1.0 / self._vscale
+        per = [first, 1.0 / s.force, 1.0 / (s.force * s.length)]
+        if self.rig is not None:
+            per += [1.0 / s.force, 1.0 / s.force]
+        return np.array(per)
 
     # --- analysis ------------------------------------------------------------------------------
     def natural_frequencies(self) -> np.ndarray:
-        """Undamped natural frequencies [rad/s], ascending; the rigid-body mode is left out."""
+        """Undamped natural frequencies [rad/s], ascending; the rigid-body mode is left out (a
+        motor body apart from the carriage in the dead band is a second one)."""
+        if self.body:
+            lam = np.diag(self._lam) if self._Kc is None else np.diag(self._lam) + self._Kc
+            lam = np.clip(sla.eigvalsh(lam), 0.0, None)[1 if self._Kc is not None else 2 :]
+            return np.sqrt(lam) / self.scales.T0
         lam = self._lam[1:] if self.input == "voltage" else self._lam
         return np.sqrt(lam) / self.scales.T0
 
     def modes(self, count: int):
         """FE modes: (omega [rad/s], nodal deflection shapes at x = 0, h, ..., 1 [1/sqrt(kg)],
         root curvature per mode [1/(m^2 sqrt(kg))], recovered from the root equilibrium)."""
+        if self.body:
+            raise ValueError("modes() describes the beam on a rigid drive")
         s, n = self.scales, self.elements
         lam, vec = self._lam, self._Phi
         first = 1 if self.input == "voltage" else 0
@@ -535,8 +661,7 @@ class Plant:
         X = np.stack([np.linalg.solve(z * eye - self.A, self.B) for z in flat])  # (ns, nx, 3)
         H = np.einsum("oi,nic->noc", self.C, X) + self.D[None]
         if self.input == "voltage":
-            per = np.array([1.0 / self._uscale, 1.0 / sc.force, 1.0 / (sc.force * sc.length)])
-            H = H * per
+            H = H * self.input_scale()
         else:
             per = np.array([1.0 / self._vscale, 1.0 / sc.force, 1.0 / (sc.force * sc.length)])
             H[..., 0] += self._Dacc[None, :] * flat[:, None]  # base acceleration = alpha * v
@@ -550,17 +675,23 @@ class Plant:
         `substeps` matrix-exponential sub-steps: x_{k+1} = Ad x_k + Bd w_k (nondimensional)."""
         if not dt > 0:
             raise ValueError("dt must be > 0")
-        nx = self._nx
-        h = dt / self.substeps / self.scales.T0
-        aug = np.zeros((nx + 3, nx + 3))
-        aug[:nx, :nx] = self.A * h
-        aug[:nx, nx:] = self.B * h
-        E = sla.expm(aug)
-        Phi, Gam = E[:nx, :nx], E[:nx, nx:]
+        Phi, Gam = self.substep_matrices(dt)
         Ad, Bd = Phi, Gam
         for _ in range(self.substeps - 1):
             Ad, Bd = Phi @ Ad, Phi @ Bd + Gam
         return Ad, Bd
+
+    def substep_matrices(self, dt: float):
+        """The exact zero-order-hold matrices of one sub-step, dt / substeps [s] (nondimensional)."""
+        if not dt > 0:
+            raise ValueError("dt must be > 0")
+        nx, nw = self._nx, self._nw
+        h = dt / self.substeps / self.scales.T0
+        aug = np.zeros((nx + nw, nx + nw))
+        aug[:nx, :nx] = self.A * h
+        aug[:nx, nx:] = self.B * h
+        E = sla.expm(aug)
+        return E[:nx, :nx], E[:nx, nx:]
 
     def initial_state(self, base: float = 0.0) -> np.ndarray:
         """At rest, undeformed, with the carriage at `base` [m]."""
@@ -568,7 +699,10 @@ class Plant:
         if self.input == "voltage":
             full = np.zeros(2 * self.elements + 2)
             full[0::2] = base / self.scales.length  # every absolute displacement DOF
-            x[: self._na] = self._S * (self._Phi.T @ (self.M @ full[self._act]))
+            q = full[self._act]
+            if self.body:  # the motor with the carriage, the drive's spring relaxed
+                q = np.r_[q, base / self.scales.length]
+            x[: self._na] = self._S * (self._Phi.T @ (self.M @ q))
         else:
             x[self._ix] = base / self.scales.length
         return x
@@ -666,7 +800,7 @@ class Stepper:
 
     def outputs(self) -> dict:
         """Outputs at the present instant with zero input held (at rest: all zero but the base)."""
-        return self._outputs(np.zeros(3))
+        return self._outputs(np.zeros(self.plant._nw))
 
     def step(self, u: float, F: float = 0.0, M: float = 0.0) -> dict:
         p = self.plant
