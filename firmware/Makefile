@@ -131,14 +131,15 @@ $(SERIAL_BIN): port/linux/serial/main.c port/linux/socketcan.c $(LINUX_HDR) $(JO
 	    -Iport/linux -I$(TEST_DIR) -o $@ port/linux/serial/main.c port/linux/socketcan.c $(JOINT_SRC) \
 	    $(call core_objs,host) -lm
 
-# The SIL plant node's lockstep run in C (sil/plant_node.c): host tooling beside the Linux port,
-# same warning flags, frames packed by the generated codec. host/flexarm/sil/fast_node.py runs it.
+# The SIL plant node's lockstep run in C (sil/plant_node.c) on the plant stepper (sil/plant_step.c,
+# a unit of its own to link elsewhere): host tooling beside the Linux port, same warning flags,
+# frames packed by the generated codec. host/flexarm/sil/fast_node.py runs it.
 PLANT_NODE := $(BUILD)/flexarm-plant-node
 .PHONY: plant-node
 plant-node: $(PLANT_NODE)
 
-$(PLANT_NODE): sil/plant_node.c $(CODEC_C) $(CODEC_H)
-	$(CC) $(CSTD) $(CFLAGS) -I$(GEN_DIR) -o $@ sil/plant_node.c $(CODEC_C) -lm
+$(PLANT_NODE): sil/plant_node.c sil/plant_step.c sil/plant_step.h $(CODEC_C) $(CODEC_H)
+	$(CC) $(CSTD) $(CFLAGS) -I$(GEN_DIR) -Isil -o $@ sil/plant_node.c sil/plant_step.c $(CODEC_C) -lm
 
 # Instructions per control step (fa_on_frame + fa_step, inclusive) on the fixture's N = 2 model.
 BENCH_STEP  := $(BUILD)/host/bench_step

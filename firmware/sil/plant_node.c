@@ -1,21 +1,22 @@
 /* flexarm-plant-node: the SIL plant node's lockstep run in C (host tooling, not firmware).
  *
  *   flexarm-plant-node --iface NAME --in PLAN.bin --out RECORDS.bin [--log FRAMES.log]
- *   flexarm-plant-node --stepper PLAN.bin --volts VOLTS.bin --out OUT.bin     (no bus)
+ *   flexarm-plant-node --stepper PLANT.bin --volts VOLTS.bin --out OUT.bin     (no bus)
  *
  * The Python node (host/flexarm/sil/plant_node.py, sil/arm.py SilArm) stays the reference: it
  * does the hand-shake, then writes PLAN.bin (host/flexarm/sil/fast_node.py) with everything
- * this program executes: the exact-ZOH matrices Ad, Bd (SI inputs), the output rows C, Ds, the
- * supply clip, the per-step tip loads, the encoder and sensor scales, the sensor noise drawn from
- * the seeded generator in the order SilArm.sensors draws it, the SENSORS signal limits and
- * invalid codes, and the protocol counters to continue from. This program then does what
- * harness._run_lockstep and PlantNode.lockstep do (START until RUNNING, one lockstep per control
- * step until the task or a fault ends, then STOP and one still step), with the frames packed by
- * the codec cantools generates from firmware/protocol/flexarm.dbc, and writes one record per step
- * and every frame it received, which the Python side turns into the same Run and report.
+ * this program executes: the node's part (the SENSORS signal limits, scales and invalid codes
+ * from the DBC, the protocol counters to continue from, the drop mask and stop step) and the
+ * plant's (plant_step.h: the exact-ZOH systems of the arm and the rig's effects, the tip loads
+ * per step, the sensor noise drawn from the seeded generator in the order SilArm.sensors draws
+ * it). This program then does what harness._run_lockstep and PlantNode.lockstep do (START until
+ * RUNNING, one lockstep per control step until the task or a fault ends, then STOP and one still
+ * step), with the frames packed by the codec cantools generates from firmware/protocol/flexarm.dbc,
+ * and writes one record per step and every frame it received, which the Python side turns into
+ * the same Run and report.
  *
- * --stepper runs the plant alone on a volts sequence (one sensors() reading before each step):
- * the test that ties this stepper to SilArm without a bus. */
+ * --stepper runs the plant alone on a volts sequence (one reading before each step), from a
+ * plant plan alone: the test that ties the C plant to SilArm without a bus, and its timing. */
 #define _DEFAULT_SOURCE /* struct ifreq */
 #include <errno.h>
 #include <math.h>
@@ -34,32 +35,31 @@
 #include <linux/can/raw.h>
 
 #include "flexarm.h"
+#include "plant_step.h"
 
 #define PLAN_MAGIC "FAPN"
-#define PLAN_VERSION 1u
-#define NOUT 6 /* tip, base, point, root strain, wrist force, wrist moment (SilArm.OUTPUTS) */
+#define PLAN_VERSION 2u
 
 /* ---- plan ------------------------------------------------------------------------------ */
 
-enum { /* u32/i32 header words after magic and version, in fast_node.py's order */
-    H_N, H_NLOADS, H_NNOISE, H_NSTEPS, H_NDROP, H_STOP_AT, H_SENSOR_SEQ, H_SYNC_STEP,
-    H_CONTROL_SEQ, H_HANDSHAKE_MAX, H_AFTER_FAULT, H_SILENT_MAX, H_K, H_ENC_INVALID,
-    H_STRAIN_INVALID, H_FORCE_INVALID, H_MOMENT_INVALID, H_COUNT
+enum { /* i32 header words after magic and version, in fast_node.py's order */
+    H_NSTEPS, H_NDROP, H_STOP_AT, H_SENSOR_SEQ, H_SYNC_STEP, H_CONTROL_SEQ, H_HANDSHAKE_MAX,
+    H_AFTER_FAULT, H_SILENT_MAX, H_ENC_INVALID, H_STRAIN_INVALID, H_FORCE_INVALID,
+    H_MOMENT_INVALID, H_COUNT
 };
 enum { /* f64 header values */
-    D_TIMEOUT, D_SUPPLY, D_COUNT_LENGTH, D_STRAIN_PER_UNIT, D_STRAIN_NOISE, D_FORCE_NOISE,
-    D_MOMENT_NOISE, D_VOLTS, D_ENC_LO, D_ENC_HI, D_STRAIN_LO, D_STRAIN_HI, D_FORCE_LO,
-    D_FORCE_HI, D_FORCE_SCALE, D_FORCE_OFFSET, D_MOMENT_LO, D_MOMENT_HI, D_MOMENT_SCALE,
-    D_MOMENT_OFFSET, D_VOLT_SCALE, D_VOLT_OFFSET, D_COUNT
+    D_TIMEOUT, D_STRAIN_PER_UNIT, D_VOLTS, D_ENC_LO, D_ENC_HI, D_STRAIN_LO, D_STRAIN_HI,
+    D_FORCE_LO, D_FORCE_HI, D_FORCE_SCALE, D_FORCE_OFFSET, D_MOMENT_LO, D_MOMENT_HI,
+    D_MOMENT_SCALE, D_MOMENT_OFFSET, D_VOLT_SCALE, D_VOLT_OFFSET, D_COUNT
 };
 
+/* The node's plan: its header, the plant's plan (plant_step.h), the drop mask. */
 typedef struct {
     int32_t h[H_COUNT];
     double d[D_COUNT];
-    uint32_t n, nloads, nnoise, nsteps, ndrop;
-    double *x, *y, *Ad, *Bd, *C, *Ds, *F, *M, *noise;
+    uint32_t nsteps, ndrop;
+    sil_plant_t plant;
     uint8_t *drop;
-    double *xn; /* scratch */
 } plan_t;
 
 static void die(const char *what)
@@ -92,18 +92,10 @@ static void take(void *dst, const char **p, const char *end, size_t n)
     *p += n;
 }
 
-static double *take_f64(const char **p, const char *end, size_t count)
-{
-    double *a = malloc(count * sizeof *a + 1u);
-    if (a == NULL) die("out of memory");
-    take(a, p, end, count * sizeof *a);
-    return a;
-}
-
 static void load_plan(plan_t *pl, const char *path)
 {
-    size_t len;
-    const char *buf = slurp(path, &len), *p = buf, *end = buf + len;
+    size_t len, used;
+    const char *buf = slurp(path, &len), *p = buf, *end = buf + len, *why;
     char magic[4];
     uint32_t version;
     take(magic, &p, end, 4);
@@ -112,96 +104,32 @@ static void load_plan(plan_t *pl, const char *path)
     if (memcmp(magic, PLAN_MAGIC, 4) != 0 || version != PLAN_VERSION) die("not a plan of this version");
     take(pl->h, &p, end, sizeof pl->h);
     take(pl->d, &p, end, sizeof pl->d);
-    pl->n = (uint32_t)pl->h[H_N];
-    pl->nloads = (uint32_t)pl->h[H_NLOADS];
-    pl->nnoise = (uint32_t)pl->h[H_NNOISE];
     pl->nsteps = (uint32_t)pl->h[H_NSTEPS];
     pl->ndrop = (uint32_t)pl->h[H_NDROP];
-    if (pl->n == 0u || pl->nloads == 0u) die("empty plant or loads");
-    pl->x = take_f64(&p, end, pl->n);
-    pl->y = take_f64(&p, end, NOUT);
-    pl->Ad = take_f64(&p, end, (size_t)pl->n * pl->n);
-    pl->Bd = take_f64(&p, end, (size_t)pl->n * 3u);
-    pl->C = take_f64(&p, end, (size_t)NOUT * pl->n);
-    pl->Ds = take_f64(&p, end, (size_t)NOUT * 3u);
-    pl->F = take_f64(&p, end, pl->nloads);
-    pl->M = take_f64(&p, end, pl->nloads);
-    pl->noise = take_f64(&p, end, (size_t)pl->nnoise * 3u);
+    used = sil_plant_load(&pl->plant, p, (size_t)(end - p), &why);
+    errno = 0;
+    if (used == 0) die(strcmp(why, "plant plan too short") == 0 ? "plan too short" : why);
+    p += used;
     pl->drop = malloc(pl->ndrop + 1u);
     if (pl->drop == NULL) die("out of memory");
     take(pl->drop, &p, end, pl->ndrop);
     if (p != end) die("plan too long");
-    pl->xn = malloc(pl->n * sizeof *pl->xn);
-    if (pl->xn == NULL) die("out of memory");
     free((void *)buf);
 }
 
 static void free_plan(plan_t *pl)
 {
-    double *arrays[] = {pl->x, pl->y, pl->Ad, pl->Bd, pl->C, pl->Ds, pl->F, pl->M, pl->noise, pl->xn};
-    for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; ++i) free(arrays[i]);
+    sil_plant_free(&pl->plant);
     free(pl->drop);
 }
 
-/* ---- plant (SilArm) ---------------------------------------------------------------------- */
-
-typedef struct {
-    plan_t *pl;
-    uint32_t k;      /* SilArm.k */
-    uint32_t draws;  /* readings drawn */
-} plant_t;
-
-typedef struct {
-    int32_t encoder_counts;
-    double root_strain, tip_force, tip_moment;
-} reading_t;
-
-/* SilArm.step: x <- Ad x + Bd w, y <- C x + Ds w, w = (clipped volts, F, M) of this step. */
-static void plant_step(plant_t *pt, double volts)
+/* One reading of the plant (SilArm.sensors), or the end of the run when the plan's noise is. */
+static void plant_sensors(sil_plant_t *pt, sil_reading_t *rd)
 {
-    const plan_t *pl = pt->pl;
-    const uint32_t n = pl->n;
-    const uint32_t kl = pt->k < pl->nloads - 1u ? pt->k : pl->nloads - 1u;
-    const double supply = pl->d[D_SUPPLY];
-    double w[3];
-    w[0] = volts < -supply ? -supply : volts;
-    w[0] = w[0] > supply ? supply : w[0];
-    w[1] = pl->F[kl];
-    w[2] = pl->M[kl];
-    for (uint32_t i = 0; i < n; ++i) {
-        const double *a = pl->Ad + (size_t)i * n, *b = pl->Bd + (size_t)i * 3u;
-        double s = 0.0;
-        for (uint32_t j = 0; j < n; ++j) s += a[j] * pl->x[j];
-        pl->xn[i] = s + (b[0] * w[0] + b[1] * w[1] + b[2] * w[2]);
-    }
-    memcpy(pl->x, pl->xn, n * sizeof *pl->x);
-    for (uint32_t r = 0; r < NOUT; ++r) {
-        const double *c = pl->C + (size_t)r * n, *ds = pl->Ds + (size_t)r * 3u;
-        double s = 0.0;
-        for (uint32_t j = 0; j < n; ++j) s += c[j] * pl->x[j];
-        pl->y[r] = s + (ds[0] * w[0] + ds[1] * w[1] + ds[2] * w[2]);
-    }
-    pt->k++;
-}
-
-/* SilArm.sensors: one reading at the present outputs, the next three noise draws. */
-static void plant_sensors(plant_t *pt, reading_t *rd)
-{
-    const plan_t *pl = pt->pl;
-    const double *g;
-    if (pt->draws >= pl->nnoise) {
+    if (sil_plant_read(pt, rd) != 0) {
         errno = 0;
         die("out of pre-drawn sensor noise (the plan is too short for this run)");
     }
-    g = pl->noise + 3u * (size_t)pt->draws++;
-    {   /* the cast only in range (NaN fails the compare): else a count beyond the DBC's range,
-         * which send_sensors turns into the invalid code as Codec does */
-        double counts = rint(pl->y[1] / pl->d[D_COUNT_LENGTH]);
-        rd->encoder_counts = (counts >= -2147483647.0 && counts <= 2147483647.0) ? (int32_t)counts : INT32_MIN;
-    }
-    rd->root_strain = pl->y[3] + pl->d[D_STRAIN_NOISE] * g[0];
-    rd->tip_force = pl->y[4] + pl->d[D_FORCE_NOISE] * g[1];
-    rd->tip_moment = pl->y[5] + pl->d[D_MOMENT_NOISE] * g[2];
 }
 
 /* ---- bus --------------------------------------------------------------------------------- */
@@ -347,7 +275,7 @@ enum { F_READING = 1, F_SENT = 2, F_COMMAND = 4, F_STATUS = 8 };
 
 typedef struct {
     plan_t *pl;
-    plant_t plant;
+    sil_plant_t *plant;
     bus_t bus;
     uint32_t sensor_seq, sync_step, control_seq;
     double volts;
@@ -364,7 +292,7 @@ static int64_t sensor_raw(double v, double lo, double hi, double offset, double 
     return invalid;
 }
 
-static void send_sensors(node_t *nd, const reading_t *rd) /* rd NULL: dropped */
+static void send_sensors(node_t *nd, const sil_reading_t *rd) /* rd NULL: dropped */
 {
     const double *d = nd->pl->d;
     const int32_t *h = nd->pl->h;
@@ -449,14 +377,14 @@ static int status_state(const record_t *r)
  * the plant stepped over the period when `advance` (PlantNode.lockstep and the START loop). */
 static void lockstep(node_t *nd, record_t *r, int32_t k, int drop, int advance, int stopped, int count)
 {
-    reading_t rd;
+    sil_reading_t rd;
     memset(r, 0, sizeof *r);
     r->k = k;
-    r->tip = nd->pl->y[0];
-    r->base = nd->pl->y[1];
-    r->y = nd->pl->y[2];
+    r->tip = nd->plant->y[SIL_TIP];
+    r->base = nd->plant->y[SIL_BASE];
+    r->y = nd->plant->y[SIL_POINT];
     if (!stopped) {
-        plant_sensors(&nd->plant, &rd);
+        plant_sensors(nd->plant, &rd);
         r->flags |= F_READING;
         r->encoder_counts = rd.encoder_counts;
         r->root_strain = rd.root_strain;
@@ -467,7 +395,7 @@ static void lockstep(node_t *nd, record_t *r, int32_t k, int drop, int advance, 
     }
     send_sync(nd);
     wait_reply(nd, r, count);
-    if (advance && !stopped) plant_step(&nd->plant, nd->volts);
+    if (advance && !stopped) sil_plant_step(nd->plant, nd->volts);
     r->nrx = (uint32_t)nd->bus.nrx;
 }
 
@@ -498,7 +426,7 @@ static int run(node_t *nd, int32_t *err_step)
         lockstep(nd, &scratch, 0, 0, 0, 0, 0);
         st = status_state(&scratch);
         if (st == FLEXARM_STATUS_STATE_RUNNING_CHOICE || st == FLEXARM_STATUS_STATE_FAULT_CHOICE) {
-            plant_step(&nd->plant, nd->volts);
+            sil_plant_step(nd->plant, nd->volts);
             r = new_record(nd);
             *r = scratch;
             r->flags |= F_SENT;
@@ -551,7 +479,7 @@ static void write_outputs(const node_t *nd, const char *out, int end, int32_t er
     head[8] = nd->sensor_seq;
     head[9] = nd->sync_step;
     head[10] = nd->control_seq;
-    head[11] = nd->plant.draws;
+    head[11] = nd->plant->draws;
     if (fwrite("FAPR", 1, 4, f) != 4 || fwrite(head, sizeof head, 1, f) != 1 || fwrite(&nd->loop_s, sizeof nd->loop_s, 1, f) != 1 ||
         fwrite(&nd->volts, sizeof nd->volts, 1, f) != 1 ||
         (nd->nrec && fwrite(nd->rec, sizeof *nd->rec, nd->nrec, f) != nd->nrec) ||
@@ -596,33 +524,47 @@ static void write_log(const bus_t *b, const char *path)
     free(order);
 }
 
+static double mono_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* --stepper: per volts value one reading, then one step; rows of the readings and the outputs
+ * after the step. The steps' CPU time goes to stderr (bench_plant reads it). */
 static int stepper_main(const char *plan_path, const char *volts_path, const char *out_path)
 {
-    plan_t pl;
-    plant_t pt;
-    size_t len;
+    sil_plant_t pt;
+    size_t len, plen;
     double *v = slurp(volts_path, &len);
+    const char *why, *buf = slurp(plan_path, &plen);
+    const size_t nv = len / sizeof *v;
+    double *rows = malloc(nv * (4u + SIL_NOUT) * sizeof *rows + 1u), t0, t1;
     FILE *f = fopen(out_path, "wb");
-    load_plan(&pl, plan_path);
-    pt.pl = &pl;
-    pt.k = (uint32_t)pl.h[H_K];
-    pt.draws = 0;
-    if (f == NULL) die("cannot write the stepper output");
-    for (size_t i = 0; i < len / sizeof *v; ++i) { /* per step: reading, then outputs after */
-        reading_t rd;
-        double row[4 + NOUT];
+    errno = 0;
+    if (sil_plant_load(&pt, buf, plen, &why) != plen) die(why ? why : "plan too long");
+    if (f == NULL || rows == NULL) die("cannot write the stepper output");
+    t0 = mono_s();
+    for (size_t i = 0; i < nv; ++i) {
+        sil_reading_t rd;
+        double *row = rows + i * (4u + SIL_NOUT);
         plant_sensors(&pt, &rd);
         row[0] = (double)rd.encoder_counts;
         row[1] = rd.root_strain;
         row[2] = rd.tip_force;
         row[3] = rd.tip_moment;
-        plant_step(&pt, v[i]);
-        memcpy(row + 4, pl.y, sizeof pl.y[0] * NOUT);
-        if (fwrite(row, sizeof row, 1, f) != 1) die("cannot write the stepper output");
+        sil_plant_step(&pt, v[i]);
+        memcpy(row + 4, pt.y, sizeof pt.y);
     }
+    t1 = mono_s();
+    fprintf(stderr, "stepper: %zu steps, %.1f ns per step (reading and step)\n", nv, nv ? 1e9 * (t1 - t0) / (double)nv : 0.0);
+    if (nv && fwrite(rows, (4u + SIL_NOUT) * sizeof *rows, nv, f) != nv) die("cannot write the stepper output");
     if (fclose(f) != 0) die("cannot write the stepper output");
-    free_plan(&pl);
+    sil_plant_free(&pt);
+    free(rows);
     free(v);
+    free((void *)buf);
     return 0;
 }
 
@@ -651,8 +593,7 @@ int main(int argc, char **argv)
     }
     load_plan(&pl, in);
     nd.pl = &pl;
-    nd.plant.pl = &pl;
-    nd.plant.k = (uint32_t)pl.h[H_K];
+    nd.plant = &pl.plant;
     nd.sensor_seq = (uint32_t)pl.h[H_SENSOR_SEQ];
     nd.sync_step = (uint32_t)pl.h[H_SYNC_STEP];
     nd.control_seq = (uint32_t)pl.h[H_CONTROL_SEQ];

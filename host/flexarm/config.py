@@ -1150,6 +1150,12 @@ def load_truth(path: str | Path) -> dict:
 COMMAND_VOLTS_MAX = 32.767
 
 
+#: Backlash: the drive's contact mode omega times the plant's sub-step at most this. Measured on
+#: the lost motion of a reversal (tests/host/test_rig.py, 0.3 N friction): 1e-8 m off its closed
+#: form at omega h = 0.24, 0.4 % of the dead band at 1.08, 1.2 % at 3.4.
+BACKLASH_CONTACT_STEP = 1.0
+
+
 def _rack_arm_cross_checks(c: dict):
     if c["motor"]["supply_voltage"] > COMMAND_VOLTS_MAX:
         raise ConfigError(
@@ -1176,6 +1182,20 @@ def _rack_arm_cross_checks(c: dict):
             raise ConfigError(
                 "drive.backlash", "needs drive.compliance > 0 (teeth that close a dead band meet through a spring)"
             )
+        if drive["backlash"] > 0:
+            # the teeth's contact is decided once per sub-step: its mode (the motor against the
+            # carriage alone on the spring) must last a few of them
+            r1 = c["carriage"]["pinion_radius"]
+            mm = m["rotor_inertia"] / r1**2 + m["shaft_inertia"] / m["shaft_radius"] ** 2
+            omega = math.sqrt((1.0 / mm + 1.0 / c["carriage"]["mass"]) / drive["compliance"])
+            h = c["loop"]["sample_period"] / c["plant"]["substeps"]
+            if omega * h > BACKLASH_CONTACT_STEP:
+                need = math.ceil(omega * c["loop"]["sample_period"] / BACKLASH_CONTACT_STEP)
+                raise ConfigError(
+                    "plant.substeps",
+                    f"with drive.backlash the drive's mode ({omega / (2 * math.pi):.0f} Hz) needs at least {need} "
+                    f"sub-steps per control step (omega h <= {BACKLASH_CONTACT_STEP})",
+                )
     rig = c.get("rig")
     if rig is not None and rig["jitter"] >= c["loop"]["sample_period"]:
         raise ConfigError("rig.jitter", f"must be less than loop.sample_period ({c['loop']['sample_period']} s)")

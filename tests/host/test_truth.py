@@ -140,6 +140,8 @@ def test_rig_fields_are_off_by_default_and_checked():
             "drive.compliance",
             "motor's inertia",
         ),
+        # a stiff drive's contact (2.2 kHz) must span sub-steps: 14 of them at 1 kHz
+        (lambda d: d["drive"].update(compliance=1e-7, backlash=1e-4), "plant.substeps", "at least 14 sub-steps"),
     ]:
         e = copy.deepcopy(d)
         mutate(e)

@@ -1,17 +1,18 @@
-"""The SIL plant: `flexarm.plant`'s finite-element arm and sensor models, as the plant node uses it.
+"""The SIL plant: `flexarm.rig`'s finite-element arm with the rig's effects, as the plant node uses it.
 
-One object holds the exact-ZOH stepper (sub-steps inside each control step), the seeded sensor
-models and the environment's tip force and moment of the task. Readings and true positions are
-the plant's outputs at the present sample instant (with the previous input held), which is what
-a sensor samples just before the next command.
+One object holds the stepper (exact ZOH, sub-steps inside each control step when a nonlinear
+effect is on), the seeded sensor models and the environment's tip force and moment of the task.
+Readings and true positions are the plant's outputs at the present sample instant (with the
+previous input held), which is what a sensor samples just before the next command.
+
+Build it from the arm the plant runs: the design config, or its truth (`config.truth_config`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .. import beam
-from .. import plant as fe
+from .. import beam, rig
 from ..timegrid import steps
 
 __all__ = ["SilArm", "desired_tip"]
@@ -20,34 +21,24 @@ __all__ = ["SilArm", "desired_tip"]
 class SilArm:
     """Plant of a rack_arm config for the plant node; `lam` picks the lambda-output point.
 
-    Steps with the exact ZOH matrices of `flexarm.plant`'s stepper, but evaluates only the six
-    outputs the node needs (tip, base, point, root strain, wrist force and moment) and keeps the
-    inputs in SI through one precomputed input map: per step that is the whole cost of the
-    plant on the VM's emulated CPU. `tests/host/test_sil_arm.py` checks it against
-    `plant.Stepper` and `plant.Sensors` step by step.
+    Steps with `rig.RigStepper` (without effects: the exact ZOH matrices of `flexarm.plant`'s
+    stepper, the six outputs the node needs and the inputs in SI through one precomputed map: per
+    step that is the whole cost of the plant on the VM's emulated CPU). `tests/host/test_sil_arm.py`
+    checks it against `plant.Stepper` and `plant.Sensors` step by step.
     """
 
-    OUTPUTS = ("tip", "base", "point", "root_strain", "wrist_force", "wrist_moment")
+    OUTPUTS = rig.OUTPUTS
 
     def __init__(self, cfg, lam: float | None = None):
         lam = cfg.loop["lambda"] if lam is None else float(lam)
         self._cfg = cfg
         self.lam = lam
         self.period = cfg.loop.sample_period
-        self.model = fe.Plant.from_config(cfg, input="voltage", fraction=lam)
-        self.stepper = self.model.stepper(self.period)
-        self.sensor_model = fe.Sensors(cfg)
+        self.stepper = rig.RigStepper(cfg, lam, self.period)
+        self.effects = self.stepper.effects
+        self.model = self.stepper.model
         self.strain_per_unit = float(cfg.loop.strain_per_count)
-        self.encoder_m_per_count = float(self.sensor_model.count_length)
-        names = tuple(self.model.output_names)
-        rows = [names.index(k) for k in self.OUTPUTS]
-        self._C, self._D = self.model.C[rows], self.model.D[rows]
-        # SI inputs (volts, N, N m) -> the plant's nondimensional inputs: linear, by columns
-        self._S = np.column_stack([self.model._scale_inputs(*e) for e in np.eye(3)])
-        self._Bd = self.stepper.Bd @ self._S
-        self._Ds = self._D @ self._S
-        self._Ad = self.stepper.Ad
-        self._supply = self.model.drive.supply if self.model.saturate else np.inf
+        self.encoder_m_per_count = float(self.stepper.count_length)
         task = cfg.task
         t = np.arange(steps(task.end_time, self.period) + 200) * self.period  # the loads, once
         self._F = beam.ramp(task.force_amplitude, task.force_onset, task.force_rise, t).tolist()
@@ -56,11 +47,20 @@ class SilArm:
 
     def reset(self) -> None:
         """At rest, undeformed, t = 0, the sensor noise generator re-seeded."""
-        self.x = self.model.initial_state()
+        self.stepper.reset()
         self.k = 0
-        self.y = self._C @ self.x  # no input held yet: the D-term is zero
-        self.sensor_model = fe.Sensors(self._cfg)
         self.last_reading: dict | None = None
+        # real-time runs: the SENSORS frames' delays, a generator of their own (the readings'
+        # noise does not depend on the timing)
+        self._jitter = np.random.default_rng([self._cfg.sensors.seed, 0x6A17])
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.stepper.x
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.stepper.y
 
     @property
     def t(self) -> float:
@@ -73,25 +73,28 @@ class SilArm:
 
     def sensors(self) -> dict:
         """One reading (a new noise draw, in the order of plant.Sensors.read): encoder counts,
-        root strain, wrist force and moment."""
-        sm = self.sensor_model
-        y = self.y
-        g = sm.rng.standard_normal(3)
-        self.last_reading = {
-            "encoder_counts": int(np.rint(y[1] / sm.count_length)),
-            "root_strain": float(y[3] + sm.strain_noise * g[0]),
-            "tip_force": float(y[4] + sm.force_noise * g[1]),
-            "tip_moment": float(y[5] + sm.moment_noise * g[2]),
-        }
+        root strain, wrist force and moment, with the rig's errors and latency."""
+        self.last_reading = self.stepper.sensors()
         return self.last_reading
+
+    def frame_delay(self) -> float:
+        """Real-time runs: how late this step's SENSORS frame leaves (s): uniform in [0, jitter)."""
+        j = self.effects.jitter
+        return float(self._jitter.uniform(0.0, j)) if j > 0 else 0.0
 
     def step(self, volts: float) -> None:
         """One control period with `volts` held (clipped at the supply, as the drive does)."""
         F, M = self.loads()
-        w = np.array([min(max(float(volts), -self._supply), self._supply), F, M])
-        self.x = self._Ad @ self.x + self._Bd @ w
-        self.y = self._C @ self.x + self._Ds @ w
+        self.stepper.step(volts, F, M)
         self.k += 1
+
+    def plan(self, readings: int) -> bytes:
+        """The plant part of the C node's plan as the plant stands, with `readings` noise draws
+        from a copy of its generator (the plant's own generator is not advanced)."""
+        import copy
+
+        noise = copy.deepcopy(self.stepper.rng).standard_normal((readings, 3))
+        return self.stepper.plan(self._F, self._M, self.k, noise)
 
     def tip(self) -> float:
         return float(self.y[0])

@@ -6,11 +6,12 @@ fraction of it. The Python node stays the reference and does the hand-shake; for
 itself it hands over to the C program:
 
 * `write_plan` writes everything the C node executes, prepared here from the SilArm and the
-  PlantNode as they stand after the hand-shake: the exact-ZOH matrices Ad, Bd (SI inputs), the
-  output rows C and Ds, the supply clip, the tip loads per step, the sensor scales and the
-  sensor noise drawn from a copy of the plant's seeded generator in the order SilArm.sensors
-  draws it, the SENSORS signal limits, scales and invalid codes from the DBC (cantools), the
-  drop mask and stop step of the scenario, and the protocol counters to continue from.
+  PlantNode as they stand after the hand-shake: the plant's part (`rig.RigStepper.plan`: the
+  exact-ZOH systems with SI inputs, the output rows, the rig's effects, the tip loads per step,
+  the sensor scales and errors and the sensor noise drawn from a copy of the plant's seeded
+  generator in the order SilArm.sensors draws it), the SENSORS signal limits, scales and
+  invalid codes from the DBC (cantools), the drop mask and stop step of the scenario, and the
+  protocol counters to continue from.
 * the C node runs START until RUNNING, one lockstep per step until the task (or a fault plus
   AFTER_FAULT_STEPS) ends, then STOP and one still step, exactly as harness._run_lockstep and
   PlantNode.lockstep do, and writes one record per step and every frame it sent or received.
@@ -24,7 +25,6 @@ Python node (`eligible`). `tests/host/test_sil_fast_node.py` ties the C stepper 
 
 from __future__ import annotations
 
-import copy
 import struct
 import subprocess
 from dataclasses import dataclass
@@ -67,11 +67,8 @@ __all__ = [
 ]
 
 EXECUTABLE = PLANT_NODE
-MAGIC, VERSION = b"FAPN", 1
+MAGIC, VERSION = b"FAPN", 2
 HEADER_INTS = (
-    "n",
-    "nloads",
-    "nnoise",
     "nsteps",
     "ndrop",
     "stop_at",
@@ -81,7 +78,6 @@ HEADER_INTS = (
     "handshake_max",
     "after_fault",
     "silent_max",
-    "k",
     "enc_invalid",
     "strain_invalid",
     "force_invalid",
@@ -89,12 +85,7 @@ HEADER_INTS = (
 )
 HEADER_DOUBLES = (
     "timeout",
-    "supply",
-    "count_length",
     "strain_per_unit",
-    "strain_noise",
-    "force_noise",
-    "moment_noise",
     "volts",
     "enc_lo",
     "enc_hi",
@@ -166,8 +157,10 @@ def write_plan(
     after_fault: int = 20,
     silent_max: int = 20,
 ) -> None:
-    """The C node's input: the plant as it stands (state, outputs, step count) and `readings`
-    noise draws from a copy of its generator (the plant's own generator is not advanced)."""
+    """The C node's input: its part (the SENSORS limits, scales and invalid codes from the DBC,
+    the protocol counters, the drop mask and stop step), then the plant's as it stands (state,
+    outputs, step count, firmware/sil/plant_step.h) with `readings` noise draws from a copy of
+    its generator (the plant's own generator is not advanced)."""
     from .codec import Codec
 
     codec = node.codec if node is not None else Codec(plant.strain_per_unit)
@@ -176,14 +169,8 @@ def write_plan(
     force = _signal_limits(codec, "tip_force")
     moment = _signal_limits(codec, "tip_moment")
     volt = codec.db.get_message_by_name("COMMAND").get_signal_by_name("armature_voltage")
-    noise = copy.deepcopy(plant.sensor_model.rng).standard_normal((readings, 3))
     drop = np.zeros(0, np.uint8) if drop is None else np.asarray(drop, bool).astype(np.uint8)
-    sm = plant.sensor_model
-    n = plant._Ad.shape[0]
     ints = dict(
-        n=n,
-        nloads=len(plant._F),
-        nnoise=readings,
         nsteps=n_steps,
         ndrop=len(drop),
         stop_at=-1 if stop_at is None else int(stop_at),
@@ -193,7 +180,6 @@ def write_plan(
         handshake_max=handshake_max,
         after_fault=after_fault,
         silent_max=silent_max,
-        k=plant.k,
         enc_invalid=enc[4],
         strain_invalid=strain[4],
         force_invalid=force[4],
@@ -201,12 +187,7 @@ def write_plan(
     )
     dbl = dict(
         timeout=node.timeout if node else 0.5,
-        supply=plant._supply,
-        count_length=sm.count_length,
         strain_per_unit=codec.strain_per_unit,
-        strain_noise=sm.strain_noise,
-        force_noise=sm.force_noise,
-        moment_noise=sm.moment_noise,
         volts=node.volts if node else 0.0,
         enc_lo=enc[0],
         enc_hi=enc[1],
@@ -223,40 +204,30 @@ def write_plan(
         volt_scale=float(volt.scale),
         volt_offset=float(volt.offset),
     )
-
-    def f64(a):
-        return np.ascontiguousarray(a, dtype="<f8").tobytes()
-
+    assert tuple(ints) == HEADER_INTS and tuple(dbl) == HEADER_DOUBLES
     blob = b"".join(
         [
             MAGIC,
             struct.pack("<I", VERSION),
-            struct.pack(f"<{len(HEADER_INTS)}i", *(int(ints[k]) for k in HEADER_INTS)),
-            struct.pack(f"<{len(HEADER_DOUBLES)}d", *(float(dbl[k]) for k in HEADER_DOUBLES)),
-            f64(plant.x),
-            f64(plant.y),
-            f64(plant._Ad),
-            f64(plant._Bd),
-            f64(plant._C),
-            f64(plant._Ds),
-            f64(plant._F),
-            f64(plant._M),
-            f64(noise),
+            struct.pack(f"<{len(HEADER_INTS)}i", *(int(v) for v in ints.values())),
+            struct.pack(f"<{len(HEADER_DOUBLES)}d", *(float(v) for v in dbl.values())),
+            plant.plan(readings),
             drop.tobytes(),
         ]
     )
     Path(path).write_bytes(blob)
 
 
-def run_stepper(plant, volts, work: Path, exe: Path = EXECUTABLE) -> np.ndarray:
+def run_stepper(plant, volts, work: Path, exe: Path = EXECUTABLE, timing: list | None = None) -> np.ndarray:
     """The C stepper alone (no bus): per volts value one reading, then one step. Rows:
-    encoder counts, root strain, wrist force, wrist moment, then the six outputs after the
-    step (SilArm.OUTPUTS)."""
+    encoder counts, root strain, wrist force, wrist moment, then the outputs after the step
+    (SilArm.OUTPUTS). `timing`, a list: the stepper's own report of its time per step (ns) is
+    appended to it."""
     volts = np.asarray(volts, float)
     work = Path(work)
-    write_plan(work / "stepper.plan", plant, None, len(volts), len(volts))
+    (work / "stepper.plan").write_bytes(plant.plan(len(volts)))
     (work / "volts.bin").write_bytes(volts.astype("<f8").tobytes())
-    subprocess.run(
+    res = subprocess.run(
         [
             str(exe),
             "--stepper",
@@ -268,8 +239,11 @@ def run_stepper(plant, volts, work: Path, exe: Path = EXECUTABLE) -> np.ndarray:
         ],
         check=True,
         capture_output=True,
+        text=True,
     )
-    return np.fromfile(work / "stepper.out", "<f8").reshape(len(volts), 10)
+    if timing is not None:
+        timing.append(float(res.stderr.split(", ")[1].split()[0]))
+    return np.fromfile(work / "stepper.out", "<f8").reshape(len(volts), 4 + len(plant.OUTPUTS))
 
 
 @dataclass
