@@ -170,3 +170,30 @@ def test_a_firmware_that_stops_answering_ends_the_run(standin, cfg, tmp_path):
                              tmp_path / "mute", duration=1.0)
     assert r.error is not None and "stopped answering" in r.error
     assert len(r.records) <= 50 + harness.SILENT_STEPS_MAX + 2
+
+
+def test_realtime_sensors_frames_leave_late_by_the_seeded_jitter(cfg, monkeypatch):
+    """[rig] jitter: in a real-time run each SENSORS frame waits the plant's next seeded delay
+    after its reading (and nothing else changes): the wait right after each reading is it."""
+    from flexarm.sil import plant_node as pn
+    from flexarm.sil.codec import Codec
+    from flexarm.sil.bus import open_bus
+
+    d = cfg.to_dict()
+    d["rig"] = {"jitter": 3e-4}
+    arm = SilArm(config.validate(d))
+    twin = SilArm(config.validate(d))
+    expected = [twin.frame_delay() for _ in range(30)]
+    events = []
+    read = arm.sensors
+    monkeypatch.setattr(arm, "sensors", lambda: (events.append("read"), read())[1])
+    monkeypatch.setattr(pn.time, "sleep", lambda s: events.append(s))
+    iface = f"virtual:jitter{next(_bus_names)}"
+    node = pn.PlantNode(open_bus(iface), arm, Codec(arm.strain_per_unit), cfg.loop.sample_period, arm.lam)
+    try:
+        node.realtime(30, lambda rec: False)
+    finally:
+        node.close()
+    after_read = [events[i + 1] for i, e in enumerate(events) if e == "read"]
+    assert after_read == expected
+    assert all(0 <= x < 3e-4 for x in expected) and len(set(expected)) == 30

@@ -11,9 +11,10 @@ period and moves on. A command that does not come within `command_timeout_s` of 
 counted as missing and the previous volts are held, as a real drive would.
 
 Real time: the node ticks on the wall clock (absolute deadlines on the monotonic clock), applies
-the newest COMMAND that has arrived, steps, and sends SENSORS. Ticks that start more than one
-period after their release are the node's own deadline misses; ticks in which no new command
-arrived are late commands.
+the newest COMMAND that has arrived, steps, and sends SENSORS (late by the plant's seeded
+frame jitter, `frame_delay`, when the rig has one). Ticks that start more than one period after
+their release are the node's own deadline misses; ticks in which no new command arrived are
+late commands.
 
 Fault injection for the acceptance scenarios lives here too (`Faults`): drop a fraction of the
 SENSORS frames, stop the plant at a given step (no sensors, no stepping; in lockstep SYNC goes
@@ -277,11 +278,19 @@ class PlantNode:
                 self.plant.step(self.volts)
                 reading = self.plant.sensors()
                 dropped = bool(drop[k]) if drop is not None and k < len(drop) else False
+                delay = self._frame_delay()
+                if delay > 0:  # the rig's frame timing jitter: this SENSORS frame leaves late
+                    time.sleep(delay)
                 sent = self.send_sensors(None if dropped else reading)
                 self.inject_garbage()
             self.counters.steps += 1
             if on_step(StepRecord(k, truth, reading, sent, self.volts, cmd if fresh else None, self.status.last)):
                 break
+
+    def _frame_delay(self) -> float:
+        """How late this tick's SENSORS frame leaves (s): the plant's seeded jitter, if it has one."""
+        delay = getattr(self.plant, "frame_delay", None)
+        return float(delay()) if delay is not None else 0.0
 
     def close(self):
         for b in (self.bus, self.injector):
