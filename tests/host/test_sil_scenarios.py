@@ -26,7 +26,7 @@ pytestmark = pytest.mark.vm          # the whole module shares one VM boot
 
 REQUIRED = ("bus", "mode", "lambda", "lambda0", "steps", "rms_tip_error_m", "max_tip_error_m",
             "rms_lambda_output_error_m", "peak_voltage_V", "deadline_misses", "frames_lost",
-            "rejected_frames", "fault", "real_time_factor", "checks")
+            "rejected_frames", "fault", "real_time_factor", "checks", "truth", "rig_effects")
 
 
 @pytest.fixture(scope="module")
@@ -72,6 +72,7 @@ def test_every_run_reports_the_required_fields_and_files(sil):
                          "late"}
     for name, r in runs.items():
         assert all(k in r for k in REQUIRED), name
+        assert r["truth"] == {} and r["rig_effects"] == {}, name  # the default runs the design itself
         assert "vcan0" in r["bus"] or "can0" in r["bus"]
         for f in ("signals.csv", "frames.log", "firmware.log", "plot.png"):
             assert (OUT / name / f).stat().st_size > 0, (name, f)

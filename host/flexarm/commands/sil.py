@@ -49,6 +49,12 @@ def add_parser(sub):
         "fast; garbage and real-time runs stay on Python) or the Python reference "
         "(default auto: C when built)",
     )
+    p.add_argument(
+        "--truth",
+        metavar="FILE",
+        help="TOML file with a [truth] table: the arm the plant runs, added to the config's own [truth] "
+        "(the tables and the firmware stay the design's; docs/rig.md)",
+    )
     p.add_argument("--out", default="build/sil", help="output directory (default: build/sil)")
     p.set_defaults(run=run)
     return p
@@ -83,9 +89,13 @@ def run(args) -> int:
 
     cfg = config.load(args.config)
     if cfg.kind == "dh_arm":
+        if args.truth:
+            raise UserError("--truth: the serial arm's SIL runs its design (a truth is for rack_arm configs)")
         return run_serial(cfg, args)
     if cfg.kind != "rack_arm":
         raise UserError(f"sil: needs a rack_arm or dh_arm config, got kind {cfg.kind!r}")
+    truth = config.load_truth(args.truth) if args.truth else {}
+    arm = config.truth_config(cfg, truth)  # the arm the plant runs must be a valid arm
     s = harness.sil_settings(cfg)
     known = list(harness.scenarios(cfg))
     custom = None
@@ -134,6 +144,7 @@ def run(args) -> int:
             firmware=Path(args.firmware).resolve() if args.firmware else None,
             duration=args.duration,
             plant_node=args.plant_node,
+            truth=dict(arm.overrides),
         )
     except config.ConfigError:
         raise

@@ -31,7 +31,7 @@ class SilArm:
 
     def __init__(self, cfg, lam: float | None = None):
         lam = cfg.loop["lambda"] if lam is None else float(lam)
-        self._cfg = cfg
+        self._cfg = self.cfg = cfg  # the arm this plant is (a design, or its truth)
         self.lam = lam
         self.period = cfg.loop.sample_period
         self.stepper = rig.RigStepper(cfg, lam, self.period)

@@ -40,6 +40,7 @@ __all__ = [
     "build_firmware",
     "prepare",
     "PLANT_NODES",
+    "scenario_plant",
     "split_name",
     "plant_node_command",
     "execute",
@@ -142,8 +143,10 @@ def prepare(
     firmware: Path | None = None,
     duration: float | None = None,
     plant_node: str = "auto",
+    truth: dict | None = None,
 ) -> Path:
-    """Configs, tables and firmware builds for the scenarios; returns the plan's path.
+    """Configs, tables and firmware builds for the scenarios; returns the plan's path. `truth`:
+    the overrides of the arm the plant runs (the config's own [truth] and a --truth file's).
 
     The config is copied into the plan's folder first: the runs use that copy, whatever
     happens to the file meanwhile."""
@@ -198,6 +201,7 @@ def prepare(
         "duration": duration,
         "builds": builds,
         "plant_node": plant_node,
+        "truth": dict(truth) if truth is not None else cfg.truth_table,
     }
     path = prep / "plan.json"
     path.write_text(json.dumps(plan, indent=2) + "\n")
@@ -208,8 +212,11 @@ def prepare(
 # On the bus.
 
 
-def _consistency(cfg, build: dict, plant: SilArm, model: dict, heartbeat: dict | None) -> dict:
-    """Facts that must hold for the run to mean anything: name -> (value, bound, pass)."""
+def _consistency(cfg, build: dict, model: dict, heartbeat: dict | None) -> dict:
+    """Facts that must hold for the run to mean anything: name -> (value, bound, pass). The
+    firmware must carry the design's scales (`cfg`); a truth's plant may differ on purpose."""
+    from ..inversion.firmware import encoder_m_per_count
+
     h = tbl.manifest(build["tables"])["config_hash"]
     hb_want = bytes.fromhex(h)[0] | bytes.fromhex(h)[1] << 8
     hb = int(heartbeat["hb_config_hash"]) if heartbeat else None
@@ -218,20 +225,13 @@ def _consistency(cfg, build: dict, plant: SilArm, model: dict, heartbeat: dict |
         return abs(a - b) <= 1e-6 * max(abs(a), abs(b))
 
     enc, strain = float(model["encoder_m_per_count"]), float(model["strain_per_unit"])
+    want_enc, want_strain = float(encoder_m_per_count(cfg)), float(cfg.loop.strain_per_count)
     return {
         "tables made from this config (hash)": (h[:16], cfg.hash[:16], h == cfg.hash),
         "firmware runs these tables (heartbeat hash)": (hb, hb_want, hb == hb_want),
-        "encoder scale firmware = plant (m/count)": (
-            enc,
-            plant.encoder_m_per_count,
-            rel(enc, plant.encoder_m_per_count),
-        ),
-        "strain scale firmware = plant (per count)": (
-            strain,
-            plant.strain_per_unit,
-            rel(strain, plant.strain_per_unit),
-        ),
-        "supply firmware = plant (V)": (
+        "encoder scale firmware = config (m/count)": (enc, want_enc, rel(enc, want_enc)),
+        "strain scale firmware = config (per count)": (strain, want_strain, rel(strain, want_strain)),
+        "supply firmware = config (V)": (
             float(model["supply_V"]),
             cfg.motor.supply_voltage,
             rel(float(model["supply_V"]), cfg.motor.supply_voltage),
@@ -240,6 +240,12 @@ def _consistency(cfg, build: dict, plant: SilArm, model: dict, heartbeat: dict |
 
 
 PLANT_NODES = ("auto", "c", "python")
+
+
+def scenario_plant(cfg, truth: dict | None, lam: float) -> SilArm:
+    """The plant of a run: the arm of the design `cfg` (tables, firmware, checks) with the
+    plan's truth applied (the config's own [truth] and a --truth file's), at lambda `lam`."""
+    return SilArm(config.truth_config(cfg, truth), lam)
 
 
 def split_name(name: str) -> tuple[str, str | None]:
@@ -309,7 +315,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         model = tbl.read_model(build["tables"])
         y_ref = tbl.read_table(build["tables"], "y_ref")
         correction = tbl.read_table(build["tables"], "correction")
-        plant = SilArm(cfg_s, lam)
+        plant = scenario_plant(cfg_s, plan.get("truth"), lam)
+        arm_cfg = plant.cfg
         if plan.get("custom") and lam > model["lambda0"] > 0:
             sc = replace(sc, expect="divergence")
         d = out / sc.name
@@ -339,13 +346,15 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
             "lambda": lam,
             "lambda0": float(model["lambda0"]),
             "plant_modes_hz": plant.modes_hz(4),
-            "consistency": _consistency(cfg_s, build, plant, model, run.heartbeat),
+            "consistency": _consistency(cfg_s, build, model, run.heartbeat),
         }
         nom = nominal.get(sc.mode) if sc.expect in ("drop", "garbage", "late") else None
         r = checks.evaluate(run, cfg_s, sig, ctx, nom, task_steps(cfg_s, plan.get("duration")))
         r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log", "plot": "plot.png"}
         r["sample_period_s"] = cfg_s.loop.sample_period
         r["plant_node"] = run.plant_node
+        r["truth"] = dict(arm_cfg.overrides)  # what the plant's arm has that the design has not
+        r["rig_effects"] = plant.effects.active()
         (d / "signals.csv").write_text(sig.to_csv())
         rep.write_json(d / "report.json", r)
         if sc.expect == "nominal" and sc.timing == "lockstep" and sc.mode not in nominal:
@@ -373,6 +382,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
     top["bus_roundtrip"] = probe
     rep.write_json(out / "report.json", top)
     table = rep.summary_table(reports)
+    if plan.get("truth"):  # the runs were against another arm than the tables'
+        table = "truth: " + ", ".join(f"{k} = {v!r}" for k, v in plan["truth"].items()) + "\n" + table
     (out / "summary.txt").write_text(table + "\n")
     echo(table)
     return 0 if top["all_pass"] else 1
@@ -392,6 +403,7 @@ def run(
     duration: float | None = None,
     echo=print,
     plant_node: str = "auto",
+    truth: dict | None = None,
 ) -> int:
     """Prepare on the host, then execute natively or in a throwaway VM. Exit status."""
     cfg = config.load(cfg_path)
@@ -404,7 +416,7 @@ def run(
     iface = bus or vm.native_interface()
     for stale in (out / "report.json", out / "summary.txt"):
         stale.unlink(missing_ok=True)
-    plan = prepare(Path(cfg_path), names, out, custom, firmware, duration, plant_node)
+    plan = prepare(Path(cfg_path), names, out, custom, firmware, duration, plant_node, truth)
     if iface is not None:
         rc = execute(plan, iface, out, in_vm=False, echo=echo)
         finish(out)
