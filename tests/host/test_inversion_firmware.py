@@ -223,3 +223,21 @@ def test_base_correction_on_top_of_the_exact_reference_counts_the_load_twice(cfg
     corrected = fw.closed_loop_check(cfg, refs=refs, correction=corr)
     assert corrected["tip_rms"] > 10 * plain["tip_rms"]
     assert abs(corrected["tip_final_error"] - corr[-1]) < 0.2 * abs(corr[-1])
+
+
+def test_the_pre_check_runs_the_truth_arm_with_the_designs_firmware(cfg, beam_refs):
+    """truth: the plant is another arm (heavier payload, weaker motor, friction, a step of
+    latency), the firmware's model and references stay the design's; the modal plant takes the
+    truth's physics but none of the rig's effects."""
+    truth = {"payload.mass": 0.06, "motor.torque_constant": 0.046, "rig.coulomb_friction": 0.2,
+             "rig.latency_steps": 1}
+    plain = fw.closed_loop_check(cfg, refs=beam_refs, plant="fe", mode="both")
+    other = fw.closed_loop_check(cfg, refs=beam_refs, plant="fe", mode="both", truth=truth)
+    assert plain["truth"] == {} and other["truth"] == truth
+    assert other["fault_at"] is None
+    assert other["tip_rms"] > 1.5 * plain["tip_rms"]          # the mismatch costs tracking
+    heavy = fw.closed_loop_check(cfg, refs=beam_refs, plant="modal", mode="both", truth={"payload.mass": 0.06})
+    light = fw.closed_loop_check(cfg, refs=beam_refs, plant="modal", mode="both")
+    assert heavy["tip_rms"] != light["tip_rms"] and heavy["truth"] == {"payload.mass": 0.06}
+    with pytest.raises(ValueError, match="modal plant has none of the rig's effects"):
+        fw.closed_loop_check(cfg, refs=beam_refs, plant="modal", truth={"rig.coulomb_friction": 0.2})

@@ -62,3 +62,30 @@ def test_rack_arm_closed_loop(tmp_path):
     col = {h: data[:, i] for i, h in enumerate(head)}
     assert np.abs(col["tip_m"][-1] - col["tip_des_m"][-1]) < 5e-4
     assert (out / "references.png").exists()
+
+
+def test_rack_arm_against_a_truth_file(tmp_path, capsys):
+    """--truth: the FE plant runs the file's arm; simulate.json names it and its effects; a
+    truth the chosen plant cannot run, or a bad one, is one line, exit 2, nothing written."""
+    truth = tmp_path / "truth.toml"
+    truth.write_text('[truth]\n"payload.mass" = 0.06\n"rig.coulomb_friction" = 0.2\n')
+    out = tmp_path / "sim"
+    args = ["simulate", str(CONFIGS / "default.toml"), "--reference", "fft", "--plant", "fe"]
+    assert cli.main([*args, "--truth", str(truth), "--out", str(out)]) == 0
+    summary = json.loads((out / "simulate.json").read_text())
+    assert summary["truth"] == {"payload.mass": 0.06, "rig.coulomb_friction": 0.2}
+    assert summary["rig_effects"] == {"coulomb": 0.2, "static": 0.2}
+    capsys.readouterr()
+    for text, argv, phrase in [
+        ('[truth]\n"rig.coulomb_friction" = 0.2\n', ["simulate", str(CONFIGS / "default.toml")],
+         "--truth: the modal plant has none of the rig's effects"),
+        ('[truth]\n"loop.lambda" = 0.2\n', args, "truth.loop.lambda: not a physical field"),
+        ('[truth]\n"payload.mass" = 0.06\n', ["simulate", str(CONFIGS / "deluca_uniform.toml")],
+         "--truth: only rack_arm configs"),
+    ]:
+        truth.write_text(text)
+        bad = tmp_path / "bad"
+        assert cli.main([*argv, "--truth", str(truth), "--out", str(bad)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and phrase in err[0], err
+        assert not bad.exists()

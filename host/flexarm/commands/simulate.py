@@ -70,6 +70,12 @@ def add_parser(sub):
         action="store_true",
         help="rack_arm closed loop: add statics.rack_base_correction to y_d, as the firmware does",
     )
+    p.add_argument(
+        "--truth",
+        metavar="FILE",
+        help="rack_arm: TOML file with a [truth] table, the arm the plant runs (added to the config's own "
+        "[truth]; the firmware's model and references stay the design's; docs/rig.md)",
+    )
     p.add_argument("--out", default="build/simulate", help="output directory (default build/simulate)")
     p.set_defaults(run=run)
     return p
@@ -128,7 +134,8 @@ def _spring_link(cfg, args, stage):
     return summary
 
 
-def _rack(cfg, args, stage):
+def _rack(cfg, args, stage, truth):
+    from .. import rig
     from ..cli import UserError
     from ..inversion import firmware as fw
     from ..inversion import plots
@@ -146,9 +153,9 @@ def _rack(cfg, args, stage):
             corr = statics.rack_base_correction(cfg)[1]
         if args.law == "both" and refs.get("u_ff") is None:
             raise UserError("--law both needs the feed-forward voltage: use --reference beam")
-        res = fw.closed_loop_check(cfg, refs=refs, plant=args.plant, mode=args.law, correction=corr)
+        res = fw.closed_loop_check(cfg, refs=refs, plant=args.plant, mode=args.law, correction=corr, truth=truth)
     else:
-        res = open_loop_rack(cfg, refs)
+        res = open_loop_rack(cfg, refs, truth)
     t = res["t"]
     _write_csv(
         stage / "simulate.csv",
@@ -186,12 +193,15 @@ def _rack(cfg, args, stage):
         **{"lambda": float(cfg.loop["lambda"])},
         lambda0=fw.check_lambda(cfg),
         plant=res.get("plant"),
+        truth=res["truth"],
+        rig_effects=rig.effects(config.truth_config(cfg, truth)).active() if args.plant == "fe" else {},
     )
     return summary
 
 
-def open_loop_rack(cfg, refs):
-    """Reduced-order generator (eq. 5) on the N-mode model -> feed-forward volts -> many-mode plant."""
+def open_loop_rack(cfg, refs, truth=None):
+    """Reduced-order generator (eq. 5) on the N-mode model -> feed-forward volts -> many-mode
+    plant (of the arm of the config's [truth] and `truth`; fw.plant_arm)."""
     from ..inversion import firmware as fw
     from ..inversion import rack
 
@@ -200,7 +210,9 @@ def open_loop_rack(cfg, refs):
     m, c = cfg.motor, cfg.carriage
     volts = m.resistance * c.pinion_radius / m.torque_constant * f + m.back_emf_constant / c.pinion_radius * qd[:, 0]
     volts = np.clip(volts, -m.supply_voltage, m.supply_voltage)
-    plant = rack.rack_arm(cfg, cfg.loop.plant_modes)
+    arm = fw.plant_arm(cfg, truth, plant="modal")
+    volts = np.clip(volts, -arm.motor.supply_voltage, arm.motor.supply_voltage)  # the plant's own drive
+    plant = rack.rack_arm(arm, cfg.loop.plant_modes)
     A, B, E = plant.state_space(with_drive=True)
     Ad, BEd = fw.zoh(A, np.c_[B, E], t[1] - t[0])
     w = fw.task_loads(cfg, t)
@@ -231,6 +243,7 @@ def open_loop_rack(cfg, refs):
         peak_volts=float(np.max(np.abs(volts))),
         plant_modes=int(npl - 1),
         model_modes=int(cfg.loop.modes),
+        truth=dict(arm.overrides),
     )
 
 
@@ -242,10 +255,24 @@ def run(args) -> int:
         raise UserError(f"simulate: needs a rack_arm or spring_link config, got kind {cfg.kind!r}")
     if args.lam is not None and not 0.0 <= args.lam <= 1.0:
         raise UserError(f"--lambda must be in [0, 1], got {args.lam}")
+    truth = {}
+    if args.truth:
+        if cfg.kind != "rack_arm":
+            raise UserError("--truth: only rack_arm configs have a plant to run it")
+        truth = config.load_truth(args.truth)
     cfg = _with_lambda(cfg, args.lam)
+    if cfg.kind == "rack_arm":
+        from ..inversion import firmware as fw
+
+        try:  # the arm the plant runs must be one, and one the plant can run
+            fw.plant_arm(cfg, truth, "fe" if args.plant == "fe" and args.loop == "closed" else "modal")
+        except ValueError as exc:
+            if isinstance(exc, config.ConfigError):
+                raise
+            raise UserError(f"--truth: {exc}") from None
     with staged(args.out) as stage:
         stage = Path(stage)
-        summary = _spring_link(cfg, args, stage) if cfg.kind == "spring_link" else _rack(cfg, args, stage)
+        summary = _spring_link(cfg, args, stage) if cfg.kind == "spring_link" else _rack(cfg, args, stage, truth)
         (stage / "simulate.json").write_text(json.dumps(summary, indent=1) + "\n")
     for k, v in summary.items():
         print(f"{k}: {v}")

@@ -38,6 +38,8 @@ __all__ = [
     "tip_profile",
     "firmware_references",
     "ModalPlant",
+    "RigPlant",
+    "plant_arm",
     "closed_loop_check",
     "both_mode_stability",
 ]
@@ -300,30 +302,85 @@ class ModalPlant:
 
 
 class _Sensors:
-    """Encoder counts, gauge with Gaussian noise, wrist F/T with noise (the SIL's sensor models)."""
+    """Encoder counts, gauge with Gaussian noise, wrist F/T with noise (the SIL's sensor models)
+    of the plant's arm `cfg`; the firmware reads the counts with the design's scale `count`."""
 
-    def __init__(self, cfg, seed):
+    def __init__(self, cfg, seed, count=None):
         s = cfg.sensors
-        self.count = encoder_m_per_count(cfg)
+        self.plant_count = encoder_m_per_count(cfg)
+        self.count = self.plant_count if count is None else count
         self.noise = np.array([s.strain_noise, s.force_noise, s.moment_noise])
         self.rng = np.random.default_rng(s.seed if seed is None else seed)
 
     def read(self, out, noise=True):
         g = self.rng.standard_normal(3) * self.noise if noise else np.zeros(3)
         return (
-            np.rint(out["base"] / self.count) * self.count,
+            np.rint(out["base"] / self.plant_count) * self.count,
             out["root_strain"] + g[0],
             np.array([out["wrist_force"] + g[1], out["wrist_moment"] + g[2]]),
         )
 
 
+class RigPlant:
+    """The finite-element plant of the pre-check: `flexarm.rig`'s stepper of the arm `arm`
+    (the design or its truth) with the rig's effects, outputs named as ModalPlant's, and its
+    own sensors (the rig's errors and latency) read as the firmware reads them: encoder counts
+    times the design's scale `count`, the gauge and the wrist sensor as they come."""
+
+    def __init__(self, arm, dt, count, seed=None):
+        from .. import rig
+
+        self.stepper = rig.RigStepper(arm, period=dt)
+        if seed is not None:
+            self.stepper.rng = np.random.default_rng(seed)
+        self.count = count
+        self.elements = self.stepper.model.elements
+
+    def outputs(self):
+        y = self.stepper.y
+        return {
+            "tip": y[0],
+            "base": y[1],
+            "point": y[2],
+            "root_strain": y[3],
+            "wrist_force": y[4],
+            "wrist_moment": y[5],
+        }
+
+    def step(self, u, F, M):
+        self.stepper.step(u, F, M)
+        return self.outputs()
+
+    def read(self, noise=True):
+        r = self.stepper.sensors(noise)
+        return r["encoder_counts"] * self.count, r["root_strain"], np.array([r["tip_force"], r["tip_moment"]])
+
+
+def plant_arm(cfg, truth=None, plant="fe"):
+    """The arm the pre-check's plant runs: the design `cfg` with its [truth] table and `truth`
+    applied (config.truth_config). The modal plant has none of the rig's effects: it refuses a
+    truth that brings some (a design's own [drive] compliance it leaves out, as before)."""
+    from .. import config, rig
+
+    arm = config.truth_config(cfg, truth)
+    if plant != "fe" and rig.effects(arm) != rig.effects(cfg):
+        raise ValueError(
+            "the modal plant has none of the rig's effects (friction, drive, sensor errors, latency): "
+            "run the truth on the finite-element plant (--plant fe)"
+        )
+    return arm
+
+
 def closed_loop_check(
-    cfg, refs=None, plant="modal", plant_modes=None, seed=None, noise=True, mode="loop", correction=None
+    cfg, refs=None, plant="modal", plant_modes=None, seed=None, noise=True, mode="loop", correction=None, truth=None
 ):
     """Run the firmware's LOOP law (fa_tables.h) at the loop rate against a high-order plant.
 
+    The firmware (model, gains, references) is the design `cfg`'s; the plant is the arm of its
+    [truth] table with `truth` (overrides, as from a --truth file) applied (`plant_arm`).
     plant "modal": the rack arm with `plant_modes` (default loop.plant_modes) exact modes;
-    plant "fe": flexarm.plant's finite-element model (cfg.plant), the SIL's own plant.
+    plant "fe": flexarm.rig's finite-element plant (cfg.plant) with the rig's effects, the
+    SIL's own plant and sensor models.
     Sensors: encoder counts, strain gauge (noise, then the gauge's counts), wrist F/T with noise
     (seeded from [sensors]); the wrist reads what the payload exerts on the beam, as in the SIL.
     Firmware: Kalman observer of the N-mode model, the lambda-output law, drive() with back-EMF
@@ -341,16 +398,20 @@ def closed_loop_check(
         raise ValueError("mode 'both' needs the feed-forward voltage (references from beam.inverse_dynamics)")
     dt = t[1] - t[0]
     n = int(m["n"])
+    arm = plant_arm(cfg, truth, plant)
+    pl: Any
     if plant == "fe":
-        from .. import plant as fe
-
-        model = fe.Plant.from_config(cfg)
-        pl = model.stepper(dt)
-        plant_desc = f"FE plant, {model.elements} elements"
+        pl = RigPlant(arm, dt, m["encoder_m_per_count"], seed)
+        plant_desc = f"FE plant, {pl.elements} elements"
+        read = pl.read
     else:
-        pl = ModalPlant(cfg, plant_modes or cfg.loop.plant_modes, dt)
+        pl = ModalPlant(arm, plant_modes or cfg.loop.plant_modes, dt)
         plant_desc = f"{pl.modes}-mode plant"
-    sensors = _Sensors(cfg, seed)
+        sensors = _Sensors(arm, seed, m["encoder_m_per_count"])
+
+        def read(noise):
+            return sensors.read(o, noise)
+
     spc = m["strain_per_unit"]
     w_true = task_loads(cfg, t)
     A, B, E, C, L = m["A"], m["B"], m["E"], m["C"], m["L"]
@@ -364,7 +425,7 @@ def closed_loop_check(
     fault_at = None
     o = pl.outputs()
     for k in range(T):
-        xb_m, strain_m, wm = sensors.read(o, noise)
+        xb_m, strain_m, wm = read(noise)
         zn = np.array([xb_m, np.rint(strain_m / spc) * spc])
         # observer (current-estimator form)
         xm = A @ xh + B * f_prev + E @ w_prev
@@ -405,6 +466,7 @@ def closed_loop_check(
         peak_volts=float(np.max(np.abs(out["volts"]))),
         plant_modes=int(pl.modes) if plant != "fe" else None,
         model_modes=int(n - 1),
+        truth=dict(arm.overrides),
     )
     return out
 
