@@ -524,15 +524,16 @@ static void write_log(const bus_t *b, const char *path)
     free(order);
 }
 
-static double mono_s(void)
+static double cpu_s(void) /* this process's CPU time: what the steps cost, whatever else runs */
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
 /* --stepper: per volts value one reading, then one step; rows of the readings and the outputs
- * after the step. The steps' CPU time goes to stderr (bench_plant reads it). */
+ * after the step. The steps' CPU time (not wall time: the machine may be shared) goes to stderr
+ * (bench_plant reads it). */
 static int stepper_main(const char *plan_path, const char *volts_path, const char *out_path)
 {
     sil_plant_t pt;
@@ -545,7 +546,7 @@ static int stepper_main(const char *plan_path, const char *volts_path, const cha
     errno = 0;
     if (sil_plant_load(&pt, buf, plen, &why) != plen) die(why ? why : "plan too long");
     if (f == NULL || rows == NULL) die("cannot write the stepper output");
-    t0 = mono_s();
+    t0 = cpu_s();
     for (size_t i = 0; i < nv; ++i) {
         sil_reading_t rd;
         double *row = rows + i * (4u + SIL_NOUT);
@@ -557,7 +558,7 @@ static int stepper_main(const char *plan_path, const char *volts_path, const cha
         sil_plant_step(&pt, v[i]);
         memcpy(row + 4, pt.y, sizeof pt.y);
     }
-    t1 = mono_s();
+    t1 = cpu_s();
     fprintf(stderr, "stepper: %zu steps, %.1f ns per step (reading and step)\n", nv, nv ? 1e9 * (t1 - t0) / (double)nv : 0.0);
     if (nv && fwrite(rows, (4u + SIL_NOUT) * sizeof *rows, nv, f) != nv) die("cannot write the stepper output");
     if (fclose(f) != 0) die("cannot write the stepper output");

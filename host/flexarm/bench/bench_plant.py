@@ -1,4 +1,5 @@
-"""Benchmark of flexarm.plant: build, discretise and simulate 3000 steps; FE frequency error.
+"""Benchmark of flexarm.plant: build, discretise and simulate 3000 steps; FE frequency error; the
+C plant stepper (firmware/sil/plant_step.c) per step with the rig's effects off, each, all.
 
 Target: a 3000-step run of the default plant (about 80 states) in under 1 s.
 """
@@ -52,7 +53,53 @@ def main() -> int:
     dt = time.perf_counter() - t0
     print(f"stepper (SIL node): 3000 steps in {dt:.3f} s ({dt / 3000 * 1e6:.0f} us per step)")
     print(f"target: default plant ({cfg.plant.elements} elements) builds and runs 3000 steps in < {TARGET_S} s")
+    c_stepper(cfg)
     return status
+
+
+# The rig's effects the C stepper is timed with (docs/rig.md): each alone, then all together.
+RIG_CASES = {
+    "none": {},
+    "friction": {"rig.coulomb_friction": 0.3, "rig.static_friction_ratio": 1.4},
+    "compliant drive": {"drive.compliance": 2e-5, "drive.damping": 5.0},
+    "backlash": {"drive.compliance": 2e-5, "drive.damping": 5.0, "drive.backlash": 2e-4},
+    "sensor errors, latency 2": {"rig.encoder_scale_error": 0.01, "rig.force_offset": 0.02, "rig.latency_steps": 2},
+}
+RIG_CASES["all"] = {k: v for case in RIG_CASES.values() for k, v in case.items()}
+C_STEPS = 30000
+
+
+def c_stepper(cfg) -> None:
+    """CPU ns per control step (reading + step) of the C stepper, by its own clock, median of 3 runs."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from ..paths import FIRMWARE, FIRMWARE_BUILD
+    from ..sil import fast_node
+    from ..sil.arm import SilArm
+
+    subprocess.run(
+        ["make", "--no-print-directory", "-C", str(FIRMWARE), f"BUILD={FIRMWARE_BUILD}", "plant-node"],
+        check=True,
+        capture_output=True,
+    )
+    volts = 3.0 * np.sin(2 * np.pi * 1.3 * np.arange(C_STEPS) * cfg.loop.sample_period)
+    print(f"\nC plant stepper, {C_STEPS} steps ({cfg.plant.substeps} sub-steps when nonlinear):")
+    print(f"{'effects':<26} {'states':>6} {'systems':>7} {'CPU ns/step':>12}")
+    with tempfile.TemporaryDirectory() as work:
+        for name, fields in RIG_CASES.items():
+            d = cfg.to_dict()
+            for key, value in fields.items():
+                sec, _, f = key.partition(".")
+                d.setdefault(sec, {})[f] = value
+            arm = SilArm(config.validate(d))
+            times: list[float] = []
+            for _ in range(3):
+                arm.reset()
+                fast_node.run_stepper(arm, volts, Path(work), timing=times)
+            st = arm.stepper
+            print(f"{name:<26} {st.n:>6} {len(st.modes):>7} {sorted(times)[1]:>12.0f}")
 
 
 if __name__ == "__main__":
