@@ -67,6 +67,7 @@ RIG_CASES = {
 }
 RIG_CASES["all"] = {k: v for case in RIG_CASES.values() for k, v in case.items()}
 C_STEPS = 30000
+TIE_STEPS = 3000
 
 
 def c_stepper(cfg) -> None:
@@ -85,8 +86,12 @@ def c_stepper(cfg) -> None:
         capture_output=True,
     )
     volts = 3.0 * np.sin(2 * np.pi * 1.3 * np.arange(C_STEPS) * cfg.loop.sample_period)
-    print(f"\nC plant stepper, {C_STEPS} steps ({cfg.plant.substeps} sub-steps when nonlinear):")
-    print(f"{'effects':<26} {'states':>6} {'systems':>7} {'CPU ns/step':>12}")
+    volts += np.random.default_rng(5).normal(0, 0.5, C_STEPS)
+    print(f"\nC plant stepper, {C_STEPS} steps ({cfg.plant.substeps} sub-steps when nonlinear); its readings")
+    print(
+        f"and outputs against the Python reference (SilArm) over the first {TIE_STEPS} steps, relative to their scales:"
+    )
+    print(f"{'effects':<26} {'states':>6} {'systems':>7} {'CPU ns/step':>12} {'max C - Python':>15}")
     with tempfile.TemporaryDirectory() as work:
         for name, fields in RIG_CASES.items():
             d = cfg.to_dict()
@@ -98,8 +103,18 @@ def c_stepper(cfg) -> None:
             for _ in range(3):
                 arm.reset()
                 fast_node.run_stepper(arm, volts, Path(work), timing=times)
+            arm.reset()
+            c = fast_node.run_stepper(arm, volts[:TIE_STEPS], Path(work))
+            arm.reset()
+            ref = []
+            for v in volts[:TIE_STEPS]:
+                r = arm.sensors()
+                arm.step(v)
+                ref.append([r["encoder_counts"], r["root_strain"], r["tip_force"], r["tip_moment"], *arm.y])
+            ref_a = np.array(ref)
+            diff = np.max(np.max(np.abs(c - ref_a), axis=0)[1:] / np.max(np.abs(ref_a), axis=0)[1:])
             st = arm.stepper
-            print(f"{name:<26} {st.n:>6} {len(st.modes):>7} {sorted(times)[1]:>12.0f}")
+            print(f"{name:<26} {st.n:>6} {len(st.modes):>7} {sorted(times)[1]:>12.0f} {diff:>15.1e}")
 
 
 if __name__ == "__main__":
