@@ -443,6 +443,14 @@ RACK_ARM = Schema(
                     default=1.0,
                 ),
                 F(
+                    "current_limited",
+                    "bool",
+                    "",
+                    "the drive holds the armature current within motor.current_limit (the torque saturates); "
+                    "false: it delivers any current",
+                    default=False,
+                ),
+                F(
                     "encoder_scale_error",
                     "float",
                     "-",

@@ -5,7 +5,7 @@ The tables and the firmware's model assume the linear arm of eq. (1)-(6); a real
 
 * carriage Coulomb friction F_c with stiction F_s >= F_c (``[rig] coulomb_friction``,
   ``static_friction_ratio``), beside the viscous c_s;
-* the drive's armature current limit (``[rig] current_limited`` at ``motor.current_limit``);
+* the drive's armature current limit (``[rig] current_limited``, at ``motor.current_limit``);
 * a compliant drive with backlash (``[drive] compliance``, ``damping``, ``backlash``): the motor
   a body of its own (reflected inertia and friction) on the drive's spring, the encoder on it;
 * sensor scale and offset errors, SENSORS latency and (real-time runs) frame jitter.
@@ -179,7 +179,7 @@ def effects(cfg) -> Effects:
             latency=rig.latency_steps,
             jitter=rig.jitter,
         )
-        if "current_limited" in rig and rig.current_limited:
+        if rig.current_limited:
             kw["current_limit"] = cfg.motor.current_limit
     if drive is not None and drive.compliance > 0:
         kw.update(stiffness=1.0 / drive.compliance, drive_damping=drive.damping, backlash=drive.backlash)

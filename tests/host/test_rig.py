@@ -12,6 +12,7 @@ import scipy.linalg as sla
 from scipy.optimize import brentq
 
 from flexarm import config, modes, paths, rig
+from flexarm import plant as fe
 from flexarm.sil.arm import SilArm
 
 DEFAULT = paths.ROOT / "host" / "configs" / "default.toml"
@@ -325,3 +326,109 @@ def test_jitter_is_seeded_and_bounded(cfg):
     a.reset()
     assert [a.frame_delay() for _ in range(1000)] == da
     assert SilArm(cfg).frame_delay() == 0.0
+
+
+def _current_limited(cfg, **more):
+    return variant(cfg, **{"rig.current_limited": True, "motor.current_limit": 2.0, **more})
+
+
+def _centre_of_mass(st):
+    """Position (m) and velocity (m/s) of the whole arm's centre of mass, from the modal state."""
+    p = st.model
+    s = p.scales
+    na = p._na
+    full = np.zeros(2 * p.elements + 2)
+    full[0::2] = 1.0
+    row = np.r_[full[p._act], np.ones(na - len(p._act))] @ p.M  # translation, mass-weighted
+    total = row @ np.r_[full[p._act], np.ones(na - len(p._act))]
+    q = p._Phi @ (st.x[:na] / p._S)
+    v = p._Phi @ st.x[na : 2 * na]
+    return (row @ q) / total * s.length, (row @ v) / total * s.length / s.T0, total * s.mass
+
+
+@pytest.mark.parametrize("inductance", [0.0, 2e-3])
+def test_current_limit_holds_newtons_motion(cfg, inductance):
+    """24 V against a 2 A limit, no friction or damping anywhere: while the drive holds the
+    current, the one external force is K_tau I / r_1, so the centre of mass moves as F t / M
+    exactly, flexible beam or not. L = 0: from the start; L > 0: once the current has risen, at
+    the limit it stays (and passes it by at most its rise over one sub-step). Tolerance: the
+    ZOH's own accuracy on the rigid-body motion, u ||A h||_1 per sub-step (the stiff top modes'
+    scaling and squaring)."""
+    c = _current_limited(
+        cfg,
+        **{
+            "carriage.rack_damping": 0.0,
+            "motor.rotor_friction": 0.0,
+            "motor.shaft_friction": 0.0,
+            "motor.inductance": inductance,
+        },
+    )
+    st = rig.RigStepper(c)
+    m, r1 = c.motor, c.carriage.pinion_radius
+    force = m.torque_constant * 2.0 / r1
+    T, sub = c.loop.sample_period, c.plant.substeps
+    norm = np.linalg.norm(st.model.A * T / sub / st.model.scales.T0, 1)
+    held, v_prev = None, None
+    for k in range(1, 201):
+        st.step(24.0)
+        x, v, mass = _centre_of_mass(st)
+        tol = k * sub * norm * np.finfo(float).eps
+        if inductance == 0:
+            assert st.last_mode.current
+            assert x == pytest.approx(force * (k * T) ** 2 / (2 * mass), rel=tol)
+            assert v == pytest.approx(force * k * T / mass, rel=tol)
+        else:
+            i = st.x[st._ix] * st._iscale
+            rise = (24.0 + m.resistance * 2.0 + m.back_emf_constant / r1 * abs(v)) / m.inductance * T / sub
+            assert abs(i) <= 2.0 + rise
+            if st.last_mode.current:
+                if held is not None:  # one more step at the limit: momentum up by F T
+                    assert (v - v_prev) * mass == pytest.approx(force * T, rel=tol * 20)
+                held = k
+            v_prev = v
+    if inductance:
+        assert held == 200
+
+
+def test_current_limit_switch_against_the_exact_event(cfg):
+    """6 V against a 2 A limit from rest: the current-driven motion until the back-EMF brings
+    i = (u - K_b v_m / r_1)/R down to the limit, then the voltage-driven one. Reference: the
+    same two linear systems, the switch found exactly (matrix exponentials, Brent). The scheme
+    switches at the first sub-step start past the event; the force is continuous there, so
+    the late switch costs at most c_e a h^2 / 2 of impulse (c_e the back-EMF damping, a the
+    carriage's acceleration), i.e. c_e a h g / 2 of carriage velocity."""
+    c = _current_limited(cfg)
+    st = rig.RigStepper(c)
+    m, r1 = c.motor, c.carriage.pinion_radius
+    u, limit = 6.0, 2.0
+    T = c.loop.sample_period
+    h = T / c.plant.substeps
+    vel, held = [], []
+    for _ in range(120):
+        st.step(u)
+        vel.append(float(st._rows["base_velocity"] @ st.x))
+        held.append(st.last_mode.current)
+    plants = {cur: fe.Plant.from_config(c, rig=rig.rig_drive(c, st.effects, current_drive=cur)) for cur in (0, 1)}
+
+    def state(cur, x0, w, t):
+        p = plants[cur]
+        nx = p._nx
+        aug = np.zeros((nx + 5, nx + 5))
+        aug[:nx, :nx], aug[:nx, nx:] = p.A, p.B
+        E = sla.expm(aug * t / p.scales.T0)
+        return E[:nx, :nx] @ x0 + E[:nx, nx:] @ (np.array(w, float) * p.input_scale())
+
+    x0 = plants[0].initial_state()
+    vm = st._rows["base_velocity"]  # the motor is the carriage on a rigid drive
+    t_switch = brentq(
+        lambda t: (u - st.emf * (vm @ state(1, x0, [limit, 0, 0, 0, 0], t))) / m.resistance - limit, 1e-4, 0.1
+    )
+    x_switch = state(1, x0, [limit, 0, 0, 0, 0], t_switch)
+    c_e = m.torque_constant * m.back_emf_constant / (m.resistance * r1**2)
+    accel = np.max(np.abs(np.diff(np.r_[0.0, vel]))) / T
+    bound = c_e * accel * h * st.modes[(True, False)].g / 2
+    assert 0.005 < t_switch < 0.1 and held[0] and not held[-1]
+    for k in range(1, 121):
+        t = k * T
+        ref = state(1, x0, [limit, 0, 0, 0, 0], t) if t < t_switch else state(0, x_switch, [u, 0, 0, 0, 0], t - t_switch)
+        assert abs(vel[k - 1] - vm @ ref) <= bound, (k, vel[k - 1], vm @ ref, bound)

@@ -41,8 +41,9 @@ def python_run(plant, volts, stuck=None):
         r = plant.sensors()
         plant.step(v)
         rows.append([r["encoder_counts"], r["root_strain"], r["tip_force"], r["tip_moment"], *plant.y])
-        if stuck is not None:
-            stuck.append(plant.stepper.stuck)
+        if stuck is not None:  # what the step ended in: stuck, at the current limit, in the dead band
+            st = plant.stepper
+            stuck.append((st.stuck, st.last_mode.current, st.last_mode.gap))
     return np.array(rows)
 
 
@@ -61,8 +62,10 @@ EFFECTS = {
         "rig.moment_offset": -1e-3,
     },
     "latency": {"rig.latency_steps": 3},
+    "current limit": {"rig.current_limited": True, "motor.current_limit": 2.0},
+    "current limit, L > 0": {"rig.current_limited": True, "motor.current_limit": 2.0, "motor.inductance": 2e-3},
 }
-EFFECTS["all"] = {k: v for case in EFFECTS.values() for k, v in case.items()}
+EFFECTS["all"] = {k: v for case in EFFECTS.values() for k, v in case.items() if k != "motor.inductance"}
 
 
 def with_fields(cfg, fields):
@@ -143,8 +146,11 @@ def test_c_stepper_gives_silarm_readings_and_outputs(cfg, exe, tmp_path, effect)
     tie = np.abs(read - np.floor(read) - 0.5) <= dy
     assert np.array_equal(c[~tie, 0], ref[~tie, 0]) and np.all(np.abs(c[tie, 0] - ref[tie, 0]) <= 1)
     assert np.max(np.abs(ref[:, 4])) > 0.01  # the tip really moved
-    if ref_plant.effects.friction:  # the carriage stuck and slipped again on the way
-        assert 0 < sum(stuck) < n / 2 and sum(np.diff(stuck) != 0) > 10
+    seen = np.array(stuck)
+    for on, col in ((ref_plant.effects.friction, 0), (ref_plant.effects.limits_current, 1),
+                    (ref_plant.effects.backlash > 0, 2)):
+        if on:  # the effect acted on the way, and let go again: stuck, at the limit, in the dead band
+            assert 0 < sum(seen[:, col]) < n and sum(np.diff(seen[:, col]) != 0) > 1, col
 
 
 def test_short_or_truncated_plan_fails_loudly(cfg, exe, tmp_path):

@@ -129,7 +129,7 @@ def test_rig_fields_are_off_by_default_and_checked():
     d["drive"] = {"compliance": 0.0}
     cfg = config.validate(d)
     assert cfg.rig.coulomb_friction == 0.0 and cfg.rig.latency_steps == 0 and cfg.rig.jitter == 0.0
-    assert cfg.drive.backlash == 0.0 and cfg.drive.damping == 0.0
+    assert cfg.drive.backlash == 0.0 and cfg.drive.damping == 0.0 and cfg.rig.current_limited is False
     for mutate, where, phrase in [
         (lambda d: d["rig"].update(coulomb_friction=-0.1), "rig.coulomb_friction", "must be in"),
         (lambda d: d["rig"].update(latency_steps=65), "rig.latency_steps", "must be in [0, 64]"),

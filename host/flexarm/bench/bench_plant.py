@@ -64,6 +64,7 @@ RIG_CASES = {
     "compliant drive": {"drive.compliance": 2e-5, "drive.damping": 5.0},
     "backlash": {"drive.compliance": 2e-5, "drive.damping": 5.0, "drive.backlash": 2e-4},
     "sensor errors, latency 2": {"rig.encoder_scale_error": 0.01, "rig.force_offset": 0.02, "rig.latency_steps": 2},
+    "current limit 2 A": {"rig.current_limited": True, "motor.current_limit": 2.0},
 }
 RIG_CASES["all"] = {k: v for case in RIG_CASES.values() for k, v in case.items()}
 C_STEPS = 30000
