@@ -59,6 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import plant as fe
+from .config import ConfigError
 
 __all__ = [
     "Effects",
@@ -270,9 +271,10 @@ class RigStepper:
                 self._iscale = p._iscale
             mode.g = float(self._rows["base_velocity"] @ Bsi[:, 3]) if rig is not None else 0.0
             if eff.friction and not mode.g > 0:
-                raise ValueError(
-                    f"friction: the carriage's velocity response over one sub-step is not positive ({mode.g:g}); "
-                    "use more plant.substeps"
+                raise ConfigError(
+                    "plant.substeps",
+                    f"friction needs the carriage's velocity response over one sub-step to be positive "
+                    f"(it is {mode.g:g} m/s per N): use more sub-steps",
                 )
             self.modes[(cur, gap)] = mode
         assert model is not None

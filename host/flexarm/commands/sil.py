@@ -96,6 +96,9 @@ def run(args) -> int:
         raise UserError(f"sil: needs a rack_arm or dh_arm config, got kind {cfg.kind!r}")
     truth = config.load_truth(args.truth) if args.truth else {}
     arm = config.truth_config(cfg, truth)  # the arm the plant runs must be a valid arm
+    from ..sil.arm import SilArm
+
+    SilArm(arm)  # ... and one the plant can step (before a VM boots)
     s = harness.sil_settings(cfg)
     known = list(harness.scenarios(cfg))
     custom = None
