@@ -12,6 +12,8 @@ All scenarios share one bus, so in a VM the whole acceptance list runs in one bo
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import signal
 import subprocess
 import time
@@ -54,6 +56,7 @@ __all__ = [
     "Firmware",
     "FirmwareProcess",
     "task_steps",
+    "without_collector",
     "run_scenario",
 ]
 
@@ -278,22 +281,25 @@ def run_scenario(
     finish_c = None
     try:
         alive = getattr(firmware, "alive", lambda: True)
-        if sc.timing == "lockstep":
-            run.error = _handshake(node, sc.mode, lambda: node.lockstep(-1, advance=False), alive)
-            if run.error is None and use_c:
-                handed_over = True
-                run.plant_node = "c"
-                finish_c = fast_node.run_lockstep(plant_node, iface, node, run, n_steps, drop, out_dir, logger, say)
-            elif run.error is None:
-                say("loop-begin")
-                _run_lockstep(node, run, n_steps, drop, progress)
-                say("loop-end")
-        else:
-            run.error = _handshake(node, sc.mode, lambda: _rt_idle(node, period), alive)
-            if run.error is None:
-                say("loop-begin")
-                _run_realtime(node, run, n_steps, drop, progress)
-                say("loop-end")
+        # from before the hand-shake: a collection once the firmware is armed on its own clock
+        # would starve it of SENSORS frames (its sensor timeout is 5 steps)
+        with without_collector():
+            if sc.timing == "lockstep":
+                run.error = _handshake(node, sc.mode, lambda: node.lockstep(-1, advance=False), alive)
+                if run.error is None and use_c:
+                    handed_over = True
+                    run.plant_node = "c"
+                    finish_c = fast_node.run_lockstep(plant_node, iface, node, run, n_steps, drop, out_dir, logger, say)
+                elif run.error is None:
+                    say("loop-begin")
+                    _run_lockstep(node, run, n_steps, drop, progress)
+                    say("loop-end")
+            else:
+                run.error = _handshake(node, sc.mode, lambda: _rt_idle(node, period), alive)
+                if run.error is None:
+                    say("loop-begin")
+                    _run_realtime(node, run, n_steps, drop, progress)
+                    say("loop-end")
         if not handed_over:  # the C node ends its run with the same two steps
             node.send_control("STOP")
             if sc.timing == "lockstep":
@@ -311,6 +317,26 @@ def run_scenario(
     code = state_code(node.status.last)
     run.final_state = STATE_NAMES.get(code) if code is not None else None
     return run
+
+
+@contextlib.contextmanager
+def without_collector():
+    """A run on the Python node without Python's cyclic garbage collector: one of its full
+    collections over the node's objects stalls the node for tens of milliseconds, and in the
+    emulated VM up to the firmware's 100 ms lockstep watchdog (seen: a WATCHDOG fault in the
+    garbage scenario). Collected and frozen first (before the firmware is armed), the run
+    allocates only what reference counting frees; collected again after it."""
+    was = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+        if was:
+            gc.enable()
+        gc.collect()
 
 
 def _rt_idle(node: PlantNode, period: float) -> None:
