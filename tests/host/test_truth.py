@@ -148,3 +148,17 @@ def test_rig_fields_are_off_by_default_and_checked():
         with pytest.raises(config.ConfigError) as info:
             config.validate(e)
         assert info.value.where == where and phrase in info.value.problem
+
+
+def test_latency_bound_is_the_c_plants_buffer():
+    """rig.latency_steps may not exceed what firmware/sil/plant_step.h buffers."""
+    import re
+
+    header = (paths.ROOT / "firmware" / "sil" / "plant_step.h").read_text()
+    cap = int(re.search(r"#define SIL_LATENCY_MAX (\d+)u", header).group(1))
+    d = default_data()
+    d["rig"] = {"latency_steps": cap}
+    assert config.validate(d).rig.latency_steps == cap
+    d["rig"] = {"latency_steps": cap + 1}
+    with pytest.raises(config.ConfigError, match="rig.latency_steps"):
+        config.validate(d)
