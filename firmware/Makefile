@@ -141,18 +141,21 @@ plant-node: $(PLANT_NODE)
 $(PLANT_NODE): sil/plant_node.c sil/plant_step.c sil/plant_step.h $(CODEC_C) $(CODEC_H)
 	$(CC) $(CSTD) $(CFLAGS) -I$(GEN_DIR) -Isil -o $@ sil/plant_node.c sil/plant_step.c $(CODEC_C) -lm
 
-# Instructions per control step (fa_on_frame + fa_step, inclusive) on the fixture's N = 2 model.
+# Instructions per control step (fa_on_frame + fa_step, inclusive) on the fixture's N = 2 model,
+# in LOOP mode and in IDENT mode.
 BENCH_STEP  := $(BUILD)/host/bench_step
 BENCH_STEPS ?= 3000
 $(BENCH_STEP): $(TEST_DIR)/bench_step.c $(call core_objs,host) $(TEST_HDR)
 	$(CC) $(CSTD) $(CFLAGS) $(CORE_INC) -I$(TEST_DIR) -o $@ $< $(call core_objs,host) -lm
 
 callgrind: $(BENCH_STEP)
-	@valgrind --tool=callgrind --callgrind-out-file=$(BUILD)/host/callgrind.out \
-	    --toggle-collect=fa_step --toggle-collect=fa_on_frame $(BENCH_STEP) $(BENCH_STEPS) 2 \
-	    2> $(BUILD)/host/callgrind.log
-	@ir=$$(sed -n 's/^summary: *\([0-9]*\).*/\1/p' $(BUILD)/host/callgrind.out); \
-	echo "callgrind: steps=$(BENCH_STEPS) modes=2 instructions=$$ir per_step=$$((ir / $(BENCH_STEPS)))"
+	@for law in loop ident; do \
+	    valgrind --tool=callgrind --callgrind-out-file=$(BUILD)/host/callgrind.$$law.out \
+	        --toggle-collect=fa_step --toggle-collect=fa_on_frame $(BENCH_STEP) $(BENCH_STEPS) 2 $$law \
+	        2> $(BUILD)/host/callgrind.$$law.log; \
+	    ir=$$(sed -n 's/^summary: *\([0-9]*\).*/\1/p' $(BUILD)/host/callgrind.$$law.out); \
+	    echo "callgrind: steps=$(BENCH_STEPS) modes=2 law=$$law instructions=$$ir per_step=$$((ir / $(BENCH_STEPS)))"; \
+	done
 
 # --- Cortex-M4 ---
 # Cortex-M4F targets (port/cortex-m4): the core's Unity tests under qemu-system-arm (mps2-an386,
@@ -233,17 +236,27 @@ $(M4_BUILD)/tables/%.o: $(TABLES_DIR)/%.c $(wildcard $(TABLES_DIR)/*.h) core/fa_
 	$(M4_CC) $(M4_CFLAGS) -I$(TABLES_DIR) -c -o $@ $<
 
 # Smoke build of the image itself (main.c with -DFA_M4_SMOKE_STEPS, smoke.c's Unity checks over
-# semihosting), run on QEMU's netduinoplus2 (STM32F405) as part of `make test`.
+# semihosting), run on QEMU's netduinoplus2 (STM32F405) as part of `make test`: one image in
+# feed-forward, one in the IDENT mode (smoke.c with -DFA_M4_SMOKE_MODE=4).
 M4_SMOKE_ELF := $(M4_BUILD)/flexarm-m4-smoke.elf
-M4_SMOKE_OBJ := $(M4_BUILD)/smoke/main.o $(M4_BUILD)/smoke/smoke.o $(M4_BUILD)/app/bxcan.o \
-                $(M4_BUILD)/app/iwdg.o
-M4_SMOKE_RUN := 'env QEMU_MACHINE=netduinoplus2 sh $(M4_PORT)/qemu-run $(M4_SMOKE_ELF)'
-m4-test-bins: $(M4_SMOKE_ELF)
+M4_SMOKE_IDENT_ELF := $(M4_BUILD)/flexarm-m4-smoke-ident.elf
+M4_SMOKE_LIB := $(M4_BUILD)/smoke/main.o $(M4_BUILD)/app/bxcan.o $(M4_BUILD)/app/iwdg.o
+M4_SMOKE_OBJ := $(M4_SMOKE_LIB) $(M4_BUILD)/smoke/smoke.o
+M4_SMOKE_RUN := 'env QEMU_MACHINE=netduinoplus2 sh $(M4_PORT)/qemu-run $(M4_SMOKE_ELF)' \
+                'env QEMU_MACHINE=netduinoplus2 sh $(M4_PORT)/qemu-run $(M4_SMOKE_IDENT_ELF)'
+m4-test-bins: $(M4_SMOKE_ELF) $(M4_SMOKE_IDENT_ELF)
 
 $(M4_SMOKE_ELF): $(M4_SMOKE_OBJ) $(M4_TEST_OBJ) $(M4_CORE_OBJ) $(M4_BUILD)/gen/flexarm.o \
                  $(M4_TABLE_OBJ) $(M4_PORT)/stm32f4.ld $(M4_PORT)/sections.ld
 	$(M4_CC) $(M4_LDFLAGS) --specs=rdimon.specs -T$(M4_PORT)/stm32f4.ld -o $@ $(M4_SMOKE_OBJ) \
 	    $(M4_TEST_OBJ) $(M4_CORE_OBJ) $(M4_TABLE_OBJ) -lm
+$(M4_SMOKE_IDENT_ELF): $(M4_SMOKE_LIB) $(M4_BUILD)/smoke/smoke-ident.o $(M4_TEST_OBJ) $(M4_CORE_OBJ) \
+                       $(M4_BUILD)/gen/flexarm.o $(M4_TABLE_OBJ) $(M4_PORT)/stm32f4.ld $(M4_PORT)/sections.ld
+	$(M4_CC) $(M4_LDFLAGS) --specs=rdimon.specs -T$(M4_PORT)/stm32f4.ld -o $@ $(M4_SMOKE_LIB) \
+	    $(M4_BUILD)/smoke/smoke-ident.o $(M4_TEST_OBJ) $(M4_CORE_OBJ) $(M4_TABLE_OBJ) -lm
+$(M4_BUILD)/smoke/smoke-ident.o: $(M4_PORT)/smoke.c $(wildcard $(M4_PORT)/*.h) $(wildcard core/*.h) \
+                                 $(CODEC_H) | $(M4_BUILD)/smoke
+	$(M4_CC) $(M4_CFLAGS) -DFA_M4_SMOKE_MODE=4 -I$(UNITY_DIR) -c -o $@ $<
 $(M4_BUILD)/smoke/main.o: $(M4_PORT)/main.c $(wildcard $(M4_PORT)/*.h) $(wildcard core/*.h) \
                           $(CODEC_H) | $(M4_BUILD)/smoke
 	$(M4_CC) $(M4_CFLAGS) -DFA_M4_SMOKE_STEPS=470 -c -o $@ $<

@@ -35,6 +35,7 @@ static fa_fault_t bind_tables(fa_ctrl_t *c)
     if (c->s_uff.t_end > t_end) t_end = c->s_uff.t_end;
     if (c->s_corr.t_end > t_end) t_end = c->s_corr.t_end;
     c->end_step = t_end > 0.0f ? (uint32_t)(t_end / c->period_s) + 1u : 1u;
+    fa_ident_init(&c->ident, c->tables.by_id[FA_TABLE_IDENT], c->model, c->period_s);
     c->watchdog_us = (uint64_t)FA_WATCHDOG_PERIODS * c->period_us;
     return FA_FAULT_NONE;
 }
@@ -118,6 +119,7 @@ static void handle_request(fa_ctrl_t *c, uint8_t req, uint8_t mode)
         c->command_over_bound = 0;
     } else if (c->sup.state == FA_STATE_RUNNING) {
         c->run_step = 0;
+        c->x_start = c->z[0]; /* the IDENT hold keeps the carriage here */
         c->last_step_us = c->port.now_us(c->port.user); /* the watchdog counts from the start */
     }
     if (!fa_sup_driving(&c->sup)) fa_drive_off(&c->drive);
@@ -188,11 +190,47 @@ uint32_t fa_poll(fa_ctrl_t *c, uint32_t max_frames)
     return syncs;
 }
 
+/* The command bound (requested volts beyond FA_COMMAND_BOUND_FACTOR * supply for
+ * FA_COMMAND_BOUND_STEPS steps is divergent), then clamp and slew. */
+static float limit(fa_ctrl_t *c, float requested)
+{
+    const fa_model_t *m = c->model;
+    if (absf(requested) > FA_COMMAND_BOUND_FACTOR * m->supply_V) {
+        if (++c->command_over_bound >= FA_COMMAND_BOUND_STEPS) {
+            fault(c, FA_FAULT_DIVERGENCE);
+            return 0.0f;
+        }
+    } else {
+        c->command_over_bound = 0;
+    }
+    return fa_drive_limit(&c->drive, m, requested, c->period_s);
+}
+
+/* IDENT mode: excitation or ramp plus the hold; the travel from the start bounds the run. */
+static float ident_step(fa_ctrl_t *c)
+{
+    const fa_model_t *m = c->model;
+    float requested;
+    if (c->run_step >= fa_ident_end_step(&c->ident)) fa_sup_finish(&c->sup);
+    requested = fa_ident_volts(&c->ident, m, c->run_step, c->z[0], c->x_start, c->obs.x[c->n]);
+    if (c->run_step < fa_ident_end_step(&c->ident)) c->run_step++;
+    if (!fa_isfinite(requested)) {
+        fault(c, FA_FAULT_NONFINITE);
+        return 0.0f;
+    }
+    if (!(absf(c->z[0] - c->x_start) <= m->ident_travel_max)) {
+        fault(c, FA_FAULT_DIVERGENCE);
+        return 0.0f;
+    }
+    return limit(c, requested);
+}
+
 /* References, law, divergence checks and limits of one driving step. */
 static float drive_step(fa_ctrl_t *c)
 {
     const fa_model_t *m = c->model;
     float yref[3], t, target, y_hat, yd_hat, requested;
+    if (c->sup.mode == FA_MODE_IDENT) return ident_step(c);
     if (c->run_step >= c->end_step) fa_sup_finish(&c->sup);
     t = (float)c->run_step * c->period_s;
     fa_stream_sample(&c->s_yref, t, yref);
@@ -217,15 +255,7 @@ static float drive_step(fa_ctrl_t *c)
         fault(c, FA_FAULT_DIVERGENCE);
         return 0.0f;
     }
-    if (absf(requested) > FA_COMMAND_BOUND_FACTOR * m->supply_V) {
-        if (++c->command_over_bound >= FA_COMMAND_BOUND_STEPS) {
-            fault(c, FA_FAULT_DIVERGENCE);
-            return 0.0f;
-        }
-    } else {
-        c->command_over_bound = 0;
-    }
-    return fa_drive_limit(&c->drive, m, requested, c->period_s);
+    return limit(c, requested);
 }
 
 /* Estimated state within the MODEL's bounds (NaN counts as non-finite). */

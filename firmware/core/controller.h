@@ -5,8 +5,9 @@
  *                                 SYNC in lockstep, i.e. "run fa_step now"
  *   fa_poll(c, max)               receive up to max frames from the port through fa_on_frame
  *   fa_step(c, release_us)        one fixed control step, released at release_us (port clock):
- *                                 sensors -> streamer -> observer -> law -> drive -> COMMAND,
- *                                 STATUS (every step) and HEARTBEAT (every 100 steps)
+ *                                 sensors -> streamer -> observer -> law (or the IDENT
+ *                                 excitation and hold) -> drive -> COMMAND, STATUS (every
+ *                                 step) and HEARTBEAT (every 100 steps)
  *   fa_watchdog(c, now_us)        outside the step, from the port clock (timer, main loop):
  *                                 faults and commands 0 V when no step has run for the bound
  *
@@ -16,6 +17,7 @@
 
 #include "drive.h"
 #include "fa_tables.h"
+#include "ident.h"
 #include "law.h"
 #include "observer.h"
 #include "port.h"
@@ -48,6 +50,8 @@ typedef struct {
     uint32_t period_us;
     uint32_t end_step;         /* first run step past every table's end */
     fa_stream_t s_uff, s_yref, s_corr;
+    fa_ident_t ident;          /* IDENT mode: excitation, ramp, end of its schedule */
+    float x_start;             /* encoder travel at the start request (m) */
 
     fa_supervisor_t sup;
     fa_observer_t obs;

@@ -43,7 +43,9 @@ typedef enum {
     FA_TABLE_CORRECTION = 4, /* 1 col, m: base set-point correction (Bicchi-Melchiorri), added
                                 to the lambda-output position reference in the loop modes     */
     FA_TABLE_MODEL = 5,      /* 1 col, SI: constants of the firmware model, layout below      */
-    FA_TABLE_COUNT = 5
+    FA_TABLE_IDENT = 6,      /* 1 col, V: one period of the identification excitation (IDENT
+                                mode below), played ident_periods times from run step 0     */
+    FA_TABLE_COUNT = 6
 } fa_table_id_t;
 
 /* The serial (Denavit-Hartenberg) arm's set, written from a dh_arm config with a [schedule]
@@ -97,7 +99,16 @@ typedef struct {
  *         volts = drive(f)
  *   BOTH  volts = u_ff(t) + (R r1 / K_tau) (Kd (y'_d - y'^) + Kp (y_d + corr - y^)) / by
  *   drive(f) = (R r1 / K_tau) f + (K_b / r1) x_b'^, then clamp to +/- supply, then slew limit.
- * Divergence fault when |y_d - y^| > y_err_max or |x^_i| > state_max[i] (any i).
+ *   IDENT volts = e[k] - ident_kp (x_b - x_start) - ident_kd x_b'^     (k: run step)
+ *         e[k] = IDENT[k mod rows] for k < K = ident_periods * rows (the excitation, as stored:
+ *         held over the step, no interpolation), then the friction ramp of Q = round(
+ *         ident_ramp_peak_V / (ident_ramp_rate_V_per_s * period)) steps a quarter, d = peak / Q:
+ *         e = d j (j < Q), d (2Q - j) (j < 3Q), d (j - 4Q) (j < 4Q), j = k - K (0 V up, down
+ *         through 0 to -peak, back to 0), then 0 (done: the hold alone). x_b is the encoder
+ *         travel of this step, x_start the one at the start request. The hold is a weak PD
+ *         that keeps the carriage near its start; the identification uses the volts sent.
+ * Divergence fault when |y_d - y^| > y_err_max (IDENT: |x_b - x_start| > ident_travel_max)
+ * or |x^_i| > state_max[i] (any i).
  */
 #define FA_MODEL_MAX_N      5   /* n = 1 + N modes, N <= 4 */
 #define FA_MODEL_MAX_STATE  (2 * FA_MODEL_MAX_N)
@@ -125,6 +136,12 @@ typedef struct {
     float encoder_m_per_count;                         /* carriage travel per count (m)   */
     float strain_per_unit;                             /* strain = raw * strain_per_unit  */
     float lambda, lambda0;                             /* for the status report           */
+    float ident_kp;                                    /* V/m: IDENT hold on x_b - x_start */
+    float ident_kd;                                    /* V s/m: ... on x_b'^              */
+    float ident_periods;                               /* excitation periods (integer)     */
+    float ident_ramp_peak_V;                           /* friction ramp peak (0: no ramp)  */
+    float ident_ramp_rate_V_per_s;                     /* ... its slope                    */
+    float ident_travel_max;                            /* m: IDENT divergence bound        */
 } fa_model_t;
 
 #define FA_MODEL_FLOATS (sizeof(fa_model_t) / sizeof(float))

@@ -13,7 +13,8 @@
 typedef enum {
     FA_MODE_FEEDFORWARD = 1,
     FA_MODE_LOOP = 2,
-    FA_MODE_BOTH = 3
+    FA_MODE_BOTH = 3,
+    FA_MODE_IDENT = 4 /* identification run (ident.h); the controller drives it, not this law */
 } fa_mode_t;
 
 /* References of one step, SI. */

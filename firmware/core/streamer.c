@@ -38,3 +38,10 @@ void fa_stream_sample(const fa_stream_t *s, float t, float *out)
         out[c] = (frac > 0.0f) ? a + frac * (value_at(tab, (row + 1u) * cols + c) - a) : a;
     }
 }
+
+void fa_stream_row(const fa_stream_t *s, uint32_t row, float *out)
+{
+    const fa_table_t *tab = s->table;
+    uint32_t r = row < tab->rows ? row : tab->rows - 1u;
+    for (uint32_t c = 0; c < tab->cols; ++c) out[c] = value_at(tab, r * tab->cols + c);
+}

@@ -1,5 +1,6 @@
 /* Table streamer: the value of a time table at time t, linearly interpolated between samples,
- * holding the first sample before t0 and the last one after the end. Stateless and O(cols). */
+ * holding the first sample before t0 and the last one after the end, or one row as stored.
+ * Stateless and O(cols). */
 #ifndef FLEXARM_STREAMER_H
 #define FLEXARM_STREAMER_H
 
@@ -16,5 +17,8 @@ void fa_stream_init(fa_stream_t *s, const fa_table_t *table);
 
 /* Write the table's cols values at time t (s) into out. */
 void fa_stream_sample(const fa_stream_t *s, float t, float *out);
+
+/* Write row `row` as stored (no interpolation; the last row past the end) into out. */
+void fa_stream_row(const fa_stream_t *s, uint32_t row, float *out);
 
 #endif

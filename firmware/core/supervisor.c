@@ -36,7 +36,7 @@ int fa_sup_request(fa_supervisor_t *s, fa_request_t req, uint32_t mode, int can_
         return 1;
     case FA_REQ_SET_MODE:
         if (s->state != FA_STATE_IDLE && s->state != FA_STATE_ARMED) return 0;
-        if (mode < (uint32_t)FA_MODE_FEEDFORWARD || mode > (uint32_t)FA_MODE_BOTH) return 0;
+        if (mode < (uint32_t)FA_MODE_FEEDFORWARD || mode > (uint32_t)FA_MODE_IDENT) return 0;
         s->mode = (fa_mode_t)mode;
         return 1;
     case FA_REQ_NONE:

@@ -5,6 +5,7 @@
 
 #include "crc32.h"
 #include "finite.h"
+#include "ident.h"
 #include "protocol.h"
 
 uint32_t fa_table_expected_cols(uint32_t id)
@@ -15,6 +16,7 @@ uint32_t fa_table_expected_cols(uint32_t id)
     case FA_TABLE_Y_REF: return 3u;
     case FA_TABLE_CORRECTION: return 1u;
     case FA_TABLE_MODEL: return 1u;
+    case FA_TABLE_IDENT: return 1u;
     default: return 0u;
     }
 }
@@ -27,6 +29,7 @@ const char *fa_table_expected_units(uint32_t id)
     case FA_TABLE_Y_REF: return "m,m/s,m/s^2";
     case FA_TABLE_CORRECTION: return "m";
     case FA_TABLE_MODEL: return "SI";
+    case FA_TABLE_IDENT: return "V";
     default: return NULL;
     }
 }
@@ -36,7 +39,7 @@ const char *fa_table_reason_name(fa_table_reason_t r)
     static const char *const names[FA_TR_COUNT] = {
         "none", "list", "region", "magic", "schema", "id", "duplicate", "missing", "format",
         "shape", "size", "crc", "period", "t0", "scale", "units", "hash", "nonfinite", "model",
-        "model_period", "supply",
+        "model_period", "supply", "ident",
     };
     return (unsigned)r < (unsigned)FA_TR_COUNT ? names[r] : "?";
 }
@@ -179,7 +182,39 @@ int fa_model_is_sane(const fa_model_t *m)
     for (uint32_t i = 0; i < 2u * n; ++i) {
         if (!positive(m->state_max[i])) return 0;
     }
+    if (m->ident_kp < 0.0f || m->ident_kd < 0.0f || !positive(m->ident_travel_max)) return 0;
+    if (!(m->ident_periods >= 1.0f && m->ident_periods <= (float)FA_RUN_STEPS_MAX)) return 0;
+    if ((float)(uint32_t)m->ident_periods != m->ident_periods) return 0;
+    if (!(m->ident_ramp_peak_V >= 0.0f && m->ident_ramp_peak_V <= m->supply_V)) return 0;
+    if (!positive(m->ident_ramp_rate_V_per_s)) return 0;
     return 1;
+}
+
+/* The IDENT schedule K + 4Q within FA_RUN_STEPS_MAX (compared in float before any cast: both
+ * terms are at most 2^24 there, so the sum is exact enough and the casts in fa_ident_init are
+ * in range), every excitation value within the supply: the largest stored magnitude, found in
+ * one pass over the raw values (Q15: scale * max |raw| / 32768, as the streamer scales it). */
+static int ident_fits(const fa_table_t *t, const fa_model_t *m)
+{
+    float quarter = fa_ident_quarter(m, t->period_s), steps = (float)FA_RUN_STEPS_MAX, peak = 0.0f;
+    if (!(quarter <= 0.25f * steps)) return 0;
+    if (!(m->ident_periods * (float)t->rows + 4.0f * (float)(uint32_t)quarter <= steps)) return 0;
+    if (t->format == FA_FORMAT_Q15) {
+        const int16_t *raw = (const int16_t *)t->data;
+        int32_t top = 0;
+        for (uint32_t i = 0; i < t->rows; ++i) {
+            int32_t v = raw[i] < 0 ? -(int32_t)raw[i] : (int32_t)raw[i];
+            if (v > top) top = v;
+        }
+        peak = t->scale * (float)top * (1.0f / 32768.0f);
+    } else {
+        const float *v = (const float *)t->data;
+        for (uint32_t i = 0; i < t->rows; ++i) {
+            float a = v[i] < 0.0f ? -v[i] : v[i];
+            if (a > peak) peak = a;
+        }
+    }
+    return peak <= m->supply_V;
 }
 
 static fa_fault_t fault_of(fa_table_reason_t r)
@@ -225,6 +260,7 @@ static fa_table_reason_t check_set(const fa_table_t *const *list, uint32_t count
     if (!fa_model_is_sane(m)) return refuse(set, FA_TR_MODEL, FA_TABLE_MODEL);
     if (m->period_s != first->period_s) return refuse(set, FA_TR_MODEL_PERIOD, FA_TABLE_MODEL);
     if (m->supply_V > FA_COMMAND_VOLTS_MAX) return refuse(set, FA_TR_SUPPLY, FA_TABLE_MODEL);
+    if (!ident_fits(set->by_id[FA_TABLE_IDENT], m)) return refuse(set, FA_TR_IDENT, FA_TABLE_IDENT);
     return FA_TR_NONE;
 }
 

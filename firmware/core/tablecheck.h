@@ -4,7 +4,9 @@
  * and data; then one sample period and one start time for all tables, each within bounds, the
  * units of each id, Q15 scale, config hash (the same for all), finite values, and a MODEL
  * whose constants make physical sense, that was discretised at the tables' period and whose
- * supply fits the COMMAND signal (FA_COMMAND_VOLTS_MAX, protocol.h). A failed check makes the supervisor refuse to arm; the set
+ * supply fits the COMMAND signal (FA_COMMAND_VOLTS_MAX, protocol.h), and an IDENT schedule
+ * (ident.h) that ends within FA_RUN_STEPS_MAX steps with an excitation within the supply. A
+ * failed check makes the supervisor refuse to arm; the set
  * records why (reason, table id). Work is linear in the table sizes. */
 #ifndef FLEXARM_TABLECHECK_H
 #define FLEXARM_TABLECHECK_H
@@ -52,6 +54,8 @@ typedef enum {
     FA_TR_MODEL,       /* MODEL constants insane (fa_model_is_sane)                */
     FA_TR_MODEL_PERIOD,/* MODEL discretised at another period                      */
     FA_TR_SUPPLY,      /* MODEL supply above the COMMAND range                     */
+    FA_TR_IDENT,       /* IDENT schedule beyond FA_RUN_STEPS_MAX, or an excitation
+                          value beyond the supply                                  */
     FA_TR_COUNT
 } fa_table_reason_t;
 
@@ -86,7 +90,8 @@ uint32_t fa_table_crc(const fa_table_t *t, size_t data_bytes);
 fa_fault_t fa_tables_check(const fa_table_t *const *list, uint32_t count,
                            const fa_table_region_t *region, fa_table_set_t *set);
 
-/* Check the MODEL constants alone (finite, positive where they must be, 1 <= n <= 5). */
+/* Check the MODEL constants alone (finite, positive where they must be, 1 <= n <= 5, IDENT
+ * gains >= 0, an integer number of periods, a ramp peak within the supply). */
 int fa_model_is_sane(const fa_model_t *m);
 
 #endif

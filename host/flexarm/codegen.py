@@ -4,7 +4,7 @@ Every table becomes one `.c`/`.h` pair: a `const` data array and a `const fa_tab
 (magic, schema, format, id, shape, period, start, scale, units, CRC-32, config hash), both in
 the linker section `.fa_tables`. The CRC-32 covers the header fields (serialised little-endian,
 `header_bytes`) and then the stored data, so the firmware trusts no header field the CRC does
-not vouch for. `check_set` refuses, before anything is written, a set the firmware's boot check
+not vouch for. The MODEL table is always float32, the IDENT excitation always Q15. `check_set` refuses, before anything is written, a set the firmware's boot check
 (firmware/core/tablecheck.c) would refuse: periods or starts that differ, out of bounds, a
 MODEL discretised at another period, a supply above the COMMAND range, tables too large. `fa_tables_index.c` adds the directory `fa_tables[]`
 (pointers indexed by id - 1) in the input section `.fa_tables.index`, which the Cortex-M4
@@ -91,6 +91,7 @@ TABLE_IDS = {
     "y_ref": (3, "FA_TABLE_Y_REF"),
     "correction": (4, "FA_TABLE_CORRECTION"),
     "model": (5, "FA_TABLE_MODEL"),
+    "ident": (6, "FA_TABLE_IDENT"),
 }
 
 #: The serial (Denavit-Hartenberg) arm's table set, from a dh_arm config: ids of their own, so a
@@ -144,6 +145,12 @@ MODEL_FIELDS: tuple[tuple[str, tuple[int, ...]], ...] = (
     ("strain_per_unit", ()),
     ("lambda", ()),
     ("lambda0", ()),
+    ("ident_kp", ()),
+    ("ident_kd", ()),
+    ("ident_periods", ()),
+    ("ident_ramp_peak_V", ()),
+    ("ident_ramp_rate_V_per_s", ()),
+    ("ident_travel_max", ()),
 )
 MODEL_FLOATS = sum(int(np.prod(s)) for _, s in MODEL_FIELDS)
 
@@ -311,6 +318,8 @@ def encode(table: Table, fmt: str = "f32", config_hash: str = "0" * 16) -> Encod
         )
     if table.name == "model" and fmt != "f32":
         fmt = "f32"  # the firmware reads the MODEL table as fa_model_t (floats)
+    if table.name == "ident":
+        fmt = "q15"  # the excitation: 2^-15 of its peak is finer than COMMAND's 1 mV
     if fmt == "f32":
         with np.errstate(over="ignore"):
             raw32 = data.astype("<f4")
@@ -357,6 +366,14 @@ def _check_rack_set(encs: list[Encoded]) -> None:
         raise CodegenError(
             f"model: supply_V = {model['supply_V']:g} V above the COMMAND range (+/- {COMMAND_VOLTS_MAX} V)"
         )
+    ident = by_name["ident"]
+    peak, rate = f32(model["ident_ramp_peak_V"]), f32(model["ident_ramp_rate_V_per_s"])
+    quarter = int(peak / (rate * period) + f32(0.5)) if peak > 0 else 0
+    if model["ident_periods"] * ident.rows + 4 * quarter > RUN_STEPS_MAX:
+        raise CodegenError(f"ident: the IDENT schedule exceeds the firmware's {RUN_STEPS_MAX} steps")
+    stored = ident.raw.astype(float) * (ident.scale / Q15_ONE if ident.format == FORMAT_Q15 else 1.0)
+    if np.max(np.abs(stored)) > model["supply_V"]:
+        raise CodegenError(f"ident: excitation beyond the supply ({model['supply_V']:g} V)")
 
 
 def _check_grid(encs: list[Encoded], ref: Table) -> np.float32:

@@ -638,6 +638,75 @@ RACK_ARM = Schema(
             ),
             optional=True,
         ),
+        Section(
+            "ident",
+            "Identification run of the firmware (IDENT mode, flexarm identify): a multisine on the armature voltage "
+            "(one period is the IDENT table), then a slow voltage ramp for the friction, while a weak hold on the "
+            "encoder keeps the carriage near its start.",
+            (
+                F("f_min", "float", "Hz", "lowest excited frequency", between(0.01, 100.0), default=0.5),
+                F("f_max", "float", "Hz", "highest excited frequency", between(0.1, 1000.0), default=60.0),
+                F(
+                    "lines",
+                    "int",
+                    "-",
+                    "excited lines, log-spaced from f_min to f_max (harmonics of 1/period; repeats merge)",
+                    between(2, 2000),
+                    default=100,
+                ),
+                F(
+                    "period",
+                    "float",
+                    "s",
+                    "period of the multisine: its frequency resolution is 1/period",
+                    between(0.5, 20.0),
+                    default=10.0,
+                ),
+                F("amplitude", "float", "V", "peak armature voltage of the multisine", positive, default=1.5),
+                F(
+                    "periods",
+                    "int",
+                    "-",
+                    "multisine periods played (the first settle_periods are the transient)",
+                    between(2, 100),
+                    default=5,
+                ),
+                F(
+                    "settle_periods",
+                    "int",
+                    "-",
+                    "leading periods flexarm identify leaves out (the response settles into its period)",
+                    between(0, 10),
+                    default=1,
+                ),
+                F(
+                    "hold_bandwidth",
+                    "float",
+                    "Hz",
+                    "bandwidth of the hold on the encoder (its closed-loop pole on the design's rigid carriage)",
+                    between(1e-3, 10.0),
+                    default=0.1,
+                ),
+                F(
+                    "travel_max",
+                    "float",
+                    "m",
+                    "divergence fault when the carriage moves farther than this from its start",
+                    positive,
+                    default=0.15,
+                ),
+                F(
+                    "ramp_peak",
+                    "float",
+                    "V",
+                    "peak of the friction ramp after the multisine (0 V, up, down through 0, back; 0: no ramp)",
+                    nonnegative,
+                    default=0.3,
+                ),
+                F("ramp_rate", "float", "V/s", "slope of the friction ramp", positive, default=0.1),
+            ),
+            optional=True,
+        ),
     ),
 )
 
@@ -1207,6 +1276,51 @@ def _rack_arm_cross_checks(c: dict):
     rig = c.get("rig")
     if rig is not None and rig["jitter"] >= c["loop"]["sample_period"]:
         raise ConfigError("rig.jitter", f"must be less than loop.sample_period ({c['loop']['sample_period']} s)")
+    _ident_rules(c)
+
+
+# The IDENT run's work: at most 2^24 steps (the firmware's FA_RUN_STEPS_MAX) and an hour.
+IDENT_SECONDS_MAX = 3600.0
+
+
+def _ident_rules(c: dict):
+    """[ident] (its defaults when the section is left out: every table set carries an IDENT
+    table) against the loop, the supply and the encoder."""
+    section = next(s for s in RACK_ARM.sections if s.name == "ident")
+    d = check_table("ident", section, c.get("ident", {}))
+    dt = c["loop"]["sample_period"]
+    supply = c["motor"]["supply_voltage"]
+    if d["f_min"] >= d["f_max"]:
+        raise ConfigError("ident.f_min", f"must be below ident.f_max = {d['f_max']:g} Hz")
+    if d["f_max"] > 0.25 / dt:
+        raise ConfigError(
+            "ident.f_max",
+            f"must be <= {0.25 / dt:g} Hz, a quarter of the loop rate (the fit models the hold's droop and "
+            "its first images, which is enough only there)",
+        )
+    if d["f_min"] < 1.0 / d["period"]:
+        raise ConfigError("ident.f_min", f"must be >= 1/period = {1.0 / d['period']:g} Hz (the first harmonic)")
+    rows = d["period"] / dt
+    if abs(rows - round(rows)) > 1e-9 * rows:
+        raise ConfigError("ident.period", f"must be a whole number of loop periods ({dt:g} s)")
+    for key in ("amplitude", "ramp_peak"):
+        if d[key] > supply:
+            raise ConfigError(f"ident.{key}", f"must be <= motor.supply_voltage = {supply:g} V")
+    if d["periods"] < d["settle_periods"] + 2:
+        raise ConfigError(
+            "ident.periods", f"must be >= settle_periods + 2 = {d['settle_periods'] + 2} (two measured periods)"
+        )
+    from . import protocol  # the encoder's range is the DBC's (parsed once, on first use)
+
+    count = 2 * math.pi * c["carriage"]["pinion_radius"] / c["sensors"]["encoder_cpr"]
+    travel = min(c["loop"]["position_max"], protocol.signal_range("SENSORS", "encoder_counts")[1] * count)
+    if d["travel_max"] > travel:
+        raise ConfigError("ident.travel_max", f"must be <= {travel:g} m (loop.position_max and the encoder's range)")
+    seconds = d["periods"] * d["period"] + 4 * d["ramp_peak"] / d["ramp_rate"]
+    if seconds > IDENT_SECONDS_MAX or seconds / dt > 2**24:
+        raise ConfigError(
+            "ident.periods", f"the run takes {seconds:g} s: at most {IDENT_SECONDS_MAX:g} s and 2^24 loop periods"
+        )
 
 
 def _spring_link_cross_checks(c: dict):

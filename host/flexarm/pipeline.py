@@ -11,6 +11,7 @@ Sources, in the firmware's table order (all SI):
 |            | flexarm.inversion.firmware_references when the two grids differ         |
 | correction | flexarm.statics.rack_base_correction                                    |
 | model      | flexarm.inversion.firmware_model (fa_model_t fields)                    |
+| ident      | flexarm.ident.excitation.multisine: one period of the IDENT excitation  |
 
 The firmware tracks y_d + correction (fa_tables.h). The exact inverse's y already bends under
 the tip load, so adding the quasi-static correction on top of it would count the load
@@ -27,6 +28,7 @@ import numpy as np
 
 from . import beam, codegen, inversion, statics
 from .codegen import Table
+from .ident import excitation
 from .progress import Progress
 from .timegrid import time_grid
 
@@ -249,4 +251,5 @@ def collect_rack(cfg) -> list[Table]:
         )
     )
     tables.append(model)
+    tables.append(excitation.table(cfg))
     return tables

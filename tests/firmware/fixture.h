@@ -39,6 +39,10 @@ typedef struct {
     double corr;              /* constant base correction in the table, m */
     double supply_V, slew_V_per_s;
     float q15_uff;            /* > 0: store U_FF as Q15 with this full scale */
+    /* IDENT: one period of `ident_rows` samples of a sum of three sines (harmonics 1, 3, 7 of
+     * the period) with peak amplitude ident_amp, its schedule and hold */
+    uint32_t ident_rows;
+    double ident_amp, ident_periods, ident_kp, ident_kd, ramp_peak, ramp_rate, travel_max;
 } fx_params_t;
 
 typedef struct {
@@ -50,6 +54,7 @@ typedef struct {
     double m_per_count, strain_per_unit;
     fa_model_t model;
     float uff[FX_MAX_ROWS], wb[FX_MAX_ROWS], yref[3 * FX_MAX_ROWS], corr[FX_MAX_ROWS];
+    float ident[FX_MAX_ROWS];
     int16_t uff_q15[FX_MAX_ROWS];
     fa_table_t t[FA_TABLE_COUNT];
     const fa_table_t *list[FA_TABLE_COUNT];
@@ -74,6 +79,22 @@ static inline void fx_default_params(fx_params_t *p)
     p->load_rise = 0.5;
     p->supply_V = 24.0;
     p->slew_V_per_s = 1e4;
+    p->ident_rows = 500u;
+    p->ident_amp = 1.0;
+    p->ident_periods = 3.0;
+    p->ident_kp = 3.0;
+    p->ident_kd = 0.0;
+    p->ramp_peak = 0.2;
+    p->ramp_rate = 1.0;
+    p->travel_max = 0.1;
+}
+
+/* The IDENT excitation of the fixture: row k of one period of N rows. */
+static inline double fx_excitation(const fx_params_t *p, uint32_t k)
+{
+    const double pi = 3.14159265358979323846;
+    double x = 2.0 * pi * (double)k / (double)p->ident_rows;
+    return p->ident_amp * (sin(x) + sin(3.0 * x + 1.0) + sin(7.0 * x + 2.0)) / 3.0;
 }
 
 /* y_d, y_d', y_d'' of a cycloidal move (continuous acceleration) of `stroke` in `dur`. */
@@ -312,6 +333,12 @@ static inline void fx_build_model(fx_set_t *s)
     s->model.strain_per_unit = (float)s->strain_per_unit;
     s->model.lambda = (float)s->p.lambda;
     s->model.lambda0 = (float)s->lambda0;
+    s->model.ident_kp = (float)s->p.ident_kp;
+    s->model.ident_kd = (float)s->p.ident_kd;
+    s->model.ident_periods = (float)s->p.ident_periods;
+    s->model.ident_ramp_peak_V = (float)s->p.ramp_peak;
+    s->model.ident_ramp_rate_V_per_s = (float)s->p.ramp_rate;
+    s->model.ident_travel_max = (float)s->p.travel_max;
 }
 
 /* Carriage force of armature voltage V at carriage speed v (the motor model of drive.h). */
@@ -395,7 +422,8 @@ static inline void fx_recrc(fx_set_t *s, int i)
     s->t[i].crc32 = fx_table_crc(&s->t[i]);
 }
 
-/* Build the model, the references, the feed-forward and the five tables with their CRCs. */
+/* Build the model, the references, the feed-forward, the excitation and the six tables with
+ * their CRCs. */
 static inline void fx_build(fx_set_t *s, const fx_params_t *p)
 {
     memset(s, 0, sizeof *s);
@@ -426,6 +454,9 @@ static inline void fx_build(fx_set_t *s, const fx_params_t *p)
     fx_header(&s->t[2], FA_TABLE_Y_REF, s->rows, 3, (float)p->T, s->yref, "m,m/s,m/s^2");
     fx_header(&s->t[3], FA_TABLE_CORRECTION, s->rows, 1, (float)p->T, s->corr, "m");
     fx_header(&s->t[4], FA_TABLE_MODEL, (uint32_t)FA_MODEL_FLOATS, 1, (float)p->T, &s->model, "SI");
+    for (uint32_t k = 0; k < p->ident_rows && k < FX_MAX_ROWS; ++k) s->ident[k] = (float)fx_excitation(p, k);
+    fx_header(&s->t[5], FA_TABLE_IDENT, p->ident_rows < FX_MAX_ROWS ? p->ident_rows : FX_MAX_ROWS, 1,
+              (float)p->T, s->ident, "V");
     for (int i = 0; i < FA_TABLE_COUNT; ++i) {
         fx_recrc(s, i);
         s->list[i] = &s->t[i];
@@ -440,6 +471,7 @@ static inline void fx_relink(fx_set_t *s)
     s->t[2].data = s->yref;
     s->t[3].data = s->corr;
     s->t[4].data = &s->model;
+    s->t[5].data = s->ident;
     for (int i = 0; i < FA_TABLE_COUNT; ++i) s->list[i] = &s->t[i];
 }
 

@@ -34,6 +34,7 @@
 #include "../../tables/fa_table_y_ref.c"
 #include "../../tables/fa_table_correction.c"
 #include "../../tables/fa_table_model.c"
+#include "../../tables/fa_table_ident.c"
 #include "../../tables/fa_tables_index.c"
 
 #define CHECK(cond) do { if (!(cond)) { fprintf(stderr, "fuzz invariant: %s (line %d)\n", #cond, __LINE__); abort(); } } while (0)
@@ -50,6 +51,7 @@ typedef struct {
     float y[FA_TABLE_Y_REF_ROWS * FA_TABLE_Y_REF_COLS];
     float corr[FA_TABLE_CORRECTION_ROWS * FA_TABLE_CORRECTION_COLS];
     fa_model_t model;
+    float ident[FA_TABLE_IDENT_ROWS * FA_TABLE_IDENT_COLS]; /* room for F32 or Q15 */
 } copy_t;
 
 static copy_t copy;
@@ -62,7 +64,7 @@ static size_t data_bytes(const fa_table_t *t)
 
 static void copy_tables(void)
 {
-    void *data[FA_TABLE_COUNT] = {copy.u_ff, copy.w_b, copy.y, copy.corr, &copy.model};
+    void *data[FA_TABLE_COUNT] = {copy.u_ff, copy.w_b, copy.y, copy.corr, &copy.model, copy.ident};
     for (int i = 0; i < FA_TABLE_COUNT; ++i) {
         copy.t[i] = *fa_tables[i];
         memcpy(data[i], fa_tables[i]->data, data_bytes(fa_tables[i]));
@@ -165,8 +167,9 @@ static int port_send(void *user, const fa_frame_t *f)
         if (c->model != NULL) CHECK(fabsf(v) <= c->model->supply_V + 0.0006f);
         if (v != 0.0f) {
             float step = c->model->slew_V_per_s * c->period_s + 0.0011f;
+            uint32_t end = c->sup.mode == FA_MODE_IDENT ? fa_ident_end_step(&c->ident) : c->end_step;
             int consecutive = fz.have_prev && (c->run_step == fz.prev_run_step + 1u
-                                               || (c->run_step == fz.prev_run_step && c->run_step >= c->end_step));
+                                               || (c->run_step == fz.prev_run_step && c->run_step >= end));
             if (consecutive) CHECK(fabsf(v - fz.prev_volts) <= step);
             if (c->run_step == 1u) CHECK(fabsf(v) <= step); /* a run starts from 0 V */
         }
@@ -301,6 +304,11 @@ static void check_bounds(void)
         CHECK(c->deadline_consecutive <= c->deadline_misses_max);
     }
     if (c->sup.state != FA_STATE_FAULT) CHECK(c->sup.fault == FA_FAULT_NONE);
+    /* IDENT: a step that did not fault had its carriage within the travel bound of the start */
+    if (fa_sup_driving(&c->sup) && c->sup.mode == FA_MODE_IDENT) {
+        CHECK(fabsf(c->z[0] - c->x_start) <= c->model->ident_travel_max);
+        CHECK(c->run_step <= fa_ident_end_step(&c->ident));
+    }
 }
 
 static void step(uint32_t late_us)
@@ -375,7 +383,7 @@ static void run_op(in_t *in, int lockstep)
     case 8: fa_halt(&fz.c); check_bounds(); break;
     case 9: (void)fa_set_mode(&fz.c, (fa_mode_t)(byte(in) % 5u)); break;
     case 10: { /* arm and start with a fresh sample (the quick way into running) */
-        uint8_t mode = byte(in) % 4u;
+        uint8_t mode = byte(in) % 5u; /* 0 keeps the mode, 1..4 ff, loop, both, ident */
         sensors(&f, 0, 0, 0, 0, 0); (void)feed(&f);
         control(&f, FA_REQ_SET_MODE, mode, 0); (void)feed(&f);
         control(&f, FA_REQ_ARM, 0, 0); (void)feed(&f);

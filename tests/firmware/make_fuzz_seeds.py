@@ -13,7 +13,7 @@ TEXT = Path(__file__).resolve().parent / "fuzz_seeds.txt"
 REAL, FIX1, FIX2, CORRUPT, LOCKSTEP, Q15 = 0, 1, 2, 3, 4, 8
 SERIAL = 16                      # the serial-arm controller (fuzz_sarm.h); sets 0..3 are its own
 SERIAL8, SERIAL_Q15, SERIAL_CORRUPT = 1, 2, 3
-FF, LOOP, BOTH = 1, 2, 3
+FF, LOOP, BOTH, IDENT = 1, 2, 3, 4
 
 
 def start(mode):                 # op 10: sensors, set mode, arm, start
@@ -71,6 +71,9 @@ SEEDS = {
     "raw_frames_and_poll": bytes([REAL]) + bytes([0, 1, 8] + [0] * 8) + bytes([0, 201, 0x10, 0x01, 0, 0, 3] + [1] * 8)
         + bytes([4, 8, 9]) + bytes([0, 2, 3, 1, 2, 1, 0, 0, 0, 0, 0]) * 8 + start(LOOP) + run(3),
     "fixture1_q15_both": bytes([FIX1 | Q15]) + start(BOTH) + run(60),
+    "real_ident_lockstep": bytes([REAL | LOCKSTEP]) + start(IDENT) + run(255) + run(255) + watchdog(25),
+    "fixture1_ident_to_done_then_stop": bytes([FIX1]) + start(IDENT) + run(255) + run(40) + control(3),
+    "fixture2_ident_jolt": bytes([FIX2]) + start(IDENT) + run(20) + bytes([1, 0x7F, 0x80, 0]) + run(2),
     "halt_mode_time_jump": bytes([FIX1]) + start(BOTH) + run(20) + bytes([8]) + bytes([9, 2])
         + bytes([11, 0xFF, 0xFF, 0xFF, 0x7F, 20]) + start(LOOP) + run(2) + watchdog(40),
     # serial arm: op 10 arms and starts, op 7 runs 4 n steps with the servos (every drop-th step

@@ -14,6 +14,7 @@
 #include "../../tables/fa_table_y_ref.c"
 #include "../../tables/fa_table_correction.c"
 #include "../../tables/fa_table_model.c"
+#include "../../tables/fa_table_ident.c"
 #include "../../tables/fa_tables_index.c"
 
 #include <stddef.h>
@@ -23,9 +24,9 @@ void setUp(void) {}
 void tearDown(void) {}
 
 static const char *const expected_units[FA_TABLE_COUNT] = {
-    "V", "m", "m,m/s,m/s^2", "m", "SI",
+    "V", "m", "m,m/s,m/s^2", "m", "SI", "V",
 };
-static const uint32_t expected_cols[FA_TABLE_COUNT] = {1u, 1u, 3u, 1u, 1u};
+static const uint32_t expected_cols[FA_TABLE_COUNT] = {1u, 1u, 3u, 1u, 1u, 1u};
 
 static size_t element_size(const fa_table_t *t)
 {

@@ -89,9 +89,12 @@ static void test_bad_modes_are_refused(void)
 {
     fa_supervisor_t s = in_state(FA_STATE_IDLE);
     TEST_ASSERT_EQUAL_INT(0, fa_sup_request(&s, FA_REQ_SET_MODE, 0, 0, 0));
-    TEST_ASSERT_EQUAL_INT(0, fa_sup_request(&s, FA_REQ_SET_MODE, 4, 0, 0));
+    TEST_ASSERT_EQUAL_INT(0, fa_sup_request(&s, FA_REQ_SET_MODE, FA_MODE_IDENT + 1u, 0, 0));
     TEST_ASSERT_EQUAL_INT(0, fa_sup_request(&s, FA_REQ_SET_MODE, 0xFFFFFFFFu, 0, 0));
     TEST_ASSERT_EQUAL(FA_MODE_BOTH, s.mode);
+    /* the last valid code is the identification run */
+    TEST_ASSERT_EQUAL_INT(1, fa_sup_request(&s, FA_REQ_SET_MODE, FA_MODE_IDENT, 0, 0));
+    TEST_ASSERT_EQUAL(FA_MODE_IDENT, s.mode);
 }
 
 static void test_fault_from_every_state_latches_the_first_cause(void)

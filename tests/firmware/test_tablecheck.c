@@ -38,7 +38,7 @@ static void recrc_all(void)
 
 static void test_valid_set_passes_in_any_order(void)
 {
-    const fa_table_t *shuffled[FA_TABLE_COUNT] = {&set.t[4], &set.t[2], &set.t[0], &set.t[3], &set.t[1]};
+    const fa_table_t *shuffled[FA_TABLE_COUNT] = {&set.t[4], &set.t[5], &set.t[2], &set.t[0], &set.t[3], &set.t[1]};
     TEST_ASSERT_EQUAL(FA_FAULT_NONE, check());
     TEST_ASSERT_EQUAL_INT(FA_TR_NONE, out.reason);
     TEST_ASSERT_EQUAL(FA_FAULT_NONE, fa_tables_check(shuffled, FA_TABLE_COUNT, NULL, &out));
@@ -227,11 +227,11 @@ static void test_q15_needs_a_positive_scale(void)
 
 static void test_missing_duplicate_or_null_tables(void)
 {
-    const fa_table_t *dup[FA_TABLE_COUNT] = {&set.t[0], &set.t[0], &set.t[2], &set.t[3], &set.t[4]};
-    const fa_table_t *holes[FA_TABLE_COUNT] = {&set.t[0], NULL, &set.t[2], &set.t[3], &set.t[4]};
+    const fa_table_t *dup[FA_TABLE_COUNT] = {&set.t[0], &set.t[0], &set.t[2], &set.t[3], &set.t[4], &set.t[5]};
+    const fa_table_t *holes[FA_TABLE_COUNT] = {&set.t[0], NULL, &set.t[2], &set.t[3], &set.t[4], &set.t[5]};
     TEST_ASSERT_EQUAL(FA_FAULT_TABLE_SCHEMA, fa_tables_check(set.list, FA_TABLE_COUNT - 1u, NULL, &out));
     TEST_ASSERT_EQUAL_INT(FA_TR_MISSING, out.reason);
-    TEST_ASSERT_EQUAL_UINT32(FA_TABLE_MODEL, out.reason_id);
+    TEST_ASSERT_EQUAL_UINT32(FA_TABLE_IDENT, out.reason_id);
     TEST_ASSERT_EQUAL(FA_FAULT_TABLE_SCHEMA, fa_tables_check(dup, FA_TABLE_COUNT, NULL, &out));
     TEST_ASSERT_EQUAL_INT(FA_TR_DUPLICATE, out.reason);
     TEST_ASSERT_EQUAL(FA_FAULT_TABLE_SCHEMA, fa_tables_check(holes, FA_TABLE_COUNT, NULL, &out));

@@ -14,6 +14,7 @@
 #include "../../tables/fa_table_y_ref.c"
 #include "../../tables/fa_table_correction.c"
 #include "../../tables/fa_table_model.c"
+#include "../../tables/fa_table_ident.c"
 #include "../../tables/fa_tables_index.c"
 
 static fa_ctrl_t ctrl;

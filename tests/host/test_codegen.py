@@ -135,6 +135,8 @@ def _model(n=2):
         "R": 2.0, "K_tau": 0.05, "K_b": 0.05, "r1": 0.01, "supply_V": 24.0, "slew_V_per_s": 1e4,
         "y_err_max": 0.01, "state_max": np.ones(s), "encoder_m_per_count": 1e-5,
         "strain_per_unit": 1e-6, "lambda": 0.3, "lambda0": 0.4,
+        "ident_kp": 3.5, "ident_kd": 0.0, "ident_periods": 5.0, "ident_ramp_peak_V": 0.3,
+        "ident_ramp_rate_V_per_s": 0.1, "ident_travel_max": 0.15,
     }
 
 
@@ -217,6 +219,7 @@ def test_linked_hex_lies_at_address_and_its_crcs_hold(tmp_path, address):
     data["task"]["end_time"] = 2.0
     data["inverse"].update(sample_period=1e-2, terms=100)
     data["loop"]["sample_period"] = 1e-2
+    data["ident"]["f_max"] = 20.0  # below a quarter of the 100 Hz loop rate
     cfg = config.validate(data)
     encs, files = generate(cfg)
     for name, text in files.items():

@@ -74,7 +74,8 @@ def test_nonfinite_and_huge_sensor_readings_go_out_as_invalid_codes(codec):
 def test_saturate_clips_every_numeric_signal_and_keeps_names(codec):
     msg = protocol.message("CONTROL")
     out = Codec.saturate(msg, {"request": "ARM", "control_mode": 9, "control_seq": -4})
-    assert out == {"request": "ARM", "control_mode": 3, "control_seq": 0}
+    top = protocol.signal_range("CONTROL", "control_mode")[1]  # the last mode, IDENT
+    assert out == {"request": "ARM", "control_mode": top, "control_seq": 0} and top == 4
     assert codec.decode(codec.sync(2**32 + 5))[1]["sync_step"] == 5     # a step counter: modulo
 
 
@@ -135,17 +136,20 @@ def test_bounds_equal_the_firmware_constants():
         == str(codegen.SCHEMA) == "2"
 
 
-def _set(period=1e-3, t0=0.0, model_period=None, supply=24.0, rows=20, u_ff_period=None):
+def _set(period=1e-3, t0=0.0, model_period=None, supply=24.0, rows=20, u_ff_period=None, ident_periods=2.0,
+         ramp_rate=1.0, excitation=1.0):
     t = t0 + period * np.arange(rows)
     rng = np.random.default_rng(3)
     model = {name: rng.standard_normal(shape) if shape else 1.0 for name, shape in codegen.MODEL_FIELDS}
     model.update(n=2.0, supply_V=supply, period_s=period if model_period is None else model_period)
+    model.update(ident_periods=ident_periods, ident_ramp_peak_V=0.5, ident_ramp_rate_V_per_s=ramp_rate)
     tables = [
         Table("u_ff", np.sin(t)[:, None], ("V",), u_ff_period or period, t0, "t", "u"),
         Table("w_b_ref", np.cos(t)[:, None], ("m",), period, t0, "t", "w"),
         Table("y_ref", np.c_[t, t, t], ("m", "m/s", "m/s^2"), period, t0, "t", "y"),
         Table("correction", 0 * t[:, None], ("m",), period, t0, "t", "c"),
         Table("model", codegen.pack_model(model)[:, None], ("SI",), period, t0, "t", "m"),
+        Table("ident", excitation * np.sin(50 * t)[:, None], ("V",), period, t0, "t", "e"),
     ]
     return [codegen.encode(x) for x in tables]
 
@@ -163,6 +167,11 @@ def test_check_set_passes_a_consistent_set():
     (dict(period=0.2), "outside the firmware's"),
     (dict(t0=-1e-3), "exceed the firmware's"),
     (dict(t0=1e30), "exceed the firmware's"),
+    # the IDENT schedule: periods * rows + 4 Q beyond 2^24 steps, a ramp too slow, an
+    # excitation beyond the supply (each also refused by tablecheck.c, FA_TR_IDENT)
+    (dict(ident_periods=2.0**24 / 20 + 1), "IDENT schedule exceeds"),
+    (dict(ramp_rate=1e-5), "IDENT schedule exceeds"),
+    (dict(excitation=24.01 / np.sin(50 * 19e-3)), "excitation beyond the supply"),
 ])
 def test_check_set_refuses_what_the_boot_check_refuses(kw, phrase):
     with pytest.raises(codegen.CodegenError, match=phrase):
@@ -176,6 +185,8 @@ def test_check_set_refuses_a_start_that_differs_and_a_missing_table():
         codegen.check_set([encs[0], moved, *encs[2:]])
     with pytest.raises(codegen.CodegenError, match="missing"):
         codegen.check_set(encs[:4])
+    with pytest.raises(codegen.CodegenError, match=r"missing \['ident'\]"):
+        codegen.check_set(encs[:5])
 
 
 def test_committed_model_table_carries_the_loop_period():

@@ -93,7 +93,11 @@ def test_value_tables_match_the_firmware_codes():
                                                    4: "DONE", 5: "FAULT"}
     assert protocol.choices("CONTROL", "request")[4] == "CLEAR_FAULT"
     assert protocol.choices("CONTROL", "control_mode") == {0: "UNCHANGED", 1: "FEEDFORWARD",
-                                                           2: "LOOP", 3: "BOTH"}
+                                                           2: "LOOP", 3: "BOTH", 4: "IDENT"}
+    # STATUS reports every mode CONTROL can set, with the same codes, and nothing else
+    assert protocol.choices("STATUS", "mode") == {k: v for k, v in protocol.choices("CONTROL", "control_mode").items()
+                                                  if k}
+    assert protocol.signal_range("STATUS", "mode") == (1, 4)
     faults = protocol.choices("STATUS", "fault")
     assert set(faults.values()) >= {"TABLE_CRC", "TABLE_SCHEMA", "SENSOR_TIMEOUT", "SENSOR_RANGE",
                                     "DIVERGENCE", "DEADLINE", "NONFINITE"}

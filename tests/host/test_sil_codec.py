@@ -88,8 +88,11 @@ def test_c_tables_read_back_exactly(tmp_path):
     mtab = codegen.Table("model", codegen.pack_model(model)[:, None], ("SI",), 0.0, 0.0, "test", "model")
     others = [codegen.Table(name, np.sin((i + 2) * t)[:, None], (unit,), 1e-3, 0.0, "test", name)
               for i, (name, unit) in enumerate((("u_ff", "V"), ("w_b_ref", "m"), ("correction", "m")))]
+    ident = codegen.Table("ident", np.sin(5 * t)[:, None], ("V",), 1e-3, 0.0, "test", "ident")
     for fmt in ("f32", "q15"):
         encs = [codegen.encode(x, fmt) for x in (*others, series)] + [codegen.encode(mtab, "f32")]
+        encs.append(codegen.encode(ident, fmt))  # always Q15 (codegen.encode)
+        assert encs[-1].format == codegen.FORMAT_Q15
         files = codegen.render(encs, cfg.hash, "test.toml")
         d = tmp_path / fmt
         d.mkdir()

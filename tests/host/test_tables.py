@@ -46,6 +46,7 @@ def small_config(tmp_path_factory):
     data["inverse"]["sample_period"] = 1e-2
     data["inverse"]["terms"] = 100
     data["loop"]["sample_period"] = 1e-2
+    data["ident"]["f_max"] = 20.0  # below a quarter of the 100 Hz loop rate
     path = tmp_path_factory.mktemp("cfg") / "small.toml"
     path.write_text(_toml(data))
     return path

@@ -6,7 +6,8 @@
  * QEMU 7.2 emulates neither the RCC's PLL nor the bxCAN: the image runs on its HSI fallback,
  * CAN init reports no acknowledge, and a scripted host stands in for the bus at the port
  * (main.c's recv/send): a SENSORS frame every step (carriage at rest, no load), then CONTROL
- * set-mode feed-forward, arm and start. What this shows on the target: vector table and reset
+ * set-mode (feed-forward, or IDENT in the second image), arm and start. What this shows on the
+ * target: vector table and reset
  * path (FPU, .data, .bss), the tables read through the directory in their flash sector and
  * accepted by the core's boot check, SysTick at the tables' period, the feed-forward streamed
  * from flash into COMMAND frames, the stack's high-water mark on that path, the IWDG's timing
@@ -23,7 +24,12 @@
 #include "iwdg.h"
 #include "unity.h"
 
-#define SMOKE_MODE_STEP 3u  /* CONTROL set_mode feed-forward */
+/* The law of the run: feed-forward (1), or the identification run (4) with
+ * -DFA_M4_SMOKE_MODE=4 (the second smoke image: the excitation from the IDENT table in flash). */
+#ifndef FA_M4_SMOKE_MODE
+#define FA_M4_SMOKE_MODE 1u
+#endif
+#define SMOKE_MODE_STEP 3u  /* CONTROL set_mode */
 #define SMOKE_ARM_STEP 4u   /* CONTROL arm (sensors have arrived by then) */
 #define SMOKE_START_STEP 5u /* CONTROL start: run step 0 is this step */
 
@@ -75,7 +81,7 @@ int fa_m4_smoke_recv(fa_frame_t *f)
         struct flexarm_control_t m = {0u, 0u, 0u};
         control_due = 0;
         m.request = now_step == SMOKE_MODE_STEP ? 5u : now_step == SMOKE_ARM_STEP ? 1u : 2u;
-        m.control_mode = 1u; /* FA_MODE_FEEDFORWARD */
+        m.control_mode = FA_M4_SMOKE_MODE;
         m.control_seq = ++control_seq;
         f->id = FLEXARM_CONTROL_FRAME_ID;
         f->dlc = (uint8_t)flexarm_control_pack(f->data, &m, sizeof f->data);
@@ -110,14 +116,35 @@ static void test_tables_pass_the_boot_check_from_flash(void)
     TEST_ASSERT_EQUAL_UINT32(1000u, ctrl->period_us);
 }
 
-static void test_runs_feed_forward_without_fault(void)
+static void test_runs_its_mode_without_fault(void)
 {
     TEST_ASSERT_EQUAL_INT(FA_FAULT_NONE, ctrl->sup.fault);
     TEST_ASSERT_EQUAL_INT(FA_STATE_RUNNING, ctrl->sup.state);
-    TEST_ASSERT_EQUAL_INT(FA_MODE_FEEDFORWARD, ctrl->sup.mode);
+    TEST_ASSERT_EQUAL_INT(FA_M4_SMOKE_MODE, ctrl->sup.mode);
     TEST_ASSERT_EQUAL_UINT32(status->steps - SMOKE_START_STEP, ctrl->run_step);
 }
 
+#if FA_M4_SMOKE_MODE == 4
+static void test_commands_carry_the_excitation_from_flash(void)
+{
+    /* one COMMAND per step; the carriage stays at its start (the scripted encoder reads 0), so
+     * the hold adds nothing and the last one is the IDENT table's row of its run step, as
+     * stored (Q15), within the COMMAND's 1 mV */
+    struct flexarm_command_t m;
+    const fa_table_t *e = fa_tables[FA_TABLE_IDENT - 1];
+    uint32_t row = (last_command_step - SMOKE_START_STEP) % e->rows;
+    float want, got;
+    TEST_ASSERT_EQUAL_UINT32(status->steps, commands);
+    TEST_ASSERT_EQUAL_INT(0, flexarm_command_unpack(&m, last_command.data, last_command.dlc));
+    TEST_ASSERT_TRUE(e->format == FA_FORMAT_Q15);
+    want = e->scale * (float)((const int16_t *)e->data)[row] * (1.0f / 32768.0f);
+    got = flexarm_command_armature_voltage_decode(m.armature_voltage);
+    printf("smoke: COMMAND %.4f V at run step %lu, IDENT excitation %.6f V\n", (double)got,
+           (unsigned long)(last_command_step - SMOKE_START_STEP), (double)want);
+    TEST_ASSERT_TRUE(want > 0.005f || want < -0.005f); /* not a trivial zero */
+    TEST_ASSERT_FLOAT_WITHIN(0.0005f + 1e-6f, want - ctrl->model->ident_kd * ctrl->obs.x[ctrl->n], got);
+}
+#else
 static void test_commands_carry_the_feed_forward_from_flash(void)
 {
     /* one COMMAND per step; the last one is u_ff at the middle of its run step (step - start),
@@ -136,6 +163,7 @@ static void test_commands_carry_the_feed_forward_from_flash(void)
     TEST_ASSERT_TRUE(want > 0.005f); /* the pre-actuation has started: not a trivial zero */
     TEST_ASSERT_FLOAT_WITHIN(0.001f, want, got); /* 1 mV resolution of the signal */
 }
+#endif
 
 static void test_systick_runs_at_the_table_period(void)
 {
@@ -174,14 +202,14 @@ static float counts_per_instruction(void)
 
 static void test_a_step_fits_the_period_even_on_the_hsi(void)
 {
-    /* instructions of the last poll + fa_step (running, feed-forward, n = 3 model); on a
+    /* instructions of the last poll + fa_step (running, the smoke's mode, n = 3 model); on a
      * Cortex-M4 at 0 wait states about one cycle each, a few more from flash wait states */
     float cpi = counts_per_instruction();
     TEST_ASSERT_TRUE(cpi > 0.0f);
     TEST_ASSERT_TRUE(status->last_step_counts > 0u);
     float instructions = (float)status->last_step_counts / cpi;
-    printf("smoke: one poll + step = %.0f instructions (%.1f %% of 1 ms at 168 MHz, "
-           "%.1f %% at the 16 MHz HSI, one cycle per instruction)\n", (double)instructions,
+    printf("smoke: one poll + step = %.0f instructions (mode %u; %.1f %% of 1 ms at 168 MHz, "
+           "%.1f %% at the 16 MHz HSI, one cycle per instruction)\n", (double)instructions, FA_M4_SMOKE_MODE,
            (double)(instructions / 1680.0f), (double)(instructions / 160.0f));
     TEST_ASSERT_TRUE(instructions < 0.5f * 16000.0f);
 }
@@ -231,8 +259,12 @@ void fa_m4_smoke(const fa_ctrl_t *c, const fa_m4_status_t *s)
     status = s;
     UNITY_BEGIN();
     RUN_TEST(test_tables_pass_the_boot_check_from_flash);
-    RUN_TEST(test_runs_feed_forward_without_fault);
+    RUN_TEST(test_runs_its_mode_without_fault);
+#if FA_M4_SMOKE_MODE == 4
+    RUN_TEST(test_commands_carry_the_excitation_from_flash);
+#else
     RUN_TEST(test_commands_carry_the_feed_forward_from_flash);
+#endif
     RUN_TEST(test_systick_runs_at_the_table_period);
     RUN_TEST(test_stack_stays_within_a_quarter_of_its_reserve);
     RUN_TEST(test_a_step_fits_the_period_even_on_the_hsi);

@@ -1,6 +1,6 @@
 /* flexarm-linux: the firmware core on Linux, over SocketCAN or the in-process loopback double.
  *
- *   flexarm-linux (--iface NAME | --loopback) [--lockstep] [--mode ff|loop|both]
+ *   flexarm-linux (--iface NAME | --loopback) [--lockstep] [--mode ff|loop|both|ident]
  *                 [--steps N] [--tables host|fixture] [--deadline-misses N] [--watchdog-ms N]
  *                 [--loopback-sync-stop N] [--quiet]
  *
@@ -75,7 +75,7 @@ typedef struct {
 static int usage(const char *msg)
 {
     fprintf(stderr, "flexarm-linux: %s\n"
-            "usage: flexarm-linux (--iface NAME | --loopback) [--lockstep] [--mode ff|loop|both]\n"
+            "usage: flexarm-linux (--iface NAME | --loopback) [--lockstep] [--mode ff|loop|both|ident]\n"
             "                     [--steps N] [--tables host|fixture] [--deadline-misses N]\n"
             "                     [--watchdog-ms N] [--loopback-sync-stop N] [--quiet]\n",
             msg);
@@ -101,7 +101,8 @@ static int parse(int argc, char **argv, options_t *o)
             if (strcmp(v, "ff") == 0) o->mode = FA_MODE_FEEDFORWARD;
             else if (strcmp(v, "loop") == 0) o->mode = FA_MODE_LOOP;
             else if (strcmp(v, "both") == 0) o->mode = FA_MODE_BOTH;
-            else return usage("--mode is ff, loop or both");
+            else if (strcmp(v, "ident") == 0) o->mode = FA_MODE_IDENT;
+            else return usage("--mode is ff, loop, both or ident");
         } else if (strcmp(a, "--steps") == 0) {
             char *end;
             errno = 0;

@@ -8,7 +8,8 @@ shape (2n x 2n etc.; the code generator pads to the MAX sizes):
   payload exerts on the beam tip; the model is therefore the bare beam on the carriage, see
   FIRMWARE_PAYLOAD); sensors z = [x_b, root surface strain]; steady-state
   Kalman gain L (current-estimator form); y'' = ay . x + by f + ew . w; PD gains from the
-  configured poles; drive constants; divergence bounds.
+  configured poles; drive constants; divergence bounds; the IDENT run's hold, schedule and
+  travel bound (flexarm.ident.excitation.model_fields).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .. import beam, loads
+from ..ident.excitation import model_fields as ident_model_fields
 from ..timegrid import loop_grid
 from . import exact, profiles, rack
 
@@ -159,6 +161,7 @@ def firmware_model(cfg):
         "strain_per_unit": lp.strain_per_count,
         "lambda": float(lp["lambda"]),
         "lambda0": float(lam0),
+        **ident_model_fields(cfg),
     }
 
 
