@@ -101,10 +101,11 @@ typedef struct {
  *   drive(f) = (R r1 / K_tau) f + (K_b / r1) x_b'^, then clamp to +/- supply, then slew limit.
  *   IDENT volts = e[k] - ident_kp (x_b - x_start) - ident_kd x_b'^     (k: run step)
  *         e[k] = IDENT[k mod rows] for k < K = ident_periods * rows (the excitation, as stored:
- *         held over the step, no interpolation), then the friction ramp of Q = round(
+ *         held over the step, no interpolation), then 0 for P = round(ident_pause_s / period)
+ *         steps (the beam's vibration decays), then the friction ramp of Q = round(
  *         ident_ramp_peak_V / (ident_ramp_rate_V_per_s * period)) steps a quarter, d = peak / Q:
- *         e = d j (j < Q), d (2Q - j) (j < 3Q), d (j - 4Q) (j < 4Q), j = k - K (0 V up, down
- *         through 0 to -peak, back to 0), then 0 (done: the hold alone). x_b is the encoder
+ *         e = d j (j < Q), d (2Q - j) (j < 3Q), d (j - 4Q) (j < 4Q), j = k - K - P (0 V up,
+ *         down through 0 to -peak, back to 0), then 0 (done: the hold alone). x_b is the encoder
  *         travel of this step, x_start the one at the start request. The hold is a weak PD
  *         that keeps the carriage near its start; the identification uses the volts sent.
  * Divergence fault when |y_d - y^| > y_err_max (IDENT: |x_b - x_start| > ident_travel_max)
@@ -141,6 +142,7 @@ typedef struct {
     float ident_periods;                               /* excitation periods (integer)     */
     float ident_ramp_peak_V;                           /* friction ramp peak (0: no ramp)  */
     float ident_ramp_rate_V_per_s;                     /* ... its slope                    */
+    float ident_pause_s;                               /* s of 0 V before the ramp         */
     float ident_travel_max;                            /* m: IDENT divergence bound        */
 } fa_model_t;
 

@@ -1,6 +1,7 @@
 /* IDENT mode: the identification run of fa_tables.h. A bounded excitation on the armature
  * voltage (the IDENT table, one period of a multisine the host designed, played
- * ident_periods times), then a slow voltage ramp for the friction (0 -> +peak -> -peak -> 0),
+ * ident_periods times), then a pause at 0 V (the beam's vibration decays), then a slow voltage
+ * ramp for the friction (0 -> +peak -> -peak -> 0),
  * while a weak PD on the encoder holds the carriage near its start position. Everything is
  * O(1) per step: the excitation is a table row (no sine is evaluated on the target), the
  * ramp integer arithmetic on the step count. */
@@ -14,6 +15,7 @@ typedef struct {
     fa_stream_t excitation; /* the IDENT table                                  */
     uint32_t rows;          /* samples of one excitation period                 */
     uint32_t excite_steps;  /* K = ident_periods * rows                         */
+    uint32_t pause;         /* P: steps at 0 V before the ramp                  */
     uint32_t quarter;       /* Q: steps of a quarter of the ramp (0: no ramp)   */
     float ramp_step_V;      /* d = peak / Q                                     */
 } fa_ident_t;
@@ -22,10 +24,13 @@ typedef struct {
  * boot check bounds it; 0 when the peak is 0). */
 float fa_ident_quarter(const fa_model_t *m, float period_s);
 
-/* Bind a checked IDENT table and MODEL (the boot check has bounded K + 4Q). */
+/* Steps of the pause, round(ident_pause_s / period), as a float before any cast. */
+float fa_ident_pause(const fa_model_t *m, float period_s);
+
+/* Bind a checked IDENT table and MODEL (the boot check has bounded K + P + 4Q). */
 void fa_ident_init(fa_ident_t *id, const fa_table_t *table, const fa_model_t *m, float period_s);
 
-/* First run step after the schedule: K + 4Q. */
+/* First run step after the schedule: K + P + 4Q. */
 uint32_t fa_ident_end_step(const fa_ident_t *id);
 
 /* The open-loop part e[k] of run step k (excitation, ramp, then 0 V). */

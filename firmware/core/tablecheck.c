@@ -187,18 +187,22 @@ int fa_model_is_sane(const fa_model_t *m)
     if ((float)(uint32_t)m->ident_periods != m->ident_periods) return 0;
     if (!(m->ident_ramp_peak_V >= 0.0f && m->ident_ramp_peak_V <= m->supply_V)) return 0;
     if (!positive(m->ident_ramp_rate_V_per_s)) return 0;
+    if (!(m->ident_pause_s >= 0.0f)) return 0;
     return 1;
 }
 
-/* The IDENT schedule K + 4Q within FA_RUN_STEPS_MAX (compared in float before any cast: both
- * terms are at most 2^24 there, so the sum is exact enough and the casts in fa_ident_init are
- * in range), every excitation value within the supply: the largest stored magnitude, found in
+/* The IDENT schedule K + P + 4Q within FA_RUN_STEPS_MAX (compared in float before any cast:
+ * each term is at most 2^24 there, so the sum is exact enough and the casts in fa_ident_init
+ * are in range), every excitation value within the supply: the largest stored magnitude, found in
  * one pass over the raw values (Q15: scale * max |raw| / 32768, as the streamer scales it). */
 static int ident_fits(const fa_table_t *t, const fa_model_t *m)
 {
     float quarter = fa_ident_quarter(m, t->period_s), steps = (float)FA_RUN_STEPS_MAX, peak = 0.0f;
-    if (!(quarter <= 0.25f * steps)) return 0;
-    if (!(m->ident_periods * (float)t->rows + 4.0f * (float)(uint32_t)quarter <= steps)) return 0;
+    float pause = fa_ident_pause(m, t->period_s);
+    if (!(quarter <= 0.25f * steps) || !(pause <= steps)) return 0;
+    if (!(m->ident_periods * (float)t->rows + (float)(uint32_t)pause + 4.0f * (float)(uint32_t)quarter <= steps)) {
+        return 0;
+    }
     if (t->format == FA_FORMAT_Q15) {
         const int16_t *raw = (const int16_t *)t->data;
         int32_t top = 0;

@@ -150,6 +150,7 @@ MODEL_FIELDS: tuple[tuple[str, tuple[int, ...]], ...] = (
     ("ident_periods", ()),
     ("ident_ramp_peak_V", ()),
     ("ident_ramp_rate_V_per_s", ()),
+    ("ident_pause_s", ()),
     ("ident_travel_max", ()),
 )
 MODEL_FLOATS = sum(int(np.prod(s)) for _, s in MODEL_FIELDS)
@@ -369,7 +370,8 @@ def _check_rack_set(encs: list[Encoded]) -> None:
     ident = by_name["ident"]
     peak, rate = f32(model["ident_ramp_peak_V"]), f32(model["ident_ramp_rate_V_per_s"])
     quarter = int(peak / (rate * period) + f32(0.5)) if peak > 0 else 0
-    if model["ident_periods"] * ident.rows + 4 * quarter > RUN_STEPS_MAX:
+    pause = int(f32(model["ident_pause_s"]) / period + f32(0.5))
+    if model["ident_periods"] * ident.rows + pause + 4 * quarter > RUN_STEPS_MAX:
         raise CodegenError(f"ident: the IDENT schedule exceeds the firmware's {RUN_STEPS_MAX} steps")
     stored = ident.raw.astype(float) * (ident.scale / Q15_ONE if ident.format == FORMAT_Q15 else 1.0)
     if np.max(np.abs(stored)) > model["supply_V"]:

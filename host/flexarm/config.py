@@ -704,6 +704,14 @@ RACK_ARM = Schema(
                     default=0.3,
                 ),
                 F("ramp_rate", "float", "V/s", "slope of the friction ramp", positive, default=0.1),
+                F(
+                    "ramp_pause",
+                    "float",
+                    "s",
+                    "0 V (the hold alone) between the multisine and the ramp, while the beam's vibration decays",
+                    between(0.0, 60.0),
+                    default=8.0,
+                ),
             ),
             optional=True,
         ),
@@ -1316,7 +1324,7 @@ def _ident_rules(c: dict):
     travel = min(c["loop"]["position_max"], protocol.signal_range("SENSORS", "encoder_counts")[1] * count)
     if d["travel_max"] > travel:
         raise ConfigError("ident.travel_max", f"must be <= {travel:g} m (loop.position_max and the encoder's range)")
-    seconds = d["periods"] * d["period"] + 4 * d["ramp_peak"] / d["ramp_rate"]
+    seconds = d["periods"] * d["period"] + d["ramp_pause"] + 4 * d["ramp_peak"] / d["ramp_rate"]
     if seconds > IDENT_SECONDS_MAX or seconds / dt > 2**24:
         raise ConfigError(
             "ident.periods", f"the run takes {seconds:g} s: at most {IDENT_SECONDS_MAX:g} s and 2^24 loop periods"

@@ -42,7 +42,7 @@ typedef struct {
     /* IDENT: one period of `ident_rows` samples of a sum of three sines (harmonics 1, 3, 7 of
      * the period) with peak amplitude ident_amp, its schedule and hold */
     uint32_t ident_rows;
-    double ident_amp, ident_periods, ident_kp, ident_kd, ramp_peak, ramp_rate, travel_max;
+    double ident_amp, ident_periods, ident_kp, ident_kd, ramp_peak, ramp_rate, travel_max, pause_s;
 } fx_params_t;
 
 typedef struct {
@@ -87,6 +87,7 @@ static inline void fx_default_params(fx_params_t *p)
     p->ramp_peak = 0.2;
     p->ramp_rate = 1.0;
     p->travel_max = 0.1;
+    p->pause_s = 0.1;
 }
 
 /* The IDENT excitation of the fixture: row k of one period of N rows. */
@@ -339,6 +340,7 @@ static inline void fx_build_model(fx_set_t *s)
     s->model.ident_ramp_peak_V = (float)s->p.ramp_peak;
     s->model.ident_ramp_rate_V_per_s = (float)s->p.ramp_rate;
     s->model.ident_travel_max = (float)s->p.travel_max;
+    s->model.ident_pause_s = (float)s->p.pause_s;
 }
 
 /* Carriage force of armature voltage V at carriage speed v (the motor model of drive.h). */

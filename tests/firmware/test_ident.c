@@ -29,6 +29,11 @@ static uint32_t excite_steps(void)
     return (uint32_t)set.p.ident_periods * set.p.ident_rows;
 }
 
+static uint32_t pause(void)
+{
+    return (uint32_t)floor(set.p.pause_s / set.p.T + 0.5);
+}
+
 static uint32_t quarter(void)
 {
     return (uint32_t)floor(set.p.ramp_peak / (set.p.ramp_rate * set.p.T) + 0.5);
@@ -39,8 +44,9 @@ static double expected_excitation(uint32_t k)
 {
     uint32_t K = excite_steps(), q = quarter();
     double d = set.p.ramp_peak / q;
-    int64_t j = (int64_t)k - (int64_t)K;
+    int64_t j = (int64_t)k - (int64_t)K - (int64_t)pause();
     if (k < K) return set.ident[k % set.p.ident_rows];
+    if (j < 0) return 0.0; /* the pause */
     if (j < (int64_t)q) return d * (double)j;
     if (j < 3 * (int64_t)q) return d * (double)(2 * (int64_t)q - j);
     if (j < 4 * (int64_t)q) return d * (double)(j - 4 * (int64_t)q);
@@ -82,7 +88,7 @@ static void assert_fault(fa_fault_t cause)
 static void test_excitation_is_the_table_then_the_ramp_then_zero(void)
 {
     fa_ident_t id;
-    uint32_t K = excite_steps(), q = quarter();
+    uint32_t K = excite_steps() + pause(), q = quarter();
     TEST_ASSERT_EQUAL(FA_FAULT_NONE, fa_tables_check(set.list, FA_TABLE_COUNT, NULL, &out));
     fa_ident_init(&id, &set.t[5], &set.model, (float)set.p.T);
     TEST_ASSERT_EQUAL_UINT32(K + 4u * q, fa_ident_end_step(&id));
@@ -90,10 +96,13 @@ static void test_excitation_is_the_table_then_the_ramp_then_zero(void)
         /* the table as stored: every period the same bits. The ramp d j: d = peak / Q and the
          * product each round once, peak was rounded to float: within 1.5 FLT_EPSILON peak */
         float e = fa_ident_excitation(&id, k);
-        if (k < K) TEST_ASSERT_EQUAL_MEMORY(&set.ident[k % set.p.ident_rows], &e, sizeof e);
+        if (k < excite_steps()) TEST_ASSERT_EQUAL_MEMORY(&set.ident[k % set.p.ident_rows], &e, sizeof e);
         else TEST_ASSERT_FLOAT_WITHIN(2.0f * FLT_EPSILON * (float)set.p.ramp_peak, (float)expected_excitation(k), e);
     }
-    /* the ramp's corners: +peak at K + Q, 0 at K + 2Q, -peak at K + 3Q, 0 at the end */
+    /* the pause is 0 V; the ramp's corners: +peak at K + Q, 0 at K + 2Q, -peak at K + 3Q, 0 at
+     * the end (K here counts the pause too) */
+    for (uint32_t k = excite_steps(); k < K; ++k) TEST_ASSERT_EQUAL_FLOAT(0.0f, fa_ident_excitation(&id, k));
+    TEST_ASSERT_TRUE(pause() > 0u);
     TEST_ASSERT_FLOAT_WITHIN(1e-6f, (float)set.p.ramp_peak, fa_ident_excitation(&id, K + q));
     TEST_ASSERT_EQUAL_FLOAT(0.0f, fa_ident_excitation(&id, K + 2u * q));
     TEST_ASSERT_FLOAT_WITHIN(1e-6f, -(float)set.p.ramp_peak, fa_ident_excitation(&id, K + 3u * q));
@@ -122,7 +131,7 @@ static void test_no_ramp_when_its_peak_is_zero(void)
     fa_ident_t id;
     set.model.ident_ramp_peak_V = 0.0f;
     fa_ident_init(&id, &set.t[5], &set.model, (float)set.p.T);
-    TEST_ASSERT_EQUAL_UINT32(excite_steps(), fa_ident_end_step(&id));
+    TEST_ASSERT_EQUAL_UINT32(excite_steps() + pause(), fa_ident_end_step(&id));
     TEST_ASSERT_EQUAL_FLOAT(0.0f, fa_ident_excitation(&id, excite_steps()));
 }
 
@@ -134,7 +143,7 @@ static void test_no_ramp_when_its_peak_is_zero(void)
 static void test_run_commands_the_excitation_plus_the_hold(void)
 {
     const double x0 = 0.0123, lsb = 0.001;
-    uint32_t end = excite_steps() + 4u * quarter();
+    uint32_t end = excite_steps() + pause() + 4u * quarter();
     double travel = 0.0, hold_max = 0.0;
     start_ident(x0);
     TEST_ASSERT_FLOAT_WITHIN((float)set.m_per_count, (float)x0, ctrl.x_start);
@@ -275,6 +284,7 @@ static void test_model_fields_the_run_cannot_use_are_refused(void)
     fa_model_t good = set.model;
     float *nonneg[] = {&set.model.ident_kp, &set.model.ident_kd, &set.model.ident_ramp_peak_V};
     float *pos[] = {&set.model.ident_ramp_rate_V_per_s, &set.model.ident_travel_max, &set.model.ident_periods};
+    set.model.ident_pause_s = -1e-3f; fx_recrc(&set, 4); REFUSED(FA_TR_MODEL); set.model = good;
     for (unsigned i = 0; i < sizeof nonneg / sizeof nonneg[0]; ++i) {
         *nonneg[i] = -1e-3f; fx_recrc(&set, 4); REFUSED(FA_TR_MODEL); set.model = good;
         *nonneg[i] = 0.0f; fx_recrc(&set, 4);
@@ -305,6 +315,11 @@ static void test_schedules_beyond_the_step_bound_are_refused(void)
     /* a ramp so slow that its quarter alone passes 2^22 steps */
     set.model = pristine.model;
     set.model.ident_ramp_rate_V_per_s = 1e-6f;
+    fx_recrc(&set, 4);
+    REFUSED(FA_TR_IDENT);
+    /* a pause beyond 2^24 steps */
+    set.model = pristine.model;
+    set.model.ident_pause_s = 2e4f;
     fx_recrc(&set, 4);
     REFUSED(FA_TR_IDENT);
 }

@@ -136,7 +136,7 @@ def _model(n=2):
         "y_err_max": 0.01, "state_max": np.ones(s), "encoder_m_per_count": 1e-5,
         "strain_per_unit": 1e-6, "lambda": 0.3, "lambda0": 0.4,
         "ident_kp": 3.5, "ident_kd": 0.0, "ident_periods": 5.0, "ident_ramp_peak_V": 0.3,
-        "ident_ramp_rate_V_per_s": 0.1, "ident_travel_max": 0.15,
+        "ident_ramp_rate_V_per_s": 0.1, "ident_travel_max": 0.15, "ident_pause_s": 8.0,
     }
 
 

@@ -142,7 +142,7 @@ def _set(period=1e-3, t0=0.0, model_period=None, supply=24.0, rows=20, u_ff_peri
     rng = np.random.default_rng(3)
     model = {name: rng.standard_normal(shape) if shape else 1.0 for name, shape in codegen.MODEL_FIELDS}
     model.update(n=2.0, supply_V=supply, period_s=period if model_period is None else model_period)
-    model.update(ident_periods=ident_periods, ident_ramp_peak_V=0.5, ident_ramp_rate_V_per_s=ramp_rate)
+    model.update(ident_periods=ident_periods, ident_ramp_peak_V=0.5, ident_ramp_rate_V_per_s=ramp_rate, ident_pause_s=0.1)
     tables = [
         Table("u_ff", np.sin(t)[:, None], ("V",), u_ff_period or period, t0, "t", "u"),
         Table("w_b_ref", np.cos(t)[:, None], ("m",), period, t0, "t", "w"),

@@ -15,8 +15,12 @@ falls from 3.4 to 2.0, so the same peak volts carry 1.7 times the RMS. The phase
 1 micro-radian and the signal is summed from its cosines, so the table's bytes do not depend on
 the FFT's code path.
 
-Ramp. Q = round(ramp_peak / (ramp_rate period)) steps a quarter, the firmware's integer form:
-0 V up to +peak, down through 0 to -peak, back to 0 (4Q steps), then 0 V.
+Pause and ramp. After the multisine, P = round(ramp_pause / period) steps of 0 V: the beam's
+vibration at the end of the multisine decays (its first mode by e^-1 in about 1.4 s on the
+default arm; left in, it is a force on the carriage that the ramp's friction balance would take
+for friction). Then the ramp, Q = round(ramp_peak / (ramp_rate period)) steps a quarter, the
+firmware's integer form: 0 V up to +peak, down through 0 to -peak, back to 0 (4Q steps), then
+0 V.
 
 Hold. The rigid carriage under the hold, M_t x'' + c_t x' + g (Kp x + Kd x') = 0 with the
 design's total rigid mass M_t, viscous damping c_t (mechanical and back-EMF) and force per volt
@@ -131,6 +135,7 @@ class Schedule:
     quarter: int  # Q, steps of a quarter ramp
     ramp_step_V: float  # d = peak / Q (float32, as the firmware)
     dt: float
+    pause: int = 0  # P, steps at 0 V before the ramp
 
     @property
     def excite_steps(self) -> int:
@@ -138,14 +143,15 @@ class Schedule:
 
     @property
     def end_step(self) -> int:
-        return self.excite_steps + 4 * self.quarter
+        return self.excite_steps + self.pause + 4 * self.quarter
 
     def measured(self) -> tuple[int, int]:
         """Run steps [first, last) of the periods flexarm identify uses."""
         return self.settle_periods * self.rows, self.excite_steps
 
     def ramp_steps(self) -> tuple[int, int]:
-        return self.excite_steps, self.end_step
+        """Run steps [first, last) of the ramp (after the pause)."""
+        return self.excite_steps + self.pause, self.end_step
 
 
 def schedule(cfg) -> Schedule:
@@ -156,7 +162,8 @@ def schedule(cfg) -> Schedule:
     peak = f32(s["ramp_peak"])
     quarter = 0 if peak <= 0 else int(peak / (f32(s["ramp_rate"]) * f32(dt)) + f32(0.5))
     step = float(peak / f32(quarter)) if quarter else 0.0
-    return Schedule(rows, int(s["periods"]), int(s["settle_periods"]), quarter, step, dt)
+    pause = int(f32(s["ramp_pause"]) / f32(dt) + f32(0.5))
+    return Schedule(rows, int(s["periods"]), int(s["settle_periods"]), quarter, step, dt, pause)
 
 
 def ramp(sched: Schedule) -> np.ndarray:
@@ -191,6 +198,7 @@ def model_fields(cfg) -> dict:
         "ident_periods": float(s["periods"]),
         "ident_ramp_peak_V": s["ramp_peak"],
         "ident_ramp_rate_V_per_s": s["ramp_rate"],
+        "ident_pause_s": s["ramp_pause"],
         "ident_travel_max": s["travel_max"],
     }
 
