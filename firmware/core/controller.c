@@ -120,6 +120,7 @@ static void handle_request(fa_ctrl_t *c, uint8_t req, uint8_t mode)
     } else if (c->sup.state == FA_STATE_RUNNING) {
         c->run_step = 0;
         c->x_start = c->z[0]; /* the IDENT hold keeps the carriage here */
+        c->round_carry = 0.0f;
         c->last_step_us = c->port.now_us(c->port.user); /* the watchdog counts from the start */
     }
     if (!fa_sup_driving(&c->sup)) fa_drive_off(&c->drive);
@@ -258,6 +259,25 @@ static float drive_step(fa_ctrl_t *c)
     return limit(c, requested);
 }
 
+/* FF mode: the COMMAND's codes (1 mV) carry the requested volts on average. Rounding every step
+ * to the nearest code leaves a constant error wherever the feed-forward is constant (after the
+ * move, the static balance -R r1 F / K_tau), and nothing in an open loop corrects it: the free
+ * carriage integrates it into a drift, g dV t / c_t (1.3e-4 m in 1.5 s for 0.5 mV on the default
+ * arm). The rounding error is carried into the next step instead (first-order error feedback):
+ * each code stays within one code of its request, and the running sum of the codes within half
+ * a code of the sum of the requests. The request plus the carry is clamped to the supply first,
+ * so no code passes the supply by more than the nearest-code rounding of every other mode. */
+static float carry_rounding(fa_ctrl_t *c, float volts)
+{
+    const float lim = c->model->supply_V;
+    float target = volts + c->round_carry, q;
+    if (target > lim) target = lim;
+    else if (target < -lim) target = -lim;
+    q = fa_proto_volts_of(fa_proto_volts_code(target));
+    c->round_carry = target - q;
+    return q;
+}
+
 /* Estimated state within the MODEL's bounds (NaN counts as non-finite). */
 static void check_state(fa_ctrl_t *c)
 {
@@ -326,12 +346,14 @@ void fa_step(fa_ctrl_t *c, uint64_t release_us)
         fa_observer_update(&c->obs, c->model, c->sensors_fresh ? c->z : NULL, c->w);
         check_state(c);
         if (fa_sup_driving(&c->sup)) volts = drive_step(c);
+        if (fa_sup_driving(&c->sup) && c->sup.mode == FA_MODE_FEEDFORWARD) volts = carry_rounding(c, volts);
         if (fa_sup_active(&c->sup)) {
             fa_observer_set_force(&c->obs, fa_drive_force(c->model, volts, c->obs.x[c->n]));
         }
     }
     if (!fa_sup_driving(&c->sup)) {
         volts = 0.0f;
+        c->round_carry = 0.0f;
         fa_drive_off(&c->drive);
     }
     c->volts = volts;

@@ -58,6 +58,7 @@ typedef struct {
     fa_drive_t drive;
     fa_ref_t ref;              /* references of the last driving step */
     float volts;               /* last commanded armature voltage       */
+    float round_carry;         /* FF: rounding error carried to the next COMMAND (V) */
     float w[FA_MODEL_LOADS];   /* latest tip loads (N, N m)             */
     float z[FA_MODEL_SENSORS]; /* latest encoder travel (m), root strain */
 

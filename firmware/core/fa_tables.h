@@ -94,7 +94,7 @@ typedef struct {
  *   y'' = ay . x + by f + ew . w             (continuous-time, for the inversion law)
  *
  * Law, per mode (the control frame picks it):
- *   FF    volts = u_ff(t)
+ *   FF    volts = u_ff(t), its rounding to the COMMAND's codes carried to the next step
  *   LOOP  v = y''_d + Kd (y'_d - y'^) + Kp (y_d + corr - y^);  f = (v - ay.x^ - ew.w) / by
  *         volts = drive(f)
  *   BOTH  volts = u_ff(t) + (R r1 / K_tau) (Kd (y'_d - y'^) + Kp (y_d + corr - y^)) / by

@@ -119,6 +119,11 @@ int16_t fa_proto_volts_code(float volts)
     return raw;
 }
 
+float fa_proto_volts_of(int16_t code)
+{
+    return flexarm_command_armature_voltage_decode(code);
+}
+
 void fa_proto_command(fa_frame_t *frame, float volts, uint8_t seq, uint8_t sensor_seq,
                       uint32_t step)
 {

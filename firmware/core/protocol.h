@@ -68,6 +68,9 @@ void fa_proto_command(fa_frame_t *frame, float volts, uint8_t seq, uint8_t senso
 /* The armature_voltage code of fa_proto_command (exposed for the tests). */
 int16_t fa_proto_volts_code(float volts);
 
+/* The volts a code stands for (the codec's decode: code * 1 mV). */
+float fa_proto_volts_of(int16_t code);
+
 void fa_proto_status(fa_frame_t *frame, const fa_status_t *s);
 void fa_proto_heartbeat(fa_frame_t *frame, fa_state_t state, uint8_t counter, float lambda,
                         float lambda0, const uint8_t config_hash[2]);

@@ -166,7 +166,9 @@ static int port_send(void *user, const fa_frame_t *f)
         CHECK(v == 0.0f || driving);
         if (c->model != NULL) CHECK(fabsf(v) <= c->model->supply_V + 0.0006f);
         if (v != 0.0f) {
-            float step = c->model->slew_V_per_s * c->period_s + 0.0011f;
+            /* one slew step, plus the codes' rounding: 1 mV each way, 2 mV in FF where the
+             * rounding error is carried to the next step (controller.c, carry_rounding) */
+            float step = c->model->slew_V_per_s * c->period_s + (c->sup.mode == FA_MODE_FEEDFORWARD ? 0.0021f : 0.0011f);
             uint32_t end = c->sup.mode == FA_MODE_IDENT ? fa_ident_end_step(&c->ident) : c->end_step;
             int consecutive = fz.have_prev && (c->run_step == fz.prev_run_step + 1u
                                                || (c->run_step == fz.prev_run_step && c->run_step >= end));

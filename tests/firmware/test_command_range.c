@@ -151,6 +151,35 @@ static void test_supply_above_the_command_range_does_not_boot(void)
     TEST_ASSERT_EQUAL_INT16(0, code_of(&io.last_command));
 }
 
+/* FF: a request between two codes (the default arm's static balance, -R r1 F / K_tau with
+ * K_tau 8 % low: -0.0434783 V) goes out as codes on both sides of it, each within one code of
+ * it, whose running sum stays within half a code of the requests' sum: the rounding error is
+ * carried, not integrated by the free carriage into a drift. Nearest-code rounding would send
+ * -0.043 V every step, 0.478 mV off each time. */
+static void test_feedforward_rounding_error_is_carried_to_the_next_step(void)
+{
+    const float u = -0.0434783f;
+    const double lsb = 1e-3;
+    double sum = 0.0;
+    int low = 0, high = 0;
+    boot_with_feedforward(u, 24.0f);
+    for (uint32_t k = 1; k <= 90u; ++k) {
+        fa_frame_t f;
+        double v;
+        fx_plant_sensors(&plant, &f);
+        (void)fa_on_frame(&ctrl, &f);
+        fa_step(&ctrl, io.now_us);
+        v = fx_command_volts(&io);
+        TEST_ASSERT_TRUE(fabs(v - u) <= lsb * (1.0 + 1e-6));
+        sum += v;
+        TEST_ASSERT_TRUE(fabs(sum - (double)k * u) <= 0.5 * lsb * (1.0 + 1e-5));
+        low += fabs(v + 0.043) < 1e-9;
+        high += fabs(v + 0.044) < 1e-9;
+    }
+    TEST_ASSERT_EQUAL_INT(90, low + high);
+    TEST_ASSERT_TRUE(low > 40 && high > 35); /* about 47 : 43 for a request 0.478 of the way */
+}
+
 int main(void)
 {
     UNITY_BEGIN();
@@ -160,5 +189,6 @@ int main(void)
     RUN_TEST(test_feedforward_beyond_the_supply_is_clamped_never_wrapped);
     RUN_TEST(test_absurd_feedforward_is_clamped_then_faults_at_zero_volts);
     RUN_TEST(test_supply_above_the_command_range_does_not_boot);
+    RUN_TEST(test_feedforward_rounding_error_is_carried_to_the_next_step);
     return UNITY_END();
 }

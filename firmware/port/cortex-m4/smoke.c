@@ -13,6 +13,7 @@
  * from flash into COMMAND frames, the stack's high-water mark on that path, the IWDG's timing
  * and that the longest legitimate gap between two steps (a CLEAR_FAULT's table check, on the
  * HSI) stays below it. QEMU has no IWDG (its writes are ignored, its status reads 0). */
+#include <float.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -161,7 +162,8 @@ static void test_commands_carry_the_feed_forward_from_flash(void)
     printf("smoke: COMMAND %.4f V at run step %lu, u_ff %.6f V\n", (double)got,
            (unsigned long)row, (double)want);
     TEST_ASSERT_TRUE(want > 0.005f); /* the pre-actuation has started: not a trivial zero */
-    TEST_ASSERT_FLOAT_WITHIN(0.001f, want, got); /* 1 mV resolution of the signal */
+    /* 1 mV codes, the rounding error carried to the next step: within one code of u_ff */
+    TEST_ASSERT_FLOAT_WITHIN(0.001f + 4.0f * FLT_EPSILON, want, got);
 }
 #endif
 
