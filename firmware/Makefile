@@ -8,6 +8,7 @@
 #   make -C firmware linux                          $(BUILD)/flexarm-linux (SocketCAN port)
 #   make -C firmware plant-node                     $(BUILD)/flexarm-plant-node (SIL plant node, C)
 #   make -C firmware serial [JOINT_TABLES=DIR]      $(BUILD)/flexarm-serial (serial arm, SocketCAN)
+#   make -C firmware lib                            $(BUILD)/libflexarm-lockstep.so (the core in-process)
 #   make -C firmware callgrind                      instructions per control step (valgrind)
 #   make -C firmware fuzz                           libFuzzer on the core (clang), >= FUZZ_FRAMES
 #                                                   frames under ASan + UBSan, then coverage of core/
@@ -140,6 +141,15 @@ plant-node: $(PLANT_NODE)
 
 $(PLANT_NODE): sil/plant_node.c sil/plant_step.c sil/plant_step.h $(CODEC_C) $(CODEC_H)
 	$(CC) $(CSTD) $(CFLAGS) -I$(GEN_DIR) -Isil -o $@ sil/plant_node.c sil/plant_step.c $(CODEC_C) -lm
+
+# The core as a shared library with the in-process lockstep port (port/lib): host tools load it
+# with ctypes (flexarm.sil.lockstep, the fast lockstep path of `flexarm identify`'s acceptance).
+LOCKSTEP_LIB := $(BUILD)/libflexarm-lockstep.so
+.PHONY: lib
+lib: $(LOCKSTEP_LIB)
+
+$(LOCKSTEP_LIB): port/lib/lockstep.c port/lib/lockstep.h $(CORE_SRC) $(CORE_HDR) $(CODEC_C)
+	$(CC) $(CSTD) $(CFLAGS) -fPIC -shared $(CORE_INC) -Iport/lib -o $@ port/lib/lockstep.c $(CORE_SRC) $(CODEC_C)
 
 # Instructions per control step (fa_on_frame + fa_step, inclusive) on the fixture's N = 2 model,
 # in LOOP mode and in IDENT mode.

@@ -22,6 +22,7 @@ __all__ = [
     "FIRMWARE_BUILD",
     "FIRMWARE_LINUX",
     "PLANT_NODE",
+    "LOCKSTEP_LIB",
 ]
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository
@@ -36,3 +37,4 @@ BUILD = ROOT / "build"
 FIRMWARE_BUILD = BUILD / "firmware"
 FIRMWARE_LINUX = FIRMWARE_BUILD / "flexarm-linux"
 PLANT_NODE = FIRMWARE_BUILD / "flexarm-plant-node"
+LOCKSTEP_LIB = FIRMWARE_BUILD / "libflexarm-lockstep.so"  # the core in-process (make -C firmware lib)

@@ -89,3 +89,79 @@ def reference_modes():
     """Our own clamped-free modes (tests/host/reference_modes.py), the cross-check of flexarm.modes."""
     from reference_modes import Modes
     return Modes
+
+
+# --- the IDENT run on the fast lockstep path (flexarm.sil.lockstep), shared by the tests of
+# lockstep and identify: the core's shared library, the default config's tables, one run on the
+# design arm and one on a perturbed truth arm (about 20 s each) ---------------------------------
+
+# A truth arm the identification does not know: the design's fields times these.
+IDENT_TRUTH = {
+    "payload.mass": 1.22,
+    "beam.youngs_modulus": 0.95,
+    "beam.kelvin_voigt": 1.5,
+    "motor.torque_constant": 1.07,
+    "carriage.mass": 1.04,
+}
+
+
+@pytest.fixture(scope="session")
+def lockstep_lib():
+    """build/firmware/libflexarm-lockstep.so, built here (make -C firmware lib)."""
+    import subprocess
+
+    from flexarm import paths
+
+    subprocess.run(
+        ["make", "--no-print-directory", "-C", str(paths.FIRMWARE), "lib", f"BUILD={paths.FIRMWARE_BUILD}"],
+        check=True,
+        capture_output=True,
+    )
+    from flexarm.sil import lockstep
+
+    return lockstep.load_library()
+
+
+@pytest.fixture(scope="session")
+def default_tables(default_cfg):
+    """The default config's tables, encoded (the bytes `flexarm tables` writes; native numerics)."""
+    from flexarm.commands.tables import generate
+
+    encs, _ = generate(default_cfg)
+    return encs
+
+
+@pytest.fixture(scope="session")
+def ident_truth(default_cfg):
+    """The truth arm of the identify tests: IDENT_TRUTH applied to the default config."""
+    from flexarm.ident.identify import config_of
+
+    over = {}
+    for name, f in IDENT_TRUTH.items():
+        sec, key = name.split(".")
+        over[name] = float(default_cfg[sec][key]) * f
+    return over, config_of(default_cfg, over)
+
+
+def _ident_run(tmp_path_factory, cfg, encs, plant_cfg, name):
+    from flexarm.ident import excitation
+    from flexarm.sil import lockstep
+    from flexarm.sil.arm import SilArm
+
+    sched = excitation.schedule(cfg)
+    run = lockstep.run(encs, cfg, "ident", sched.end_step + 20, plant=SilArm(plant_cfg))
+    out = tmp_path_factory.mktemp(name)
+    run.write(out)
+    return run, out
+
+
+@pytest.fixture(scope="session")
+def ident_run_design(tmp_path_factory, lockstep_lib, default_cfg, default_tables):
+    """(LockstepRun, folder with frames.log and signals.csv) of IDENT on the design arm."""
+    return _ident_run(tmp_path_factory, default_cfg, default_tables, default_cfg, "ident-design")
+
+
+@pytest.fixture(scope="session")
+def ident_run_truth(tmp_path_factory, lockstep_lib, default_cfg, default_tables, ident_truth):
+    """The same on the truth arm (the design's tables, the truth's plant)."""
+    return _ident_run(tmp_path_factory, default_cfg, default_tables, ident_truth[1], "ident-truth")

@@ -66,6 +66,11 @@ class SilArm:
     def t(self) -> float:
         return self.k * self.period
 
+    def clear_loads(self) -> None:
+        """No tip force or moment from here on (the IDENT run has the tip free)."""
+        self._F = [0.0] * len(self._F)
+        self._M = [0.0] * len(self._M)
+
     def loads(self) -> tuple[float, float]:
         """Tip force (N) and moment (N m) the environment applies during the present step."""
         k = min(self.k, len(self._F) - 1)  # the ramps are constant after the task

@@ -63,6 +63,7 @@ def signals(run: Run, cfg, y_ref: np.ndarray, correction: np.ndarray | None = No
                 s.get("tip_force", nan),
                 s.get("tip_moment", nan),
                 float(r.status["state"]) if r.status else nan,
+                float(r.status["mode"]) if r.status else nan,
             )
         )
     sig = rep.Signals.from_rows(rows)

@@ -113,10 +113,14 @@ class Codec:
     def decode(self, msg: can.Message) -> tuple[str | None, dict | None]:
         if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
             return None, None
-        spec = self.by_id.get(msg.arbitration_id)
-        if spec is None or msg.dlc != spec.length:
+        return self.decode_frame(msg.arbitration_id, bytes(msg.data))
+
+    def decode_frame(self, can_id: int, data: bytes) -> tuple[str | None, dict | None]:
+        """A classic 11-bit frame by id and payload (None, None when the DBC rejects it)."""
+        spec = self.by_id.get(can_id)
+        if spec is None or len(data) != spec.length:
             return None, None
-        return spec.name, spec.decode(bytes(msg.data), decode_choices=False)
+        return spec.name, spec.decode(bytes(data), decode_choices=False)
 
     def garbage(self, rng: np.random.Generator) -> can.Message:
         """One frame the DBC rejects: half unknown 11-bit ids, half known ids with a wrong DLC."""

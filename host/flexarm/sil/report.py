@@ -42,6 +42,7 @@ SIGNALS = (
     ("force", "N"),
     ("moment", "N m"),
     ("state", "-"),
+    ("mode", "-"),
 )
 
 

@@ -39,7 +39,7 @@ FAULT_NAMES: dict[int, str | None] = {
     k: None if v == "NONE" else v for k, v in protocol.choices("STATUS", "fault").items()
 }
 # The scenarios' short mode names and the DBC's names for them.
-MODE_NAMES = {"ff": "FEEDFORWARD", "loop": "LOOP", "both": "BOTH"}
+MODE_NAMES = {"ff": "FEEDFORWARD", "loop": "LOOP", "both": "BOTH", "ident": "IDENT"}
 MODE_IDS = {short: protocol.code("CONTROL", "control_mode", name) for short, name in MODE_NAMES.items()}
 IDLE, ARMED, RUNNING, DONE, FAULT = (
     protocol.code("STATUS", "state", name) for name in ("IDLE", "ARMED", "RUNNING", "DONE", "FAULT")
@@ -61,7 +61,7 @@ class Scenario:
     """One SIL run. `expect` names the set of checks the run is judged by."""
 
     name: str
-    mode: str = "both"  # ff | loop | both
+    mode: str = "both"  # ff | loop | both | ident
     timing: str = "lockstep"  # lockstep | realtime
     lam: float | None = None  # None: the config's loop.lambda
     faults: Faults = field(default_factory=Faults)
