@@ -16,6 +16,8 @@
 #   make sil      main job: tables, Linux firmware, the default task in the loop on vcan (a
 #                 throwaway VM where the kernel has no CAN), build/sil/report.json
 #   make docs     docs/config.md from the config schemas (committed; a test checks it)
+#   make identify the identification in the loop on a built-in perturbed truth of the default
+#                 arm: IDENT run, flexarm identify, tables before and after (build/identify)
 #
 # Every target that needs the tools depends on the set-up stamp, so each command works by
 # itself on a fresh checkout.
@@ -129,6 +131,14 @@ tables: $(STAMP)
 sil: tables
 	$(MAKE) --no-print-directory -C firmware linux plant-node BUILD=$(BUILD)/firmware
 	$(FLEXARM) sil $(CONFIG) --scenarios main --out $(BUILD)/sil
+
+# Identification in the loop on the default arm: the IDENT run of the firmware core (fast
+# lockstep path) on a built-in perturbed truth, `flexarm identify` of its log, the tables of the
+# identified config, and the before/after table (build/identify/).
+.PHONY: identify
+identify: $(STAMP)
+	$(MAKE) --no-print-directory -C firmware lib BUILD=$(BUILD)/firmware
+	$(PY) -m flexarm.ident.acceptance --builtin --out $(BUILD)/identify
 
 # The config reference page (committed, like tables/; tests/host/test_docs.py checks it).
 .PHONY: docs

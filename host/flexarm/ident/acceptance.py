@@ -4,7 +4,7 @@ of the firmware on it, the identification, and the tables before and after.
 For each truth arm (drawn from a fixed seed with issue 12's default uncertainty, or the built-in
 one of `make identify`): the design's tables run the IDENT mode in the fast lockstep path
 (flexarm.sil.lockstep: the compiled firmware core against the truth's reference plant), the log
-goes through `identify`, the identified config's tables are made, and the feed-forward task
+goes through `flexarm identify` (the command itself), the identified config's tables are made, and the feed-forward task
 runs on the truth arm twice, with the design's and with the identified tables. Checks:
 
 - the first two natural frequencies (carriage free on the rack) within 0.5 % of the truth's;
@@ -23,19 +23,18 @@ import argparse
 import math
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .. import config, modes
+from .. import cli, config, modes
 from ..paths import BUILD, DEFAULT_CONFIG
 from ..sil import lockstep
 from ..sil.arm import SilArm
 from ..sil.harness import task_steps
 from . import excitation
-from .identify import config_of, coulomb_field, identify
+from .identify import config_of, coulomb_field
 
 __all__ = [
     "SEED",
@@ -142,10 +141,14 @@ def run_case(cfg, truth: dict[str, float], out: Path, nominal_encs=None, progres
     run.write(out / "ident")
     case.seconds["ident_run"] = time.monotonic() - t
     t = time.monotonic()
-    progress("acceptance: identify")
-    res = identify(out / "ident" / "frames.log", cfg)
-    (out / "identified.toml").write_text(res.text)
-    ident_cfg = config.validate(tomllib.loads(res.text), out / "identified.toml")
+    progress("acceptance: flexarm identify")
+    args = ["identify", str(out / "ident" / "frames.log"), "--out", str(out / "identified.toml")]
+    if getattr(cfg, "path", None) is None:
+        raise ValueError("acceptance: the design config must come from a file (flexarm identify reads it)")
+    code = cli.main([*args, "--config", str(cfg.path)])
+    if code != 0:
+        raise RuntimeError(f"flexarm identify exited {code}")
+    ident_cfg = config.load(out / "identified.toml")
     case.seconds["identify"] = time.monotonic() - t
     t = time.monotonic()
     progress("acceptance: tables of the identified config")

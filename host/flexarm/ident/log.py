@@ -67,7 +67,7 @@ def read_candump(path: Path, cfg) -> Samples:
     db = protocol.load_database()
     by_id = {m.frame_id: m for m in db.messages}
     ids = {name: protocol.frame_id(name) for name in ("SENSORS", "COMMAND", "STATUS", "HEARTBEAT")}
-    sensors: dict[int, dict] = {}  # sensor_seq -> the latest SENSORS with it
+    sensors: dict[int, dict] = {}  # sensor_seq -> SENSORS seen since the last COMMAND
     steps: list[list] = []  # [command_step, volts, seq_used, state, mode]
     hb_hash = None
     try:
@@ -90,7 +90,10 @@ def read_candump(path: Path, cfg) -> Samples:
         if can_id == ids["SENSORS"]:
             sensors[int(values["sensor_seq"])] = values
         elif can_id == ids["COMMAND"]:
+            # the reading of this step: a SENSORS frame since the previous COMMAND (a sequence
+            # number 256 steps old is not it)
             reading = sensors.get(int(values["sensor_seq_used"]))
+            sensors = {}
             steps.append(
                 [
                     int(values["command_step"]),
