@@ -69,7 +69,7 @@ def signals(name):
 def test_every_run_reports_the_required_fields_and_files(sil):
     _, top, runs = sil
     assert set(runs) == {"both", "ff", "loop", "unstable", "drop", "stop", "garbage", "realtime", "nosync",
-                         "late"}
+                         "late", "ident"}
     for name, r in runs.items():
         assert all(k in r for k in REQUIRED), name
         assert r["truth"] == {} and r["rig_effects"] == {}, name  # the default runs the design itself
@@ -208,3 +208,41 @@ def test_lockstep_run_does_not_depend_on_when_the_firmware_starts(sil):
     clean, late = signals("both"), signals("late")
     for col in ("volts", "tip", "y", "encoder", "strain", "force", "moment"):
         assert np.array_equal(clean[col], late[col], equal_nan=True), col
+
+
+def test_ident_run_on_the_bus_is_the_fast_paths_and_identifies_the_arm(sil, cfg, tmp_path):
+    """The IDENT scenario: clean, run out to done, the carriage within its bound. Its volts are
+    those of the fast lockstep path (the same core compiled as a library, against SilArm instead
+    of the C node: equal but where an encoder reading sits on a count's edge), and `flexarm
+    identify` of its candump log finds the design arm within the issue's bounds."""
+    from flexarm import modes
+    from flexarm.commands.tables import generate
+    from flexarm.ident import excitation
+    from flexarm.sil import lockstep
+
+    _, _, runs = sil
+    r = runs["ident"]
+    assert not failed(r), failed(r)
+    assert r["plant_node"] == "c"
+    bus = signals("ident")
+    subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "lib",
+                    f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
+    encs, _ = generate(cfg)
+    fast = lockstep.run(encs, cfg, "ident", excitation.schedule(cfg).end_step + 20).signals
+    n = min(len(bus), len(fast))
+    assert n >= excitation.schedule(cfg).end_step
+    codes = [np.rint(x["volts"][:n] / 1e-3) for x in (bus, fast)]  # the COMMAND's 1 mV codes
+    assert np.mean(codes[0] == codes[1]) > 0.999, np.mean(codes[0] == codes[1])
+    assert np.mean(bus["encoder"][:n] == fast["encoder"][:n]) > 0.999
+    assert np.max(np.abs(codes[0] - codes[1])) <= 10  # a few counts of the hold at most
+    out = tmp_path / "id.toml"
+    res = subprocess.run([*FLEXARM, "identify", str(OUT / "ident" / "frames.log"), "--config", str(DEFAULT),
+                          "--out", str(out)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    ident = config.load(out)
+    f0 = modes.rack_natural_frequencies(cfg, 2)
+    f1 = modes.rack_natural_frequencies(ident, 2)
+    assert np.max(np.abs(f1 / f0 - 1)) <= 0.005
+    assert abs(ident.payload.mass / cfg.payload.mass - 1) <= 0.05
+    kr = (ident.motor.torque_constant / ident.motor.resistance) / (cfg.motor.torque_constant / cfg.motor.resistance)
+    assert abs(kr - 1) <= 0.03

@@ -23,7 +23,9 @@ def add_parser(sub):
     p = sub.add_parser("sil", help="software in the loop: firmware + plant on vcan, report and checks")
     p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="TOML config (default: the default arm)")
     p.add_argument("--bus", metavar="IFACE", help="CAN interface to use (default: vcan0/can0 if up, else a VM)")
-    p.add_argument("--mode", choices=("ff", "loop", "both"), help="law mode (default: [sil] mode)")
+    p.add_argument(
+        "--mode", choices=("ff", "loop", "both", "ident"), help="law mode, or the IDENT run (default: [sil] mode)"
+    )
     p.add_argument("--lambda", dest="lam", type=float, metavar="L", help="lambda-output point (default: loop.lambda)")
     timing = p.add_mutually_exclusive_group()
     timing.add_argument(

@@ -17,7 +17,7 @@ from .. import timegrid
 from . import report as rep
 from .arm import desired_tip
 from .harness import SYNC_WATCHDOG_S, sil_settings
-from .run import Run, Scenario, fault_name
+from .run import STATE_NAMES, Run, Scenario, fault_name
 
 __all__ = [
     "DIVERGENCE",
@@ -42,10 +42,11 @@ def signals(run: Run, cfg, y_ref: np.ndarray, correction: np.ndarray | None = No
     T = cfg.loop.sample_period
     rows = []
     nan = float("nan")
+    ident = run.scenario.mode == "ident"  # no path to follow: no desired tip or lambda-output
     for r in run.records:
         t = r.k * T
-        yd = float(y_ref[min(r.k, len(y_ref) - 1), 0])
-        if correction is not None:
+        yd = nan if ident else float(y_ref[min(r.k, len(y_ref) - 1), 0])
+        if correction is not None and not ident:
             yd += float(correction[min(r.k, len(correction) - 1), 0])
         s = r.sensors or {}
         rows.append(
@@ -67,7 +68,7 @@ def signals(run: Run, cfg, y_ref: np.ndarray, correction: np.ndarray | None = No
             )
         )
     sig = rep.Signals.from_rows(rows)
-    if len(sig):
+    if len(sig) and not ident:
         sig.columns["tip_desired"] = desired_tip(cfg, sig["t"])
     return sig
 
@@ -293,6 +294,22 @@ def _stop(j: _Judge) -> list:
     ]
 
 
+def _ident(j: _Judge) -> list:
+    """The IDENT run: clean, the whole schedule run out (the last step reports done), the
+    carriage within ident.travel_max of its start."""
+    base = j.sig["base"]
+    travel = float(np.max(np.abs(base - base[0]))) if len(base) else float("nan")
+    bound = j.ctx.get("ident_travel_max", float("nan"))
+    last = j.run.records[-1].status if j.run.records else None
+    state = STATE_NAMES.get(int(last["state"])) if last is not None else None
+    j.report["ident_travel_m"] = travel
+    return [
+        *j.clean,
+        _check("the schedule ran out (last step's state)", state, "DONE", state == "DONE"),
+        _check("carriage within ident.travel_max of its start (m)", travel, bound, travel <= bound),
+    ]
+
+
 def _nosync(j: _Judge) -> list:
     return _nosync_checks(j.run, j.sc)
 
@@ -407,6 +424,7 @@ EXPECT = {
     "garbage": _garbage,
     "late": _late,
     "realtime": _realtime,
+    "ident": _ident,
 }
 
 

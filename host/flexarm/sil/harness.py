@@ -57,6 +57,8 @@ __all__ = [
     "FirmwareProcess",
     "task_steps",
     "without_collector",
+    "IDENT_TAIL_STEPS",
+    "scenario_steps",
     "run_scenario",
 ]
 
@@ -129,6 +131,13 @@ def scenarios(cfg) -> dict[str, Scenario]:
             faults=Faults(sync_stop_at_step=stop_step, seed=seed),
             expect="nosync",
             doc="the SYNC frames stop mid-run (sensors go on): watchdog fault and 0 V within its bound",
+        ),
+        Scenario(
+            "ident",
+            "ident",
+            expect="ident",
+            doc="the identification run (IDENT: multisine, pause, friction ramp) with the tip free; "
+            "flexarm identify reads its frames.log",
         ),
         Scenario(
             "late",
@@ -240,6 +249,19 @@ def task_steps(cfg, duration: float | None = None) -> int:
     return steps(end, cfg.loop.sample_period)
 
 
+IDENT_TAIL_STEPS = 20  # the IDENT run goes on this long after its schedule (done: the hold alone)
+
+
+def scenario_steps(cfg, sc: Scenario, duration: float | None = None) -> int:
+    """Steps a scenario runs: the task's, or the IDENT schedule's and a short tail."""
+    if sc.mode == "ident":
+        from ..ident import excitation
+
+        n = excitation.schedule(cfg).end_step + IDENT_TAIL_STEPS
+        return n if duration is None else min(n, steps(duration, cfg.loop.sample_period))
+    return task_steps(cfg, duration)
+
+
 def run_scenario(
     sc: Scenario,
     cfg,
@@ -260,8 +282,10 @@ def run_scenario(
     "loop-begin" and "loop-end" around the task's steps (the VM's host marks its wall time)."""
     s = sil_settings(cfg)
     period = cfg.loop.sample_period
-    n_steps = task_steps(cfg, duration)
+    n_steps = scenario_steps(cfg, sc, duration)
     lam = cfg.loop["lambda"] if sc.lam is None else sc.lam
+    if sc.mode == "ident":
+        plant.clear_loads()  # the identification runs with the tip free
     codec = Codec(strain_per_unit=plant.strain_per_unit)
     out_dir.mkdir(parents=True, exist_ok=True)
     run = Run(sc)

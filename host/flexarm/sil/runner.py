@@ -28,7 +28,7 @@ from . import checks, fast_node, vm
 from . import report as rep
 from . import tables as tbl
 from .arm import SilArm
-from .harness import Firmware, Scenario, run_scenario, scenarios, sil_settings, task_steps
+from .harness import Firmware, Scenario, run_scenario, scenario_steps, scenarios, sil_settings
 
 __all__ = [
     "DEFAULT_TABLES",
@@ -347,9 +347,10 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
             "lambda0": float(model["lambda0"]),
             "plant_modes_hz": plant.modes_hz(4),
             "consistency": _consistency(cfg_s, build, model, run.heartbeat),
+            "ident_travel_max": float(model["ident_travel_max"]),
         }
         nom = nominal.get(sc.mode) if sc.expect in ("drop", "garbage", "late") else None
-        r = checks.evaluate(run, cfg_s, sig, ctx, nom, task_steps(cfg_s, plan.get("duration")))
+        r = checks.evaluate(run, cfg_s, sig, ctx, nom, scenario_steps(cfg_s, sc, plan.get("duration")))
         r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log", "plot": "plot.png"}
         r["sample_period_s"] = cfg_s.loop.sample_period
         r["plant_node"] = run.plant_node
