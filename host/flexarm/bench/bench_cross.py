@@ -69,9 +69,18 @@ def main() -> int:
 
 
 def smoke() -> bool:
-    """Run the image's smoke build on QEMU netduinoplus2 and print what it measured (the last
-    COMMAND against u_ff, the stack high-water mark)."""
-    elf = BUILD / "m4" / "flexarm-m4-smoke.elf"
+    """Run the image's smoke builds on QEMU netduinoplus2 (feed-forward, and the IDENT mode) and
+    print what they measured (the last COMMAND against u_ff or the excitation, the stack high-water
+    mark, the instructions of a poll and step)."""
+    return all(
+        [
+            _smoke(BUILD / "m4" / "flexarm-m4-smoke.elf", "feed-forward"),
+            _smoke(BUILD / "m4" / "flexarm-m4-smoke-ident.elf", "IDENT mode"),
+        ]
+    )
+
+
+def _smoke(elf: Path, what: str) -> bool:
     build = subprocess.run(
         ["make", "--no-print-directory", "-s", "-C", str(ROOT / "firmware"), str(elf), f"BUILD={BUILD}"],
         capture_output=True,
@@ -87,7 +96,7 @@ def smoke() -> bool:
         text=True,
         env=env,
     )
-    print("\nsmoke run of the image on QEMU netduinoplus2 (scripted host, feed-forward):")
+    print(f"\nsmoke run of the image on QEMU netduinoplus2 (scripted host, {what}):")
     for line in run.stdout.splitlines():
         if line.startswith("smoke:") or "Tests" in line:
             print("  " + line)

@@ -2,7 +2,7 @@
 
 - Instructions per control step: valgrind --tool=callgrind, counting only fa_on_frame (the
   SENSORS frame) and fa_step (observer, law, drive, COMMAND/STATUS out), on the test table set
-  with N = 2 modes in LOOP mode (`make -C firmware callgrind`). Goal <= 2,000.
+  with N = 2 modes in LOOP mode and in IDENT mode (`make -C firmware callgrind`). Goal <= 2,000.
 - Steps per second in lockstep with the in-process loopback double (no CAN): the Linux binary
   `flexarm-linux --loopback --lockstep`, SENSORS + SYNC in, COMMAND + STATUS out per step.
   Goal >= 100,000.
@@ -66,10 +66,19 @@ def _lockstep_rate(tables: str) -> tuple[float, str]:
 
 def main() -> int:
     text = _make("callgrind")
-    m = _find(r"callgrind: steps=(\d+) modes=(\d+) instructions=(\d+) per_step=(\d+)", text)
-    per_step = int(m.group(4))
+    rows = []
+    for law in ("loop", "ident"):
+        m = _find(rf"callgrind: steps=(\d+) modes=(\d+) law={law} instructions=(\d+) per_step=(\d+)", text)
+        per_step = int(m.group(4))
+        rows.append(
+            (
+                f"instructions per step (callgrind, N=2, {law})",
+                f"{per_step:d}",
+                f"<= {INSTR_GOAL}",
+                per_step <= INSTR_GOAL,
+            )
+        )
     _make("linux")
-    rows = [("instructions per step (callgrind, N=2)", f"{per_step:d}", f"<= {INSTR_GOAL}", per_step <= INSTR_GOAL)]
     tables = ["fixture"]
     probe = subprocess.run(
         [str(LINUX_BIN), "--loopback", "--lockstep", "--tables", "host", "--steps", "1"], capture_output=True, text=True
