@@ -27,6 +27,7 @@ HANDLES = {
     "tables": {"rack_arm", "dh_arm"},
     "sil": {"rack_arm", "dh_arm"},
     "check": set(KINDS),
+    "identify": {"rack_arm"},  # the config is --config; its log is checked after the kind
 }
 # handled and quick: run here to the end (exit 0)
 QUICK = {("check", k) for k in KINDS} | {
@@ -70,6 +71,10 @@ CASES += [("sil", "dh_arm without schedule"), ("sil", "dh_arm with 9 joints")]
 def test_no_traceback_on_any_kind(command, kind, paths, capsys, tmp_path):
     out = tmp_path / "out"
     args = [command, str(paths[kind])]
+    if command == "identify":
+        log = tmp_path / "frames.log"
+        log.write_text("")
+        args = [command, str(log), "--config", str(paths[kind]), "--out", str(out / "identified.toml")]
     if command in ("invert", "simulate", "tables", "sil", "lambda"):
         args += ["--out", str(out)]
     if command == "tables":
@@ -84,3 +89,5 @@ def test_no_traceback_on_any_kind(command, kind, paths, capsys, tmp_path):
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("flexarm: "), err
         assert not out.exists()
+        if command == "identify":  # refused for its kind, before the (empty) log is read
+            assert kind in err or paths[kind].name in err, err
