@@ -189,7 +189,7 @@ def test_manifest_matches_the_c_headers(tmp_path, small_config):
     man = json.loads((out / "manifest.json").read_text())
     cfg = config.load(small_config)
     assert man["config_hash"] == cfg.hash
-    assert [t["id"] for t in man["tables"]] == [1, 2, 3, 4, 5]
+    assert [t["id"] for t in man["tables"]] == [1, 2, 3, 4, 5, 6]
     for t in man["tables"]:
         src = (out / f"fa_table_{t['name']}.c").read_text()
         assert f".crc32 = {t['crc32']}u" in src
@@ -253,7 +253,7 @@ def test_every_table_comes_from_its_real_source(small_config):
     """No stand-in is left: each table names the host module that produced it."""
     expected = {"u_ff": "flexarm.beam.inverse_dynamics", "w_b_ref": "flexarm.beam.inverse_dynamics",
                 "y_ref": "flexarm.beam.inverse_dynamics", "correction": "flexarm.statics.rack_base_correction",
-                "model": "flexarm.inversion.firmware_model"}
+                "model": "flexarm.inversion.firmware_model", "ident": "flexarm.ident.excitation.multisine"}
     tables = pipeline.collect(config.load(small_config))
     assert [t.name for t in tables] == list(expected)
     for t in tables:

@@ -26,10 +26,12 @@ def _small_config(path: Path) -> Path:
     assert data["task"]["end_time"] == 3.0
     text = (text.replace("end_time = 3.0", "end_time = 2.0")
             .replace("sample_period = 1e-3", "sample_period = 1e-2")
-            .replace("terms = 400", "terms = 100"))
+            .replace("terms = 400", "terms = 100")
+            .replace("f_max = 60.0", "f_max = 20.0"))  # ident: below a quarter of the 100 Hz loop rate
     cfg = path / "small.toml"
     cfg.write_text(text)
     assert tomllib.loads(text)["loop"]["sample_period"] == 1e-2
+    assert tomllib.loads(text)["ident"]["f_max"] == 20.0
     return cfg
 
 
