@@ -3,7 +3,8 @@
 #   make          set up a fresh machine: Debian packages (only the missing ones), .venv with
 #                 the hash-pinned Python dependencies, host/ installed editable, Unity 2.6.1
 #   make invert   main job on the default arm: inverse dynamics, tables of u(t), w_b(t), plots
-#   make test     every test: lint, pytest (tests/host) and Unity (tests/firmware)
+#   make test     every test: lint, pytest (tests/host: without the VM on every core, then the
+#                 VM tests), 30 s of fuzzing, Unity (tests/firmware); wall time per suite at the end
 #   make lint     ruff (lint, format check) and mypy on host/flexarm, cppcheck on firmware/
 #   make bench    every benchmark, printed as tables
 #   make lambda   De Luca, Lucibello & Ulivi's Fig. 4-8 into build/figures, lambda0 and zero loci
@@ -45,7 +46,7 @@ DEBS := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm qemu-system-x8
         linux-image-amd64 busybox-static kmod can-utils valgrind iproute2 python3-venv \
         clang libclang-rt-14-dev cppcheck
 
-.PHONY: setup test test-host test-firmware lint bench invert lock clean distclean
+.PHONY: setup test test-host test-host-fast test-vm test-firmware lint bench invert lock clean distclean
 
 setup: $(STAMP)
 
@@ -66,18 +67,35 @@ $(STAMP): host/requirements.lock host/pyproject.toml Makefile
 	@mkdir -p $(BUILD) && touch $@
 	@echo "setup: done"
 
-# The suites run even when one fails; the exit status is non-zero if any failed. The fuzz
-# run comes first so that the Unity suite's summary stays the closing line.
+# The suites run even when one fails; the exit status is non-zero if any failed. Each suite's
+# wall time is printed at the end (README: "Tests").
+TEST_SUITES := lint test-host-fast test-vm fuzz-short test-firmware
 test: $(STAMP)
-	@status=0; \
-	$(MAKE) --no-print-directory lint || status=1; \
-	$(MAKE) --no-print-directory test-host || status=1; \
-	$(MAKE) --no-print-directory fuzz-short || status=1; \
-	$(MAKE) --no-print-directory test-firmware || status=1; \
+	@status=0; times=""; \
+	for suite in $(TEST_SUITES); do \
+	    t0=$$(date +%s); \
+	    $(MAKE) --no-print-directory $$suite || status=1; \
+	    times="$$times$$(printf '  %-15s %5d s' $$suite $$(( $$(date +%s) - t0 )))\n"; \
+	done; \
+	printf 'make test: wall time per suite\n%b' "$$times"; \
 	exit $$status
 
+# The host suite in two parts. Without the VM: on every core (pytest-xdist, one file per worker
+# so module fixtures are made once; one BLAS thread per worker, so that the workers do not fight
+# over the cores). The VM tests: one at a time, each boots its own QEMU guest and the real-time
+# scenarios need the cores to themselves.
+JOBS ?= $(shell nproc)
 test-host: $(STAMP)
-	cd $(ROOT) && $(PY) -m pytest tests/host
+	@status=0; \
+	$(MAKE) --no-print-directory test-host-fast || status=1; \
+	$(MAKE) --no-print-directory test-vm || status=1; \
+	exit $$status
+
+test-host-fast: $(STAMP)
+	cd $(ROOT) && OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(PY) -m pytest tests/host -m "not vm" -n $(JOBS) --dist loadfile
+
+test-vm: $(STAMP)
+	cd $(ROOT) && $(PY) -m pytest tests/host -m vm
 
 test-firmware: $(STAMP)
 	$(MAKE) --no-print-directory -C firmware test UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware

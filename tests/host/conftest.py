@@ -8,16 +8,38 @@ is the fast loop.
 
 from __future__ import annotations
 
+import fcntl
 import math
+import subprocess
 import tomllib
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
-from flexarm import config
+from flexarm import config, paths
 from flexarm import statics as S
 from flexarm.paths import CONFIGS, DEFAULT_CONFIG
+
+
+def firmware_make(*targets: str) -> None:
+    """`make -C firmware TARGETS` into the shared build/firmware, one session at a time: the
+    pytest-xdist workers (and a second pytest on the machine) would otherwise compile the same
+    objects at once. Up-to-date targets cost make's check only."""
+    paths.FIRMWARE_BUILD.mkdir(parents=True, exist_ok=True)
+    with open(paths.FIRMWARE_BUILD / ".make.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        subprocess.run(
+            ["make", "--no-print-directory", "-C", str(paths.FIRMWARE), *targets, f"BUILD={paths.FIRMWARE_BUILD}"],
+            check=True,
+            capture_output=True,
+        )
+
+
+@pytest.fixture(scope="session")
+def build_firmware():
+    """The locked shared-build `make` (firmware_make) for the test modules."""
+    return firmware_make
 
 
 @pytest.fixture(scope="session")
@@ -108,15 +130,7 @@ IDENT_TRUTH = {
 @pytest.fixture(scope="session")
 def lockstep_lib():
     """build/firmware/libflexarm-lockstep.so, built here (make -C firmware lib)."""
-    import subprocess
-
-    from flexarm import paths
-
-    subprocess.run(
-        ["make", "--no-print-directory", "-C", str(paths.FIRMWARE), "lib", f"BUILD={paths.FIRMWARE_BUILD}"],
-        check=True,
-        capture_output=True,
-    )
+    firmware_make("lib")
     from flexarm.sil import lockstep
 
     return lockstep.load_library()

@@ -17,9 +17,8 @@ DEFAULT = ROOT / "host" / "configs" / "default.toml"
 
 
 @pytest.fixture(scope="module")
-def exe():
-    subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "plant-node",
-                    f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
+def exe(build_firmware):
+    build_firmware("plant-node")
     return fast_node.EXECUTABLE
 
 

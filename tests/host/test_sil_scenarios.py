@@ -38,14 +38,13 @@ OUT = None                                # set by the fixture: a fresh folder u
 
 
 @pytest.fixture(scope="module")
-def sil():
+def sil(build_firmware):
     """Build the firmware, run every scenario once; (exit status, top report, per-run reports).
 
     The output goes to a folder of its own under build/ (the VM may write only below the
     output's parent), so that two test sessions on one machine do not share it."""
     global OUT
-    subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "linux", "plant-node",
-                    f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
+    build_firmware("linux", "plant-node")
     (ROOT / "build").mkdir(exist_ok=True)
     OUT = Path(tempfile.mkdtemp(prefix="sil-test-", dir=ROOT / "build"))
     res = subprocess.run([*FLEXARM, "sil", str(DEFAULT), "--scenarios", "all",
@@ -210,7 +209,7 @@ def test_lockstep_run_does_not_depend_on_when_the_firmware_starts(sil):
         assert np.array_equal(clean[col], late[col], equal_nan=True), col
 
 
-def test_ident_run_on_the_bus_is_the_fast_paths_and_identifies_the_arm(sil, cfg, tmp_path):
+def test_ident_run_on_the_bus_is_the_fast_paths_and_identifies_the_arm(sil, cfg, tmp_path, build_firmware):
     """The IDENT scenario: clean, run out to done, the carriage within its bound. Its volts are
     those of the fast lockstep path (the same core compiled as a library, against SilArm instead
     of the C node: equal but where an encoder reading sits on a count's edge), and `flexarm
@@ -225,8 +224,7 @@ def test_ident_run_on_the_bus_is_the_fast_paths_and_identifies_the_arm(sil, cfg,
     assert not failed(r), failed(r)
     assert r["plant_node"] == "c"
     bus = signals("ident")
-    subprocess.run(["make", "--no-print-directory", "-C", str(ROOT / "firmware"), "lib",
-                    f"BUILD={ROOT / 'build' / 'firmware'}"], check=True, capture_output=True)
+    build_firmware("lib")
     encs, _ = generate(cfg)
     fast = lockstep.run(encs, cfg, "ident", excitation.schedule(cfg).end_step + 20).signals
     n = min(len(bus), len(fast))
