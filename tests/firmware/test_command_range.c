@@ -143,7 +143,7 @@ static void test_absurd_feedforward_is_clamped_then_faults_at_zero_volts(void)
 
 static void test_supply_above_the_command_range_does_not_boot(void)
 {
-    boot_with_feedforward(40.0f, 48.0f); /* the 48 V supply */
+    boot_with_feedforward(40.0f, 48.0f); /* a 48 V supply: above the COMMAND's 32.767 V */
     TEST_ASSERT_EQUAL(FA_STATE_FAULT, ctrl.sup.state);
     TEST_ASSERT_EQUAL(FA_FAULT_TABLE_SCHEMA, ctrl.sup.fault);
     TEST_ASSERT_EQUAL_INT(FA_TR_SUPPLY, ctrl.tables.reason);

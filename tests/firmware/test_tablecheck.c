@@ -112,7 +112,7 @@ static void test_each_header_field_flipped_is_refused(void)
 }
 
 /* A large rows that still passes the shape bound: refused by size before the CRC loop could
- * read past the table (the issue's ~48 MB past Y_REF). */
+ * read past the table (once up to ~48 MB past Y_REF). */
 static void test_rows_beyond_the_byte_bound_are_refused_unread(void)
 {
     set.t[2].rows = FA_TABLE_MAX_BYTES / (3u * 4u) + 1u;

@@ -70,7 +70,7 @@ static void test_default_bound_is_ten_periods(void)
     TEST_ASSERT_TRUE(ctrl.watchdog_us == (uint64_t)FA_WATCHDOG_PERIODS * 1000u); /* no 64-bit Unity on the M4 */
 }
 
-/* The frame: last + 2^31 - 16 while running is stale; the host's next SYNCs step on. */
+/* A SYNC of last + 2^31 - 16 while running (once a 999-period freeze) is stale; the host's next SYNCs step on. */
 static void test_a_far_sync_while_running_is_stale_and_the_loop_goes_on(void)
 {
     uint32_t stale, steps;

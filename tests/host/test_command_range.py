@@ -1,4 +1,4 @@
-"""The host's half of issue 11's firmware items: every encoded signal saturated to its DBC range
+"""The host's half of the firmware's command-range and boot-check rules: every encoded signal saturated to its DBC range
 (COMMAND +/- 40 V, +/- 1e9 V, NaN, inf never wrap), a supply above the COMMAND range refused by
 config validation, and the table set checks that mirror the firmware's boot check (one period
 and start, bounds that equal the C constants, the MODEL's period, the schema-2 CRC)."""

@@ -91,7 +91,7 @@ def test_hosono_differs_by_its_pole_crossing_and_bias_only(pair):
 
 @pytest.mark.parametrize("pair", ["default"], indirect=True)
 def test_fft_matches_hosono_at_tight_settings_on_the_default_arm(pair):
-    """Issue 16's bar: 1e-8 V on u, 1e-10 m on w_b and y, on the arm where Hosono was the
+    """The fft line's accuracy contract: 1e-8 V on u, 1e-10 m on w_b and y, on the arm where Hosono was the
     automatic choice (on the long arm its crossing term is ~1 V: it was never used there)."""
     name, cfg, new, old, far, sub = pair
     d = {k: np.abs(v - signals(new, sub)[k]).max() for k, v in signals(old).items()}

@@ -213,7 +213,8 @@ def test_ident_run_on_the_bus_is_the_fast_paths_and_identifies_the_arm(sil, cfg,
     """The IDENT scenario: clean, run out to done, the carriage within its bound. Its volts are
     those of the fast lockstep path (the same core compiled as a library, against SilArm instead
     of the C node: equal but where an encoder reading sits on a count's edge), and `flexarm
-    identify` of its candump log finds the design arm within the issue's bounds."""
+    identify` of its candump log finds the design arm within the acceptance bounds
+    (flexarm.ident.acceptance.BOUNDS)."""
     from flexarm import modes
     from flexarm.commands.tables import generate
     from flexarm.ident import excitation
