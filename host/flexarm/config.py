@@ -430,7 +430,8 @@ RACK_ARM = Schema(
                     "coulomb_friction",
                     "float",
                     "N",
-                    "Coulomb (kinetic) friction F_c between carriage and rack, beside carriage.rack_damping",
+                    "Coulomb (kinetic) friction F_c between carriage and rack, beside carriage.rack_damping; "
+                    "the u_ff table carries it (docs/identify.md#friction-in-the-tables)",
                     between(0.0, 1e6),
                     default=0.0,
                 ),

@@ -5,6 +5,8 @@ Sources, in the firmware's table order (all SI):
 | table      | source                                                                  |
 | ---------- | ----------------------------------------------------------------------- |
 | u_ff       | flexarm.beam.inverse_dynamics: armature volts of the exact inverse      |
+|            | (plus flexarm.inversion.friction's Coulomb feed-forward: a design with  |
+|            | [rig] coulomb_friction > 0)                                             |
 | w_b_ref    | flexarm.beam.inverse_dynamics: base displacement of the same inverse    |
 | y_ref      | the same inverse's y, y', y'' at r = lambda l on the loop grid, its     |
 |            | position column less the correction (see below); from                   |
@@ -29,6 +31,7 @@ import numpy as np
 from . import beam, codegen, inversion, statics
 from .codegen import Table
 from .ident import excitation
+from .inversion import friction
 from .progress import Progress
 from .timegrid import time_grid
 
@@ -192,7 +195,7 @@ def collect_rack(cfg) -> list[Table]:
     tables = [
         Table(
             "u_ff",
-            res.u[:, None],
+            friction.feedforward(cfg, res.t, res.w_b, res.u)[:, None],
             ("V",),
             dt_inv,
             0.0,

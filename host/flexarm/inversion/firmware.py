@@ -22,7 +22,7 @@ import scipy.linalg as sla
 from .. import beam, loads
 from ..ident.excitation import model_fields as ident_model_fields
 from ..timegrid import loop_grid
-from . import exact, profiles, rack
+from . import exact, friction, profiles, rack
 
 __all__ = [
     "UnstableZeroDynamics",
@@ -175,7 +175,8 @@ def _exact_reference(cfg, lam, t, source="beam"):
     if source == "beam":
         res = beam.inverse_dynamics(cfg, lambdas=(lam,))
         y, yd, ydd = (np.interp(t, res.t, v) for v in res.outputs[lam])
-        return y, yd, ydd, "beam.inverse_dynamics", np.interp(t, res.t, res.u)
+        u = friction.feedforward(cfg, res.t, res.w_b, res.u)  # the tables' u_ff (pipeline)
+        return y, yd, ydd, "beam.inverse_dynamics", np.interp(t, res.t, u)
     y, yd, ydd = exact.lambda_reference(cfg, [lam], t)
     return y[0], yd[0], ydd[0], "inversion.exact.lambda_reference", None
 
