@@ -111,10 +111,12 @@ def test_identify_writes_a_config_where_only_the_fitted_fields_changed(tmp_path,
     changed = {f"{s}.{k}" for s in design for k in (design[s] if isinstance(design[s], dict) else {})
                if isinstance(design[s], dict) and ident[s][k] != design[s][k]}
     assert changed <= set(fit.FITTED) and set(over) <= changed | {"carriage.mass"}
-    assert ident.keys() == design.keys()
+    assert ident.keys() == design.keys() | {"rig"}  # the Coulomb friction's section, which the design leaves out
+    # a friction-free truth: the ramp's Coulomb friction is the encoder's noise (7.1e-5 +/- 1.3e-5 N measured)
+    assert 0 <= ident["rig"]["coulomb_friction"] < 1e-3 and ident["rig"].keys() == {"coulomb_friction"}
     for line in out.read_text().splitlines():
         if "# identified" in line:
-            assert "+/-" in line and "(1 sigma); design" in line
+            assert "+/-" in line and ("(1 sigma); design" in line or "(1 sigma); default" in line)
     cfg = config.load(out)  # a valid config of its own
     for name, value in over.items():
         sec, key = name.split(".")

@@ -78,6 +78,7 @@ def print_table(res) -> None:
         print(
             f"friction (ramp, {fr.samples} sliding samples): Coulomb {fr.coulomb_N:.4g} +/- {fr.coulomb_sigma_N:.2g} N, "
             f"viscous {fr.damping_Ns_per_m:.5g} +/- {fr.damping_sigma:.2g} N s/m"
+            + ("" if fr.breakaway_V is None else f", breakaway {fr.breakaway_V:.4g} V ({fr.breakaway_N:.4g} N)")
         )
     print(f"sensor delay {f.delay_s * 1e3:.3f} +/- {f.delay_sigma_s * 1e3:.2g} ms (nuisance, not written)")
     for b in frf.bands(res.frf):

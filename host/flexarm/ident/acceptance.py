@@ -8,9 +8,14 @@ goes through `flexarm identify` (the command itself), the identified config's ta
 runs on the truth arm twice, with the design's and with the identified tables. Checks:
 
 - the first two natural frequencies (carriage free on the rack) within 0.5 % of the truth's;
-- payload mass within 5 %, K_tau/R within 3 %, Coulomb friction within 20 % (when the truth has
-  friction: the config field exists once the SIL plant models it);
+- payload mass within 5 %, K_tau/R within 3 %, Coulomb friction (``rig.coulomb_friction``, the
+  plant's stick-slip friction) within 20 % when the truth has some;
 - the identified tables cut the ff-mode RMS tip error on the truth arm at least 5-fold.
+
+Beside the checks the table shows the breakaway volts (the truth's closed form R F_s r_1/K_tau
+and the ramp's estimate) and the ff error of the truth's own tables on the truth: with the
+Coulomb feed-forward the best tables of this inverse can do on that arm (the floor the stiction
+above F_c leaves), without it what no table of the linear inverse can beat (docs/identify.md).
 
     python -m flexarm.ident.acceptance [--builtin | --arms N] [--seed S] [--out DIR]
 
@@ -20,6 +25,7 @@ prints the table of every arm; `make identify` runs the built-in truth.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -40,6 +46,7 @@ __all__ = [
     "SEED",
     "UNCERTAINTY",
     "BUILTIN",
+    "BUILTIN_RIG",
     "BOUNDS",
     "draw",
     "Case",
@@ -49,22 +56,30 @@ __all__ = [
 
 SEED = 13
 #: issue 12's default uncertainty of the truth: field -> (kind, lo, hi); "scale": the design
-#: value times U(lo, hi), "logscale": times exp(U(log lo, log hi)), "value": U(lo, hi) itself.
+#: value times U(lo, hi), "logscale": times exp(U(log lo, log hi)), "value": U(lo, hi) itself,
+#: "steps": an integer from lo to hi, each equally likely.
 UNCERTAINTY: dict[str, tuple[str, float, float]] = {
     "payload.mass": ("scale", 0.7, 1.3),
     "beam.youngs_modulus": ("scale", 0.9, 1.1),
     "beam.kelvin_voigt": ("logscale", 0.5, 2.0),
     "motor.torque_constant": ("scale", 0.9, 1.1),
-    "carriage.coulomb_friction": ("value", 0.0, 0.3),
+    "rig.coulomb_friction": ("value", 0.0, 0.3),
+    "rig.latency_steps": ("steps", 0, 1),
 }
-#: The built-in truth of `make identify`: design value times these (friction: the value).
+#: The built-in truth of `make identify`: design value times these ...
 BUILTIN: dict[str, float] = {
     "payload.mass": 1.25,
     "beam.youngs_modulus": 1.06,
     "beam.kelvin_voigt": 1.7,
     "motor.torque_constant": 0.92,
     "carriage.mass": 0.95,
-    "carriage.coulomb_friction": 0.2,
+}
+#: ... and the rig's effects, these values (stiction above the Coulomb friction, which the
+#: draws leave at F_s = F_c, and a step of sensor latency).
+BUILTIN_RIG: dict[str, float] = {
+    "rig.coulomb_friction": 0.2,
+    "rig.static_friction_ratio": 1.3,
+    "rig.latency_steps": 1,
 }
 BOUNDS = {"modal_frequency": 0.005, "payload_mass": 0.05, "torque_per_ohm": 0.03, "coulomb": 0.20, "ff_gain": 5.0}
 
@@ -87,6 +102,8 @@ def draw(cfg, arms: int, seed: int = SEED) -> list[dict[str, float]]:
             sec, key = name.split(".")
             if kind == "value":
                 over[name] = lo + (hi - lo) * u
+            elif kind == "steps":
+                over[name] = int(lo) + min(int(u * (hi - lo + 1)), int(hi - lo))
             elif kind == "scale":
                 over[name] = float(cfg[sec][key]) * (lo + (hi - lo) * u)
             else:
@@ -102,7 +119,8 @@ def builtin(cfg) -> dict[str, float]:
         if name not in have:
             continue
         sec, key = name.split(".")
-        over[name] = f if name == coulomb_field() else float(cfg[sec][key]) * f
+        over[name] = float(cfg[sec][key]) * f
+    over.update({name: v for name, v in BUILTIN_RIG.items() if name in have})
     return over
 
 
@@ -156,7 +174,12 @@ def run_case(cfg, truth: dict[str, float], out: Path, nominal_encs=None, progres
     case.seconds["tables"] = time.monotonic() - t
     t = time.monotonic()
     steps = task_steps(cfg)
-    for name, (c, e) in {"design tables": (cfg, encs), "identified tables": (ident_cfg, ident_encs)}.items():
+    sets = {"design tables": (cfg, encs), "identified tables": (ident_cfg, ident_encs)}
+    sets["truth's own tables"] = (truth_cfg, _tables(truth_cfg))
+    if "rig" in truth_cfg and truth_cfg.rig.coulomb_friction > 0:  # ... and the linear inverse's alone
+        linear = config_of(truth_cfg, {"rig.coulomb_friction": 0.0})
+        sets["truth's own, no friction feed-forward"] = (linear, _tables(linear))
+    for name, (c, e) in sets.items():
         r = lockstep.run(e, c, "ff", steps, plant=SilArm(truth_cfg))
         err = r.signals["tip"] - r.signals["tip_desired"]
         case.ff_rms[name] = float(np.sqrt(np.mean(err * err)))
@@ -179,7 +202,14 @@ def run_case(cfg, truth: dict[str, float], out: Path, nominal_encs=None, progres
     kr = [value(c, "motor.torque_constant") / value(c, "motor.resistance") for c in (cfg, truth_cfg, ident_cfg)]
     rel = abs(kr[2] / kr[1] - 1)
     case.checks["K_tau/R"] = (rel, BOUNDS["torque_per_ohm"], rel <= BOUNDS["torque_per_ohm"])
-    for name in ("payload.mass", "payload.inertia", "beam.youngs_modulus", "beam.kelvin_voigt", "carriage.mass"):
+    for name in (
+        "payload.mass",
+        "payload.inertia",
+        "beam.youngs_modulus",
+        "beam.kelvin_voigt",
+        "carriage.mass",
+        "carriage.rack_damping",
+    ):
         case.table.append(
             (name, f"{value(cfg, name):.5g}", f"{value(truth_cfg, name):.5g}", f"{value(ident_cfg, name):.5g}")
         )
@@ -187,10 +217,27 @@ def run_case(cfg, truth: dict[str, float], out: Path, nominal_encs=None, progres
     cf = coulomb_field()
     if cf is not None:
         fc = [value(c, cf) for c in (cfg, truth_cfg, ident_cfg)]
-        # within 20 % of the truth, or within 20 % of the smallest truth drawn where it is near 0
-        rel = abs(fc[2] - fc[1]) / max(fc[1], 0.05)
-        case.checks["Coulomb friction"] = (rel, BOUNDS["coulomb"], rel <= BOUNDS["coulomb"])
+        if fc[1] > 0:  # within 20 % of the truth's (a relative bound: none when the truth has none)
+            rel = abs(fc[2] / fc[1] - 1)
+            case.checks["Coulomb friction"] = (rel, BOUNDS["coulomb"], rel <= BOUNDS["coulomb"])
         case.table.append((f"{cf} [N]", f"{fc[0]:.4g}", f"{fc[1]:.4g}", f"{fc[2]:.4g}"))
+    rep = json.loads((out / "identified.json").read_text())
+    fr = rep.get("friction") or {}
+
+    def breakaway(c):
+        m = c.motor
+        ratio = float(c.rig.static_friction_ratio) if "rig" in c else 1.0
+        return m.resistance * ratio * value(c, "rig.coulomb_friction") * c.carriage.pinion_radius / m.torque_constant
+
+    u_b = fr.get("breakaway_V")
+    case.table.append(
+        (
+            "breakaway R F_s r_1/K_tau [V]",
+            f"{breakaway(cfg):.4g}",
+            f"{breakaway(truth_cfg):.4g}",
+            "-" if u_b is None else f"{u_b:.4g}",
+        )
+    )
     gain = case.ff_rms["design tables"] / case.ff_rms["identified tables"]
     case.checks["ff RMS tip error cut"] = (gain, BOUNDS["ff_gain"], gain >= BOUNDS["ff_gain"])
     case.table.append(
@@ -201,6 +248,12 @@ def run_case(cfg, truth: dict[str, float], out: Path, nominal_encs=None, progres
             f"{case.ff_rms['identified tables']:.3e}",
         )
     )
+    for name, label in (
+        ("truth's own tables", "the truth's own tables"),
+        ("truth's own, no friction feed-forward", "... no friction ff"),
+    ):
+        if name in case.ff_rms:
+            case.table.append((f"  {label} [m]", "", f"{case.ff_rms[name]:.3e}", ""))
     return case
 
 
@@ -226,10 +279,6 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     cfg = config.load(args.config)
     truths = draw(cfg, args.arms, args.seed) if args.arms else [builtin(cfg)]
-    if cf := coulomb_field():
-        del cf
-    else:
-        print("acceptance: the config schema has no Coulomb friction field yet: truths without friction")
     print("acceptance: tables of the design config", file=sys.stderr)
     nominal = _tables(cfg)
     ok = True

@@ -26,9 +26,11 @@ from scipy.signal import savgol_coeffs, savgol_filter
 
 from .log import Samples
 
-__all__ = ["WINDOW_S", "Friction", "derivatives", "kappa", "estimate"]
+__all__ = ["WINDOW_S", "STUCK_S", "BREAK_COUNTS", "Friction", "derivatives", "kappa", "breakaway_volts", "estimate"]
 
 WINDOW_S = 0.1  # Savitzky-Golay window (quadratic) for the carriage's velocity and acceleration
+STUCK_S = 0.2  # a carriage whose encoder held one count this long was stuck ...
+BREAK_COUNTS = 3  # ... and has broken away when it goes this many counts on
 
 
 @dataclass
@@ -37,7 +39,8 @@ class Friction:
     coulomb_sigma_N: float
     damping_Ns_per_m: float  # c_t, all the viscous damping on the carriage
     damping_sigma: float
-    breakaway_N: float | None  # median force at the start of the slides (stiction), None: no slide
+    breakaway_N: float | None  # stiction F_s: g times breakaway_V; None: no slide from a stuck stretch
+    breakaway_V: float | None  # median |volts| of the steps after which a stuck carriage moved
     samples: int  # sliding samples used
     v_min: float
     kappa: float
@@ -63,6 +66,31 @@ def derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, float
 def kappa(v: np.ndarray) -> float:
     """E|v| / E[v^2]: the viscous damping per newton of Coulomb friction the FRF sees."""
     return float(np.mean(np.abs(v)) / np.mean(v * v))
+
+
+def breakaway_volts(ramp: Samples, count_m: float) -> float | None:
+    """The volts at which a stuck carriage breaks away: the median |volts| of the steps after
+    which the encoder leaves a count it held for at least STUCK_S and goes BREAK_COUNTS counts
+    on without coming back (a count's flicker under the beam's ringing is no breakaway).
+
+    A carriage at rest with the beam at rest has v = a = 0 and no root shear, so the drive's force
+    g u is the friction holding it: breakaway where g u passes F_s, u_b = R F_s r_1 / K_tau
+    (docs/rig.md). The encoder shows it one count of travel later: on a slow ramp the estimate
+    is late by the time the carriage needs for one count (docs/identify.md#friction)."""
+    counts = np.rint(ramp.encoder_m / count_m)
+    hold = max(int(round(STUCK_S / ramp.period_s)), 1)
+    moved = np.nonzero(np.diff(counts) != 0)[0] + 1  # reading i differs from reading i - 1
+    u = []
+    for i in moved:
+        stuck = counts[i - 1]
+        if i < hold or np.any(counts[i - hold : i] != stuck):
+            continue
+        away = np.abs(counts[i:] - stuck)
+        far = np.nonzero(away >= BREAK_COUNTS)[0]
+        if far.size == 0 or np.any(away[: far[0]] == 0):
+            continue
+        u.append(abs(float(ramp.volts[i - 1])))
+    return float(np.median(u)) if u else None
 
 
 def estimate(
@@ -98,6 +126,7 @@ def estimate(
             c_frf,
             c_frf_sigma,
             None,
+            None,
             n,
             v_min,
             k,
@@ -115,15 +144,14 @@ def estimate(
     cov = np.linalg.inv(rows.T @ rows)
     c_t, f_c = float(sol[0]), float(sol[1])
     resid = b - A @ sol
-    # stiction: the force at each slide's first sample after a stuck stretch
-    starts = np.nonzero(slide[1:] & ~slide[:-1] & (np.abs(v[:-1]) < v_min))[0] + 1
-    breakaway = float(np.median(np.abs(y[starts] - c_t * v[starts]))) if starts.size else None
+    u_b = breakaway_volts(ramp, count_m)
     return Friction(
         f_c,
         float(math.sqrt(cov[1, 1])),
         c_t,
         float(math.sqrt(cov[0, 0])),
-        breakaway,
+        None if u_b is None else g * u_b,
+        u_b,
         n,
         v_min,
         k,

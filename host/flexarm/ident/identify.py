@@ -25,7 +25,7 @@ __all__ = ["COULOMB_FIELDS", "MIN_COHERENCE", "Result", "identify", "coulomb_fie
 
 MIN_COHERENCE = 0.9  # lines below it are left out of the fit (and reported per band)
 #: Candidate config fields of the carriage's Coulomb friction (the first the schema has).
-COULOMB_FIELDS = ("carriage.coulomb_friction",)
+COULOMB_FIELDS = ("rig.coulomb_friction",)
 
 
 def coulomb_field() -> str | None:
