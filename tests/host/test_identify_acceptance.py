@@ -1,5 +1,5 @@
-"""Acceptance of the identification in the loop (issue 13 item 3): truth arms drawn from the
-fixed seed with issue 12's default uncertainty (Coulomb friction 0-0.3 N and 0-1 steps of sensor
+"""Acceptance of the identification in the loop: truth arms drawn from the
+fixed seed with the robustness campaign's default uncertainty (Coulomb friction 0-0.3 N and 0-1 steps of sensor
 latency among it: the plant sticks and slips), IDENT run by the compiled firmware core on the
 fast lockstep path against each truth's plant, identified, tables made from the identified
 config: the first two natural frequencies within 0.5 %, payload mass within 5 %, K_tau/R within

@@ -1,7 +1,7 @@
 """Acceptance in the loop: a truth arm the harness knows and `identify` does not, the IDENT run
 of the firmware on it, the identification, and the tables before and after.
 
-For each truth arm (drawn from a fixed seed with issue 12's default uncertainty, or the built-in
+For each truth arm (drawn from a fixed seed with the robustness campaign's default uncertainty, or the built-in
 one of `make identify`): the design's tables run the IDENT mode in the fast lockstep path
 (flexarm.sil.lockstep: the compiled firmware core against the truth's reference plant), the log
 goes through `flexarm identify` (the command itself), the identified config's tables are made, and the feed-forward task
@@ -55,7 +55,7 @@ __all__ = [
 ]
 
 SEED = 13
-#: issue 12's default uncertainty of the truth: field -> (kind, lo, hi); "scale": the design
+#: the robustness campaign's default uncertainty of the truth: field -> (kind, lo, hi); "scale": the design
 #: value times U(lo, hi), "logscale": times exp(U(log lo, log hi)), "value": U(lo, hi) itself,
 #: "steps": an integer from lo to hi, each equally likely.
 UNCERTAINTY: dict[str, tuple[str, float, float]] = {

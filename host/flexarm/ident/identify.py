@@ -155,7 +155,7 @@ def _field(cfg, name: str) -> float:
 
 
 def _summary(cfg, values: dict, changes: dict, fr) -> dict:
-    """The quantities the issue asks about: modal frequencies, K_tau/R, c_t, Coulomb friction."""
+    """The quantities the acceptance checks: modal frequencies, K_tau/R, c_t, Coulomb friction."""
     ident_cfg = config_of(cfg, {n: v for n, (v, _, _) in changes.items()})
     f_design = modes.rack_natural_frequencies(cfg, 2) / (2 * np.pi)
     f_ident = modes.rack_natural_frequencies(ident_cfg, 2) / (2 * np.pi)
