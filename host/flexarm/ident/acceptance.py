@@ -1,11 +1,13 @@
 """Acceptance in the loop: a truth arm the harness knows and `identify` does not, the IDENT run
 of the firmware on it, the identification, and the tables before and after.
 
-For each truth arm (drawn from a fixed seed with the robustness campaign's default uncertainty, or the built-in
-one of `make identify`): the design's tables run the IDENT mode in the fast lockstep path
-(flexarm.sil.lockstep: the compiled firmware core against the truth's reference plant), the log
-goes through `flexarm identify` (the command itself), the identified config's tables are made, and the feed-forward task
-runs on the truth arm twice, with the design's and with the identified tables. Checks:
+For each truth arm (drawn from a fixed seed with the robustness campaign's default uncertainty,
+or the built-in one of `make identify`): the design's tables run the IDENT mode in the fast
+lockstep path (flexarm.sil.lockstep: the compiled firmware core against the truth's reference
+plant, which sticks and slips with the truth's friction), the log goes through `flexarm
+identify` (the command itself), the identified config's tables are made, and the feed-forward
+task runs on the truth arm with the design's and with the identified tables (and with the
+truth's own, for the table). Checks:
 
 - the first two natural frequencies (carriage free on the rack) within 0.5 % of the truth's;
 - payload mass within 5 %, K_tau/R within 3 %, Coulomb friction (``rig.coulomb_friction``, the
