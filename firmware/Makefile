@@ -7,6 +7,7 @@
 #   make -C firmware coverage                       line coverage of core/ (gcovr), >= 90 % or fail
 #   make -C firmware linux                          $(BUILD)/flexarm-linux (SocketCAN port)
 #   make -C firmware plant-node                     $(BUILD)/flexarm-plant-node (SIL plant node, C)
+#   make -C firmware robust-lib                     $(BUILD)/libflexarm-robust.so (core + plant, one call per run)
 #   make -C firmware serial [JOINT_TABLES=DIR]      $(BUILD)/flexarm-serial (serial arm, SocketCAN)
 #   make -C firmware lib                            $(BUILD)/libflexarm-lockstep.so (the core in-process)
 #   make -C firmware callgrind                      instructions per control step (valgrind)
@@ -150,6 +151,17 @@ lib: $(LOCKSTEP_LIB)
 
 $(LOCKSTEP_LIB): port/lib/lockstep.c port/lib/lockstep.h $(CORE_SRC) $(CORE_HDR) $(CODEC_C)
 	$(CC) $(CSTD) $(CFLAGS) -fPIC -shared $(CORE_INC) -Iport/lib -o $@ port/lib/lockstep.c $(CORE_SRC) $(CODEC_C)
+
+# The firmware core and the plant stepper in one shared library with one call per run
+# (sil/lockstep_run.c): host/flexarm/robust runs the Monte Carlo campaign's samples through it
+# with ctypes. The core's sources are compiled into it as they are, with the core's flags.
+ROBUST_LIB := $(BUILD)/libflexarm-robust.so
+.PHONY: robust-lib
+robust-lib: $(ROBUST_LIB)
+
+$(ROBUST_LIB): sil/lockstep_run.c sil/lockstep_run.h sil/plant_step.c sil/plant_step.h $(CORE_SRC) $(CORE_HDR) $(CODEC_C)
+	$(CC) $(CSTD) $(CFLAGS) -fPIC -shared $(CORE_INC) -Isil -o $@ sil/lockstep_run.c sil/plant_step.c \
+	    $(CORE_SRC) $(CODEC_C) -lm
 
 # Instructions per control step (fa_on_frame + fa_step, inclusive) on the fixture's N = 2 model,
 # in LOOP mode and in IDENT mode.
