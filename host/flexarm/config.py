@@ -46,6 +46,10 @@ __all__ = [
     "check_truth",
     "truth_config",
     "load_truth",
+    "ROBUST_SETTINGS",
+    "ROBUST_DIST",
+    "check_robust",
+    "robust_vary",
     "markdown_reference",
 ]
 
@@ -1029,13 +1033,13 @@ class ConfigNode:
 
 class Config(ConfigNode):
     """A validated config. `kind`, `path` and `hash` (SHA-256 of the canonical content, the
-    [truth] table left out: the tables a design gives do not depend on the arm it is run
-    against). `overrides`: the truth fields that made this config from a design (`truth_config`),
+    [truth] and [robust] tables left out: the tables a design gives do not depend on the arm it
+    is run against, nor on the uncertainty a campaign samples). `overrides`: the truth fields that made this config from a design (`truth_config`),
     empty for a design."""
 
     def __init__(self, data: Mapping[str, Any], path: Path | None, overrides: Mapping[str, Any] | None = None):
         super().__init__(data)
-        design = {k: v for k, v in self.to_dict().items() if k != "truth"}
+        design = {k: v for k, v in self.to_dict().items() if k not in ("truth", "robust")}
         canonical = json.dumps(design, sort_keys=True, separators=(",", ":"))
         object.__setattr__(self, "hash", hashlib.sha256(canonical.encode()).hexdigest())
         object.__setattr__(self, "path", path)
@@ -1117,7 +1121,7 @@ def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
     schema = SCHEMAS[kind]
     known = {s.name: s for s in schema.sections}
     for key in data:
-        if key == "truth" and kind in TRUTH_KINDS:
+        if key in ("truth", "robust") and kind in TRUTH_KINDS:
             continue
         if key != "kind" and key not in known:
             raise ConfigError(key, "unknown section")
@@ -1141,6 +1145,8 @@ def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
         overrides = check_truth(data["truth"], schema)
         _truth_arm(out, overrides, path)  # the truth arm must be a valid arm too
         out["truth"] = overrides
+    if "robust" in data and kind in TRUTH_KINDS:
+        out["robust"] = check_robust(data["robust"], out)
     return Config(out, path)
 
 
@@ -1193,7 +1199,7 @@ def check_truth(table: Any, schema: Schema | None = None, where: str = "truth") 
 
 def _truth_arm(design: Mapping[str, Any], overrides: Mapping[str, Any], path: Path | None) -> Config:
     """The design's fields with `overrides` applied, validated as a config of its own."""
-    d = json.loads(json.dumps({k: v for k, v in design.items() if k != "truth"}))
+    d = json.loads(json.dumps({k: v for k, v in design.items() if k not in ("truth", "robust")}))
     for name, value in overrides.items():
         sec, _, fname = name.partition(".")
         d.setdefault(sec, {})[fname] = value
@@ -1201,6 +1207,212 @@ def _truth_arm(design: Mapping[str, Any], overrides: Mapping[str, Any], path: Pa
         return Config(validate(d, path).to_dict(), path, overrides)
     except ConfigError as exc:
         raise ConfigError(f"truth: {exc.where}", exc.problem) from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Robust: the uncertainty a Monte Carlo campaign samples (flexarm robust, docs/robust.md).
+
+#: Bounds of the campaign's sizes. Samples: at least one (N <= 0 is no campaign); at most
+#: 10 M, beyond which samples.csv (one row per sample and mode) passes a gigabyte. The Latin
+#: hypercube: at most 100 000 points, as many as a large campaign's samples. Corners: 2^d runs
+#: per mode, so at most 12 uncertain fields with corners on (4096 points). Refinement: each
+#: refined point costs 2 d runs per round; 100 points x 20 rounds stays below 50 000 points.
+ROBUST_SAMPLES_MAX = 10_000_000
+ROBUST_LHS_MAX = 100_000
+ROBUST_CORNER_FIELDS_MAX = 12
+
+ROBUST_SETTINGS = Section(
+    "robust",
+    "The uncertainty of `flexarm robust`'s campaign (docs/robust.md): the settings here, and in "
+    "[robust.vary] one distribution (a table of the fields below) per dotted truth field, e.g. "
+    '`"payload.mass" = { dist = "uniform", lo = 0.7, hi = 1.3, relative = true }`. Left out of the '
+    "config hash, like [truth].",
+    (
+        F(
+            "samples",
+            "int",
+            "-",
+            "Monte Carlo samples (truth arms) of the campaign (--samples overrides)",
+            between(1, ROBUST_SAMPLES_MAX),
+            default=1000,
+        ),
+        F(
+            "seed",
+            "int",
+            "-",
+            "seed of the samples: sample i is drawn from a generator of (seed, i) alone",
+            between(0, 2**63 - 1),
+            default=0,
+        ),
+        F(
+            "corners",
+            "bool",
+            "",
+            "worst-case search: every corner of the box of bounds (2^d points, d <= 12)",
+            default=True,
+        ),
+        F(
+            "lhs",
+            "int",
+            "-",
+            "worst-case search: points of a Latin hypercube over the bounds (0: none)",
+            between(0, ROBUST_LHS_MAX),
+            default=32,
+        ),
+        F(
+            "refine",
+            "int",
+            "-",
+            "worst-case search: the worst points so far refined by a local search (0: none)",
+            between(0, 100),
+            default=3,
+        ),
+        F(
+            "refine_rounds",
+            "int",
+            "-",
+            "rounds of the local search: a step up and down each parameter, the best kept, the step halved",
+            between(0, 20),
+            default=3,
+        ),
+    ),
+    optional=True,
+)
+
+ROBUST_DIST = Section(
+    "robust.vary",
+    "One uncertain truth field: its distribution between bounds. A field of type int (rig.latency_steps) "
+    "takes the integers lo..hi, uniformly; bool fields cannot vary.",
+    (
+        F(
+            "dist",
+            "str",
+            "",
+            "uniform, normal (truncated to [lo, hi]) or loguniform (needs lo > 0)",
+            one_of("uniform", "normal", "loguniform"),
+        ),
+        F("lo", "float", "field's", "lower bound (a multiple of the design's value when relative)"),
+        F("hi", "float", "field's", "upper bound, >= lo"),
+        F(
+            "mean",
+            "float",
+            "field's",
+            "normal: the mean before truncation, in [lo, hi] (default: their middle)",
+            default=float("nan"),
+        ),
+        F("sd", "float", "field's", "normal: the standard deviation before truncation, > 0", default=float("nan")),
+        F("relative", "bool", "", "lo, hi, mean and sd are multiples of the design's value", default=False),
+    ),
+)
+
+
+def check_robust(table: Any, design: Mapping[str, Any], schema: Schema | None = None) -> dict:
+    """A [robust] table checked against the validated `design` (its fields' values, for relative
+    bounds): the settings with defaults filled in, and `vary` as {dotted name: distribution}
+    (ROBUST_DIST's fields; mean and sd only for a normal one). `robust_vary` gives the absolute
+    bounds."""
+    schema = schema or RACK_ARM
+    if not isinstance(table, Mapping):
+        raise ConfigError("robust", "expected a table")
+    settings = {k: v for k, v in table.items() if k != "vary"}
+    out = check_table("robust", ROBUST_SETTINGS, settings)
+    vary_in = table.get("vary", {})
+    if not isinstance(vary_in, Mapping):
+        raise ConfigError("robust.vary", "expected a table of dotted field names")
+    vary: dict[str, dict] = {}
+    for name, dist in _flatten_dists(vary_in).items():
+        d = check_table(f"robust.vary.{name}", ROBUST_DIST, dist)
+        _absolute(name, d, design, schema, values=False)  # the rules that do not need the design's values
+        vary[name] = {k: v for k, v in d.items() if not (isinstance(v, float) and math.isnan(v))}
+    if out["corners"] and len(vary) > ROBUST_CORNER_FIELDS_MAX:
+        raise ConfigError(
+            "robust.corners", f"2^{len(vary)} corners: at most {ROBUST_CORNER_FIELDS_MAX} fields vary with corners on"
+        )
+    out["vary"] = dict(sorted(vary.items()))
+    return out
+
+
+def robust_vary(cfg: Config) -> dict:
+    """The config's [robust.vary] with absolute values: {name: {dist, type, lo, hi[, mean, sd]}}."""
+    if "robust" not in cfg:
+        return {}
+    design = {k: v for k, v in cfg.to_dict().items() if k not in ("truth", "robust")}
+    vary = cfg["robust"].to_dict()["vary"]
+    return {name: _absolute(name, dict(d), design, SCHEMAS[cfg.kind]) for name, d in vary.items()}
+
+
+def _absolute(name: str, d: dict, design: Mapping[str, Any], schema: Schema, values: bool = True) -> dict:
+    """The distribution `d` of `name` with absolute bounds. With values=False only the rules
+    that hold whatever the design's values (a config derived from the design, e.g. the bare arm
+    of the inversion, carries the same [robust]); `robust_vary` checks the rest."""
+    here = f"robust.vary.{name}"
+    sections = {s.name: s for s in schema.sections}
+    sec, _, fname = name.partition(".")
+    if not fname or "." in fname:
+        raise ConfigError(here, 'expected SECTION.FIELD (e.g. "payload.mass")')
+    if sec not in sections:
+        raise ConfigError(here, "unknown section")
+    if sec not in TRUTH_SECTIONS:
+        raise ConfigError(here, "not a physical field: a campaign varies only " + ", ".join(TRUTH_SECTIONS))
+    f = sections[sec].fields_by_name.get(fname)
+    if f is None:
+        raise ConfigError(here, "unknown field")
+    if f.type not in ("float", "int"):
+        raise ConfigError(here, f"a {f.type} field cannot vary")
+    mean, sd = d.get("mean", float("nan")), d.get("sd", float("nan"))
+    if f.type == "int":
+        if d["dist"] != "uniform" or d["relative"]:
+            raise ConfigError(here, 'an int field varies only uniformly over integers (dist = "uniform", absolute)')
+        if d["lo"] != int(d["lo"]) or d["hi"] != int(d["hi"]):
+            raise ConfigError(here, f"an int field's bounds must be integers (got {d['lo']!r}, {d['hi']!r})")
+    if d["lo"] > d["hi"]:
+        raise ConfigError(f"{here}.lo", f"lo > hi ({d['lo']!r} > {d['hi']!r})")
+    if d["dist"] == "normal":
+        if math.isnan(sd):
+            raise ConfigError(f"{here}.sd", "missing field (a normal distribution needs its sd)")
+        if not sd > 0:
+            raise ConfigError(f"{here}.sd", f"must be > 0 (got {sd!r})")
+    if d["dist"] == "loguniform" and not d["lo"] > 0:
+        raise ConfigError(f"{here}.lo", f"a log-uniform distribution needs lo > 0 (got {d['lo']!r})")
+    if not values:
+        return d
+    base = 1.0
+    if d["relative"]:
+        value = design.get(sec, {}).get(fname)
+        if value is None:
+            raise ConfigError(here, "relative bounds need the field in the design")
+        base = float(value)
+        if not base > 0:
+            raise ConfigError(here, f"relative bounds need a design value > 0 (got {base!r})")
+    out = {"dist": d["dist"], "type": f.type, "lo": d["lo"] * base, "hi": d["hi"] * base}
+    if d["dist"] == "loguniform" and not out["lo"] > 0:
+        raise ConfigError(f"{here}.lo", f"a log-uniform distribution needs lo > 0 (got {out['lo']!r})")
+    if d["dist"] == "normal":
+        if math.isnan(sd):
+            raise ConfigError(f"{here}.sd", "missing field (a normal distribution needs its sd)")
+        if not sd > 0:
+            raise ConfigError(f"{here}.sd", f"must be > 0 (got {sd!r})")
+        mean = 0.5 * (d["lo"] + d["hi"]) if math.isnan(mean) else mean
+        if not d["lo"] <= mean <= d["hi"]:
+            raise ConfigError(f"{here}.mean", f"must be in [lo, hi] (got {mean!r})")
+        out["mean"], out["sd"] = mean * base, sd * base
+    elif not (math.isnan(mean) and math.isnan(sd)):
+        raise ConfigError(here, f"mean and sd belong to a normal distribution, not {d['dist']}")
+    for bound in ("lo", "hi"):  # the bounds must be values of the field
+        _check_value(f"{here}.{bound}", f, int(out[bound]) if f.type == "int" else out[bound])
+    return out
+
+
+def _flatten_dists(table: Mapping[str, Any], prefix: str = "") -> dict:
+    """{"payload": {"mass": {dist...}}} and {"payload.mass": {dist...}} alike."""
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and "dist" not in value and all(isinstance(v, Mapping) for v in value.values()):
+            out.update(_flatten_dists(value, name + "."))
+        else:
+            out[name] = value
+    return out
 
 
 def truth_config(cfg: Config, extra: Mapping[str, Any] | None = None) -> Config:
@@ -1418,4 +1630,22 @@ def markdown_reference() -> str:
                 "and `flexarm simulate --truth FILE` add a file's [truth] table to the config's (its entries win).",
                 "",
             ]
+            for sec, head in (
+                (ROBUST_SETTINGS, "`[robust]` (optional table)"),
+                (ROBUST_DIST, "`[robust.vary]` entries"),
+            ):
+                lines += [
+                    f"{head}: {sec.doc}",
+                    "",
+                    "| field | type | unit | constraint | meaning |",
+                    "| --- | --- | --- | --- | --- |",
+                ]
+                for f in sec.fields:
+                    constraint = (f.check.__doc__ or "") if f.check else ""
+                    if f.default is not None and not (isinstance(f.default, float) and math.isnan(f.default)):
+                        constraint = (constraint + f"; default {f.default!r}").lstrip("; ")
+                    elif f.default is not None:
+                        constraint = (constraint + "; optional").lstrip("; ")
+                    lines.append(f"| `{f.name}` | {f.type} | {f.unit or ''} | {constraint} | {f.doc} |")
+                lines.append("")
     return "\n".join(lines)
