@@ -11,7 +11,18 @@ from .config import ConfigError
 
 # Subcommand modules (flexarm.commands.NAME), in the order `flexarm --help` lists them. A name
 # without its module is an error at start-up, not a silently missing subcommand.
-COMMANDS = ("invert", "correct", "lambda_", "simulate", "tables", "sil", "identify", "check", "config_doc")
+COMMANDS = (
+    "invert",
+    "correct",
+    "lambda_",
+    "simulate",
+    "tables",
+    "sil",
+    "identify",
+    "robust",
+    "check",
+    "config_doc",
+)
 
 EXIT_USAGE = 2  # bad config or arguments (argparse also uses 2)
 EXIT_STUCK = 3  # a solver stopped without a solution (reported, not returned)
