@@ -317,7 +317,7 @@ class Campaign:
         t0 = time.monotonic()
         if self.store.resumed:
             self._say(f"resuming {self.store.out}: {self.store.resumed} points already done")
-        self._ctx_future = self.client.scatter(self.ctx, broadcast=True)  # type: ignore[attr-defined]
+        self._ctx_future = self.client.scatter(self.ctx, broadcast=True, hash=False)  # type: ignore[attr-defined]
         mc = ((f"mc-{i}", "mc", mc_point(s.seed, i, d)) for i in range(s.samples))
         self._batch("monte carlo", mc, s.samples)
         search = []
