@@ -68,10 +68,11 @@ def signals(name):
 def test_every_run_reports_the_required_fields_and_files(sil):
     _, top, runs = sil
     assert set(runs) == {"both", "ff", "loop", "unstable", "drop", "stop", "garbage", "realtime", "nosync",
-                         "late", "ident"}
+                         "late", "ident", "mismatch-ff", "mismatch"}
     for name, r in runs.items():
         assert all(k in r for k in REQUIRED), name
-        assert r["truth"] == {} and r["rig_effects"] == {}, name  # the default runs the design itself
+        if not name.startswith("mismatch"):  # the default runs the design itself but there
+            assert r["truth"] == {} and r["rig_effects"] == {}, name
         assert "vcan0" in r["bus"] or "can0" in r["bus"]
         for f in ("signals.csv", "frames.log", "firmware.log", "plot.png"):
             assert (OUT / name / f).stat().st_size > 0, (name, f)
@@ -245,3 +246,26 @@ def test_ident_run_on_the_bus_is_the_fast_paths_and_identifies_the_arm(sil, cfg,
     assert abs(ident.payload.mass / cfg.payload.mass - 1) <= 0.05
     kr = (ident.motor.torque_constant / ident.motor.resistance) / (cfg.motor.torque_constant / cfg.motor.resistance)
     assert abs(kr - 1) <= 0.03
+
+
+def test_mismatch_arm_both_within_the_bound_and_better_than_feedforward(sil, cfg):
+    """The default tables against a truth arm of +20 % payload, -8 % K_tau, 0.2 N Coulomb
+    friction and one step of sensor latency: the main mode stays within the bound and beats
+    feed-forward alone on the same arm (both RMS values recomputed from signals.csv)."""
+    _, _, runs = sil
+    want = {"payload.mass": 1.2 * cfg.payload.mass, "motor.torque_constant": 0.92 * cfg.motor.torque_constant,
+            "rig.coulomb_friction": 0.2, "rig.latency_steps": 1}
+    rms = {}
+    for name in ("mismatch-ff", "mismatch"):
+        r = runs[name]
+        assert not failed(r), (name, failed(r))
+        assert r["truth"].keys() == want.keys()
+        assert all(r["truth"][k] == pytest.approx(v, rel=1e-15) for k, v in want.items())
+        assert r["rig_effects"]["coulomb"] == 0.2 and r["rig_effects"]["latency"] == 1
+        sig = signals(name)
+        err = sig["tip"] - desired_tip(cfg, sig["t"])
+        rms[name] = np.sqrt(np.mean(err**2))
+        assert rms[name] == pytest.approx(r["rms_tip_error_m"], rel=1e-6)
+    assert runs["mismatch"]["mode"] == cfg.sil.mode and runs["mismatch-ff"]["mode"] == "ff"
+    assert rms["mismatch"] <= cfg.sil.tip_rms_bound * abs(cfg.task.stroke)
+    assert rms["mismatch"] < rms["mismatch-ff"]

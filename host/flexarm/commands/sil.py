@@ -131,6 +131,12 @@ def run(args) -> int:
         clean = s["mode"]
         if any(n.partition("@")[0] in ("drop", "garbage", "late") for n in names) and clean not in names:
             names.insert(0, clean)
+        # mismatch is judged against feed-forward alone on the same arm: run that just before it
+        at = next((i for i, n in enumerate(names) if n.partition("@")[0] == "mismatch"), None)
+        if at is not None and not any(n.partition("@")[0] == "mismatch-ff" for n in names[:at]):
+            names = [n for n in names if n.partition("@")[0] != "mismatch-ff"]
+            at = next(i for i, n in enumerate(names) if n.partition("@")[0] == "mismatch")
+            names.insert(at, "mismatch-ff")
     else:
         if args.lam is not None and not 0.0 <= args.lam <= 1.0:
             raise UserError(f"--lambda: must be in [0, 1], got {args.lam}")

@@ -414,6 +414,27 @@ def _realtime(j: _Judge) -> list:
     return out
 
 
+def _mismatch_ff(j: _Judge) -> list:
+    # Feed-forward alone on the mismatch arm: the comparison, so only that it ran the task or
+    # ended in a fault (it may miss the bound, or fault: that is what the loop is for).
+    done = next(c for c in j.clean if c.name == "task completed (steps)")
+    ok = done.passed or j.run.fault is not None
+    return [_check("task completed or ended in a fault (steps)", done.value, done.bound, ok)]
+
+
+def _mismatch(j: _Judge) -> list:
+    out = list(j.clean)
+    rms_tip, bound_tip = j.metrics["rms_tip_error_m"], j.s["tip_rms_bound"] * j.stroke
+    out.append(_check("RMS tip error (m)", rms_tip, bound_tip, rms_tip <= bound_tip))
+    ff = j.nominal
+    if ff is None or ff.get("rms_tip_error_m") is None:
+        return out + [_check("feed-forward run on the same arm for comparison", None, "present", False)]
+    # a feed-forward run that faulted is beaten by one that did not; else the RMS decides
+    beats = (ff.get("fault") is not None and j.run.fault is None) or rms_tip < ff["rms_tip_error_m"]
+    out.append(_check("RMS tip error below feed-forward's on the same arm (m)", rms_tip, ff["rms_tip_error_m"], beats))
+    return out
+
+
 # The checks of each kind of scenario (Scenario.expect), beside the ones every run gets.
 EXPECT = {
     "nominal": _nominal,
@@ -425,6 +446,8 @@ EXPECT = {
     "late": _late,
     "realtime": _realtime,
     "ident": _ident,
+    "mismatch-ff": _mismatch_ff,
+    "mismatch": _mismatch,
 }
 
 

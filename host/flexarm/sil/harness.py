@@ -51,6 +51,9 @@ __all__ = [
     "HANDSHAKE_WALL_S",
     "LATE_START_S",
     "MAIN_SCENARIOS",
+    "MISMATCH_FACTORS",
+    "MISMATCH_VALUES",
+    "mismatch_truth",
     "sil_settings",
     "scenarios",
     "Firmware",
@@ -71,6 +74,21 @@ LATE_START_S = 2.0  # "late": firmware started after the node (lockstep must not
 
 
 MAIN_SCENARIOS = ("both", "ff", "loop")
+
+# The mismatch scenario's truth arm (issue 12): the design's tables and firmware against an arm
+# with 20 % more payload, an 8 % weaker motor constant, 0.2 N of Coulomb friction on the carriage
+# and the SENSORS reading one step late. Factors of the design's values, absolute for the rig's.
+MISMATCH_FACTORS = {"payload.mass": 1.2, "motor.torque_constant": 0.92}
+MISMATCH_VALUES = {"rig.coulomb_friction": 0.2, "rig.latency_steps": 1}
+
+
+def mismatch_truth(cfg) -> tuple:
+    """The mismatch scenario's truth fields of the design `cfg`, as (name, value) pairs."""
+    out = {}
+    for name, f in MISMATCH_FACTORS.items():
+        sec, key = name.split(".")
+        out[name] = float(cfg[sec][key]) * f
+    return tuple(sorted({**out, **MISMATCH_VALUES}.items()))
 
 
 def sil_settings(cfg) -> dict:
@@ -145,6 +163,22 @@ def scenarios(cfg) -> dict[str, Scenario]:
             expect="late",
             firmware_delay_s=LATE_START_S,
             doc=f"firmware started {LATE_START_S} s after the plant node: the same signals as the clean run",
+        ),
+        Scenario(
+            "mismatch-ff",
+            "ff",
+            expect="mismatch-ff",
+            truth=mismatch_truth(cfg),
+            doc="feed-forward alone against the mismatch arm (+20 % payload, -8 % K_tau, 0.2 N friction, "
+            "1 step of latency): the comparison for mismatch",
+        ),
+        Scenario(
+            "mismatch",
+            main,
+            expect="mismatch",
+            truth=mismatch_truth(cfg),
+            doc="the main mode against the mismatch arm: within the bound, and a smaller RMS tip error than "
+            "feed-forward alone",
         ),
     ]
     return {sc.name: sc for sc in out}

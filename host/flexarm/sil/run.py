@@ -66,8 +66,10 @@ class Scenario:
     lam: float | None = None  # None: the config's loop.lambda
     faults: Faults = field(default_factory=Faults)
     expect: str = "nominal"  # nominal | divergence | drop | stop | garbage | realtime | late
-    # | nosync
+    # | nosync | mismatch | mismatch-ff
     doc: str = ""
+    # the arm this run's plant is, beside the plan's truth: (dotted truth field, value) pairs
+    truth: tuple = ()
     firmware_delay_s: float = 0.0  # the firmware process starts this long after the plant node
 
 

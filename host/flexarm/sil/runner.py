@@ -315,7 +315,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         model = tbl.read_model(build["tables"])
         y_ref = tbl.read_table(build["tables"], "y_ref")
         correction = tbl.read_table(build["tables"], "correction")
-        plant = scenario_plant(cfg_s, plan.get("truth"), lam)
+        plant = scenario_plant(cfg_s, {**(plan.get("truth") or {}), **dict(sc.truth)}, lam)
         arm_cfg = plant.cfg
         if plan.get("custom") and lam > model["lambda0"] > 0:
             sc = replace(sc, expect="divergence")
@@ -350,6 +350,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
             "ident_travel_max": float(model["ident_travel_max"]),
         }
         nom = nominal.get(sc.mode) if sc.expect in ("drop", "garbage", "late") else None
+        if sc.expect == "mismatch":  # judged against feed-forward alone on the same arm
+            nom = nominal.get("mismatch-ff")
         r = checks.evaluate(run, cfg_s, sig, ctx, nom, scenario_steps(cfg_s, sc, plan.get("duration")))
         r["files"] = {"signals": "signals.csv", "frames": "frames.log", "firmware": "firmware.log", "plot": "plot.png"}
         r["sample_period_s"] = cfg_s.loop.sample_period
@@ -364,6 +366,8 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
                 "_volts": sig["volts"].copy() if len(sig) else None,
                 "_tip": sig["tip"].copy() if len(sig) else None,
             }
+        if sc.expect == "mismatch-ff":
+            nominal["mismatch-ff"] = r
         reports.append(r)
         ok = checks.passed(r)
         echo(
