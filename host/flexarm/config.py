@@ -1199,7 +1199,7 @@ def check_truth(table: Any, schema: Schema | None = None, where: str = "truth") 
 
 def _truth_arm(design: Mapping[str, Any], overrides: Mapping[str, Any], path: Path | None) -> Config:
     """The design's fields with `overrides` applied, validated as a config of its own."""
-    d = json.loads(json.dumps({k: v for k, v in design.items() if k not in ("truth", "robust")}))
+    d = json.loads(json.dumps({k: v for k, v in design.items() if k != "truth"}))
     for name, value in overrides.items():
         sec, _, fname = name.partition(".")
         d.setdefault(sec, {})[fname] = value

@@ -26,6 +26,7 @@ HANDLES = {
     "simulate": {"rack_arm", "spring_link"},
     "tables": {"rack_arm", "dh_arm"},
     "sil": {"rack_arm", "dh_arm"},
+    "robust": {"rack_arm"},
     "check": set(KINDS),
     "identify": {"rack_arm"},  # the config is --config; its log is checked after the kind
 }
@@ -75,7 +76,7 @@ def test_no_traceback_on_any_kind(command, kind, paths, capsys, tmp_path):
         log = tmp_path / "frames.log"
         log.write_text("")
         args = [command, str(log), "--config", str(paths[kind]), "--out", str(out / "identified.toml")]
-    if command in ("invert", "simulate", "tables", "sil", "lambda"):
+    if command in ("invert", "simulate", "tables", "sil", "lambda", "robust"):
         args += ["--out", str(out)]
     if command == "tables":
         args += ["--numeric-env", "native"]
