@@ -47,12 +47,8 @@ def _without_robust(text: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def lib():
-    subprocess.run(
-        ["make", "--no-print-directory", "-C", str(paths.FIRMWARE), "robust-lib", f"BUILD={paths.FIRMWARE_BUILD}"],
-        check=True,
-        capture_output=True,
-    )
+def lib(build_firmware):
+    build_firmware("robust-lib")
     return runner.load_library()
 
 
@@ -168,8 +164,8 @@ TRUTH = {"payload.mass": 0.06, "motor.torque_constant": 0.046, "rig.coulomb_fric
 
 def test_feed_forward_commands_the_table_whatever_the_arm(lib, default_cfg, tables):
     """FF is open loop: the COMMANDs are the u_ff table at mid-step (the command is held over
-    the step, firmware/core/controller.c) through the drive's slew limit (loop.slew_rate) to
-    the DBC's 1 mV, the same on any arm."""
+    the step, firmware/core/controller.c) through the drive's slew limit (loop.slew_rate) in
+    the DBC's 1 mV codes, the same on any arm."""
     design = runner.run_arm(default_cfg, tables, SilArm(default_cfg), "ff", traces=True)
     truth = runner.run_arm(default_cfg, tables, SilArm(config.truth_config(default_cfg, TRUTH)), "ff", traces=True)
     u_ff = {e.table.name: e.table.data for e in tables.encs}["u_ff"][:, 0]
@@ -182,7 +178,12 @@ def test_feed_forward_commands_the_table_whatever_the_arm(lib, default_cfg, tabl
         mid = 0.5 * (u_ff[k] + u_ff[min(k + 1, len(u_ff) - 1)])
         last += float(np.clip(mid - last, -step, step))
         want[k] = last
-    assert np.max(np.abs(design.volts - want)) <= 0.0005 + 1e-6  # half the 1 mV resolution, float32
+    # 1 mV codes with the rounding error carried to the next step (firmware/core/controller.c):
+    # each code within 1 mV of the request, their running sum within half a code of the sum
+    assert np.max(np.abs(design.volts - want)) <= 0.001 + 1e-6
+    # + the float32 requests' own rounding, at most one ulp of the largest volts per step summed
+    f32 = design.steps * float(np.spacing(np.float32(np.max(np.abs(want)))))
+    assert np.max(np.abs(np.cumsum(design.volts - want))) <= 0.0005 + f32
     assert design.fault is None
 
 
@@ -210,6 +211,23 @@ def test_the_plant_in_the_runner_is_the_reference_plant(lib, default_cfg, tables
         ref.step(float(v))
     assert np.max(np.abs(np.array(tip) - run.tip)) < 1e-10
     assert np.max(np.abs(np.array(base) - run.base)) < 1e-10
+
+
+@pytest.mark.parametrize("mode", ["ff", "loop", "both"])
+def test_the_runner_is_the_fast_lockstep_path_frame_for_frame(lib, lockstep_lib, default_cfg, default_tables, tables, mode):
+    """One ctypes call per run (core and C plant in C) against flexarm.sil.lockstep (the same
+    core through one ctypes call per frame, the SIL's Python reference plant), on a truth arm
+    with friction and latency: the same COMMANDs, bit for bit, and the same tip to the C
+    plant's rounding (within 1e-12 m)."""
+    from flexarm.sil import lockstep
+
+    cfg = config.truth_config(default_cfg, TRUTH)
+    ref = lockstep.run(default_tables, default_cfg, mode, 3000, plant=SilArm(cfg))
+    run = runner.run_arm(default_cfg, tables, SilArm(cfg), mode, traces=True)
+    assert run.steps == len(ref.signals) == 3000
+    assert np.array_equal(run.volts, ref.signals["volts"])
+    assert np.max(np.abs(run.tip - ref.signals["tip"])) < 1e-12
+    assert run.fault == ref.fault
 
 
 def test_the_measure_is_the_sil_checks(lib, default_cfg, tables):
