@@ -150,7 +150,7 @@ def run(args) -> int:
         report.plot_errors(out / "errors.png", data, settings.bound_m)
         report.plot_sensitivity(out / "sensitivity.png", data, settings.names, settings.bound_m, summ)
         title = "worst case of the search ({}): {}".format(
-            settings.search_mode, ", ".join(f"{k} = {v:.4g}" for k, v in (worst or {}).get("values", {}).items())
+            settings.search_mode, ", ".join(f"{k} = {v:.3g}" for k, v in (worst or {}).get("values", {}).items())
         )
         report.plot_worst(out / "worst.png", nominal, wrun, title)
     finally:

@@ -167,7 +167,9 @@ def plot_worst(path: Path, nominal: dict, worst: dict, title: str) -> None:
     a1.legend(fontsize=7, ncol=2)
     a2.set_ylabel("armature volts (V)")
     a2.set_xlabel("t (s)")
-    a1.set_title(title, fontsize=9)
+    import textwrap
+
+    a1.set_title("\n".join(textwrap.wrap(title, 110)), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
