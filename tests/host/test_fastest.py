@@ -27,12 +27,9 @@ def make_cfg(**changes):
 
 
 def write_config(path, **changes):
-    d = data(**changes)
-    lines = [f'kind = "{d.pop("kind")}"']
-    for section, table in d.items():
-        lines.append(f"[{section}]")
-        lines += [f"{k} = {json.dumps(v)}" for k, v in table.items()]
-    path.write_text("\n".join(lines) + "\n")
+    from flexarm.sil.runner import dump_toml  # flat sections, and [robust]'s inline tables
+
+    path.write_text(dump_toml(data(**changes)))
     return path
 
 

@@ -181,12 +181,9 @@ def write_config(path, **changes):
     for key, value in changes.items():
         section, name = key.split("__")
         d[section][name] = value
-    lines = [f'kind = "{d.pop("kind")}"']
-    for section, table in d.items():
-        lines.append(f"[{section}]")
-        for k, v in table.items():
-            lines.append(f"{k} = {json.dumps(v)}")
-    path.write_text("\n".join(lines) + "\n")
+    from flexarm.sil.runner import dump_toml  # flat sections, and [robust]'s inline tables
+
+    path.write_text(dump_toml(d))
     return path
 
 

@@ -22,20 +22,10 @@ COMMITTED = ROOT / "tables"
 
 
 def _toml(data: dict) -> str:
-    """Minimal TOML writer for the flat configs (kind + sections of scalars)."""
-    def val(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return json.dumps(v)
-        return repr(v)
-    lines = [f"kind = {val(data['kind'])}"]
-    for sec, fields in data.items():
-        if sec == "kind":
-            continue
-        lines.append(f"\n[{sec}]")
-        lines += [f"{k} = {val(v)}" for k, v in fields.items()]
-    return "\n".join(lines) + "\n"
+    """The config back as TOML (the SIL's writer: flat sections, and [robust]'s inline tables)."""
+    from flexarm.sil.runner import dump_toml
+
+    return dump_toml(data)
 
 
 @pytest.fixture(scope="module")

@@ -69,7 +69,13 @@ def _toml_value(v) -> str:
         return json.dumps(v)
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):  # an inline table ([robust]'s vary and its distributions)
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
     raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def _toml_key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
 
 
 def dump_toml(data: dict) -> str:
@@ -81,7 +87,7 @@ def dump_toml(data: dict) -> str:
         tables = body if isinstance(body, list) else [body]
         for t in tables:
             lines += ["", f"[[{name}]]" if isinstance(body, list) else f"[{name}]"]
-            lines += [f"{json.dumps(k) if '.' in k else k} = {_toml_value(v)}" for k, v in t.items()]
+            lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in t.items()]
     return "\n".join(lines) + "\n"
 
 
