@@ -21,7 +21,7 @@ def cfg():
     return config.load(paths.DEFAULT_CONFIG)
 
 
-def test_the_mismatch_arm_is_the_issues(cfg):
+def test_the_mismatch_arm_is_the_design_with_four_fields_changed(cfg):
     sc = harness.scenarios(cfg)
     truth = dict(sc["mismatch"].truth)
     assert truth == dict(sc["mismatch-ff"].truth)

@@ -75,7 +75,7 @@ LATE_START_S = 2.0  # "late": firmware started after the node (lockstep must not
 
 MAIN_SCENARIOS = ("both", "ff", "loop")
 
-# The mismatch scenario's truth arm (issue 12): the design's tables and firmware against an arm
+# The mismatch scenario's truth arm: the design's tables and firmware against an arm
 # with 20 % more payload, an 8 % weaker motor constant, 0.2 N of Coulomb friction on the carriage
 # and the SENSORS reading one step late. Factors of the design's values, absolute for the rig's.
 MISMATCH_FACTORS = {"payload.mass": 1.2, "motor.torque_constant": 0.92}
