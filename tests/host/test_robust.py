@@ -427,3 +427,26 @@ def test_another_campaign_in_the_same_folder_is_refused(campaign, small_config):
     r = _cli(small_config, "--modes", "both", "--out", out)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "other settings" in r.stderr
     assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+
+
+def test_lawsearch_scores_each_setting_on_the_same_points(lib, monkeypatch, tmp_path, default_cfg, tables):
+    """A one-setting grid per stage on 2 points: the config's own law comes first with ff beside
+    it, and its median equals the runner's on those two truth arms, run here."""
+    from flexarm.robust import lawsearch
+
+    monkeypatch.setattr(lawsearch, "STAGE1", {"lambda": (0.1,), "pd_natural_frequency": (40.0,)})
+    monkeypatch.setattr(
+        lawsearch, "STAGE2", {"pd_damping_ratio": (0.8,), "kalman_force_noise": (0.05,), "kalman_modal_noise": (0.01,)}
+    )
+    out = tmp_path / "search.json"
+    assert lawsearch.main([str(DEFAULT), "--samples", "2", "--workers", "1", "--out", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["stage"] for r in rows] == [0, 1, 2] and "ff" in rows[0] and "ff" not in rows[1]
+    assert rows[0]["loop"]["lambda"] == default_cfg.loop["lambda"] and rows[1]["loop"]["lambda"] == 0.1
+    vary = config.robust_vary(default_cfg)
+    rms = []
+    for i in range(2):
+        values = values_of(vary, mc_point(int(default_cfg.robust.seed), i, len(vary)))
+        arm = SilArm(config.truth_config(default_cfg, values))
+        rms.append(runner.run_arm(default_cfg, tables, arm, "both").rms_tip_error_m)
+    assert rows[0]["both"]["median_m"] == pytest.approx(float(np.median(rms)), rel=1e-12)
