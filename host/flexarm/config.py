@@ -5,7 +5,10 @@ field with its type, SI unit, constraint and meaning; docs/config.md is generate
 same schema (`flexarm config-doc`, `make docs`), so documentation and validation cannot drift.
 
 A bad config raises `ConfigError` naming one field and one problem; the CLI turns it into a
-single line on stderr and exit code 2 before any output is written.
+single line on stderr and exit code 2 before any output is written. Every number has a range
+(with the reason next to it, `Field.why`) and the rules between fields (`Schema.rules`) keep
+the mathematics, the float32 tables and the work of every command bounded: a config that
+passes runs every command of its kind to finite results.
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ __all__ = [
     "markdown_reference",
 ]
 
+import numpy as np
+
 
 class ConfigError(ValueError):
     """A config that cannot be used. `where` is the dotted field name (or the file)."""
@@ -64,7 +69,8 @@ class ConfigError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------------
-# Constraints: each returns None when the value is fine, else a short phrase.
+# Constraints: each returns None when the value is fine, else a short phrase. Their `doc()`
+# (or __doc__) is the constraint column of `flexarm config-doc`.
 
 
 def positive(v):
@@ -84,6 +90,7 @@ def between(lo, hi):
         return None if lo <= v <= hi else f"must be in [{lo}, {hi}]"
 
     check.__doc__ = f"in [{lo}, {hi}]"
+    check.bounds = lambda: (lo, hi, False, False)
     return check
 
 
@@ -98,6 +105,56 @@ def one_of(*choices):
 positive.__doc__ = "> 0"
 nonnegative.__doc__ = ">= 0"
 fraction.__doc__ = "in [0, 1]"
+# (lo, hi, lo_open, hi_open) of every range check, None for an open side: for the tests that
+# generate configs over the schema
+positive.bounds = lambda: (0.0, None, True, False)
+nonnegative.bounds = lambda: (0.0, None, False, False)
+fraction.bounds = lambda: (0.0, 1.0, False, False)
+
+
+def fmt(x) -> str:
+    """A number as the docs and messages print it: 1e-05 -> 1e-5, 20000.0 -> 20000."""
+    if isinstance(x, int) and not isinstance(x, bool):
+        return str(x) if abs(x) < 10**12 else fmt(float(x))
+    text = f"{x:.6g}"
+    if "e" not in text and x != 0 and not 1e-3 <= abs(x) < 1e5:
+        text = f"{x:.5e}"
+        mant, _, exp = text.partition("e")
+        text = mant.rstrip("0").rstrip(".") + "e" + exp
+    return text.replace("e-0", "e-").replace("e+0", "e").replace("e+", "e")
+
+
+def within(lo, hi, lo_open: bool = False, hi_open: bool = False):
+    """lo <= v <= hi (an open end excludes the bound; None: unbounded on that side). A bound
+    may be a function of nothing, evaluated when used (bounds taken from the DBC or the
+    firmware's headers are read at check time, never copied)."""
+
+    def value(b):
+        return b() if callable(b) else b
+
+    def doc():
+        a, b = value(lo), value(hi)
+        if b is None:
+            return ("> " if lo_open else ">= ") + fmt(a)
+        if a is None:
+            return ("< " if hi_open else "<= ") + fmt(b)
+        return f"in {'(' if lo_open else '['}{fmt(a)}, {fmt(b)}{')' if hi_open else ']'}"
+
+    def check(v):
+        a, b = value(lo), value(hi)
+        ok = (a is None or (v > a if lo_open else v >= a)) and (b is None or (v < b if hi_open else v <= b))
+        return None if ok else "must be " + doc()
+
+    check.doc = doc
+    check.bounds = lambda: (value(lo), value(hi), lo_open, hi_open)
+    return check
+
+
+def constraint_doc(check) -> str:
+    if check is None:
+        return ""
+    doc = getattr(check, "doc", None)
+    return doc() if doc is not None else (check.__doc__ or "")
 
 
 @dataclass(frozen=True)
@@ -108,6 +165,7 @@ class Field:
     doc: str
     check: Callable[[Any], str | None] | None = None
     default: Any = None  # None: the field is required
+    why: str = ""  # where the range comes from (printed by `flexarm config-doc`)
 
 
 @dataclass(frozen=True)
@@ -118,6 +176,7 @@ class Section:
     repeated: bool = False  # [[name]] array of tables (e.g. one per joint)
     optional: bool = False  # the whole section may be left out
     fields_by_name: Mapping[str, Field] = field(init=False, repr=False, compare=False)
+    max_items: int = 64  # repeated: at most this many tables
 
     def __post_init__(self):
         object.__setattr__(self, "fields_by_name", {f.name: f for f in self.fields})
@@ -128,12 +187,104 @@ class Schema:
     kind: str
     doc: str
     sections: tuple[Section, ...]
+    rules: tuple[str, ...] = ()  # the rules between fields (cross checks), for the docs
 
 
 # ---------------------------------------------------------------------------------------------
-# Schemas. Add a kind by adding a Schema to SCHEMAS; keep every field documented with its unit.
+# Bounds shared by several fields, and the ones taken from the DBC and the firmware headers.
+
+#: Samples of any time grid (inverse, loop, schedule): 8 MiB per float64 column, checked
+#: before anything is allocated. The firmware's own limit on table rows (FA_TABLE_MAX_ROWS in
+#: firmware/core/tablecheck.h) is larger; a test keeps it so.
+MAX_SAMPLES = 2**20
+#: Hosono nodes of one inverse (sum over the grid of the series terms per time): each costs
+#: about 100 bytes while the transforms are evaluated (about 1.6 GiB at the bound) and the
+#: time grows with them (the default config: 2.2e6 nodes).
+MAX_HOSONO_NODES = 2**24
+#: flexarm.laplace refuses more Hosono terms than this (l <= 2000) plus the Euler terms.
+HOSONO_TERMS_MAX = 2000
+HOSONO_EULER_TERMS = 20  # beam.inverse_dynamics: m = min(20, terms // 2)
+#: Finite-element plant: control steps times sub-steps of one run (each sub-step one
+#: matrix-vector product of order 4 x elements).
+MAX_PLANT_SUBSTEPS = 2**24
+#: Samples of a dh_arm correction schedule: each is one Gauss-Newton solve, all in one batch.
+MAX_SCHEDULE_SAMPLES = 2**16
+#: Linear (small-deflection) theory: static deflections below this fraction of the length.
+SMALL_DEFLECTION = 0.1
+#: Lockstep frames per step: SYNC and SENSORS from the plant, COMMAND and STATUS back.
+FRAMES_PER_STEP = 4
+#: Acceptance scenarios must inject or drop at least this many frames in expectation.
+SCENARIO_EVENTS_MIN = 10
+#: Drop scenario: chance that the drops alone make a sensor timeout over the run.
+DROP_TIMEOUT_CHANCE = 0.01
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _dbc_range(message: str, signal: str) -> float:
+    from . import protocol
+
+    return protocol.signal_range(message, signal)[1]
+
+
+def _dbc_range_of(message: str, signal: str):
+    """The DBC's maximum of a signal, as a bound evaluated when used."""
+    return lambda: _dbc_range(message, signal)
+
+
+def _dbc_resolution(message: str, signal: str) -> float:
+    from . import protocol
+
+    return protocol.resolution(message, signal)
+
+
+def firmware_constant(name: str, header: str) -> int:
+    """An integer #define of the firmware (firmware/core/<header>), read from the source."""
+    import re
+
+    text = (ROOT / "firmware" / "core" / header).read_text()
+    m = re.search(rf"^#define\s+{name}\s+(\d+)u?\b", text, re.M)
+    if m is not None:
+        return int(m.group(1))
+    m = re.search(rf"^#define\s+{name}\s+\(\s*(\d+)u?\s*<<\s*(\d+)u?\s*\)", text, re.M)
+    if m is not None:
+        return int(m.group(1)) << int(m.group(2))
+    raise RuntimeError(f"{name} not found in firmware/core/{header} (as N or (N << M))")
+
+
+# The firmware's COMMAND frame carries +/- 32.767 V (armature_voltage in
+# firmware/protocol/flexarm.dbc; test_config checks the two agree): a supply above it could
+# not be commanded, and the firmware's boot check refuses such tables.
+COMMAND_VOLTS_MAX = 32.767
+
+
+def min_supply_voltage() -> float:
+    """1000 steps of the COMMAND frame's armature_voltage (the DBC's resolution, 1 mV)."""
+    return 1000 * _dbc_resolution("COMMAND", "armature_voltage")
+
+
+def sensor_timeout_steps() -> int:
+    return firmware_constant("FA_SENSOR_TIMEOUT_STEPS", "controller.h")
+
+
+def after_fault_steps() -> int:
+    from .sil.harness import AFTER_FAULT_STEPS
+
+    return AFTER_FAULT_STEPS
+
+
+def samples(end_time: float, period: float) -> float:
+    """Samples of the grid 0, period, ..., end_time (a float: it may exceed every integer type)."""
+    q = end_time / period
+    return math.floor(q + 0.5) + 1.0 if math.isfinite(q) else math.inf
+
+
+# ---------------------------------------------------------------------------------------------
+# Schemas. Add a kind by adding a Schema to SCHEMAS; keep every field documented with its unit,
+# and every range with where it comes from (`why`).
 
 F = Field
+W = within
 RACK_ARM = Schema(
     "rack_arm",
     "A uniform flexible beam clamped on a carriage that a DC motor drives along a rack "
@@ -143,17 +294,39 @@ RACK_ARM = Schema(
             "beam",
             "Uniform Euler-Bernoulli beam, clamped at the carriage.",
             (
-                F("length", "float", "m", "length l of the beam", positive),
-                F("youngs_modulus", "float", "Pa", "Young's modulus E", positive),
-                F("density", "float", "kg/m^3", "mass density rho", positive),
-                F("width", "float", "m", "cross-section width (bending is across the thickness)", positive),
-                F("thickness", "float", "m", "cross-section thickness", positive),
+                F("length", "float", "m", "length l of the beam", W(1e-2, 1e2), why="a 1 cm strip to a 100 m boom"),
+                F(
+                    "youngs_modulus",
+                    "float",
+                    "Pa",
+                    "Young's modulus E",
+                    W(1e5, 1e13),
+                    why="soft foam (0.1 MPa) to ten times diamond",
+                ),
+                F("density", "float", "kg/m^3", "mass density rho", W(1.0, 1e5), why="aerogel to four times osmium"),
+                F(
+                    "width",
+                    "float",
+                    "m",
+                    "cross-section width (bending is across the thickness)",
+                    W(1e-4, 10.0),
+                    why="0.1 mm to 10 m",
+                ),
+                F(
+                    "thickness",
+                    "float",
+                    "m",
+                    "cross-section thickness",
+                    W(1e-5, 1.0),
+                    why="10 um foil to 1 m; and at most length / 10 (Euler-Bernoulli needs a slender beam)",
+                ),
                 F(
                     "kelvin_voigt",
                     "float",
                     "s",
                     "internal (Kelvin-Voigt) damping c: stress = E(1 + c d/dt) strain",
-                    nonnegative,
+                    W(0.0, 1.0),
+                    why="0 to 1 s; and the first bare mode's damping ratio c w_1 / 2 at most 10",
                 ),
             ),
         ),
@@ -161,17 +334,52 @@ RACK_ARM = Schema(
             "payload",
             "Rigid payload at the tip.",
             (
-                F("mass", "float", "kg", "payload mass M_p", nonnegative),
-                F("inertia", "float", "kg m^2", "payload rotary inertia J_p about the tip", nonnegative),
+                F(
+                    "mass",
+                    "float",
+                    "kg",
+                    "payload mass M_p",
+                    W(0.0, 1e5),
+                    why="and at most 1000 times the beam's mass (beyond, the beam is a massless spring)",
+                ),
+                F(
+                    "inertia",
+                    "float",
+                    "kg m^2",
+                    "payload rotary inertia J_p about the tip",
+                    W(0.0, 1e5),
+                    why="and at most 1000 rho A l^3 (the same, for rotation)",
+                ),
             ),
         ),
         Section(
             "carriage",
             "Carriage (arm base) on the rack.",
             (
-                F("mass", "float", "kg", "carriage mass M_0", positive),
-                F("rack_damping", "float", "N s/m", "viscous damping c_s between carriage and rack", nonnegative),
-                F("pinion_radius", "float", "m", "pinion radius r_1 (rack travel per motor radian)", positive),
+                F(
+                    "mass",
+                    "float",
+                    "kg",
+                    "carriage mass M_0",
+                    W(0.0, 1e7, lo_open=True),
+                    why="up to 10,000 t (a clamp for any beam the ranges allow)",
+                ),
+                F(
+                    "rack_damping",
+                    "float",
+                    "N s/m",
+                    "viscous damping c_s between carriage and rack",
+                    W(0.0, 1e6),
+                    why="0 to 1 MN s/m",
+                ),
+                F(
+                    "pinion_radius",
+                    "float",
+                    "m",
+                    "pinion radius r_1 (rack travel per motor radian)",
+                    W(1e-4, 1.0),
+                    why="0.1 mm to 1 m",
+                ),
             ),
         ),
         Section(
@@ -186,7 +394,8 @@ RACK_ARM = Schema(
                     "float",
                     "m/N",
                     "carriage travel per newton of load at a fixed motor angle (0: a stiff drive)",
-                    nonnegative,
+                    W(0.0, 1.0),
+                    why="at most 1 m/N; and its travel under the task's force within 10 % of the beam length (linear statics)",
                 ),
                 F(
                     "damping",
@@ -211,30 +420,82 @@ RACK_ARM = Schema(
             "motor",
             "DC motor driving the pinion, armature-voltage input.",
             (
-                F("resistance", "float", "ohm", "armature resistance R", positive),
+                F("resistance", "float", "ohm", "armature resistance R", W(1e-3, 1e4), why="1 mOhm to 10 kOhm"),
                 F(
                     "inductance",
                     "float",
                     "H",
                     "armature inductance L (used by the SIL plant; 0 neglects it)",
-                    nonnegative,
+                    W(0.0, 10.0),
+                    why="0 to 10 H",
                 ),
-                F("torque_constant", "float", "N m/A", "torque constant K_tau", positive),
-                F("back_emf_constant", "float", "V s/rad", "back-EMF constant K_b", positive),
-                F("rotor_inertia", "float", "kg m^2", "rotor inertia J_m1 (reflected through r_1)", nonnegative),
-                F("shaft_inertia", "float", "kg m^2", "shaft inertia J_m2 (reflected through r_2)", nonnegative),
-                F("shaft_radius", "float", "m", "radius r_2 that reflects the shaft inertia and friction", positive),
-                F("rotor_friction", "float", "N m s", "viscous friction eps_1 of the rotor", nonnegative),
-                F("shaft_friction", "float", "N m s", "viscous friction eps_2 of the shaft", nonnegative),
-                F("supply_voltage", "float", "V", "drive supply: commands saturate at +/- this", positive),
+                F("torque_constant", "float", "N m/A", "torque constant K_tau", W(1e-6, 1e3), why="1e-6 to 1000 N m/A"),
+                F(
+                    "back_emf_constant",
+                    "float",
+                    "V s/rad",
+                    "back-EMF constant K_b",
+                    W(1e-9, 1e3),
+                    why="1e-9 to 1000 V s/rad",
+                ),
+                F(
+                    "rotor_inertia",
+                    "float",
+                    "kg m^2",
+                    "rotor inertia J_m1 (reflected through r_1)",
+                    W(0.0, 1e3),
+                    why="0 to 1000 kg m^2",
+                ),
+                F(
+                    "shaft_inertia",
+                    "float",
+                    "kg m^2",
+                    "shaft inertia J_m2 (reflected through r_2)",
+                    W(0.0, 1e3),
+                    why="0 to 1000 kg m^2",
+                ),
+                F(
+                    "shaft_radius",
+                    "float",
+                    "m",
+                    "radius r_2 that reflects the shaft inertia and friction",
+                    W(1e-4, 1.0),
+                    why="0.1 mm to 1 m",
+                ),
+                F(
+                    "rotor_friction",
+                    "float",
+                    "N m s",
+                    "viscous friction eps_1 of the rotor",
+                    W(0.0, 1e3),
+                    why="0 to 1000 N m s",
+                ),
+                F(
+                    "shaft_friction",
+                    "float",
+                    "N m s",
+                    "viscous friction eps_2 of the shaft",
+                    W(0.0, 1e3),
+                    why="0 to 1000 N m s",
+                ),
+                F(
+                    "supply_voltage",
+                    "float",
+                    "V",
+                    "drive supply: commands saturate at +/- this",
+                    W(min_supply_voltage, COMMAND_VOLTS_MAX),
+                    why="within the COMMAND frame's armature_voltage range, and at least 1000 of its steps (the DBC's "
+                    "1 mV resolution)",
+                ),
                 F(
                     "current_limit",
                     "float",
                     "A",
                     "armature current limit of the drive: the largest |i| it delivers (flexarm invert --fastest "
                     "keeps the exact inverse's |i| = |u - K_b omega|/R, with L > 0 through R + L d/dt, within it)",
-                    positive,
+                    W(1e-3, 1e4),
                     default=5.0,
+                    why="1 mA (a micro motor) to 10 kA",
                 ),
             ),
         ),
@@ -242,23 +503,80 @@ RACK_ARM = Schema(
             "task",
             "Desired tip motion (Sasaki's bang-bang move) and the tip load from the environment.",
             (
-                F("stroke", "float", "m", "tip travel of the bang-bang move (0: hold the tip still)"),
-                F("move_start", "float", "s", "time the tip move starts", nonnegative),
-                F("move_duration", "float", "s", "duration of the move (half accelerating, half braking)", positive),
-                F("end_time", "float", "s", "end of the computed horizon", positive),
-                F("force_amplitude", "float", "N", "final tip force F along the travel (ramped in)"),
-                F("force_onset", "float", "s", "time the tip force starts to rise", nonnegative),
-                F("force_rise", "float", "s", "rise time of the tip force ramp", positive),
-                F("moment_amplitude", "float", "N m", "final tip moment M (ramped in)"),
-                F("moment_onset", "float", "s", "time the tip moment starts to rise", nonnegative),
-                F("moment_rise", "float", "s", "rise time of the tip moment ramp", positive),
+                F(
+                    "stroke",
+                    "float",
+                    "m",
+                    "tip travel of the bang-bang move (0: hold the tip still)",
+                    W(-100.0, 100.0),
+                    why="and within the carriage travel the encoder counts: the DBC's encoder_counts range x 2 pi r_1 / encoder_cpr",
+                ),
+                F("move_start", "float", "s", "time the tip move starts", W(0.0, 1e4), why="0 to 10^4 s"),
+                F(
+                    "move_duration",
+                    "float",
+                    "s",
+                    "duration of the move (half accelerating, half braking)",
+                    W(1e-4, 1e4),
+                    why="0.1 ms to 10^4 s",
+                ),
+                F(
+                    "end_time",
+                    "float",
+                    "s",
+                    "end of the computed horizon",
+                    W(1e-4, 1e5),
+                    why=f"and at most {MAX_SAMPLES} samples on every grid",
+                ),
+                F(
+                    "force_amplitude",
+                    "float",
+                    "N",
+                    "final tip force F along the travel (ramped in)",
+                    W(-1e6, 1e6),
+                    why="and |F| plus the payload's peak inertial force within the wrist sensor's range (the DBC's tip_force), "
+                    "and the static tip deflection under F and M within 10 % of the length (linear statics)",
+                ),
+                F("force_onset", "float", "s", "time the tip force starts to rise", W(0.0, 1e5), why="0 to 10^5 s"),
+                F(
+                    "force_rise",
+                    "float",
+                    "s",
+                    "rise time of the tip force ramp",
+                    W(1e-6, 1e5),
+                    why="1 us (a step) to 10^5 s",
+                ),
+                F(
+                    "moment_amplitude",
+                    "float",
+                    "N m",
+                    "final tip moment M (ramped in)",
+                    W(-1e6, 1e6),
+                    why="and |M| within the wrist sensor's range (the DBC's tip_moment)",
+                ),
+                F("moment_onset", "float", "s", "time the tip moment starts to rise", W(0.0, 1e5), why="0 to 10^5 s"),
+                F(
+                    "moment_rise",
+                    "float",
+                    "s",
+                    "rise time of the tip moment ramp",
+                    W(1e-6, 1e5),
+                    why="1 us (a step) to 10^5 s",
+                ),
             ),
         ),
         Section(
             "inverse",
             "Numerical inverse Laplace transform of the inverse dynamics.",
             (
-                F("sample_period", "float", "s", "output grid step of the computed tables", positive),
+                F(
+                    "sample_period",
+                    "float",
+                    "s",
+                    "output grid step of the computed tables",
+                    W(1e-5, 1.0),
+                    why=f"10 us to 1 s; at most {MAX_SAMPLES} samples and {MAX_HOSONO_NODES} Hosono nodes per inverse",
+                ),
                 F(
                     "input",
                     "str",
@@ -277,14 +595,23 @@ RACK_ARM = Schema(
                     "refined node by node by flexarm.laplace.invert_line)",
                     one_of("auto", "fft", "hosono", "line"),
                 ),
-                F("hosono_a", "float", "-", "Hosono's parameter a (error ~ e^{-2a})", positive),
+                F(
+                    "hosono_a",
+                    "float",
+                    "-",
+                    "Hosono's parameter a (error ~ e^{-2a})",
+                    W(5.0, 20.0),
+                    why="bias e^{-2a} below 5e-5 at 5; round-off e^a eps below 1e-7 at 20",
+                ),
                 F(
                     "terms",
                     "int",
                     "-",
                     "least Hosono series terms per time (lengthened with t to cover "
                     "the band; the fft and line contours choose their own nodes)",
-                    positive,
+                    W(2 * HOSONO_EULER_TERMS, HOSONO_TERMS_MAX),
+                    why=f"the {HOSONO_EULER_TERMS} Euler terms and as many plain ones; flexarm.laplace takes at most "
+                    f"{HOSONO_TERMS_MAX} plain terms",
                 ),
                 F(
                     "bandwidth",
@@ -293,8 +620,10 @@ RACK_ARM = Schema(
                     "band limit f_c of the inverse: the task transforms are multiplied by "
                     "exp((s/2 pi f_c)^2), a Gaussian smoothing of std sqrt(2)/(2 pi f_c) in time (the damped beam's exact "
                     "inverse of a move with jumps in acceleration does not exist without one)",
-                    positive,
+                    W(1e-3, 1e5),
                     default=50.0,
+                    why="at most the inverse grid's Nyquist frequency; smoothing std at most a tenth of the move; at most "
+                    "loop.plant_modes bare-beam modes below it; Hosono terms to cover it at most 2000 (contour hosono)",
                 ),
             ),
         ),
@@ -302,7 +631,14 @@ RACK_ARM = Schema(
             "loop",
             "Fixed-step closed loop of the firmware (lambda-output inversion).",
             (
-                F("sample_period", "float", "s", "control step", positive),
+                F(
+                    "sample_period",
+                    "float",
+                    "s",
+                    "control step",
+                    W(1e-5, 1.0),
+                    why="10 us to 1 s; and the model's highest mode below the loop's Nyquist frequency",
+                ),
                 F("lambda", "float", "-", "output point as a fraction of the beam length (0 base, 1 tip)", fraction),
                 F("modes", "int", "-", "assumed modes in the firmware's model", between(1, 4)),
                 F(
@@ -316,65 +652,81 @@ RACK_ARM = Schema(
                     "float",
                     "rad/s",
                     "natural frequency of the closed-loop poles of the PD on y (Kp = w^2)",
-                    positive,
+                    W(1e-3, 1e5),
                     default=40.0,
+                    why="and w x loop.sample_period at most 0.5 (the poles of a sampled loop)",
                 ),
                 F(
                     "pd_damping_ratio",
                     "float",
                     "-",
                     "damping ratio of those poles (Kd = 2 zeta w)",
-                    positive,
+                    W(1e-3, 10.0),
                     default=0.8,
+                    why="1e-3 to 10",
                 ),
                 F(
                     "kalman_force_noise",
                     "float",
                     "N",
                     "Kalman process noise: std of the unmodelled force on the carriage per step",
-                    positive,
+                    W(1e-9, 1e6),
                     default=0.05,
+                    why="1e-9 to 10^6 N",
                 ),
                 F(
                     "kalman_modal_noise",
                     "float",
                     "N",
                     "Kalman process noise: std of the unmodelled generalised force on each mode per step",
-                    positive,
+                    W(1e-9, 1e6),
                     default=0.01,
+                    why="1e-9 to 10^6 N",
                 ),
                 F(
                     "strain_per_count",
                     "float",
                     "-",
                     "strain gauge resolution: strain per raw count",
-                    positive,
+                    W(1e-12, 1e-3),
                     default=1e-7,
+                    why="1e-12 to 1e-3 per count",
                 ),
-                F("slew_rate", "float", "V/s", "slew limit of the armature voltage command", positive, default=2e4),
+                F(
+                    "slew_rate",
+                    "float",
+                    "V/s",
+                    "slew limit of the armature voltage command",
+                    W(1e-3, 1e9),
+                    default=2e4,
+                    why="and at least one step of the COMMAND frame (1 mV) per control step",
+                ),
                 F(
                     "y_err_max",
                     "float",
                     "m",
                     "divergence fault when abs(y_d - y^) exceeds this",
-                    positive,
+                    W(1e-9, 100.0),
                     default=0.02,
+                    why="and at least 10 encoder counts (the estimate's quantisation must not fault)",
                 ),
                 F(
                     "position_max",
                     "float",
                     "m",
                     "divergence fault when an estimated position-like state (x_b or a modal coordinate) exceeds this",
-                    positive,
+                    W(1e-9, 1e3),
                     default=1.0,
+                    why="and above |task.stroke| (the carriage travels it)",
                 ),
                 F(
                     "velocity_max",
                     "float",
                     "m/s",
                     "divergence fault when an estimated velocity-like state exceeds this",
-                    positive,
+                    W(1e-9, 1e4),
                     default=5.0,
+                    why="and above the move's peak speed 2 |stroke| / move_duration",
                 ),
                 F(
                     "plant_modes",
@@ -404,6 +756,7 @@ RACK_ARM = Schema(
                     "exact (matrix-exponential) sub-steps per control step; friction, current limit and "
                     "backlash are decided at the start of each (docs/rig.md)",
                     between(1, 1000),
+                    why=f"and control steps x substeps at most {MAX_PLANT_SUBSTEPS}",
                 ),
             ),
         ),
@@ -416,12 +769,41 @@ RACK_ARM = Schema(
                     "int",
                     "-",
                     "pinion encoder counts per revolution after quadrature (e.g. 4096 lines x 4)",
-                    positive,
+                    W(4, 2**30),
+                    why="4 to 2^30",
                 ),
-                F("strain_noise", "float", "-", "standard deviation of the root strain gauge reading", nonnegative),
-                F("force_noise", "float", "N", "standard deviation of the wrist force reading", nonnegative),
-                F("moment_noise", "float", "N m", "standard deviation of the wrist moment reading", nonnegative),
-                F("seed", "int", "-", "seed of the noise generator: equal seeds give equal runs", nonnegative),
+                F(
+                    "strain_noise",
+                    "float",
+                    "-",
+                    "standard deviation of the root strain gauge reading",
+                    W(0.0, 1e-2),
+                    why="and at most the gauge's range (the DBC's root_strain_raw x loop.strain_per_count)",
+                ),
+                F(
+                    "force_noise",
+                    "float",
+                    "N",
+                    "standard deviation of the wrist force reading",
+                    W(0.0, _dbc_range_of("SENSORS", "tip_force")),
+                    why="at most the wrist sensor's range (the DBC's tip_force)",
+                ),
+                F(
+                    "moment_noise",
+                    "float",
+                    "N m",
+                    "standard deviation of the wrist moment reading",
+                    W(0.0, _dbc_range_of("SENSORS", "tip_moment")),
+                    why="at most the wrist sensor's range (the DBC's tip_moment)",
+                ),
+                F(
+                    "seed",
+                    "int",
+                    "-",
+                    "seed of the noise generator: equal seeds give equal runs",
+                    W(0, 2**63 - 1 - 1000),
+                    why="a 64-bit seed (the scenarios add up to 202)",
+                ),
             ),
         ),
         Section(
@@ -540,88 +922,107 @@ RACK_ARM = Schema(
                     "float",
                     "s",
                     "lockstep: wall time the plant waits for a command before counting it missing",
-                    positive,
+                    W(1e-3, 10.0),
                     default=0.5,
+                    why="at most 10 s: 20 silent steps end a dead run, within 200 s of wall time",
                 ),
                 F(
                     "tip_rms_bound",
                     "float",
                     "-",
                     "bound on the RMS tip error, as a fraction of the stroke",
-                    positive,
+                    W(1e-4, 0.5),
                     default=0.02,
+                    why="at most half the RMS error of a run in which the arm does not move (at most 1 per stroke; for the "
+                    "config's own task in flexarm check and sil), so that such a run fails",
                 ),
                 F(
                     "unstable_lambda",
                     "float",
                     "-",
                     "lambda of the unstable scenario (above lambda0, run with allow_unstable)",
-                    fraction,
+                    W(0.0, 1.0, lo_open=True),
                     default=0.55,
+                    why="lambda = 0 is minimum phase; above lambda0 of the loop.modes-mode model in flexarm check and sil, "
+                    "so that there is a divergence to check",
                 ),
                 F(
                     "divergence_steps_max",
                     "int",
                     "-",
                     "unstable scenario: the divergence fault must come within this many running steps",
-                    positive,
+                    W(1, MAX_SAMPLES),
                     default=2000,
+                    why="at most the longest grid: the run ends with the task anyway",
                 ),
                 F(
                     "fault_zero_steps",
                     "int",
                     "-",
                     "after a fault the command must be 0 V within this many steps",
-                    positive,
+                    W(1, lambda: after_fault_steps() // 2),
                     default=3,
+                    why="at most half the steps the SIL harness runs after a fault (AFTER_FAULT_STEPS), so that the 0 V is "
+                    "seen on the rest",
                 ),
                 F(
                     "drop_fraction",
                     "float",
                     "-",
                     "fraction of SENSORS frames dropped in the drop scenario",
-                    fraction,
+                    W(0.0, 0.1, lo_open=True),
                     default=0.01,
+                    why="dropping all is a sensor timeout at once, which the scenario accepts; in flexarm check and sil: at "
+                    "least 10 drops expected over the task and below 1 % chance of FA_SENSOR_TIMEOUT_STEPS drops in a "
+                    "row, so that the run tests riding through drops",
                 ),
                 F(
                     "drop_error_factor",
                     "float",
                     "-",
                     "drop scenario: RMS tip error at most this times the nominal one (else a clean sensor-timeout fault)",
-                    positive,
+                    W(1.0, 1e3),
                     default=2.0,
+                    why="at least 1; this times tip_rms_bound at most half the error of a run that does not move (flexarm "
+                    "check and sil)",
                 ),
                 F(
                     "stop_time",
                     "float",
                     "s",
                     "plant-stop scenario: task time at which the plant node goes silent",
-                    positive,
+                    W(0.0, 1e5, lo_open=True),
                     default=1.0,
+                    why="the stop plus stop_fault_time within the task (flexarm check and sil)",
                 ),
                 F(
                     "stop_fault_time",
                     "float",
                     "s",
                     "plant-stop scenario: the sensor-timeout fault must come within this wall time",
-                    positive,
+                    W(0.0, 1e5, lo_open=True),
                     default=0.5,
+                    why="at least the firmware's sensor timeout, FA_SENSOR_TIMEOUT_STEPS + 1 control steps (flexarm check "
+                    "and sil)",
                 ),
                 F(
                     "garbage_per_step",
                     "float",
                     "-",
                     "garbage scenario: mean number of invalid frames injected per step",
-                    positive,
+                    W(0.0, float(FRAMES_PER_STEP), lo_open=True),
                     default=0.5,
+                    why=f"at most the {FRAMES_PER_STEP} frames of a lockstep step; at least 10 frames over the "
+                    "task (flexarm check and sil)",
                 ),
                 F(
                     "realtime_miss_fraction",
                     "float",
                     "-",
                     "realtime scenario on a native bus: bound on deadline misses per step (a VM run reports them)",
-                    fraction,
+                    W(0.0, 0.01),
                     default=0.0,
+                    why="at most one miss in 100 steps: above, the run is not real time",
                 ),
                 F(
                     "vm_cpus",
@@ -721,6 +1122,34 @@ RACK_ARM = Schema(
             optional=True,
         ),
     ),
+    rules=(
+        "`task.end_time` after the end of the move; both sample periods shorter than it, and at most "
+        f"{MAX_SAMPLES} samples on each grid.",
+        "`beam.thickness` at most `length` / 10: Euler-Bernoulli theory needs a slender beam.",
+        "`payload.mass` at most 1000 beam masses, `payload.inertia` at most 1000 rho A l^3.",
+        "`beam.kelvin_voigt`: the first bare mode's damping ratio c w_1 / 2 at most 10.",
+        "`inverse.bandwidth` at most the Nyquist frequency of `inverse.sample_period`; the smoothing std "
+        "sqrt(2) / (2 pi f_c) at most `move_duration` / 10; at most `loop.plant_modes` bare-beam modes below it "
+        "(the plants must hold every mode the inverse excites); with contour hosono, the Hosono terms "
+        f"that cover it at t = end_time at most {HOSONO_TERMS_MAX} + the Euler terms, and at most "
+        f"{MAX_HOSONO_NODES} Hosono nodes over the grid (memory and time of the inverse).",
+        "`task.stroke` within the carriage travel the encoder counts (the DBC's `encoder_counts` range x "
+        "2 pi r_1 / `encoder_cpr`).",
+        "`task.force_amplitude` plus the payload's peak inertial force M_p 4 |stroke| / move_duration^2 within "
+        "the DBC's `tip_force` range, `task.moment_amplitude` within `tip_moment`; the static tip deflection "
+        "F l^3 / 3EI + M l^2 / 2EI and the drive's yield `compliance` |F| each at most 10 % of the length.",
+        "`loop.slew_rate` x `loop.sample_period` at least one COMMAND step (the DBC's 1 mV); `y_err_max` at "
+        "least 10 encoder counts; `position_max` above |stroke|; `velocity_max` above 2 |stroke| / "
+        "move_duration; `pd_natural_frequency` x `sample_period` at most 0.5.",
+        f"`plant.substeps` x control steps at most {MAX_PLANT_SUBSTEPS}; `sensors.strain_noise` at most the "
+        "gauge's range (the DBC's `root_strain_raw` x `loop.strain_per_count`).",
+        "[sil], checked by `flexarm check` and `flexarm sil` (which applies them to the section's defaults too): "
+        "a nonzero `task.stroke`; `tip_rms_bound` and `tip_rms_bound` x `drop_error_factor` at most half the RMS "
+        "tip error (per stroke) of a run in which the arm does not move; `unstable_lambda` above lambda0 of the "
+        "firmware's model; `drop_fraction` and `garbage_per_step` at least 10 events over the task, and task steps "
+        "x drop_fraction^FA_SENSOR_TIMEOUT_STEPS at most 0.01; `stop_fault_time` at least FA_SENSOR_TIMEOUT_STEPS "
+        "+ 1 control steps and `stop_time` + `stop_fault_time` within the task.",
+    ),
 )
 
 SPRING_LINK = Schema(
@@ -732,33 +1161,103 @@ SPRING_LINK = Schema(
             "link",
             "The two rigid parts: part 1 at the hub, part 2 beyond the spring.",
             (
-                F("l1", "float", "m", "length of part 1 (hub to spring)", positive),
-                F("l2", "float", "m", "length of part 2 (spring to tip)", positive),
-                F("lc1", "float", "m", "centre of mass of part 1, from the hub", nonnegative),
-                F("lc2", "float", "m", "centre of mass of part 2, from the spring", nonnegative),
-                F("m1", "float", "kg", "mass of part 1", positive),
-                F("m2", "float", "kg", "mass of part 2 (payload included)", positive),
-                F("I1", "float", "kg m^2", "inertia of part 1 about its centre of mass", nonnegative),
-                F("I2", "float", "kg m^2", "inertia of part 2 about its centre of mass", nonnegative),
+                F("l1", "float", "m", "length of part 1 (hub to spring)", W(1e-3, 1e2), why="1 mm to 100 m"),
+                F("l2", "float", "m", "length of part 2 (spring to tip)", W(1e-3, 1e2), why="1 mm to 100 m"),
+                F(
+                    "lc1",
+                    "float",
+                    "m",
+                    "centre of mass of part 1, from the hub",
+                    W(0.0, 1e2),
+                    why="on the part (<= l1)",
+                ),
+                F(
+                    "lc2",
+                    "float",
+                    "m",
+                    "centre of mass of part 2, from the spring",
+                    W(1e-6, 1e2),
+                    why="on the part (<= l2) and off the spring, at least 1 um: lambda0 = (I2 + m2 lc2^2) / (m2 l2 lc2)",
+                ),
+                F("m1", "float", "kg", "mass of part 1", W(1e-6, 1e5), why="1 mg to 100 t"),
+                F("m2", "float", "kg", "mass of part 2 (payload included)", W(1e-6, 1e5), why="1 mg to 100 t"),
+                F(
+                    "I1",
+                    "float",
+                    "kg m^2",
+                    "inertia of part 1 about its centre of mass",
+                    W(0.0, 1e6),
+                    why="0 to 10^6 kg m^2",
+                ),
+                F(
+                    "I2",
+                    "float",
+                    "kg m^2",
+                    "inertia of part 2 about its centre of mass",
+                    W(0.0, 1e6),
+                    why="0 to 10^6 kg m^2",
+                ),
             ),
         ),
         Section(
             "joint",
             "Hub friction and the spring.",
             (
-                F("motor_friction", "float", "N m s/rad", "viscous friction f1 at the motor axis", nonnegative),
-                F("spring_stiffness", "float", "N m/rad", "torsional spring constant K", positive),
-                F("spring_damping", "float", "N m s/rad", "viscous damping f2 in the spring", nonnegative),
+                F(
+                    "motor_friction",
+                    "float",
+                    "N m s/rad",
+                    "viscous friction f1 at the motor axis",
+                    W(0.0, 1e6),
+                    why="0 to 10^6",
+                ),
+                F(
+                    "spring_stiffness",
+                    "float",
+                    "N m/rad",
+                    "torsional spring constant K",
+                    W(1e-6, 1e9),
+                    why="and the spring's frequency times loop.sample_period at most 0.5 (the RK2 step resolves it)",
+                ),
+                F(
+                    "spring_damping",
+                    "float",
+                    "N m s/rad",
+                    "viscous damping f2 in the spring",
+                    W(0.0, 1e6),
+                    why="0 to 10^6",
+                ),
             ),
         ),
         Section(
             "task",
             "Bang-bang acceleration move of the output angle y.",
             (
-                F("accel", "float", "rad/s^2", "acceleration of the first half (the second half brakes with -accel)"),
-                F("start", "float", "s", "time the move starts", nonnegative),
-                F("duration", "float", "s", "duration of the move", positive),
-                F("end_time", "float", "s", "end of the simulated horizon", positive),
+                F(
+                    "accel",
+                    "float",
+                    "rad/s^2",
+                    "acceleration of the first half (the second half brakes with -accel)",
+                    W(-1e4, 1e4),
+                    why="and the travel accel duration^2 / 4 at most one turn",
+                ),
+                F("start", "float", "s", "time the move starts", W(0.0, 1e4), why="0 to 10^4 s"),
+                F(
+                    "duration",
+                    "float",
+                    "s",
+                    "duration of the move",
+                    W(1e-4, 1e4),
+                    why="and at least 10 integration steps",
+                ),
+                F(
+                    "end_time",
+                    "float",
+                    "s",
+                    "end of the simulated horizon",
+                    W(1e-4, 1e5),
+                    why=f"and at most {MAX_SAMPLES} steps",
+                ),
             ),
         ),
         Section(
@@ -766,9 +1265,23 @@ SPRING_LINK = Schema(
             "Output choice, integration and the closed loop.",
             (
                 F("lambda", "float", "-", "output point as a fraction of part 2 (0 the spring, 1 the tip)", fraction),
-                F("sample_period", "float", "s", "integration step (the seed's RK2 at 1 ms)", positive),
-                F("pd_natural_frequency", "float", "rad/s", "natural frequency of the PD poles on y", positive),
-                F("pd_damping_ratio", "float", "-", "damping ratio of the PD poles", positive),
+                F(
+                    "sample_period",
+                    "float",
+                    "s",
+                    "integration step (the seed's RK2 at 1 ms)",
+                    W(1e-6, 1.0),
+                    why="1 us to 1 s",
+                ),
+                F(
+                    "pd_natural_frequency",
+                    "float",
+                    "rad/s",
+                    "natural frequency of the PD poles on y",
+                    W(1e-3, 1e5),
+                    why="and w x loop.sample_period at most 0.5",
+                ),
+                F("pd_damping_ratio", "float", "-", "damping ratio of the PD poles", W(1e-3, 10.0), why="1e-3 to 10"),
                 F(
                     "allow_unstable",
                     "bool",
@@ -780,13 +1293,24 @@ SPRING_LINK = Schema(
                     "float",
                     "-",
                     "stop the run when abs(u) (N m) or the max-norm of the state exceeds this",
-                    positive,
+                    W(1e-6, 1e12),
                     default=1e3,
+                    why="1e-6 to 1e12: far below the float range, so the stop comes before an overflow",
                 ),
             ),
         ),
     ),
+    rules=(
+        "`task.end_time` after the end of the move; `loop.sample_period` shorter than it, at most "
+        f"{MAX_SAMPLES} steps; `task.duration` at least 10 steps.",
+        "`link.lc1` <= `l1`, `link.lc2` <= `l2`; |`accel`| duration^2 / 4 at most one turn.",
+        "`loop.pd_natural_frequency` and the spring mode sqrt(K (1/J1 + 1/J2)) (J2 = I2 + m2 lc2^2, "
+        "J1 = I1 + m1 lc1^2 + m2 l1^2) times `loop.sample_period` at most 0.5.",
+    ),
 )
+
+ANGLE_MAX = 4 * math.pi  # two turns either way
+DH_LENGTH_MAX = 1e2  # m
 
 DH_ARM = Schema(
     "dh_arm",
@@ -801,42 +1325,77 @@ DH_ARM = Schema(
             "The flexible part of link i is the beam of length a along x_i; the offset d is rigid.",
             (
                 F("type", "str", "", "joint type", one_of("revolute", "prismatic")),
-                F("a", "float", "m", "DH link length a_i (the flexible beam)", nonnegative),
-                F("alpha", "float", "rad", "DH twist alpha_i about x_i"),
-                F("d", "float", "m", "DH offset d_i along z_{i-1} (fixed part for a prismatic joint)"),
-                F("theta", "float", "rad", "DH angle offset theta_i about z_{i-1} (fixed part for a revolute joint)"),
+                F("a", "float", "m", "DH link length a_i (the flexible beam)", W(0.0, DH_LENGTH_MAX), why="0 to 100 m"),
+                F(
+                    "alpha",
+                    "float",
+                    "rad",
+                    "DH twist alpha_i about x_i",
+                    W(-ANGLE_MAX, ANGLE_MAX),
+                    why="two turns either way",
+                ),
+                F(
+                    "d",
+                    "float",
+                    "m",
+                    "DH offset d_i along z_{i-1} (fixed part for a prismatic joint)",
+                    W(-DH_LENGTH_MAX, DH_LENGTH_MAX),
+                    why="100 m either way",
+                ),
+                F(
+                    "theta",
+                    "float",
+                    "rad",
+                    "DH angle offset theta_i about z_{i-1} (fixed part for a revolute joint)",
+                    W(-ANGLE_MAX, ANGLE_MAX),
+                    why="two turns either way",
+                ),
                 F(
                     "setpoint",
                     "float",
                     "rad or m",
                     "encoder set-point q_i before correction (added to theta_i or d_i)",
+                    W(-DH_LENGTH_MAX, DH_LENGTH_MAX),
                     default=0.0,
+                    why="two turns (revolute) or 100 m (prismatic) either way",
                 ),
                 F(
                     "compliance",
                     "float",
                     "rad/(N m) or m/N",
                     "joint compliance k_c: deflection per joint torque (force); 0 is rigid",
-                    nonnegative,
+                    W(0.0, 1.0),
+                    why="at most 1 per N m (N); and the joint's deflection under the largest load within 0.1 rad "
+                    "(0.1 a_i for a prismatic joint): linear statics",
                 ),
-                F("axial_stiffness", "float", "N", "link EA", positive),
+                F("axial_stiffness", "float", "N", "link EA", W(1.0, 1e13), why="1 N to 10^13 N"),
                 F(
                     "bending_stiffness_y",
                     "float",
                     "N m^2",
                     "link EJ_y, bending about y_i (deflection along z_i)",
-                    positive,
+                    W(1e-6, 1e12),
+                    why="and the link's deflection under the largest load within 10 % of a_i (linear statics)",
                 ),
                 F(
                     "bending_stiffness_z",
                     "float",
                     "N m^2",
                     "link EJ_z, bending about z_i (deflection along y_i)",
-                    positive,
+                    W(1e-6, 1e12),
+                    why="and the link's deflection under the largest load within 10 % of a_i (linear statics)",
                 ),
-                F("torsional_stiffness", "float", "N m^2", "link GJ_o, twist about x_i", positive),
+                F(
+                    "torsional_stiffness",
+                    "float",
+                    "N m^2",
+                    "link GJ_o, twist about x_i",
+                    W(1e-6, 1e12),
+                    why="and the link's twist under the largest load within 0.1 rad (linear statics)",
+                ),
             ),
             repeated=True,
+            max_items=32,
         ),
         Section(
             "load",
@@ -847,13 +1406,24 @@ DH_ARM = Schema(
                     "floats",
                     "N, N m",
                     "^E w = (f_x, f_y, f_z, m_x, m_y, m_z) measured in frame E, about its origin",
+                    W(-1e9, 1e9),
+                    why="each within 1e9 (and see the linear statics rules)",
                 ),
             ),
         ),
         Section(
             "task",
             "Wanted base wrench.",
-            (F("wrench", "floats", "N, N m", "^B w_d = (f, m) in the base frame, about the base origin"),),
+            (
+                F(
+                    "wrench",
+                    "floats",
+                    "N, N m",
+                    "^B w_d = (f, m) in the base frame, about the base origin",
+                    W(-1e9, 1e9),
+                    why="each within 1e9",
+                ),
+            ),
         ),
         Section(
             "solver",
@@ -867,25 +1437,51 @@ DH_ARM = Schema(
                     one_of("default", "seed"),
                     default="default",
                 ),
-                F("force_scale", "float", "N", "force F that counts as one unit of error in P", positive, default=1.0),
+                F(
+                    "force_scale",
+                    "float",
+                    "N",
+                    "force F that counts as one unit of error in P",
+                    W(1e-6, 1e9),
+                    default=1.0,
+                    why="1e-6 to 1e9 N",
+                ),
                 F(
                     "moment_scale",
                     "float",
                     "N m",
                     "moment M that counts as one unit of error in P",
-                    positive,
+                    W(1e-6, 1e9),
                     default=1.0,
+                    why="1e-6 to 1e9 N m",
                 ),
                 F(
                     "length_scale",
                     "float",
                     "m",
                     "prismatic travel that counts like one radian in joint-space steps",
-                    positive,
+                    W(1e-6, 1e3),
                     default=1.0,
+                    why="1e-6 to 1000 m",
                 ),
-                F("tolerance", "float", "-", "default method: stop when V < this", positive, default=1e-12),
-                F("max_iterations", "int", "-", "default method: iteration limit", positive, default=20),
+                F(
+                    "tolerance",
+                    "float",
+                    "-",
+                    "default method: stop when V < this",
+                    W(1e-30, 1.0),
+                    default=1e-12,
+                    why="1e-30 to 1",
+                ),
+                F(
+                    "max_iterations",
+                    "int",
+                    "-",
+                    "default method: iteration limit",
+                    W(1, 1000),
+                    default=20,
+                    why="Gauss-Newton converges in a few steps or not at all",
+                ),
                 F(
                     "secondary",
                     "str",
@@ -901,17 +1497,27 @@ DH_ARM = Schema(
                     "float",
                     "-",
                     "seed method: stop when V < this (the seed's 1e-6)",
-                    positive,
+                    W(1e-30, 1.0),
                     default=1e-6,
+                    why="1e-30 to 1",
                 ),
-                F("seed_max_iterations", "int", "-", "seed method: iteration limit", positive, default=100000),
+                F(
+                    "seed_max_iterations",
+                    "int",
+                    "-",
+                    "seed method: iteration limit",
+                    W(1, 10**6),
+                    default=100000,
+                    why="bounds the work: 10^6 steps of about 50 us",
+                ),
                 F(
                     "seed_max_step",
                     "float",
                     "rad",
                     "seed method: S_n limits every joint step to this",
-                    positive,
+                    W(1e-9, math.pi),
                     default=0.017453292519943295,
+                    why="at most half a turn",
                 ),
             ),
         ),
@@ -925,7 +1531,8 @@ DH_ARM = Schema(
                     "s",
                     "time step of the table; waypoints are interpolated linearly; the serial-arm "
                     "firmware streams one row per step at this period",
-                    positive,
+                    W(1e-6, 1e4),
+                    why=f"and at most {MAX_SCHEDULE_SAMPLES} samples (each one solve)",
                 ),
                 F(
                     "tracking_error_max_rad",
@@ -951,13 +1558,21 @@ DH_ARM = Schema(
             "waypoint",
             "Schedule points, in time order: nominal set-points and wrenches.",
             (
-                F("time", "float", "s", "time of the waypoint", nonnegative),
-                F("setpoint", "floats", "rad or m", "nominal encoder set-points, one per joint"),
-                F("wrench", "floats", "N, N m", "^E w at this time"),
-                F("wrench_desired", "floats", "N, N m", "^B w_d at this time"),
+                F("time", "float", "s", "time of the waypoint", W(0.0, 1e6), why="0 to 10^6 s"),
+                F(
+                    "setpoint",
+                    "floats",
+                    "rad or m",
+                    "nominal encoder set-points, one per joint",
+                    W(-DH_LENGTH_MAX, DH_LENGTH_MAX),
+                    why="as [[joint]] setpoint",
+                ),
+                F("wrench", "floats", "N, N m", "^E w at this time", W(-1e9, 1e9), why="as [load] wrench"),
+                F("wrench_desired", "floats", "N, N m", "^B w_d at this time", W(-1e9, 1e9), why="as [task] wrench"),
             ),
             repeated=True,
             optional=True,
+            max_items=4096,
         ),
         Section(
             "sil",
@@ -975,6 +1590,16 @@ DH_ARM = Schema(
             ),
             optional=True,
         ),
+    ),
+    rules=(
+        "`load.wrench`, `task.wrench`, `waypoint.wrench` and `wrench_desired`: 6 values; one waypoint set-point "
+        "per joint; waypoint times increasing; [schedule] and [[waypoint]] together, at most "
+        f"{MAX_SCHEDULE_SAMPLES} schedule samples.",
+        "Revolute set-points within two turns.",
+        "Linear statics: with the largest force |f| and moment |m| of [load] and [[waypoint]] at the largest "
+        "lever arm L the chain can have (the sum of every a_i, |d_i| and prismatic set-point), M = |m| + |f| L; "
+        "every link's bending M a^2 / 2EJ + |f| a^3 / 3EJ at most 10 % of a (each EJ), its twist M a / GJ "
+        "and every revolute joint's k_c M at most 0.1 rad, every prismatic joint's k_c |f| at most 0.1 max(L, 1 m).",
     ),
 )
 
@@ -1051,51 +1676,70 @@ class Config(ConfigNode):
         return self["truth"].to_dict() if "truth" in self else {}
 
 
-def _check_value(where: str, f: Field, value: Any):
+def _show(value: Any) -> str:
+    """A bad value for a message: short, one line."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _check_value(where: str, f: Field, value: Any, ranges: bool = True):
     if f.type == "bool":
         if not isinstance(value, bool):
-            raise ConfigError(where, f"expected true or false, got {value!r}")
+            raise ConfigError(where, f"expected true or false, got {_show(value)}")
         return value
     if f.type == "str":
         if not isinstance(value, str):
-            raise ConfigError(where, f"expected a string, got {value!r}")
+            raise ConfigError(where, f"expected a string, got {_show(value)}")
     elif f.type == "int":
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(where, f"expected an integer, got {value!r}")
+            raise ConfigError(where, f"expected an integer, got {_show(value)}")
     elif f.type == "float":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(where, f"expected a number, got {value!r}")
-        value = float(value)
+            raise ConfigError(where, f"expected a number, got {_show(value)}")
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise ConfigError(where, f"must be finite, got {_show(value)}") from None
         if not math.isfinite(value):
-            raise ConfigError(where, f"must be finite, got {value!r}")
+            raise ConfigError(where, f"must be finite, got {_show(value)}")
     elif f.type == "floats":
         if not isinstance(value, list) or not value:
-            raise ConfigError(where, f"expected a non-empty list of numbers, got {value!r}")
+            raise ConfigError(where, f"expected a non-empty list of numbers, got {_show(value)}")
+        if len(value) > 64:
+            raise ConfigError(where, f"expected at most 64 numbers, got {len(value)}")
         out = []
         for i, v in enumerate(value):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ConfigError(f"{where}[{i}]", f"expected a finite number, got {v!r}")
-            out.append(float(v))
+            ok = not isinstance(v, bool) and isinstance(v, (int, float))
+            if ok:
+                try:
+                    v = float(v)
+                except OverflowError:
+                    ok = False
+            if not ok or not math.isfinite(v):
+                raise ConfigError(f"{where}[{i}]", f"expected a finite number, got {_show(v)}")
+            out.append(v)
         value = out
     else:  # pragma: no cover - schema bug
         raise AssertionError(f"unknown field type {f.type}")
-    if f.check is not None:
+    if f.check is not None and (ranges or f.type == "str"):
         if f.type == "floats":
             for i, v in enumerate(value):
                 problem = f.check(v)
                 if problem:
-                    raise ConfigError(f"{where}[{i}]", f"{problem} (got {v!r})")
+                    raise ConfigError(f"{where}[{i}]", f"{problem} (got {fmt(v)})")
         else:
             problem = f.check(value)
             if problem:
-                raise ConfigError(where, f"{problem} (got {value!r})")
+                shown = fmt(value) if f.type in ("float", "int") else _show(value)
+                raise ConfigError(where, f"{problem} (got {shown})")
     return value
 
 
-def check_table(where: str, section: Section, table: Any) -> dict:
-    """One TOML table checked against `section` (ConfigError naming `where`), defaults filled in."""
+def check_table(where: str, section: Section, table: Any, ranges: bool = True) -> dict:
+    """One TOML table checked against `section` (ConfigError naming `where`), defaults filled in
+    (ranges=False: types only, see validate)."""
     if not isinstance(table, dict):
-        raise ConfigError(where, "expected a table")
+        raise ConfigError(where, f"expected a table, got {_show(table)}")
     for key in table:
         if key not in section.fields_by_name:
             raise ConfigError(f"{where}.{key}", "unknown field")
@@ -1107,24 +1751,34 @@ def check_table(where: str, section: Section, table: Any) -> dict:
                 raise ConfigError(name, "missing field")
             out[f.name] = f.default
             continue
-        out[f.name] = _check_value(name, f, table[f.name])
+        out[f.name] = _check_value(name, f, table[f.name], ranges)
     return out
 
 
-def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
-    """Validate parsed TOML `data` against the schema of its `kind`; return a `Config`."""
+def validate(data: Mapping[str, Any], path: Path | None = None, *, ranges: bool = True) -> Config:
+    """Validate parsed TOML `data` against the schema of its `kind`; return a `Config`.
+
+    ranges=False checks structure and types only, leaving out every range and rule between
+    fields: for tests of the mathematics in limits the CLI does not accept (a carriage of
+    infinite mass, a rigid beam). Every command validates with the ranges."""
+    where = str(path) if path is not None else "config"
+    if not isinstance(data, Mapping):
+        raise ConfigError(where, f"expected a table of sections, got {_show(data)}")
     kind = data.get("kind")
+    kinds = ", ".join(sorted(SCHEMAS))
     if kind is None:
-        raise ConfigError("kind", "missing field (one of " + ", ".join(sorted(SCHEMAS)) + ")")
+        raise ConfigError("kind", f"missing field (one of {kinds})")
+    if not isinstance(kind, str):
+        raise ConfigError("kind", f"expected a string (one of {kinds}), got {_show(kind)}")
     if kind not in SCHEMAS:
-        raise ConfigError("kind", f"unknown kind {kind!r} (one of " + ", ".join(sorted(SCHEMAS)) + ")")
+        raise ConfigError("kind", f"unknown kind {_show(kind)} (one of {kinds})")
     schema = SCHEMAS[kind]
     known = {s.name: s for s in schema.sections}
     for key in data:
         if key in ("truth", "robust") and kind in TRUTH_KINDS:
             continue
         if key != "kind" and key not in known:
-            raise ConfigError(key, "unknown section")
+            raise ConfigError(str(key), "unknown section")
     out: dict[str, Any] = {"kind": kind}
     for s in schema.sections:
         if s.name not in data:
@@ -1135,15 +1789,18 @@ def validate(data: Mapping[str, Any], path: Path | None = None) -> Config:
             items = data[s.name]
             if not isinstance(items, list) or not items:
                 raise ConfigError(s.name, f"expected one or more [[{s.name}]] tables")
-            out[s.name] = [check_table(f"{s.name}[{i}]", s, t) for i, t in enumerate(items)]
+            if len(items) > s.max_items:
+                raise ConfigError(s.name, f"expected at most {s.max_items} [[{s.name}]] tables, got {len(items)}")
+            out[s.name] = [check_table(f"{s.name}[{i}]", s, t, ranges) for i, t in enumerate(items)]
         else:
-            out[s.name] = check_table(s.name, s, data[s.name])
-    check = CROSS_CHECKS.get(kind)
-    if check is not None:
-        check(out)
+            out[s.name] = check_table(s.name, s, data[s.name], ranges)
+    structure, rules = CROSS_CHECKS[kind]
+    structure(out)
+    if ranges:
+        rules(out)
     if "truth" in data and kind in TRUTH_KINDS:
-        overrides = check_truth(data["truth"], schema)
-        _truth_arm(out, overrides, path)  # the truth arm must be a valid arm too
+        overrides = check_truth(data["truth"], schema, ranges=ranges)
+        _truth_arm(out, overrides, path, ranges)  # the truth arm must be a valid arm too
         out["truth"] = overrides
     if "robust" in data and kind in TRUTH_KINDS:
         out["robust"] = check_robust(data["robust"], out)
@@ -1175,7 +1832,7 @@ def _flatten(table: Mapping[str, Any], where: str, prefix: str = "") -> dict:
     return out
 
 
-def check_truth(table: Any, schema: Schema | None = None, where: str = "truth") -> dict:
+def check_truth(table: Any, schema: Schema | None = None, where: str = "truth", ranges: bool = True) -> dict:
     """A [truth] table checked field by field: dotted names of physical fields (TRUTH_SECTIONS),
     each value by that field's own rule. Returns {dotted name: value}, sorted by name."""
     schema = schema or RACK_ARM
@@ -1193,18 +1850,20 @@ def check_truth(table: Any, schema: Schema | None = None, where: str = "truth") 
         f = sections[sec].fields_by_name.get(fname)
         if f is None:
             raise ConfigError(here, "unknown field")
-        out[name] = _check_value(here, f, value)
+        out[name] = _check_value(here, f, value, ranges)
     return dict(sorted(out.items()))
 
 
-def _truth_arm(design: Mapping[str, Any], overrides: Mapping[str, Any], path: Path | None) -> Config:
+def _truth_arm(
+    design: Mapping[str, Any], overrides: Mapping[str, Any], path: Path | None, ranges: bool = True
+) -> Config:
     """The design's fields with `overrides` applied, validated as a config of its own."""
     d = json.loads(json.dumps({k: v for k, v in design.items() if k != "truth"}))
     for name, value in overrides.items():
         sec, _, fname = name.partition(".")
         d.setdefault(sec, {})[fname] = value
     try:
-        return Config(validate(d, path).to_dict(), path, overrides)
+        return Config(validate(d, path, ranges=ranges).to_dict(), path, overrides)
     except ConfigError as exc:
         raise ConfigError(f"truth: {exc.where}", exc.problem) from None
 
@@ -1442,27 +2101,39 @@ def load_truth(path: str | Path) -> dict:
     return check_truth(data["truth"], RACK_ARM, where=f"{path}: truth")
 
 
-# The firmware's COMMAND frame carries +/- 32.767 V (armature_voltage in
-# firmware/protocol/flexarm.dbc; test_config checks the two agree): a supply above it could
-# not be commanded, and the firmware's boot check refuses such tables.
-COMMAND_VOLTS_MAX = 32.767
-
-
 #: Backlash: the drive's contact mode omega times the plant's sub-step at most this. Measured on
 #: the lost motion of a reversal (tests/host/test_rig.py, 0.3 N friction): 1e-8 m off its closed
 #: form at omega h = 0.24, 0.4 % of the dead band at 1.08, 1.2 % at 3.4.
 BACKLASH_CONTACT_STEP = 1.0
 
 
-def _rack_arm_cross_checks(c: dict):
-    if c["motor"]["supply_voltage"] > COMMAND_VOLTS_MAX:
+def require_kind(cfg: Config, kinds: tuple[str, ...], command: str) -> None:
+    """A command that takes only some kinds refuses the others, naming the `kind` field."""
+    if cfg.kind not in kinds:
+        raise ConfigError("kind", f"flexarm {command} takes a {' or '.join(kinds)} config, got {cfg.kind!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Rules between fields. `structure` checks run always (the code relies on them), `rules` with
+# the ranges. Each raises ConfigError naming the field to change.
+
+
+def _grid(where: str, end_time: float, period: float, limit: int = MAX_SAMPLES) -> int:
+    n = samples(end_time, period)
+    if n > limit:
         raise ConfigError(
-            "motor.supply_voltage", f"must be <= {COMMAND_VOLTS_MAX} V (the firmware's COMMAND frame range)"
+            where,
+            f"{fmt(n)} samples up to the end time {fmt(end_time)} s, above the bound "
+            f"{limit} (use a longer period or a shorter horizon)",
         )
+    return int(n)
+
+
+def _rack_arm_structure(c: dict):
     task = c["task"]
     if task["end_time"] <= task["move_start"] + task["move_duration"]:
         raise ConfigError(
-            "task.end_time", f"must be after the end of the move ({task['move_start'] + task['move_duration']} s)"
+            "task.end_time", f"must be after the end of the move ({fmt(task['move_start'] + task['move_duration'])} s)"
         )
     for p in ("inverse", "loop"):
         if c[p]["sample_period"] >= task["end_time"]:
@@ -1544,18 +2215,294 @@ def _ident_rules(c: dict):
         )
 
 
-def _spring_link_cross_checks(c: dict):
+# Bare-beam mode estimates for the rules (nondimensional beta_k, omega_k = beta_k^2 / T0):
+# every rack-system mode lies between the clamped-free beam's and the guided-free one's, and the
+# rules need only bounds: beta_k >= (k - 1/2) pi (clamped-free: 1.875, 4.694, ...).
+_BETA1_CLAMPED = 1.8751
+MU_MAX = 1e3  # payload / beam mass
+ZETA1_MAX = 10.0  # Kelvin-Voigt damping ratio of the first bare mode
+
+
+def no_move_rms_fraction(task: Mapping) -> float:
+    """RMS over [0, end_time] of the bang-bang tip path divided by the stroke: the RMS tip error
+    (as a fraction of the stroke) of a run in which the arm does not move at all.
+
+    Per unit stroke the path is 2 tau^2 (tau < 1/2), 1 - 2 (1 - tau)^2 (tau < 1), 1 after, with
+    tau = (t - move_start) / move_duration: its square integrates to (1/40 + 43/120) = 0.38333 of
+    the move's duration, then 1 per second."""
+    T, t0, end = task["move_duration"], task["move_start"], task["end_time"]
+    return math.sqrt((23.0 / 60.0 * T + max(end - t0 - T, 0.0)) / end)
+
+
+def _rack_arm_rules(c: dict):
+    task, b, inv, loop = c["task"], c["beam"], c["inverse"], c["loop"]
+    end = task["end_time"]
+    n_inv = _grid("inverse.sample_period", end, inv["sample_period"])
+    n_loop = _grid("loop.sample_period", end, loop["sample_period"])
+    steps = n_loop - 1
+
+    # the beam and the payload
+    l = b["length"]
+    if b["thickness"] > l / 10:
+        raise ConfigError(
+            "beam.thickness",
+            f"must be at most length / 10 = {fmt(l / 10)} m: Euler-Bernoulli "
+            f"theory needs a slender beam (got {fmt(b['thickness'])})",
+        )
+    EI = b["youngs_modulus"] * b["width"] * b["thickness"] ** 3 / 12.0
+    rhoA = b["density"] * b["width"] * b["thickness"]
+    T0 = math.sqrt(rhoA * l**4 / EI)
+    if c["payload"]["mass"] > MU_MAX * rhoA * l:
+        raise ConfigError(
+            "payload.mass",
+            f"must be at most {fmt(MU_MAX)} times the beam's mass {fmt(rhoA * l)} kg (got {fmt(c['payload']['mass'])})",
+        )
+    if c["payload"]["inertia"] > MU_MAX * rhoA * l**3:
+        raise ConfigError(
+            "payload.inertia",
+            f"must be at most {fmt(MU_MAX)} rho A l^3 = {fmt(MU_MAX * rhoA * l**3)} "
+            f"kg m^2 (got {fmt(c['payload']['inertia'])})",
+        )
+    w1 = _BETA1_CLAMPED**2 / T0
+    if b["kelvin_voigt"] * w1 / 2 > ZETA1_MAX:
+        raise ConfigError(
+            "beam.kelvin_voigt",
+            f"damps the first bare mode ({fmt(w1 / (2 * math.pi))} Hz) with a "
+            f"ratio {fmt(b['kelvin_voigt'] * w1 / 2)}, above {fmt(ZETA1_MAX)}",
+        )
+
+    # the band limit of the inverse
+    fc = inv["bandwidth"]
+    wc = 2 * math.pi * fc
+    if fc > 0.5 / inv["sample_period"]:
+        raise ConfigError(
+            "inverse.bandwidth",
+            f"must be at most the Nyquist frequency {fmt(0.5 / inv['sample_period'])} Hz "
+            f"of inverse.sample_period (got {fmt(fc)})",
+        )
+    std = math.sqrt(2.0) / wc
+    if std > task["move_duration"] / 10:
+        raise ConfigError(
+            "inverse.bandwidth",
+            f"smooths the move with a std of {fmt(std)} s, more than a tenth of "
+            f"task.move_duration: at least {fmt(10 * math.sqrt(2) / (2 * math.pi * task['move_duration']))} Hz",
+        )
+    in_band = max(0, math.floor(math.sqrt(wc * T0) / math.pi + 0.5))  # (k - 1/2) pi below sqrt(wc T0)
+    if in_band > loop["plant_modes"]:
+        raise ConfigError(
+            "inverse.bandwidth",
+            f"holds about {in_band} bare-beam modes below {fmt(fc)} Hz, more than "
+            f"loop.plant_modes = {loop['plant_modes']} that the plants model",
+        )
+    if inv["contour"] == "hosono":  # auto is the fft line now, which bounds its own nodes
+        m = min(HOSONO_EULER_TERMS, inv["terms"] // 2)
+        need = math.ceil(4.5 * wc * end / math.pi / 100.0) * 100
+        if max(need, inv["terms"]) - m > HOSONO_TERMS_MAX:
+            raise ConfigError(
+                "inverse.bandwidth",
+                f"needs {need} Hosono terms at t = {fmt(end)} s to cover "
+                f"{fmt(fc)} Hz, above {HOSONO_TERMS_MAX + m} (lower the bandwidth, "
+                "shorten the horizon or use contour = fft)",
+            )
+        t = np.arange(1, n_inv) * inv["sample_period"]
+        nodes = float(np.maximum(np.ceil(4.5 * wc * t / math.pi / 100.0) * 100, inv["terms"]).sum())
+        if nodes > MAX_HOSONO_NODES:
+            raise ConfigError(
+                "inverse.sample_period",
+                f"the inverse needs {fmt(nodes)} Hosono nodes "
+                f"({n_inv} samples), above the bound {MAX_HOSONO_NODES} "
+                "(a longer period, a shorter horizon or a lower bandwidth)",
+            )
+
+    # the task against the sensors (DBC ranges) and linear statics
+    r1, cpr = c["carriage"]["pinion_radius"], c["sensors"]["encoder_cpr"]
+    per_count = 2 * math.pi * r1 / cpr
+    travel = _dbc_range("SENSORS", "encoder_counts") * per_count
+    stroke = task["stroke"]
+    if abs(stroke) > travel:
+        raise ConfigError(
+            "task.stroke",
+            f"must be within the carriage travel the encoder counts, +/- {fmt(travel)} m "
+            f"(the DBC's encoder_counts x 2 pi r_1 / encoder_cpr; got {fmt(stroke)})",
+        )
+    a_peak = 4 * abs(stroke) / task["move_duration"] ** 2
+    f_range = _dbc_range("SENSORS", "tip_force")
+    F, M = task["force_amplitude"], task["moment_amplitude"]
+    if abs(F) + c["payload"]["mass"] * a_peak > f_range:
+        raise ConfigError(
+            "task.force_amplitude",
+            f"|F| plus the payload's peak inertial force "
+            f"{fmt(c['payload']['mass'] * a_peak)} N must be within the wrist "
+            f"sensor's range {fmt(f_range)} N (the DBC's tip_force; got {fmt(F)})",
+        )
+    m_range = _dbc_range("SENSORS", "tip_moment")
+    if abs(M) > m_range:
+        raise ConfigError(
+            "task.moment_amplitude",
+            f"must be within the wrist sensor's range +/- {fmt(m_range)} N m (the DBC's tip_moment; got {fmt(M)})",
+        )
+    bend = abs(F) * l**3 / (3 * EI) + abs(M) * l**2 / (2 * EI)
+    if bend > SMALL_DEFLECTION * l:
+        name = (
+            "task.force_amplitude" if abs(F) * l**3 / (3 * EI) >= abs(M) * l**2 / (2 * EI) else "task.moment_amplitude"
+        )
+        raise ConfigError(
+            name,
+            f"bends the beam statically by {fmt(bend)} m, more than {fmt(SMALL_DEFLECTION)} of its "
+            f"length (linear theory)",
+        )
+    if "drive" in c and c["drive"]["compliance"] * abs(F) > SMALL_DEFLECTION * l:
+        raise ConfigError(
+            "drive.compliance",
+            f"lets the carriage yield {fmt(c['drive']['compliance'] * abs(F))} m under "
+            f"the tip force, more than {fmt(SMALL_DEFLECTION)} of the beam length",
+        )
+
+    # the loop's constants
+    dt = loop["sample_period"]
+    res_v = _dbc_resolution("COMMAND", "armature_voltage")
+    if loop["slew_rate"] * dt < res_v:
+        raise ConfigError(
+            "loop.slew_rate",
+            f"allows {fmt(loop['slew_rate'] * dt)} V per step, less than one step of "
+            f"the COMMAND frame ({fmt(res_v)} V): the command could never change",
+        )
+    if loop["y_err_max"] < 10 * per_count:
+        raise ConfigError(
+            "loop.y_err_max",
+            f"must be at least 10 encoder counts ({fmt(10 * per_count)} m): the "
+            "estimate's quantisation alone would fault",
+        )
+    if loop["position_max"] <= abs(stroke):
+        raise ConfigError(
+            "loop.position_max",
+            f"must be above |task.stroke| = {fmt(abs(stroke))} m: the carriage travels it in every nominal run",
+        )
+    v_peak = 2 * abs(stroke) / task["move_duration"]
+    if loop["velocity_max"] <= v_peak:
+        raise ConfigError("loop.velocity_max", f"must be above the move's peak speed {fmt(v_peak)} m/s")
+    if loop["pd_natural_frequency"] * dt > 0.5:
+        raise ConfigError(
+            "loop.pd_natural_frequency", f"times loop.sample_period must be at most 0.5: at most {fmt(0.5 / dt)} rad/s"
+        )
+    if steps * c["plant"]["substeps"] > MAX_PLANT_SUBSTEPS:
+        raise ConfigError(
+            "plant.substeps",
+            f"{steps} control steps x {c['plant']['substeps']} sub-steps, above the bound {MAX_PLANT_SUBSTEPS}",
+        )
+    gauge = _dbc_range("SENSORS", "root_strain_raw") * loop["strain_per_count"]
+    if c["sensors"]["strain_noise"] > gauge:
+        raise ConfigError(
+            "sensors.strain_noise",
+            f"must be at most the gauge's range {fmt(gauge)} (the DBC's root_strain_raw x loop.strain_per_count)",
+        )
+
+
+def sil_rules(c: Mapping, s: Mapping) -> None:
+    """The [sil] bounds that depend on the task: `flexarm sil` (on the section's defaults too
+    when it is left out) and `flexarm check` apply them; the other commands do not run the
+    scenarios, and a config changed for them (a task that holds the tip still) stays usable.
+    The bounds that do not depend on the task are the fields' ranges."""
+    task, loop = c["task"], c["loop"]
+    dt = loop["sample_period"]
+    steps = int(samples(task["end_time"], dt)) - 1
+    if task["stroke"] == 0:
+        raise ConfigError(
+            "task.stroke",
+            "the SIL checks judge the tip error as a fraction of the stroke: [sil] needs a nonzero stroke",
+        )
+    r0 = no_move_rms_fraction(task)
+    if s["tip_rms_bound"] > r0 / 2:
+        raise ConfigError(
+            "sil.tip_rms_bound",
+            f"must be at most {fmt(r0 / 2)}: a run in which the arm does not move "
+            f"has an RMS tip error of {fmt(r0)} of the stroke, and must fail",
+        )
+    if s["tip_rms_bound"] * s["drop_error_factor"] > r0 / 2:
+        raise ConfigError(
+            "sil.drop_error_factor",
+            f"times tip_rms_bound must be at most {fmt(r0 / 2)} (half the RMS tip error of a run that does not move)",
+        )
+    k = sensor_timeout_steps()
+    p = s["drop_fraction"]
+    if p * steps < SCENARIO_EVENTS_MIN:
+        raise ConfigError(
+            "sil.drop_fraction",
+            f"drops {fmt(p * steps)} SENSORS frames over the task in expectation, "
+            f"fewer than {SCENARIO_EVENTS_MIN}: at least {fmt(SCENARIO_EVENTS_MIN / steps)}",
+        )
+    if steps * p**k > DROP_TIMEOUT_CHANCE:
+        raise ConfigError(
+            "sil.drop_fraction",
+            f"at most {fmt((DROP_TIMEOUT_CHANCE / steps) ** (1 / k))}: above, {k} "
+            f"drops in a row (the firmware's sensor timeout) come by chance, and "
+            "the scenario no longer tests riding through drops",
+        )
+    if s["garbage_per_step"] * steps < SCENARIO_EVENTS_MIN:
+        raise ConfigError(
+            "sil.garbage_per_step",
+            f"injects {fmt(s['garbage_per_step'] * steps)} frames over the task in "
+            f"expectation, fewer than {SCENARIO_EVENTS_MIN}",
+        )
+    if s["stop_time"] >= task["end_time"]:
+        raise ConfigError("sil.stop_time", f"must be before task.end_time = {fmt(task['end_time'])} s")
+    need = (k + 1) * dt
+    if s["stop_fault_time"] < need:
+        raise ConfigError(
+            "sil.stop_fault_time", f"must be at least the firmware's sensor timeout, {k} + 1 steps = {fmt(need)} s"
+        )
+    if s["stop_time"] + s["stop_fault_time"] > task["end_time"]:
+        raise ConfigError(
+            "sil.stop_fault_time",
+            f"the stop at {fmt(s['stop_time'])} s plus this must lie within the task (end {fmt(task['end_time'])} s)",
+        )
+
+
+def _spring_link_structure(c: dict):
     task, link = c["task"], c["link"]
     if task["end_time"] <= task["start"] + task["duration"]:
-        raise ConfigError("task.end_time", f"must be after the end of the move ({task['start'] + task['duration']} s)")
+        raise ConfigError(
+            "task.end_time", f"must be after the end of the move ({fmt(task['start'] + task['duration'])} s)"
+        )
     if c["loop"]["sample_period"] >= task["end_time"]:
         raise ConfigError("loop.sample_period", "must be shorter than task.end_time")
     for i in ("1", "2"):
         if link["lc" + i] > link["l" + i]:
-            raise ConfigError("link.lc" + i, f"must lie on the part (<= l{i} = {link['l' + i]})")
+            raise ConfigError("link.lc" + i, f"must lie on the part (<= l{i} = {fmt(link['l' + i])})")
 
 
-def _dh_arm_cross_checks(c: dict):
+def spring_link_frequency(link: Mapping, joint: Mapping) -> float:
+    """Upper bound (rad/s) of the spring mode's frequency: K (1/J1 + 1/J2) with part 2 about the
+    spring and part 1 (carrying part 2's mass at its end) about the hub."""
+    J2 = link["I2"] + link["m2"] * link["lc2"] ** 2
+    J1 = link["I1"] + link["m1"] * link["lc1"] ** 2 + link["m2"] * link["l1"] ** 2
+    if J1 <= 0 or J2 <= 0:
+        return math.inf
+    return math.sqrt(joint["spring_stiffness"] * (1.0 / J1 + 1.0 / J2))
+
+
+def _spring_link_rules(c: dict):
+    task, loop = c["task"], c["loop"]
+    dt = loop["sample_period"]
+    _grid("loop.sample_period", task["end_time"], dt)
+    if task["duration"] < 10 * dt:
+        raise ConfigError("task.duration", f"must be at least 10 integration steps ({fmt(10 * dt)} s)")
+    travel = abs(task["accel"]) * task["duration"] ** 2 / 4
+    if travel > 2 * math.pi:
+        raise ConfigError("task.accel", f"moves the output by {fmt(travel)} rad, more than one turn")
+    if loop["pd_natural_frequency"] * dt > 0.5:
+        raise ConfigError(
+            "loop.pd_natural_frequency", f"times loop.sample_period must be at most 0.5: at most {fmt(0.5 / dt)} rad/s"
+        )
+    w = spring_link_frequency(c["link"], c["joint"])
+    if w * dt > 0.5:
+        raise ConfigError(
+            "joint.spring_stiffness",
+            f"gives a spring mode near {fmt(w)} rad/s: times loop.sample_period it must be at most 0.5 (the RK2 step)",
+        )
+
+
+def _dh_arm_structure(c: dict):
     n = len(c["joint"])
     for where, w in (("load.wrench", c["load"]["wrench"]), ("task.wrench", c["task"]["wrench"])):
         if len(w) != 6:
@@ -1572,14 +2519,73 @@ def _dh_arm_cross_checks(c: dict):
             if len(wp[key]) != 6:
                 raise ConfigError(f"waypoint[{i}].{key}", f"expected 6 values (f, m), got {len(wp[key])}")
         if last is not None and wp["time"] <= last:
-            raise ConfigError(f"waypoint[{i}].time", f"must be after the previous waypoint ({last} s)")
+            raise ConfigError(f"waypoint[{i}].time", f"must be after the previous waypoint ({fmt(last)} s)")
         last = wp["time"]
 
 
-CROSS_CHECKS: dict[str, Callable[[dict], None]] = {
-    "rack_arm": _rack_arm_cross_checks,
-    "spring_link": _spring_link_cross_checks,
-    "dh_arm": _dh_arm_cross_checks,
+def _dh_arm_rules(c: dict):
+    joints = c["joint"]
+    revolute = [j["type"] == "revolute" for j in joints]
+    for i, (j, rev) in enumerate(zip(joints, revolute)):
+        if rev and abs(j["setpoint"]) > ANGLE_MAX:
+            raise ConfigError(
+                f"joint[{i}].setpoint",
+                f"a revolute set-point must be within two turns, +/- {fmt(ANGLE_MAX)} rad (got {fmt(j['setpoint'])})",
+            )
+    for k, wp in enumerate(c.get("waypoint", ())):
+        for i, (q, rev) in enumerate(zip(wp["setpoint"], revolute)):
+            if rev and abs(q) > ANGLE_MAX:
+                raise ConfigError(
+                    f"waypoint[{k}].setpoint[{i}]",
+                    f"a revolute set-point must be within two turns, +/- {fmt(ANGLE_MAX)} rad (got {fmt(q)})",
+                )
+    if "schedule" in c:
+        wps = c["waypoint"]
+        _grid(
+            "schedule.sample_period",
+            wps[-1]["time"] - wps[0]["time"],
+            c["schedule"]["sample_period"],
+            MAX_SCHEDULE_SAMPLES,
+        )
+    # Linear statics: under the largest end-effector wrench, at the largest lever arm the chain
+    # can have (all its lengths and offsets in a line), every link and joint deflects little.
+    wrenches = [c["load"]["wrench"]] + [wp["wrench"] for wp in c.get("waypoint", ())]
+    f = max(math.hypot(*w[:3]) for w in wrenches)
+    m = max(math.hypot(*w[3:]) for w in wrenches)
+    reach = sum(j["a"] + abs(j["d"]) + (abs(j["setpoint"]) if not rev else 0.0) for j, rev in zip(joints, revolute))
+    moment = m + f * reach
+    for i, (j, rev) in enumerate(zip(joints, revolute)):
+        a = j["a"]
+        if a > 0:
+            for key in ("bending_stiffness_y", "bending_stiffness_z"):
+                bend = moment * a**2 / (2 * j[key]) + f * a**3 / (3 * j[key])
+                if bend > SMALL_DEFLECTION * a:
+                    raise ConfigError(
+                        f"joint[{i}].{key}",
+                        f"the link bends by up to {fmt(bend)} m under the load "
+                        f"({fmt(f)} N, {fmt(m)} N m at up to {fmt(reach)} m), more "
+                        f"than {fmt(SMALL_DEFLECTION)} of a = {fmt(a)} m (linear statics)",
+                    )
+            twist = moment * a / j["torsional_stiffness"]
+            if twist > SMALL_DEFLECTION:
+                raise ConfigError(
+                    f"joint[{i}].torsional_stiffness",
+                    f"the link twists by up to {fmt(twist)} rad under the load, more than {fmt(SMALL_DEFLECTION)} rad",
+                )
+        turn = j["compliance"] * (moment if rev else f)
+        limit = SMALL_DEFLECTION * (1.0 if rev else max(reach, 1.0))
+        if turn > limit:
+            raise ConfigError(
+                f"joint[{i}].compliance",
+                f"the joint yields {fmt(turn)} {'rad' if rev else 'm'} under the "
+                f"load, more than {fmt(limit)} (linear statics)",
+            )
+
+
+CROSS_CHECKS: dict[str, tuple[Callable[[dict], None], Callable[[dict], None]]] = {
+    "rack_arm": (_rack_arm_structure, _rack_arm_rules),
+    "spring_link": (_spring_link_structure, _spring_link_rules),
+    "dh_arm": (_dh_arm_structure, _dh_arm_rules),
 }
 
 
@@ -1612,9 +2618,11 @@ def markdown_reference() -> str:
                 "| --- | --- | --- | --- | --- |",
             ]
             for f in s.fields:
-                constraint = (f.check.__doc__ or "") if f.check else ""
+                constraint = constraint_doc(f.check)
                 if f.default is not None:
                     constraint = (constraint + f"; default {f.default!r}").lstrip("; ")
+                if f.why:
+                    constraint = f"{constraint} ({f.why})" if constraint else f.why
                 lines.append(f"| `{f.name}` | {f.type} | {f.unit or ''} | {constraint} | {f.doc} |")
             lines.append("")
         if schema.kind in TRUTH_KINDS:
@@ -1641,11 +2649,15 @@ def markdown_reference() -> str:
                     "| --- | --- | --- | --- | --- |",
                 ]
                 for f in sec.fields:
-                    constraint = (f.check.__doc__ or "") if f.check else ""
+                    constraint = constraint_doc(f.check)
                     if f.default is not None and not (isinstance(f.default, float) and math.isnan(f.default)):
                         constraint = (constraint + f"; default {f.default!r}").lstrip("; ")
                     elif f.default is not None:
                         constraint = (constraint + "; optional").lstrip("; ")
                     lines.append(f"| `{f.name}` | {f.type} | {f.unit or ''} | {constraint} | {f.doc} |")
                 lines.append("")
+        if schema.rules:
+            lines += [f"Rules between the fields of `{schema.kind}` (each refusal names the field to change):", ""]
+            lines += [f"- {r}" for r in schema.rules]
+            lines.append("")
     return "\n".join(lines)

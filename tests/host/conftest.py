@@ -63,6 +63,22 @@ def variant():
     return _variant
 
 
+def _limit_variant(**changes):
+    """The same with the ranges and the rules between fields left out (types still checked)."""
+    data = tomllib.loads(DEFAULT_CONFIG.read_text())
+    for key, value in changes.items():
+        section, name = key.split("__")
+        data[section][name] = value
+    return config.validate(data, ranges=False)
+
+
+@pytest.fixture(scope="session")
+def limit_variant():
+    """limit_variant(section__field=value, ...): a default config changed beyond what any config may
+    ask for, for tests of the mathematics in a limit (a rigid beam, a payload that pins the tip)."""
+    return _limit_variant
+
+
 def _bicchi(n: int):
     cfg = config.load(CONFIGS / f"bicchi_{n}dof.toml")
     return cfg, S.Arm.from_config(cfg)

@@ -220,6 +220,7 @@ def test_linked_hex_lies_at_address_and_its_crcs_hold(tmp_path, address):
     data["inverse"].update(sample_period=1e-2, terms=100)
     data["loop"]["sample_period"] = 1e-2
     data["ident"]["f_max"] = 20.0  # below a quarter of the 100 Hz loop rate
+    del data["sil"]        # its scenario bounds are for the default task's 3000 steps
     cfg = config.validate(data)
     encs, files = generate(cfg)
     for name, text in files.items():

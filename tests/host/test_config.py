@@ -45,8 +45,8 @@ def test_hash_is_stable_and_content_sensitive():
     (lambda d: d["beam"].update(length="half a metre"), "beam.length", "expected a number"),
     (lambda d: d["beam"].update(length=float("nan")), "beam.length", "must be finite"),
     (lambda d: d["beam"].update(length=float("inf")), "beam.length", "must be finite"),
-    (lambda d: d["beam"].update(length=-0.5), "beam.length", "must be > 0"),
-    (lambda d: d["payload"].update(mass=-1.0), "payload.mass", "must be >= 0"),
+    (lambda d: d["beam"].update(length=-0.5), "beam.length", "must be in [0.01, 100]"),
+    (lambda d: d["payload"].update(mass=-1.0), "payload.mass", "must be in [0, 1e5]"),
     (lambda d: d["loop"].update(modes=2.5), "loop.modes", "expected an integer"),
     (lambda d: d["loop"].update(modes=7), "loop.modes", "must be in [1, 4]"),
     (lambda d: d["loop"].update(allow_unstable=1), "loop.allow_unstable", "expected true or false"),
@@ -71,7 +71,7 @@ def test_cli_bad_config_is_one_line_exit_2(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "beam.length" in lines[0] and "> 0" in lines[0]
+    assert len(lines) == 1 and "beam.length" in lines[0] and "must be in [0.01, 100]" in lines[0]
     assert r.stdout == ""
 
 

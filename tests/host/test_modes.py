@@ -4,15 +4,11 @@ References are independent of the code under test: classical cantilever roots, c
 limits (heavy payload, guided-free beam), orthogonality by a separate quadrature.
 """
 
-
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 from flexarm import modes
-
-
-
 
 
 def test_bare_cantilever_roots_are_the_classical_ones(variant):
@@ -34,9 +30,9 @@ def test_closed_form_and_bounded_determinant_share_their_roots(mu, j):
     assert det == pytest.approx(closed, rel=1e-10)
 
 
-def test_heavy_payload_limits(variant):
+def test_heavy_payload_limits(limit_variant):
     # Rayleigh with the beam's 33/140 effective mass: omega1^2 = 3 EI / ((M_p + 33/140 rho A l) l^3)
-    cfg = variant(payload__mass=5.4, payload__inertia=0.0)      # mu = 100
+    cfg = limit_variant(payload__mass=5.4, payload__inertia=0.0)  # mu = 100, beyond the wrist sensor
     s = modes.scales(cfg)
     m = modes.clamped_free_modes(cfg, 3)
     rayleigh = np.sqrt(3 * s.EI / ((cfg.payload.mass + 33 / 140 * s.rhoA * s.length) * s.length**3))
@@ -50,11 +46,11 @@ def test_heavy_payload_limits(variant):
 def test_rack_system_limits(variant):
     # a carriage of huge mass is a clamp
     heavy = variant(carriage__mass=1e7)
-    assert modes.rack_natural_frequencies(heavy, 4) == pytest.approx(
-        modes.clamped_free_modes(heavy, 4).omega, rel=1e-6)
+    assert modes.rack_natural_frequencies(heavy, 4) == pytest.approx(modes.clamped_free_modes(heavy, 4).omega, rel=1e-6)
     # a weightless carriage with a bare beam: guided-free beam, tan b + tanh b = 0
-    light = variant(carriage__mass=1e-9, motor__rotor_inertia=0.0, motor__shaft_inertia=0.0,
-                    payload__mass=0.0, payload__inertia=0.0)
+    light = variant(
+        carriage__mass=1e-9, motor__rotor_inertia=0.0, motor__shaft_inertia=0.0, payload__mass=0.0, payload__inertia=0.0
+    )
     s = modes.scales(light)
     guided = [brentq(lambda b: np.tan(b) + np.tanh(b), (k + 0.51) * np.pi, (k + 0.99) * np.pi) for k in range(3)]
     assert modes.rack_natural_frequencies(light, 3) * s.T0 == pytest.approx(np.square(guided), rel=1e-6)
@@ -67,7 +63,8 @@ def _modal_mass_matrix(m, cfg, with_carriage=False):
     s = m.scales
     r = np.linspace(0.0, s.length, 20001)
     phi = m.phi(r)
-    w = np.full(r.size, r[1] - r[0]); w[0] = w[-1] = w[1] / 2            # trapezoid weights
+    w = np.full(r.size, r[1] - r[0])
+    w[0] = w[-1] = w[1] / 2  # trapezoid weights
     G = s.rhoA * (phi * w) @ phi.T
     tip = phi[:, -1]
     slope = m.dphi([s.length])[:, 0]
@@ -82,7 +79,7 @@ def test_modes_are_mass_orthonormal_up_to_k10(variant, payload):
     cfg = variant(payload__mass=payload[0], payload__inertia=payload[1])
     m = modes.clamped_free_modes(cfg, 10)
     G = _modal_mass_matrix(m, cfg)
-    assert np.abs(G - np.eye(10)).max() < 1e-6                # trapezoid error with 20001 points
+    assert np.abs(G - np.eye(10)).max() < 1e-6  # trapezoid error with 20001 points
     r = modes.rack_modes(cfg, 6)
     assert np.abs(_modal_mass_matrix(r, cfg, with_carriage=True) - np.eye(6)).max() < 1e-6
 
@@ -95,7 +92,7 @@ def test_shapes_satisfy_the_boundary_conditions_and_the_beam_equation(variant):
     scale = np.abs(m.phi(np.linspace(0, l, 101))).max(axis=1)
     assert np.all(np.abs(m.phi([0.0])[:, 0]) < 1e-12 * scale)
     assert np.all(np.abs(m.dphi([0.0])[:, 0]) * l < 1e-12 * scale * m.beta)
-    k1, k2, k3 = (m.beta[:, None] / l) ** np.arange(1, 4)[:, None, None]   # derivative scales
+    k1, k2, k3 = (m.beta[:, None] / l) ** np.arange(1, 4)[:, None, None]  # derivative scales
     amp = scale[:, None]
 
     def close(a, b, tol):
@@ -137,8 +134,11 @@ def test_moment_participation_balances_the_root_moment(variant):
     m = modes.clamped_free_modes(cfg, 8)
     r = np.linspace(0, s.length, 20001)
     phi = m.phi(r)
-    first = (s.rhoA * np.trapezoid(r * phi, r, axis=1) + cfg.payload.mass * s.length * phi[:, -1]
-             + cfg.payload.inertia * m.dphi([s.length])[:, 0])
+    first = (
+        s.rhoA * np.trapezoid(r * phi, r, axis=1)
+        + cfg.payload.mass * s.length * phi[:, -1]
+        + cfg.payload.inertia * m.dphi([s.length])[:, 0]
+    )
     assert m.moment_participation == pytest.approx(first, rel=1e-6, abs=1e-9)
     # free vibration: the root bending moment is the moment of the inertia loads about the root
     assert s.EI * m.ddphi([0.0])[:, 0] == pytest.approx(m.omega**2 * m.moment_participation, rel=1e-8)

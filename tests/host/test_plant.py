@@ -5,7 +5,6 @@ DC-motor/rack model derived here, the exact Laplace-domain transfer functions (f
 and the plant's own two drive formulations against each other.
 """
 
-
 import numpy as np
 import pytest
 from scipy.signal import lsim
@@ -13,11 +12,9 @@ from scipy.signal import lsim
 from flexarm import beam, modes, plant
 
 
-
-
-
-UNDAMPED = dict(beam__kelvin_voigt=0.0, carriage__rack_damping=0.0, motor__rotor_friction=0.0,
-                motor__shaft_friction=0.0)
+UNDAMPED = dict(
+    beam__kelvin_voigt=0.0, carriage__rack_damping=0.0, motor__rotor_friction=0.0, motor__shaft_friction=0.0
+)
 PAYLOADS = [dict(), dict(payload__mass=0.0, payload__inertia=0.0), dict(payload__mass=0.2, payload__inertia=1e-3)]
 
 
@@ -69,8 +66,12 @@ def test_rack_frequencies_match_the_exact_equation(variant, payload):
 def test_frequency_error_falls_with_elements(variant):
     cfg = variant()
     exact = modes.clamped_free_modes(cfg, 3).omega
-    errors = np.array([plant.Plant.from_config(cfg, input="base_motion", elements=n).natural_frequencies()[:3]
-                       / exact - 1 for n in (2, 4, 8, 16)])
+    errors = np.array(
+        [
+            plant.Plant.from_config(cfg, input="base_motion", elements=n).natural_frequencies()[:3] / exact - 1
+            for n in (2, 4, 8, 16)
+        ]
+    )
     assert np.all(errors[1:] < errors[:-1])
     # Hermite cubics: eigenvalue error O(h^4), so halving h divides the error by about 16
     assert np.all(errors[-2] / errors[-1] > 10)
@@ -90,11 +91,11 @@ def test_static_tip_deflection_and_slope(variant):
 
 
 def test_dynamic_response_settles_on_the_static_deflection(variant):
-    cfg = variant(beam__kelvin_voigt=0.05)       # heavy internal damping: settles within 3 s
+    cfg = variant(beam__kelvin_voigt=0.05)  # heavy internal damping: settles within 3 s
     s = modes.scales(cfg)
     l, EI = s.length, s.EI
     F, M = 0.3, -0.02
-    frac = 0.3                                   # the point output, at 30 % of the length
+    frac = 0.3  # the point output, at 30 % of the length
     t = np.arange(4000) * 1e-3
     r = plant.Plant.from_config(cfg, input="base_motion", fraction=frac).simulate(t, np.zeros_like(t), F, M)
     assert r.tip[-1] == pytest.approx(F * l**3 / (3 * EI) + M * l**2 / (2 * EI), rel=1e-6)
@@ -119,8 +120,7 @@ def _rigid_response(cfg, u, t):
     m = modes.reflected_carriage_mass(cfg) + s.rhoA * s.length + cfg.payload.mass
     L = d.inductance
     if L > 0:
-        A = [[0, 1, 0], [0, -d.carriage_damping / m, d.force_per_amp / m],
-             [0, -d.emf_per_speed / L, -d.resistance / L]]
+        A = [[0, 1, 0], [0, -d.carriage_damping / m, d.force_per_amp / m], [0, -d.emf_per_speed / L, -d.resistance / L]]
         B = [[0], [0], [1 / L]]
         _, y, _ = lsim((A, B, np.eye(3), np.zeros((3, 1))), u, t, interp=False)
         return y[:, 0], y[:, 1], y[:, 2]
@@ -132,17 +132,21 @@ def _rigid_response(cfg, u, t):
 
 
 @pytest.mark.parametrize("inductance", [0.0, 5e-3])
-def test_stiff_beam_follows_the_rigid_rack_model(variant, inductance):
+def test_stiff_beam_follows_the_rigid_rack_model(limit_variant, inductance):
     t = np.arange(2000) * 1e-3
     u = 3.0 * np.sin(2 * np.pi * 2 * t)
     errors = []
     for stiffer in (1e3, 1e4):
-        cfg = variant(beam__youngs_modulus=70e9 * stiffer, motor__inductance=inductance)
+        cfg = limit_variant(beam__youngs_modulus=70e9 * stiffer, motor__inductance=inductance)  # beyond any material
         x, v, i = _rigid_response(cfg, u, t)
         r = plant.Plant.from_config(cfg, input="voltage").simulate(t, u)
-        errors.append([np.abs(r.base - x).max() / np.abs(x).max(),
-                       np.abs(r.base_velocity - v).max() / np.abs(v).max(),
-                       np.abs(r.current - i).max() / np.abs(i).max()])
+        errors.append(
+            [
+                np.abs(r.base - x).max() / np.abs(x).max(),
+                np.abs(r.base_velocity - v).max() / np.abs(v).max(),
+                np.abs(r.current - i).max() / np.abs(i).max(),
+            ]
+        )
     errors = np.array(errors)
     # what is left is the beam's compliance: it falls in proportion to the stiffness
     assert np.all(errors[1] < [3e-6, 3e-5, 3e-5])
@@ -177,8 +181,13 @@ def test_base_motion_plant_replays_a_voltage_run(variant):
     rv = plant.Plant.from_config(cfg, input="voltage").simulate(t, _voltage_profile(t), F, M)
     rb = plant.Plant.from_config(cfg, input="base_motion").simulate(t, rv.base, F, M)
     assert np.array_equal(rb.base, rv.base) or np.abs(rb.base - rv.base).max() < 1e-15
-    for name, tol in (("tip", 1e-5), ("point", 1e-5), ("tip_slope", 1e-4), ("root_strain", 5e-3),
-                      ("wrist_force", 5e-3)):
+    for name, tol in (
+        ("tip", 1e-5),
+        ("point", 1e-5),
+        ("tip_slope", 1e-4),
+        ("root_strain", 5e-3),
+        ("wrist_force", 5e-3),
+    ):
         assert np.abs(rb[name] - rv[name]).max() < tol * np.abs(rv[name]).max(), name
 
 
@@ -226,8 +235,10 @@ def test_fe_modes_match_exact_shapes_curvature_and_participation(variant):
     assert np.all(np.abs(curv / ex.ddphi([0.0])[:, 0] - 1) < 5e-3)
     # FE participation r^T M phi with the same shapes
     s = modes.scales(cfg)
-    full = np.zeros((2 * p.elements + 2, 3)); full[p._act] = p._Phi[:, :3] * np.sign(p._Phi[-2, :3])
-    rigid = np.zeros(2 * p.elements + 2); rigid[0::2] = 1.0
+    full = np.zeros((2 * p.elements + 2, 3))
+    full[p._act] = p._Phi[:, :3] * np.sign(p._Phi[-2, :3])
+    rigid = np.zeros(2 * p.elements + 2)
+    rigid[0::2] = 1.0
     gamma = rigid @ p._Mfull @ full * np.sqrt(s.mass)
     assert gamma == pytest.approx(ex.participation, rel=1e-4)
 
@@ -249,18 +260,24 @@ def test_frequency_response_matches_the_exact_transfer_functions(variant, induct
         sc = modes.scales(cfg)
         col = np.eye(3)
         ss = s[:, None]
-        pairs.append(("root_moment", 2 * sc.EI / cfg.beam.thickness * (1 + cfg.beam.kelvin_voigt * ss)
-                      * ex.root_strain))
+        pairs.append(
+            ("root_moment", 2 * sc.EI / cfg.beam.thickness * (1 + cfg.beam.kelvin_voigt * ss) * ex.root_strain)
+        )
         pairs.append(("wrist_force", col[1] - cfg.payload.mass * ss**2 * ex.tip))
         if input == "voltage":
             pairs.append(("base", ex.w_b))
             d = plant.drive_from_config(cfg)
             current = (col[0] - d.emf_per_speed * ss * ex.w_b) / (d.resistance + d.inductance * ss)
-            pairs.append(("root_force", (modes.reflected_carriage_mass(cfg) * ss**2 + d.carriage_damping * ss)
-                          * ex.w_b - d.force_per_amp * current))
+            pairs.append(
+                (
+                    "root_force",
+                    (modes.reflected_carriage_mass(cfg) * ss**2 + d.carriage_damping * ss) * ex.w_b
+                    - d.force_per_amp * current,
+                )
+            )
         for name, exact in pairs:
             err = np.abs(fe[name] - exact) / np.abs(exact)
-            assert np.all(err < 1e-3), (input, name, err.max(axis=0))   # brief: 1 %; measured 7e-5
+            assert np.all(err < 1e-3), (input, name, err.max(axis=0))  # brief: 1 %; measured 7e-5
 
 
 def test_displacement_at_any_fraction_interpolates_the_beam(variant):
@@ -269,10 +286,10 @@ def test_displacement_at_any_fraction_interpolates_the_beam(variant):
     l, EI, F = s.length, s.EI, 0.2
     p = plant.Plant.from_config(cfg, input="base_motion")
     t = np.arange(4000) * 1e-3
-    r = p.simulate(t, np.full_like(t, 0.01), F)          # base held at 1 cm, static tip force
+    r = p.simulate(t, np.full_like(t, 0.01), F)  # base held at 1 cm, static tip force
     for frac in (0.0, 0.137, 0.5, 0.81, 1.0):
         x = frac * l
-        w = 0.01 + F * x**2 * (3 * l - x) / (6 * EI)     # cubic: Hermite elements reproduce it
+        w = 0.01 + F * x**2 * (3 * l - x) / (6 * EI)  # cubic: Hermite elements reproduce it
         assert p.displacement_at(r.final_state, frac) == pytest.approx(w, rel=1e-6)
     assert p.displacement_at(r.states, 1.0) == pytest.approx(r.tip, rel=1e-12, abs=1e-15)
 
@@ -290,8 +307,11 @@ def _energy_balance(cfg, dt):
     p = plant.Plant.from_config(cfg, input="voltage")
     r = p.simulate(t, u, F, M)
     E = p.energy(r.states)
-    work = (d.force_per_amp * u / d.resistance)[:-1] * np.diff(r.base) + F[:-1] * np.diff(r.tip) \
+    work = (
+        (d.force_per_amp * u / d.resistance)[:-1] * np.diff(r.base)
+        + F[:-1] * np.diff(r.tip)
         + M[:-1] * np.diff(r.tip_slope)
+    )
     v2 = r.base_velocity**2
     emf = d.force_per_amp * d.emf_per_speed / d.resistance * 0.5 * (v2[1:] + v2[:-1]) * dt
     return E, E - np.r_[0.0, np.cumsum(work - emf)]
@@ -299,12 +319,13 @@ def _energy_balance(cfg, dt):
 
 def test_energy_balance_of_the_voltage_drive(variant):
     # no friction, no internal damping: the only loss is the back-EMF, positive damping
-    lossless = variant(beam__kelvin_voigt=0.0, carriage__rack_damping=0.0,
-                       motor__rotor_friction=0.0, motor__shaft_friction=0.0)
+    lossless = variant(
+        beam__kelvin_voigt=0.0, carriage__rack_damping=0.0, motor__rotor_friction=0.0, motor__shaft_friction=0.0
+    )
     E, gap2 = _energy_balance(lossless, 2e-4)
     _, gap1 = _energy_balance(lossless, 1e-4)
     assert np.abs(gap1).max() < 1e-5 * E.max()
-    assert np.abs(gap2).max() / np.abs(gap1).max() > 3          # the gap is the trapezoid's O(dt^2)
+    assert np.abs(gap2).max() / np.abs(gap1).max() > 3  # the gap is the trapezoid's O(dt^2)
     # with internal and rack damping the arm keeps less energy than the work done on it
     E, gap = _energy_balance(variant(), 1e-4)
     assert gap[-1] < -1e-3 * E.max() and np.all(gap < 1e-5 * E.max())

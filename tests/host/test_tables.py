@@ -37,6 +37,7 @@ def small_config(tmp_path_factory):
     data["inverse"]["terms"] = 100
     data["loop"]["sample_period"] = 1e-2
     data["ident"]["f_max"] = 20.0  # below a quarter of the 100 Hz loop rate
+    del data["sil"]        # its scenario bounds are for the default task's 3000 steps
     path = tmp_path_factory.mktemp("cfg") / "small.toml"
     path.write_text(_toml(data))
     return path
