@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import config, statics
 from ..cli import EXIT_STUCK, EXIT_USAGE, UserError
+from ..outputs import first_nonfinite
 from ..section import beam_section
 
 
@@ -36,7 +37,7 @@ def add_parser(sub):
         action="store_true",
         help="dh_arm: corrected set-points at every sample of [schedule] / [[waypoint]]",
     )
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
 
 
@@ -134,18 +135,20 @@ def run_rack(cfg, args) -> int:
     closed = -(
         cd * F + F * l**3 / (3 * EI) + M * l**2 / (2 * EI) - F * x**2 * (3 * l - x) / (6 * EI) - M * x**2 / (2 * EI)
     )
-    out = {
-        "config": str(cfg.path),
-        "config_hash": cfg.hash,
-        "sample_period_s": cfg.loop.sample_period,
-        "samples": int(t.size),
-        "lambda": cfg.loop["lambda"],
-        "drive_compliance_m_per_N": cd,
-        "dx_b_final_m": float(dx[-1]),
-        "dx_b_closed_form_final_m": closed,
-        "t_s": t.tolist(),
-        "dx_b_m": dx.tolist(),
-    }
+    out = _finite(
+        {
+            "config": str(cfg.path),
+            "config_hash": cfg.hash,
+            "sample_period_s": cfg.loop.sample_period,
+            "samples": int(t.size),
+            "lambda": cfg.loop["lambda"],
+            "drive_compliance_m_per_N": cd,
+            "dx_b_final_m": float(dx[-1]),
+            "dx_b_closed_form_final_m": closed,
+            "t_s": t.tolist(),
+            "dx_b_m": dx.tolist(),
+        }
+    )
     if args.json:
         print(json.dumps(out))
     else:
@@ -156,16 +159,13 @@ def run_rack(cfg, args) -> int:
 
 
 def run_schedule(cfg, args) -> int:
-    if "schedule" not in cfg:
-        raise UserError(f"--schedule: {cfg.path} has no [schedule] section", EXIT_USAGE)
-    if args.at_deg is not None or args.method == "seed":
-        raise UserError("--schedule uses the default method and no --at-deg", EXIT_USAGE)
     try:
         sc = statics.dh_joint_corrections(cfg)
     except statics.StuckError as exc:
         raise UserError(f"correct: {exc}", EXIT_STUCK) from None
     arm = statics.Arm.from_config(cfg)
     dq = sc.q_corrected - sc.q_nominal
+    _finite({"q_corrected": sc.q_corrected, "V": sc.V})
     if args.json:
         print(
             json.dumps(
@@ -191,21 +191,40 @@ def run_schedule(cfg, args) -> int:
     return 0
 
 
-def run(args) -> int:
+def prepare(args):
+    """Every check before the work: the config, its kind, the options that go with it."""
     cfg = config.load(args.config)
+    config.require_kind(cfg, ("rack_arm", "dh_arm"), "correct")
     if cfg.kind == "rack_arm":
         if args.at_deg is not None or args.method is not None or args.schedule:
             raise UserError("--at-deg, --method and --schedule apply to dh_arm configs only", EXIT_USAGE)
+        return cfg, None
+    if args.schedule:
+        if "schedule" not in cfg:
+            raise UserError(f"--schedule: {cfg.path} has no [schedule] section", EXIT_USAGE)
+        if args.at_deg is not None or args.method == "seed":
+            raise UserError("--schedule uses the default method and no --at-deg", EXIT_USAGE)
+    q = parse_setpoints(args.at_deg, statics.Arm.from_config(cfg)) if args.at_deg is not None else None
+    return cfg, q
+
+
+def _finite(out: dict) -> dict:
+    bad = first_nonfinite(out)
+    if bad is not None:
+        raise UserError(f"correct: the result is not finite at {bad}", EXIT_STUCK)
+    return out
+
+
+def run(args) -> int:
+    cfg, q = prepare(args)
+    if cfg.kind == "rack_arm":
         return run_rack(cfg, args)
-    if cfg.kind != "dh_arm":
-        raise UserError(f"correct: needs a dh_arm or rack_arm config, got kind {cfg.kind!r}", EXIT_USAGE)
     if args.schedule:
         return run_schedule(cfg, args)
     arm = statics.Arm.from_config(cfg)
     P = statics.weighting_P(cfg.solver.force_scale, cfg.solver.moment_scale)
     w_E, w_d = np.array(cfg.load.wrench), np.array(cfg.task.wrench)
-    if args.at_deg is not None:
-        q = parse_setpoints(args.at_deg, arm)
+    if q is not None:
         st = statics.wrench_recursion(arm, q, w_E, jacobian=True)
         e = w_d - st.wrench[0]
         V = float(statics.lyapunov_V(e, P))
@@ -229,7 +248,7 @@ def run(args) -> int:
             c = statics.correct_config(cfg, args.method)
         except statics.StuckError as exc:
             raise UserError(f"correct: {exc}", EXIT_STUCK) from None
-    out = report(cfg, arm, c)
+    out = _finite(report(cfg, arm, c))
     if args.json:
         print(json.dumps(out))
     else:

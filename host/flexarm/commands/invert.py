@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import beam, config, fastest
-from ..outputs import staged
+from ..outputs import check_target, first_nonfinite, staged
 from ..paths import CONFIGS
 from ..progress import Progress
 
@@ -60,8 +60,27 @@ def add_parser(sub):
         help="with --fastest: fraction M in (0, 1] of motor.supply_voltage that u may use "
         f"(default {FASTEST_MARGIN:g}: the rest is the feedback loop's headroom)",
     )
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
+
+
+def prepare(args):
+    """Every check before the work: the config (and each figure config), its kind, the outputs."""
+    from ..cli import UserError
+
+    cfg = config.load(args.config)
+    config.require_kind(cfg, ("rack_arm",), "invert")
+    if args.margin is not None and not args.fastest:
+        raise UserError("--margin applies to --fastest only")
+    if args.margin is not None and not 0.0 < args.margin <= 1.0:  # also NaN
+        raise UserError(f"--margin must be in (0, 1], got {args.margin:g}")
+    check_target(args.out, "--out")
+    figure_cfgs = {}
+    if args.figures:  # validate every figure config before any work or output
+        check_target(args.figures_dir, "--figures-dir")
+        for number, (name, _, _) in FIGURES.items():
+            figure_cfgs[number] = config.load(CONFIGS / name)
+    return cfg, figure_cfgs
 
 
 def _solve(cfg, label: str):
@@ -73,7 +92,25 @@ def _solve(cfg, label: str):
             prog.total = max(int(total), 1)
             prog.step(done)
 
-        res = beam.inverse_dynamics(cfg, lambdas=lambdas, progress=step)
+        try:
+            res = beam.inverse_dynamics(cfg, lambdas=lambdas, progress=step)
+        except ValueError as exc:  # the transform was not finite on the contour's nodes
+            from ..cli import EXIT_STUCK, UserError
+
+            raise UserError(f"{label}: {exc}", EXIT_STUCK) from None
+    bad = first_nonfinite(
+        {
+            "u": res.u,
+            "w_b": res.w_b,
+            "w_tip": res.w_tip,
+            "outputs": list(res.outputs.values()),
+            "summary": res.summary(),
+        }
+    )
+    if bad is not None:
+        from ..cli import EXIT_STUCK, UserError
+
+        raise UserError(f"{label}: the inverse is not finite at {bad} (contour {res.contour['kind']})", EXIT_STUCK)
     return res, lam
 
 
@@ -196,26 +233,17 @@ def _plot_overview(path: Path, rows):
 def run(args) -> int:
     from ..cli import EXIT_STUCK, UserError
 
-    cfg = config.load(args.config)
-    if cfg.kind != "rack_arm":
-        raise UserError(f"invert needs a rack_arm config, got kind {cfg.kind!r}")
-    if args.margin is not None and not args.fastest:
-        raise UserError("--margin applies to --fastest only")
-    figure_cfgs = {}
-    if args.figures:  # validate every figure config before any work or output
-        for number, (name, _, _) in FIGURES.items():
-            figure_cfgs[number] = config.load(CONFIGS / name)
-
+    cfg, figure_cfgs = prepare(args)
     fast = None
-    try:
-        if args.fastest:
+    if args.fastest:
+        try:
             fast = _fastest(cfg, FASTEST_MARGIN if args.margin is None else args.margin)
-            cfg = fast.cfg
-        res, lam = _solve(cfg, "invert")
-    except fastest.Infeasible as exc:
-        raise UserError(str(exc)) from exc
-    except ValueError as exc:  # the transform was not finite on the contour's nodes
-        raise UserError(str(exc), EXIT_STUCK) from exc
+        except fastest.Infeasible as exc:
+            raise UserError(str(exc)) from None
+        except ValueError as exc:  # the transform was not finite on the contour's nodes
+            raise UserError(f"invert --fastest: {exc}", EXIT_STUCK) from None
+        cfg = fast.cfg
+    res, lam = _solve(cfg, "invert")
     summary = summary_dict(cfg, res, lam)
     if fast is not None:
         summary["fastest"] = {**fast.summary(), "config": args.config}

@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from .. import config
-from ..outputs import staged
+from ..outputs import check_target, first_nonfinite, staged
 
 
 def add_parser(sub):
@@ -21,20 +21,32 @@ def add_parser(sub):
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--plot", action="store_true", help="write the zero-dynamics locus plot into --out")
     p.add_argument("--out", default="build/lambda", help="output directory of --plot (default build/lambda)")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
 
 
-def run(args) -> int:
+def prepare(args):
+    """Every check before the work: the config, its kind, --lambda, the --plot folder."""
     from ..cli import UserError
-    from ..inversion import plots, report, spring_link
 
     cfg = config.load(args.config)
-    if cfg.kind not in ("rack_arm", "spring_link"):
-        raise UserError(f"lambda: needs a rack_arm or spring_link config, got kind {cfg.kind!r}")
+    config.require_kind(cfg, ("rack_arm", "spring_link"), "lambda")
     if args.lam is not None and not 0.0 <= args.lam <= 1.0:
         raise UserError(f"--lambda must be in [0, 1], got {args.lam}")
+    if args.plot:
+        check_target(args.out, "--out")
+    return cfg
+
+
+def run(args) -> int:
+    from ..cli import EXIT_STUCK, UserError
+    from ..inversion import plots, report, spring_link
+
+    cfg = prepare(args)
     rep = report.report(cfg, args.lam)
+    bad = first_nonfinite(rep)
+    if bad is not None:
+        raise UserError(f"lambda: the report is not finite at {bad}", EXIT_STUCK)
     if args.plot:
         with staged(args.out) as stage:
             name = "zero_dynamics_locus.png"

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .. import config
 from ..cli import UserError
+from ..outputs import check_target
 from ..paths import DEFAULT_CONFIG
 
 
@@ -58,14 +59,16 @@ def add_parser(sub):
         "(the tables and the firmware stay the design's; docs/rig.md)",
     )
     p.add_argument("--out", default="build/sil", help="output directory (default: build/sil)")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
 
 
-def run_serial(cfg, args) -> int:
-    """A dh_arm config: the serial arm's scenarios (flexarm.sil.serial)."""
+def prepare_serial(cfg, args) -> list[str]:
+    """A dh_arm config: the serial arm's checks (flexarm.sil.serial) and its scenario list."""
     from ..sil import serial
 
+    if args.truth:
+        raise UserError("--truth: the serial arm's SIL runs its design (a truth is for rack_arm configs)")
     why = serial.refusal(cfg)
     if why is not None:
         raise UserError(f"sil: {why}")
@@ -80,20 +83,38 @@ def run_serial(cfg, args) -> int:
         bad = [n for n in names if n not in serial.SCENARIOS]
         if bad:
             raise UserError(f"sil: unknown serial-arm scenario {bad[0]!r} (have: {', '.join(serial.SCENARIOS)})")
-    try:
-        return serial.run(Path(args.config), names, Path(args.out), bus=args.bus)
-    except (ValueError, RuntimeError, FileNotFoundError) as exc:
-        raise UserError(str(exc), code=1) from None
+    check_target(args.out, "--out")
+    return names
 
 
-def run(args) -> int:
+def check_sil_bounds(cfg, s: dict, unstable: bool = True) -> None:
+    """The [sil] rules that depend on the task (config.sil_rules) and, with `unstable`, the
+    unstable scenario's lambda above lambda0 of the firmware's model: below it there is no
+    divergence to check. `flexarm check` applies them to a config's [sil] section."""
+    config.sil_rules(cfg.to_dict(), s)
+    if not unstable:
+        return
+    from ..inversion import firmware as fw
+    from ..inversion import rack
+
+    lam0 = rack.lambda0(rack.rack_arm(cfg, payload=fw.LAMBDA0_PAYLOAD))
+    if not s["unstable_lambda"] > lam0:
+        raise config.ConfigError(
+            "sil.unstable_lambda",
+            f"must be above lambda0 = {lam0:.4f} of the "
+            f"{cfg.loop.modes}-mode model, got {config.fmt(s['unstable_lambda'])}",
+        )
+
+
+def prepare(args):
+    """Every check before any build or run: the config, its kind, the truth, the [sil] bounds
+    (on the section's defaults too), the scenario list and options, the output folder.
+    Returns (config, run names, custom run or None, the truth's overrides)."""
     from ..sil import harness, runner
 
     cfg = config.load(args.config)
     if cfg.kind == "dh_arm":
-        if args.truth:
-            raise UserError("--truth: the serial arm's SIL runs its design (a truth is for rack_arm configs)")
-        return run_serial(cfg, args)
+        return cfg, prepare_serial(cfg, args), None, {}
     if cfg.kind != "rack_arm":
         raise UserError(f"sil: needs a rack_arm or dh_arm config, got kind {cfg.kind!r}")
     truth = config.load_truth(args.truth) if args.truth else {}
@@ -102,6 +123,7 @@ def run(args) -> int:
 
     SilArm(arm)  # ... and one the plant can step (before a VM boots)
     s = harness.sil_settings(cfg)
+    check_target(args.out, "--out")
     known = list(harness.scenarios(cfg))
     custom = None
     names: list[str] = []
@@ -143,8 +165,23 @@ def run(args) -> int:
         custom = {"mode": args.mode or s["mode"], "timing": args.timing or s["timing"], "lam": args.lam}
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration: must be > 0, got {args.duration}")
-    if args.firmware and not Path(args.firmware).exists():
+    if args.firmware and not Path(args.firmware).is_file():
         raise UserError(f"--firmware: no such file {args.firmware}")
+    check_sil_bounds(cfg, s, unstable=custom is None and any(n.partition("@")[0] == "unstable" for n in names))
+    return cfg, names, custom, dict(arm.overrides)
+
+
+def run(args) -> int:
+    from ..sil import runner
+
+    cfg, names, custom, truth = prepare(args)
+    if cfg.kind == "dh_arm":
+        from ..sil import serial
+
+        try:
+            return serial.run(Path(args.config), names, Path(args.out), bus=args.bus)
+        except (ValueError, RuntimeError, FileNotFoundError) as exc:
+            raise UserError(str(exc), code=1) from None
     try:
         return runner.run(
             Path(args.config),
@@ -155,7 +192,7 @@ def run(args) -> int:
             firmware=Path(args.firmware).resolve() if args.firmware else None,
             duration=args.duration,
             plant_node=args.plant_node,
-            truth=dict(arm.overrides),
+            truth=truth,
         )
     except config.ConfigError:
         raise

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import config
-from ..outputs import staged
+from ..outputs import check_target, first_nonfinite, staged
 
 
 def add_parser(sub):
@@ -77,7 +77,7 @@ def add_parser(sub):
         "[truth]; the firmware's model and references stay the design's; docs/rig.md)",
     )
     p.add_argument("--out", default="build/simulate", help="output directory (default build/simulate)")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
 
 
@@ -90,13 +90,22 @@ def _with_lambda(cfg, lam):
 
 
 def _write_csv(path, columns):
+    """One row per step; a run that stopped (diverged) ends at its last finite row."""
     names = list(columns)
     rows = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    rows = rows[: _finite_rows(rows)]
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(names)
         for r in rows:
             w.writerow([f"{v:.9g}" for v in r])
+
+
+def _finite_rows(rows) -> int:
+    """Rows before the first one holding a NaN or infinity (a run stopped at a divergence
+    bound leaves NaN after its stop)."""
+    ok = np.all(np.isfinite(rows), axis=1)
+    return rows.shape[0] if ok.all() else int(np.argmin(ok))
 
 
 def _spring_link(cfg, args, stage):
@@ -151,7 +160,7 @@ def _rack(cfg, args, stage, truth):
             from .. import statics
 
             corr = statics.rack_base_correction(cfg)[1]
-        if args.law == "both" and refs.get("u_ff") is None:
+        if args.law == "both" and refs.get("u_ff") is None:  # prepare refuses --reference fft
             raise UserError("--law both needs the feed-forward voltage: use --reference beam")
         res = fw.closed_loop_check(cfg, refs=refs, plant=args.plant, mode=args.law, correction=corr, truth=truth)
     else:
@@ -180,8 +189,9 @@ def _rack(cfg, args, stage, truth):
         "fault_at",
         "plant_modes",
         "model_modes",
+        "generator_stopped_at",
     )
-    summary = {k: res[k] for k in keys}
+    summary = {k: res[k] for k in keys if k in res}
     summary.update(
         model="rack_arm",
         mode=args.loop,
@@ -209,6 +219,17 @@ def open_loop_rack(cfg, refs, truth=None):
     _q, qd, f = fw.reduced_order_generator(cfg, refs["y"], refs["yd"], refs["ydd"], t)
     m, c = cfg.motor, cfg.carriage
     volts = m.resistance * c.pinion_radius / m.torque_constant * f + m.back_emf_constant / c.pinion_radius * qd[:, 0]
+    # the generator stops (NaN after) when unstable zero dynamics (allow_unstable) diverge: the
+    # run ends there
+    n = _finite_rows(volts[:, None])
+    stopped_at = float(t[n]) if n < t.size else None
+    if n < 2:
+        from ..cli import EXIT_STUCK, UserError
+
+        raise UserError("simulate: the open-loop generator diverged at the first step", EXIT_STUCK)
+    whole = t.size
+    refs = {k: (v[:n] if isinstance(v, np.ndarray) and v.shape[:1] == (whole,) else v) for k, v in refs.items()}
+    t, volts, qd = t[:n], volts[:n], qd[:n]
     volts = np.clip(volts, -m.supply_voltage, m.supply_voltage)
     arm = fw.plant_arm(cfg, truth, plant="modal")
     volts = np.clip(volts, -arm.motor.supply_voltage, arm.motor.supply_voltage)  # the plant's own drive
@@ -244,15 +265,16 @@ def open_loop_rack(cfg, refs, truth=None):
         plant_modes=int(npl - 1),
         model_modes=int(cfg.loop.modes),
         truth=dict(arm.overrides),
+        generator_stopped_at=stopped_at,
     )
 
 
-def run(args) -> int:
+def prepare(args):
+    """Every check before the work: the config, its kind, --lambda, the output folder."""
     from ..cli import UserError
 
     cfg = config.load(args.config)
-    if cfg.kind not in ("rack_arm", "spring_link"):
-        raise UserError(f"simulate: needs a rack_arm or spring_link config, got kind {cfg.kind!r}")
+    config.require_kind(cfg, ("rack_arm", "spring_link"), "simulate")
     if args.lam is not None and not 0.0 <= args.lam <= 1.0:
         raise UserError(f"--lambda must be in [0, 1], got {args.lam}")
     truth = {}
@@ -270,9 +292,22 @@ def run(args) -> int:
             if isinstance(exc, config.ConfigError):
                 raise
             raise UserError(f"--truth: {exc}") from None
+    if cfg.kind == "rack_arm" and args.loop == "closed" and args.law == "both" and args.reference == "fft":
+        raise UserError("--law both needs the feed-forward voltage: use --reference beam")
+    check_target(args.out, "--out")
+    return cfg, truth
+
+
+def run(args) -> int:
+    from ..cli import EXIT_STUCK, UserError
+
+    cfg, truth = prepare(args)
     with staged(args.out) as stage:
         stage = Path(stage)
         summary = _spring_link(cfg, args, stage) if cfg.kind == "spring_link" else _rack(cfg, args, stage, truth)
+        bad = first_nonfinite(summary)
+        if bad is not None:
+            raise UserError(f"simulate: the result is not finite at {bad}", EXIT_STUCK)
         (stage / "simulate.json").write_text(json.dumps(summary, indent=1) + "\n")
     for k, v in summary.items():
         print(f"{k}: {v}")

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from .. import codegen, config, numenv, pipeline, statics
 from ..cli import EXIT_STUCK, UserError
-from ..outputs import staged
+from ..outputs import check_target, staged
 from ..paths import FIRMWARE_CORE
 from ..progress import Progress
 
@@ -59,8 +59,21 @@ def add_parser(sub):
         "libm's baseline code paths, for tables that are byte-identical on any "
         "x86-64 CPU; native: in this process, with whatever the CPU selects",
     )
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
+
+
+def prepare(args):
+    """Every check before the work: the config, its kind (a dh_arm needs a schedule and at most
+    8 joints), the output folder."""
+    from ..cli import UserError
+
+    cfg = config.load(args.config)
+    why = refusal(cfg)
+    if why is not None:
+        raise UserError(f"tables: {why}")
+    check_target(args.out, "--out")
+    return cfg
 
 
 def _address(text: str) -> int:
@@ -126,10 +139,7 @@ def refusal(cfg) -> str | None:
 
 def run(args) -> int:
     pinned = args.numeric_env == "pinned"
-    cfg = config.load(args.config)  # refusals first, before a child process or any work
-    why = refusal(cfg)
-    if why is not None:
-        raise UserError(f"tables: {why}")
+    cfg = prepare(args)  # every refusal here, before a child process or any work
     if pinned and not numenv.is_active():
         return numenv.run_pinned(args.argv)
     if pinned:
