@@ -296,6 +296,59 @@ def header_bytes(table: Table, fmt_code: int, scale: float, rows: int, cols: int
     )
 
 
+F32_MAX = float(np.finfo(np.float32).max)
+F32_TINY = float(np.finfo(np.float32).tiny)  # smallest normal float32, 1.18e-38
+F32_HALF_ULP = 2.0**-24  # float32's relative rounding
+
+
+def _column_names(table: Table) -> list[tuple[str, np.ndarray]]:
+    """(name, flat indices) of each group of values judged together: each column of a time
+    series, each fa_model_t field of the MODEL table (its values are unrelated quantities)."""
+    rows, cols = np.shape(table.data)
+    if table.name == "model" and rows == MODEL_FLOATS and cols == 1:
+        out, k = [], 0
+        for name, shape in MODEL_FIELDS:
+            size = int(np.prod(shape))
+            out.append((f"model.{name}", np.arange(k, k + size)))
+            k += size
+        return out
+    units = table.units if len(table.units) == cols else table.units * cols
+    return [(f"{table.name} column {c} ({units[c]})", np.arange(c, rows * cols, cols)) for c in range(cols)]
+
+
+def check_f32_range(name: str, data: np.ndarray, groups) -> None:
+    """Refuse values that float32 cannot carry: beyond its range (overflow), and nonzero values
+    below its normal range (underflow: they lose their precision or become 0) unless they are
+    below float32's rounding of the largest value of their column or field anyway (the
+    pre-actuation tail of a time series decays through the subnormals to 0 harmlessly)."""
+    flat = np.asarray(data, dtype=float).ravel()
+    for what, idx in groups:
+        v = np.abs(flat[idx])
+        if v.size == 0:
+            continue
+        over = v > F32_MAX
+        if over.any():
+            k = int(np.argmax(over))
+            raise CodegenError(
+                f"{name}: {what}: {flat[idx][k]:.6g} (row {k}) is beyond the float32 range +/- {F32_MAX:.6g}"
+            )
+        peak = float(v.max())
+        under = (v > 0) & (v < F32_TINY) & (v >= F32_HALF_ULP * peak)
+        if under.any():
+            k = int(np.argmax(under))
+            raise CodegenError(
+                f"{name}: {what}: {flat[idx][k]:.6g} (row {k}) is below the normal float32 "
+                f"range ({F32_TINY:.6g}) and not negligible beside its largest value {peak:.6g}"
+            )
+
+
+def _check_header_f32(table: Table) -> None:
+    """The header's period and start are float32 too."""
+    for what, v in (("period_s", table.period_s), ("t0_s", table.t0_s)):
+        if not np.isfinite(v) or abs(v) > F32_MAX or 0 < abs(v) < F32_TINY:
+            raise CodegenError(f"{table.name}: {what} = {v!r} is not a normal float32")
+
+
 def encode(table: Table, fmt: str = "f32", config_hash: str = "0" * 16) -> Encoded:
     """Check a table against the contract and convert it to its stored form; the CRC is taken
     with `config_hash` (render() takes it again with the set's hash when they differ)."""
@@ -321,13 +374,17 @@ def encode(table: Table, fmt: str = "f32", config_hash: str = "0" * 16) -> Encod
         fmt = "f32"  # the firmware reads the MODEL table as fa_model_t (floats)
     if table.name == "ident":
         fmt = "q15"  # the excitation: 2^-15 of its peak is finer than COMMAND's 1 mV
+    _check_header_f32(table)
     if fmt == "f32":
-        with np.errstate(over="ignore"):
-            raw32 = data.astype("<f4")
-        if not np.all(np.isfinite(raw32)):
-            raise CodegenError(f"{table.name}: value beyond float32 range")
+        check_f32_range(table.name, data, _column_names(table))
+        raw32 = data.astype("<f4")
         raw, scale, stored = raw32.ravel(), 1.0, raw32.astype(float)
     elif fmt == "q15":
+        peak = float(np.max(np.abs(data)))
+        if peak > F32_MAX * (Q15_ONE - 1) / Q15_ONE or 0 < peak < F32_TINY:
+            raise CodegenError(
+                f"{table.name}: full scale {peak:.6g} is not a normal float32 ({F32_TINY:.6g} to {F32_MAX:.6g})"
+            )
         raw, scale = quantise_q15(data.ravel())
         stored = (np.float32(scale) * raw.astype(np.float32) / np.float32(Q15_ONE)).astype(float)
         stored = stored.reshape(data.shape)
