@@ -16,6 +16,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -370,7 +372,7 @@ RACK_ARM = Schema(
                     "N s/m",
                     "viscous damping c_s between carriage and rack",
                     W(0.0, 1e6),
-                    why="0 to 1 MN s/m",
+                    why="0 (frictionless) to a carriage held in oil",
                 ),
                 F(
                     "pinion_radius",
@@ -420,23 +422,37 @@ RACK_ARM = Schema(
             "motor",
             "DC motor driving the pinion, armature-voltage input.",
             (
-                F("resistance", "float", "ohm", "armature resistance R", W(1e-3, 1e4), why="1 mOhm to 10 kOhm"),
+                F(
+                    "resistance",
+                    "float",
+                    "ohm",
+                    "armature resistance R",
+                    W(1e-3, 1e4),
+                    why="a large servo winding (1 mOhm) to a micro motor's (10 kOhm)",
+                ),
                 F(
                     "inductance",
                     "float",
                     "H",
                     "armature inductance L (used by the SIL plant; 0 neglects it)",
                     W(0.0, 10.0),
-                    why="0 to 10 H",
+                    why="an electrical time constant L/R of seconds at most",
                 ),
-                F("torque_constant", "float", "N m/A", "torque constant K_tau", W(1e-6, 1e3), why="1e-6 to 1000 N m/A"),
+                F(
+                    "torque_constant",
+                    "float",
+                    "N m/A",
+                    "torque constant K_tau",
+                    W(1e-6, 1e3),
+                    why="micro motors to direct-drive torque motors",
+                ),
                 F(
                     "back_emf_constant",
                     "float",
                     "V s/rad",
                     "back-EMF constant K_b",
                     W(1e-9, 1e3),
-                    why="1e-9 to 1000 V s/rad",
+                    why="equal to K_tau in SI for a DC motor; 1e-9 is the no-EMF limit",
                 ),
                 F(
                     "rotor_inertia",
@@ -444,7 +460,7 @@ RACK_ARM = Schema(
                     "kg m^2",
                     "rotor inertia J_m1 (reflected through r_1)",
                     W(0.0, 1e3),
-                    why="0 to 1000 kg m^2",
+                    why="up to large industrial drives",
                 ),
                 F(
                     "shaft_inertia",
@@ -452,7 +468,7 @@ RACK_ARM = Schema(
                     "kg m^2",
                     "shaft inertia J_m2 (reflected through r_2)",
                     W(0.0, 1e3),
-                    why="0 to 1000 kg m^2",
+                    why="up to large industrial drives",
                 ),
                 F(
                     "shaft_radius",
@@ -468,7 +484,7 @@ RACK_ARM = Schema(
                     "N m s",
                     "viscous friction eps_1 of the rotor",
                     W(0.0, 1e3),
-                    why="0 to 1000 N m s",
+                    why="0 (frictionless) to a braked drive",
                 ),
                 F(
                     "shaft_friction",
@@ -476,7 +492,7 @@ RACK_ARM = Schema(
                     "N m s",
                     "viscous friction eps_2 of the shaft",
                     W(0.0, 1e3),
-                    why="0 to 1000 N m s",
+                    why="0 (frictionless) to a braked drive",
                 ),
                 F(
                     "supply_voltage",
@@ -511,14 +527,21 @@ RACK_ARM = Schema(
                     W(-100.0, 100.0),
                     why="and within the carriage travel the encoder counts: the DBC's encoder_counts range x 2 pi r_1 / encoder_cpr",
                 ),
-                F("move_start", "float", "s", "time the tip move starts", W(0.0, 1e4), why="0 to 10^4 s"),
+                F(
+                    "move_start",
+                    "float",
+                    "s",
+                    "time the tip move starts",
+                    W(0.0, 1e4),
+                    why="within the horizon (task.end_time after the move)",
+                ),
                 F(
                     "move_duration",
                     "float",
                     "s",
                     "duration of the move (half accelerating, half braking)",
                     W(1e-4, 1e4),
-                    why="0.1 ms to 10^4 s",
+                    why="at least 0.1 ms; the band limit's smoothing at most a tenth of it (inverse.bandwidth)",
                 ),
                 F(
                     "end_time",
@@ -537,7 +560,14 @@ RACK_ARM = Schema(
                     why="and |F| plus the payload's peak inertial force within the wrist sensor's range (the DBC's tip_force), "
                     "and the static tip deflection under F and M within 10 % of the length (linear statics)",
                 ),
-                F("force_onset", "float", "s", "time the tip force starts to rise", W(0.0, 1e5), why="0 to 10^5 s"),
+                F(
+                    "force_onset",
+                    "float",
+                    "s",
+                    "time the tip force starts to rise",
+                    W(0.0, 1e5),
+                    why="any time (after the horizon: no force)",
+                ),
                 F(
                     "force_rise",
                     "float",
@@ -554,7 +584,14 @@ RACK_ARM = Schema(
                     W(-1e6, 1e6),
                     why="and |M| within the wrist sensor's range (the DBC's tip_moment)",
                 ),
-                F("moment_onset", "float", "s", "time the tip moment starts to rise", W(0.0, 1e5), why="0 to 10^5 s"),
+                F(
+                    "moment_onset",
+                    "float",
+                    "s",
+                    "time the tip moment starts to rise",
+                    W(0.0, 1e5),
+                    why="any time (after the horizon: no moment)",
+                ),
                 F(
                     "moment_rise",
                     "float",
@@ -663,7 +700,7 @@ RACK_ARM = Schema(
                     "damping ratio of those poles (Kd = 2 zeta w)",
                     W(1e-3, 10.0),
                     default=0.8,
-                    why="1e-3 to 10",
+                    why="barely damped to heavily overdamped poles",
                 ),
                 F(
                     "kalman_force_noise",
@@ -672,7 +709,7 @@ RACK_ARM = Schema(
                     "Kalman process noise: std of the unmodelled force on the carriage per step",
                     W(1e-9, 1e6),
                     default=0.05,
-                    why="1e-9 to 10^6 N",
+                    why="positive: the Riccati equation needs noise on every state",
                 ),
                 F(
                     "kalman_modal_noise",
@@ -681,7 +718,7 @@ RACK_ARM = Schema(
                     "Kalman process noise: std of the unmodelled generalised force on each mode per step",
                     W(1e-9, 1e6),
                     default=0.01,
-                    why="1e-9 to 10^6 N",
+                    why="positive: the Riccati equation needs noise on every state",
                 ),
                 F(
                     "strain_per_count",
@@ -690,7 +727,7 @@ RACK_ARM = Schema(
                     "strain gauge resolution: strain per raw count",
                     W(1e-12, 1e-3),
                     default=1e-7,
-                    why="1e-12 to 1e-3 per count",
+                    why="finer than any bridge (1e-12) to 0.1 % strain per count",
                 ),
                 F(
                     "slew_rate",
@@ -770,7 +807,7 @@ RACK_ARM = Schema(
                     "-",
                     "pinion encoder counts per revolution after quadrature (e.g. 4096 lines x 4)",
                     W(4, 2**30),
-                    why="4 to 2^30",
+                    why="one line in quadrature to a 30-bit absolute encoder",
                 ),
                 F(
                     "strain_noise",
@@ -1187,7 +1224,7 @@ SPRING_LINK = Schema(
                     "kg m^2",
                     "inertia of part 1 about its centre of mass",
                     W(0.0, 1e6),
-                    why="0 to 10^6 kg m^2",
+                    why="a point mass (0) to a 100 t part of 3 m radius",
                 ),
                 F(
                     "I2",
@@ -1195,7 +1232,7 @@ SPRING_LINK = Schema(
                     "kg m^2",
                     "inertia of part 2 about its centre of mass",
                     W(0.0, 1e6),
-                    why="0 to 10^6 kg m^2",
+                    why="a point mass (0) to a 100 t part of 3 m radius",
                 ),
             ),
         ),
@@ -1209,7 +1246,7 @@ SPRING_LINK = Schema(
                     "N m s/rad",
                     "viscous friction f1 at the motor axis",
                     W(0.0, 1e6),
-                    why="0 to 10^6",
+                    why="0 (frictionless) to a braked hub",
                 ),
                 F(
                     "spring_stiffness",
@@ -1225,7 +1262,7 @@ SPRING_LINK = Schema(
                     "N m s/rad",
                     "viscous damping f2 in the spring",
                     W(0.0, 1e6),
-                    why="0 to 10^6",
+                    why="0 (lossless) to a spring in oil",
                 ),
             ),
         ),
@@ -1241,7 +1278,14 @@ SPRING_LINK = Schema(
                     W(-1e4, 1e4),
                     why="and the travel accel duration^2 / 4 at most one turn",
                 ),
-                F("start", "float", "s", "time the move starts", W(0.0, 1e4), why="0 to 10^4 s"),
+                F(
+                    "start",
+                    "float",
+                    "s",
+                    "time the move starts",
+                    W(0.0, 1e4),
+                    why="within the horizon (end_time after the move)",
+                ),
                 F(
                     "duration",
                     "float",
@@ -1281,7 +1325,14 @@ SPRING_LINK = Schema(
                     W(1e-3, 1e5),
                     why="and w x loop.sample_period at most 0.5",
                 ),
-                F("pd_damping_ratio", "float", "-", "damping ratio of the PD poles", W(1e-3, 10.0), why="1e-3 to 10"),
+                F(
+                    "pd_damping_ratio",
+                    "float",
+                    "-",
+                    "damping ratio of the PD poles",
+                    W(1e-3, 10.0),
+                    why="barely damped to heavily overdamped poles",
+                ),
                 F(
                     "allow_unstable",
                     "bool",
@@ -1325,7 +1376,14 @@ DH_ARM = Schema(
             "The flexible part of link i is the beam of length a along x_i; the offset d is rigid.",
             (
                 F("type", "str", "", "joint type", one_of("revolute", "prismatic")),
-                F("a", "float", "m", "DH link length a_i (the flexible beam)", W(0.0, DH_LENGTH_MAX), why="0 to 100 m"),
+                F(
+                    "a",
+                    "float",
+                    "m",
+                    "DH link length a_i (the flexible beam)",
+                    W(0.0, DH_LENGTH_MAX),
+                    why="0 (no flexible part) to a 100 m boom",
+                ),
                 F(
                     "alpha",
                     "float",
@@ -1368,7 +1426,14 @@ DH_ARM = Schema(
                     why="at most 1 per N m (N); and the joint's deflection under the largest load within 0.1 rad "
                     "(0.1 a_i for a prismatic joint): linear statics",
                 ),
-                F("axial_stiffness", "float", "N", "link EA", W(1.0, 1e13), why="1 N to 10^13 N"),
+                F(
+                    "axial_stiffness",
+                    "float",
+                    "N",
+                    "link EA",
+                    W(1.0, 1e13),
+                    why="a rubber cord (1 N) to a steel column of 2 m radius",
+                ),
                 F(
                     "bending_stiffness_y",
                     "float",
@@ -1444,7 +1509,7 @@ DH_ARM = Schema(
                     "force F that counts as one unit of error in P",
                     W(1e-6, 1e9),
                     default=1.0,
-                    why="1e-6 to 1e9 N",
+                    why="1 uN to 1 GN per unit of error",
                 ),
                 F(
                     "moment_scale",
@@ -1453,7 +1518,7 @@ DH_ARM = Schema(
                     "moment M that counts as one unit of error in P",
                     W(1e-6, 1e9),
                     default=1.0,
-                    why="1e-6 to 1e9 N m",
+                    why="1 uN m to 1 GN m per unit of error",
                 ),
                 F(
                     "length_scale",
@@ -1462,7 +1527,7 @@ DH_ARM = Schema(
                     "prismatic travel that counts like one radian in joint-space steps",
                     W(1e-6, 1e3),
                     default=1.0,
-                    why="1e-6 to 1000 m",
+                    why="1 um to 1 km per radian",
                 ),
                 F(
                     "tolerance",
@@ -1471,7 +1536,7 @@ DH_ARM = Schema(
                     "default method: stop when V < this",
                     W(1e-30, 1.0),
                     default=1e-12,
-                    why="1e-30 to 1",
+                    why="below 1e-30 the error is rounding (V of unit scales in double)",
                 ),
                 F(
                     "max_iterations",
@@ -1499,7 +1564,7 @@ DH_ARM = Schema(
                     "seed method: stop when V < this (the seed's 1e-6)",
                     W(1e-30, 1.0),
                     default=1e-6,
-                    why="1e-30 to 1",
+                    why="below 1e-30 the error is rounding (V of unit scales in double)",
                 ),
                 F(
                     "seed_max_iterations",
@@ -1532,7 +1597,7 @@ DH_ARM = Schema(
                     "time step of the table; waypoints are interpolated linearly; the serial-arm "
                     "firmware streams one row per step at this period",
                     W(1e-6, 1e4),
-                    why=f"and at most {MAX_SCHEDULE_SAMPLES} samples (each one solve)",
+                    why=f"and at most {MAX_SCHEDULE_SAMPLES} samples (each one solve, all in one batch)",
                 ),
                 F(
                     "tracking_error_max_rad",
@@ -1558,7 +1623,14 @@ DH_ARM = Schema(
             "waypoint",
             "Schedule points, in time order: nominal set-points and wrenches.",
             (
-                F("time", "float", "s", "time of the waypoint", W(0.0, 1e6), why="0 to 10^6 s"),
+                F(
+                    "time",
+                    "float",
+                    "s",
+                    "time of the waypoint",
+                    W(0.0, 1e6),
+                    why="up to 11 days (the schedule's samples are bounded too)",
+                ),
                 F(
                     "setpoint",
                     "floats",
@@ -2589,17 +2661,28 @@ CROSS_CHECKS: dict[str, tuple[Callable[[dict], None], Callable[[dict], None]]] =
 }
 
 
+#: A config is a few kilobytes; reading stops here (a device or a huge file is not a config).
+MAX_CONFIG_BYTES = 2**20
+
+
 def load(path: str | Path) -> Config:
     """Read and validate a TOML config file."""
     path = Path(path)
     try:
-        text = path.read_bytes()
+        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block, a device never end
+            raise ConfigError(str(path), "cannot read: not a regular file")
+        with open(path, "rb") as fh:
+            text = fh.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
         raise ConfigError(str(path), f"cannot read: {exc.strerror or exc}") from None
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ConfigError(str(path), f"cannot read: larger than {MAX_CONFIG_BYTES} bytes, not a config")
     try:
         data = tomllib.loads(text.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(str(path), f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(str(path), "not valid TOML: nested too deeply") from None
     return validate(data, path)
 
 
