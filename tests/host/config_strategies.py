@@ -1,0 +1,334 @@
+"""Test helper (not a test module): hypothesis strategies that generate configs over the schema
+of flexarm.config, hostile and careless ones, and a TOML writer for whatever they generate.
+
+`hostile_config(kinds)`: a committed config of one of `kinds`, with one to four mutations:
+any field set to a value from its range (log-uniform, its ends), just outside it, an extreme
+double (5e-324, 1e308, inf, nan, -0.0 ...), a huge integer, a value of the wrong type; a field
+or section deleted, an unknown one added, a section replaced by a scalar or a list, `kind`
+changed (to another kind, a list, a number). About half of them pass validation, so that the
+checks after it (kind, rules between fields, grid bounds) are reached as well.
+
+`valid_config(kind)`: a cheap config of the kind (short horizon, coarse grids) with physical
+fields drawn over their whole ranges and the work-setting fields (horizon, sample periods,
+series terms, band limit, mode and element counts) over cheap sub-ranges: what the full runs
+use. Every value is inside its field's range; rules between fields may still refuse it.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+import tomllib
+from pathlib import Path
+
+from hypothesis import strategies as st
+
+from flexarm import config
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIGS = ROOT / "host" / "configs"
+
+BASES = {
+    "rack_arm": ["default.toml", "sasaki_fig5_base_motion.toml", "sasaki_fig7_hold_tip.toml"],
+    "spring_link": ["deluca_uniform.toml", "deluca_lambda0_1p5.toml"],
+    "dh_arm": ["bicchi_3dof.toml", "bicchi_5dof.toml"],
+}
+_BASE_DATA = {k: [tomllib.loads((CONFIGS / f).read_text()) for f in files] for k, files in BASES.items()}
+
+HUGE = 1.7976931348623157e308
+HOSTILE_FLOATS = [0.0, -0.0, 5e-324, -5e-324, 1e-300, 1e-30, 1e-12, 1e-6, 1.0, -1.0, 1e6, 1e9, 1e12, 1e30,
+                  1e300, HUGE, -HUGE, -1e300, math.inf, -math.inf, math.nan]
+HOSTILE_INTS = [0, 1, -1, 2, 3, 2**31, 2**62, 2**63 - 1, -(2**63), 10**12]
+WRONG_TYPES = ["x", "", True, False, [], [1.0], {"a": 1}, [[1.0]], {"kind": "rack_arm"}]
+
+
+# ---------------------------------------------------------------------------------------------
+# TOML writer for anything the strategies make (inline tables for nested dicts, nan and inf).
+
+def _string(text: str) -> str:
+    out = []
+    for c in text:
+        if c in '"\\':
+            out.append("\\" + c)
+        elif ord(c) < 0x20 or ord(c) == 0x7F:
+            out.append(f"\\u{ord(c):04X}")
+        else:
+            out.append(c)
+    return '"' + "".join(out) + '"'
+
+
+def _key(k: str) -> str:
+    return k if k and all(c.isascii() and (c.isalnum() or c in "_-") for c in k) else _string(k)
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return _string(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(type(v))
+
+
+def dump(data: dict, verify: bool = False) -> str:
+    """TOML text of a parsed-config-like dict (scalars first, then tables, then arrays of
+    tables); verify=True parses it back and compares (the tests of the writer do)."""
+    lines = [f"{_key(k)} = {_value(v)}" for k, v in data.items()
+             if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v))]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines += ["", f"[{_key(k)}]"] + [f"{_key(a)} = {_value(b)}" for a, b in v.items()]
+    for k, v in data.items():
+        if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            for t in v:
+                lines += ["", f"[[{_key(k)}]]"] + [f"{_key(a)} = {_value(b)}" for a, b in t.items()]
+    text = "\n".join(lines) + "\n"
+    if verify:
+        assert _same(tomllib.loads(text), data), "the TOML writer lost something"
+    return text
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return type(a) is type(b) and a == b
+
+
+# ---------------------------------------------------------------------------------------------
+# Values.
+
+def _bounds(f: config.Field):
+    b = getattr(f.check, "bounds", None)
+    return b() if b is not None else (None, None, False, False)
+
+
+def _log_uniform(lo: float, hi: float):
+    """Magnitudes spread over the decades between lo > 0 and hi."""
+    return st.floats(math.log(lo), math.log(hi)).map(lambda x: min(max(math.exp(x), lo), hi))
+
+
+@functools.lru_cache(maxsize=None)
+def in_range(f: config.Field):
+    """Values inside the field's range: its ends, log-uniform magnitudes, uniform values."""
+    lo, hi, lo_open, hi_open = _bounds(f)
+    if f.type == "int":
+        lo = -(2**63) if lo is None else int(lo) + (1 if lo_open else 0)
+        hi = 2**63 - 1 if hi is None else int(hi)
+        return st.one_of(st.sampled_from([lo, hi]), st.integers(lo, min(hi, lo + 10)), st.integers(lo, hi))
+    lo = -1e9 if lo is None else float(lo)
+    hi = 1e9 if hi is None else float(hi)
+    parts = [st.floats(lo, hi, exclude_min=lo_open, exclude_max=hi_open)]
+    ends = [x for x, open_ in ((lo, lo_open), (hi, hi_open)) if not open_]
+    if ends:
+        parts.append(st.sampled_from(ends))
+    pos_lo = lo if lo > 0 else (hi * 1e-12 if hi > 0 else None)
+    if pos_lo is not None and hi > pos_lo:
+        parts.append(_log_uniform(pos_lo, hi))
+        if lo <= 0 and not (lo == 0 and lo_open):
+            parts.append(st.just(0.0))
+    if lo < 0 and hi > 0:
+        parts.append(_log_uniform(max(-lo * 1e-12, 1e-300), -lo).map(lambda x: -x))
+    return st.one_of(parts)
+
+
+@functools.lru_cache(maxsize=None)
+def out_of_range(f: config.Field):
+    """Values just outside the field's range (where it has ends)."""
+    lo, hi, _, _ = _bounds(f)
+    outs = []
+    if f.type == "int":
+        outs = [int(lo) - 1] if lo is not None else []
+        outs += [int(hi) + 1] if hi is not None and int(hi) + 1 < 2**63 else []
+    elif f.type in ("float", "floats"):
+        if lo is not None:
+            outs += [math.nextafter(float(lo), -math.inf), float(lo) - abs(float(lo)) - 1.0]
+        if hi is not None:
+            outs += [math.nextafter(float(hi), math.inf), float(hi) * 10 + 1.0]
+    return st.sampled_from(outs) if outs else st.nothing()
+
+
+@functools.lru_cache(maxsize=None)
+def any_value(f: config.Field):
+    """What a careless or hostile user may write for this field."""
+    wrong = st.sampled_from(WRONG_TYPES)
+    if f.type == "float":
+        return st.one_of(in_range(f), in_range(f), out_of_range(f), st.sampled_from(HOSTILE_FLOATS),
+                         st.floats(), st.sampled_from(HOSTILE_INTS), wrong)
+    if f.type == "int":
+        return st.one_of(in_range(f), in_range(f), out_of_range(f), st.sampled_from(HOSTILE_INTS),
+                         st.sampled_from(HOSTILE_FLOATS), wrong)
+    if f.type == "floats":
+        one = st.one_of(in_range(f), in_range(f), st.sampled_from(HOSTILE_FLOATS), st.sampled_from(HOSTILE_INTS))
+        return st.one_of(st.lists(one, min_size=6, max_size=6), st.lists(one, min_size=0, max_size=8),
+                         st.lists(st.sampled_from(WRONG_TYPES), min_size=1, max_size=3), wrong)
+    if f.type == "str":
+        choices = _choices(f)
+        return st.one_of(st.sampled_from(choices) if choices else st.text(max_size=8),
+                         st.text(max_size=12), st.sampled_from(HOSTILE_INTS), wrong)
+    if f.type == "bool":
+        return st.one_of(st.booleans(), st.booleans(), st.sampled_from([0, 1, "true", 1.0]), wrong)
+    raise AssertionError(f.type)
+
+
+def _choices(f: config.Field) -> list[str]:
+    doc = config.constraint_doc(f.check)
+    return [c.strip() for c in doc[len("one of "):].split(",")] if doc.startswith("one of ") else []
+
+
+# ---------------------------------------------------------------------------------------------
+# Configs.
+
+def _tables_of(data: dict, section: config.Section) -> list[dict]:
+    """The tables (one, or each of a repeated section) of `section` present in data."""
+    v = data.get(section.name)
+    if isinstance(v, dict):
+        return [v]
+    if isinstance(v, list):
+        return [t for t in v if isinstance(t, dict)]
+    return []
+
+
+@st.composite
+def _mutation(draw, data: dict, schema: config.Schema):
+    sections = list(schema.sections)
+    sec = draw(st.sampled_from(sections))
+    what = draw(st.sampled_from(["value"] * 12 + ["delete_field", "unknown_field", "delete_section",
+                                                   "section_scalar", "unknown_section", "kind"]))
+    if what == "kind":
+        data["kind"] = draw(st.sampled_from(["rack_arm", "spring_link", "dh_arm", "submarine", "", ["rack_arm"],
+                                             1, 2.5, True, {"x": 1}]))
+        return
+    if what == "unknown_section":
+        data[draw(st.sampled_from(["extra", "Beam", "loop2"]))] = {"x": 1.0}
+        return
+    if what == "delete_section":
+        data.pop(sec.name, None)
+        return
+    if what == "section_scalar":
+        data[sec.name] = draw(st.sampled_from([1.0, "beam", [], [1, 2], [{}], {}]))
+        return
+    tables = _tables_of(data, sec)
+    if not tables:
+        data[sec.name] = [{}] if sec.repeated else {}
+        tables = _tables_of(data, sec)
+    table = draw(st.sampled_from(tables))
+    f = draw(st.sampled_from(list(sec.fields)))
+    if what == "delete_field":
+        table.pop(f.name, None)
+    elif what == "unknown_field":
+        table[draw(st.sampled_from(["lenght", "x", "Mass", "sample_rate"]))] = 1.0
+    else:
+        table[f.name] = draw(any_value(f))
+
+
+@st.composite
+def hostile_config(draw, kinds=tuple(config.SCHEMAS)):
+    kind = draw(st.sampled_from(list(kinds)))
+    data = copy.deepcopy(draw(st.sampled_from(_BASE_DATA[kind])))
+    schema = config.SCHEMAS[kind]
+    for _ in range(draw(st.integers(1, 4))):
+        draw(_mutation(data, schema))
+    return data
+
+
+# Work-setting fields and the cheap sub-ranges the full runs draw them from (the bounds of the
+# whole ranges are the prepare-level properties' business).
+CHEAP = {
+    "rack_arm": {
+        "task": {"end_time": (0.25, 0.6), "move_start": (0.02, 0.08), "move_duration": (0.1, 0.15),
+                 "force_onset": (0.0, 0.2), "moment_onset": (0.0, 0.2), "force_rise": (1e-6, 0.2),
+                 "moment_rise": (1e-6, 0.2)},
+        "inverse": {"sample_period": (5e-3, 1e-2), "terms": (40, 200), "bandwidth": (25.0, 50.0)},
+        "loop": {"sample_period": (5e-3, 1e-2), "plant_modes": (2, 12), "modes": (1, 4)},
+        "plant": {"elements": (20, 24), "substeps": (1, 4)},
+    },
+    "spring_link": {
+        "task": {"end_time": (0.3, 0.6), "start": (0.0, 0.05), "duration": (0.1, 0.25)},
+        "loop": {"sample_period": (1e-3, 5e-3)},
+    },
+    "dh_arm": {"schedule": {"sample_period": (0.05, 0.5)}},
+}
+
+_CHEAP_BASE = {
+    "rack_arm": lambda d: (d.pop("sil", None), d["task"].update(end_time=0.4, move_start=0.05, move_duration=0.12,
+                                                                force_onset=0.05, moment_onset=0.05, force_rise=0.1,
+                                                                moment_rise=0.1),
+                           d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0),
+                           d["loop"].update(sample_period=1e-2), d["plant"].update(elements=20, substeps=1)),
+    "spring_link": lambda d: d["task"].update(end_time=0.4, start=0.0, duration=0.2),
+    "dh_arm": lambda d: None,
+}
+
+
+def _cheap(f: config.Field, lo, hi):
+    if f.type == "int":
+        return st.integers(int(lo), int(hi))
+    return st.one_of(st.sampled_from([float(lo), float(hi)]), st.floats(float(lo), float(hi)))
+
+
+@st.composite
+def valid_config(draw, kind: str, mutations: tuple[int, int] = (1, 6)):
+    """A cheap config of `kind` with in-range values (see the module doc)."""
+    data = copy.deepcopy(draw(st.sampled_from(_BASE_DATA[kind])))
+    _CHEAP_BASE[kind](data)
+    schema = config.SCHEMAS[kind]
+    cheap = CHEAP[kind]
+    numeric = [(s, f) for s in schema.sections for f in s.fields if f.type in ("float", "int", "bool", "str")
+               and s.name in data]
+    for _ in range(draw(st.integers(*mutations))):
+        s, f = draw(st.sampled_from(numeric))
+        tables = _tables_of(data, s)
+        if not tables:
+            continue
+        table = draw(st.sampled_from(tables))
+        if f.name in cheap.get(s.name, {}):
+            table[f.name] = draw(_cheap(f, *cheap[s.name][f.name]))
+        elif f.type in ("float", "int"):
+            table[f.name] = draw(in_range(f))
+        elif f.type == "bool":
+            table[f.name] = draw(st.booleans())
+        else:
+            choices = _choices(f)
+            if choices:
+                table[f.name] = draw(st.sampled_from(choices))
+    return data
+
+
+def changes(data: dict) -> dict:
+    """What a generated config changed against the committed config of its kind it came from
+    (the closest one), 'section.field' -> value: for the verbose output of the tests."""
+    kind = data.get("kind")
+    best = None
+    for base in _BASE_DATA.get(kind, []) if isinstance(kind, str) else []:
+        diff = {}
+        for sec, body in data.items():
+            tables = body if isinstance(body, list) else [body]
+            ref = base.get(sec)
+            refs = ref if isinstance(ref, list) else [ref]
+            for i, t in enumerate(tables):
+                if not isinstance(t, dict):
+                    diff[sec] = t
+                    continue
+                r = refs[i] if i < len(refs) and isinstance(refs[i], dict) else {}
+                for k, v in t.items():
+                    if k not in r or not _same(r[k], v):
+                        diff[f"{sec}{f'[{i}]' if isinstance(body, list) else ''}.{k}"] = v
+        if best is None or len(diff) < len(best):
+            best = diff
+    return best if best is not None else {"kind": kind}
