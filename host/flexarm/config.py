@@ -203,6 +203,12 @@ MAX_SAMPLES = 2**20
 #: about 100 bytes while the transforms are evaluated (about 1.6 GiB at the bound) and the
 #: time grows with them (the default config: 2.2e6 nodes).
 MAX_HOSONO_NODES = 2**24
+#: The line contour (contour = line; auto is the fft line, which bounds its own nodes) sums every
+#: node for every time: its work is samples x nodes per refinement, and the nodes it needs to
+#: reach its 1e-8 tolerance were measured at about LINE_NODES_PER_HZ_S x bandwidth x max(end
+#: time, 1 s) (the default config: 32769 and 65537 nodes for f_c T = 150, 78 s in all).
+MAX_LINE_WORK = 2**30
+LINE_NODES_PER_HZ_S = 432
 #: flexarm.laplace refuses more Hosono terms than this (l <= 2000) plus the Euler terms.
 HOSONO_TERMS_MAX = 2000
 HOSONO_EULER_TERMS = 20  # beam.inverse_dynamics: m = min(20, terms // 2)
@@ -612,7 +618,8 @@ RACK_ARM = Schema(
                     "s",
                     "output grid step of the computed tables",
                     W(1e-5, 1.0),
-                    why=f"10 us to 1 s; at most {MAX_SAMPLES} samples and {MAX_HOSONO_NODES} Hosono nodes per inverse",
+                    why=f"10 us to 1 s; at most {MAX_SAMPLES} samples, {MAX_HOSONO_NODES} Hosono nodes and the line "
+                    "contour's work bound per inverse",
                 ),
                 F(
                     "input",
@@ -1169,7 +1176,9 @@ RACK_ARM = Schema(
         "sqrt(2) / (2 pi f_c) at most `move_duration` / 10; at most `loop.plant_modes` bare-beam modes below it "
         "(the plants must hold every mode the inverse excites); with contour hosono, the Hosono terms "
         f"that cover it at t = end_time at most {HOSONO_TERMS_MAX} + the Euler terms, and at most "
-        f"{MAX_HOSONO_NODES} Hosono nodes over the grid (memory and time of the inverse).",
+        f"{MAX_HOSONO_NODES} Hosono nodes over the grid; with contour line, samples x "
+        f"{LINE_NODES_PER_HZ_S} x bandwidth x max(end_time, 1 s) at most {MAX_LINE_WORK} (the line contour's "
+        "work): memory and time of the inverse.",
         "`task.stroke` within the carriage travel the encoder counts (the DBC's `encoder_counts` range x "
         "2 pi r_1 / `encoder_cpr`).",
         "`task.force_amplitude` plus the payload's peak inertial force M_p 4 |stroke| / move_duration^2 within "
@@ -2366,6 +2375,15 @@ def _rack_arm_rules(c: dict):
             f"holds about {in_band} bare-beam modes below {fmt(fc)} Hz, more than "
             f"loop.plant_modes = {loop['plant_modes']} that the plants model",
         )
+    if inv["contour"] == "line":
+        work = n_inv * LINE_NODES_PER_HZ_S * fc * max(end, 1.0)
+        if work > MAX_LINE_WORK:
+            raise ConfigError(
+                "inverse.sample_period",
+                f"the line contour would sum about {fmt(work)} node-times ({n_inv} samples), above "
+                f"the bound {fmt(float(MAX_LINE_WORK))} (a longer period, a shorter "
+                "horizon, a lower bandwidth or contour = fft)",
+            )
     if inv["contour"] == "hosono":  # auto is the fft line now, which bounds its own nodes
         m = min(HOSONO_EULER_TERMS, inv["terms"] // 2)
         need = math.ceil(4.5 * wc * end / math.pi / 100.0) * 100

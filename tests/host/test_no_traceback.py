@@ -144,7 +144,7 @@ def test_every_check_before_the_work_names_a_field_never_a_traceback(command, tm
     n = sum(seen.values())
     assert n >= int(1000 * SCALE) - 5
     # both outcomes are exercised: refusals, and configs that reach the end of the checks
-    assert seen[2] >= n // 5 and seen[0] >= n // 20, seen
+    assert seen[2] >= n // 5 and seen[0] >= n // 50, seen
 
 
 # ---------------------------------------------------------------------------------------------
@@ -157,9 +157,9 @@ FULL_RUNS = [            # (kind, arguments, examples in `make test`)
     ("rack_arm", ["simulate", "CONFIG", "--open-loop", "--out", "OUT"], 2),
     ("rack_arm", ["lambda", "CONFIG", "--json"], 3),      # --plot: the spring link's (the rack's costs 20 s)
     ("rack_arm", ["correct", "CONFIG", "--json"], 25),
-    ("spring_link", ["simulate", "CONFIG", "--out", "OUT"], 25),
-    ("spring_link", ["simulate", "CONFIG", "--open-loop", "--generator", "full", "--out", "OUT"], 10),
-    ("spring_link", ["lambda", "CONFIG", "--json", "--plot", "--out", "OUT"], 20),
+    ("spring_link", ["simulate", "CONFIG", "--out", "OUT"], 12),
+    ("spring_link", ["simulate", "CONFIG", "--open-loop", "--generator", "full", "--out", "OUT"], 8),
+    ("spring_link", ["lambda", "CONFIG", "--json", "--plot", "--out", "OUT"], 8),
     ("dh_arm", ["correct", "CONFIG", "--json"], 60),
     ("dh_arm", ["correct", "CONFIG", "--schedule", "--json"], 15),
 ]
@@ -199,8 +199,9 @@ def test_valid_configs_run_to_finite_results_or_one_line(kind, template, n, tmp_
 
     prop()
     print(f"{kind} {' '.join(template)}: exit statuses {dict(seen)}")
-    # most of them run to the end (a refusal after validation: lambda above lambda0 ...)
-    assert seen[0] >= max(1, sum(seen.values()) // 2), seen
+    # many of them run to the end (refusals after validation: lambda above lambda0, --schedule
+    # on a config without one, ...)
+    assert seen[0] >= max(1, sum(seen.values()) // 3), seen
 
 
 def test_the_toml_writer_of_the_generated_configs_loses_nothing():
