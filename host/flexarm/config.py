@@ -716,7 +716,8 @@ RACK_ARM = Schema(
                     "Kalman process noise: std of the unmodelled force on the carriage per step",
                     W(1e-9, 1e6),
                     default=0.05,
-                    why="positive: the Riccati equation needs noise on every state",
+                    why="between 1e-6 and 1 times the drive's stall force K_tau supply / (R r_1): "
+                    "outside, the observer's Riccati equation is ill-conditioned (measured)",
                 ),
                 F(
                     "kalman_modal_noise",
@@ -725,7 +726,7 @@ RACK_ARM = Schema(
                     "Kalman process noise: std of the unmodelled generalised force on each mode per step",
                     W(1e-9, 1e6),
                     default=0.01,
-                    why="positive: the Riccati equation needs noise on every state",
+                    why="as kalman_force_noise",
                 ),
                 F(
                     "strain_per_count",
@@ -1184,6 +1185,8 @@ RACK_ARM = Schema(
         "`task.force_amplitude` plus the payload's peak inertial force M_p 4 |stroke| / move_duration^2 within "
         "the DBC's `tip_force` range, `task.moment_amplitude` within `tip_moment`; the static tip deflection "
         "F l^3 / 3EI + M l^2 / 2EI and the drive's yield `compliance` |F| each at most 10 % of the length.",
+        "`loop.kalman_force_noise` and `kalman_modal_noise` between 1e-6 and 1 times the drive's stall force "
+        "K_tau supply / (R r_1) (the observer's Riccati equation is ill-conditioned outside, measured).",
         "`loop.slew_rate` x `loop.sample_period` at least one COMMAND step (the DBC's 1 mV); `y_err_max` at "
         "least 10 encoder counts; `position_max` above |stroke|; `velocity_max` above 2 |stroke| / "
         "move_duration; `pd_natural_frequency` x `sample_period` at most 0.5.",
@@ -2301,6 +2304,7 @@ def _ident_rules(c: dict):
 # rules need only bounds: beta_k >= (k - 1/2) pi (clamped-free: 1.875, 4.694, ...).
 _BETA1_CLAMPED = 1.8751
 MU_MAX = 1e3  # payload / beam mass
+KALMAN_NOISE_MIN = 1e-6  # process noises at least this times the drive's stall force
 ZETA1_MAX = 10.0  # Kelvin-Voigt damping ratio of the first bare mode
 
 
@@ -2449,6 +2453,16 @@ def _rack_arm_rules(c: dict):
         )
 
     # the loop's constants
+    m = c["motor"]
+    stall = m["torque_constant"] * m["supply_voltage"] / (m["resistance"] * c["carriage"]["pinion_radius"])
+    for key in ("kalman_force_noise", "kalman_modal_noise"):
+        if not KALMAN_NOISE_MIN * stall <= loop[key] <= stall:
+            raise ConfigError(
+                f"loop.{key}",
+                f"must be between {fmt(KALMAN_NOISE_MIN)} and 1 times the drive's stall "
+                f"force K_tau supply / (R r_1) = {fmt(stall)} N (got {fmt(loop[key])}): "
+                "beyond, the observer's Riccati equation is ill-conditioned",
+            )
     dt = loop["sample_period"]
     res_v = _dbc_resolution("COMMAND", "armature_voltage")
     if loop["slew_rate"] * dt < res_v:

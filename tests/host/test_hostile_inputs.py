@@ -96,6 +96,8 @@ def test_a_command_refuses_a_kind_it_does_not_take_by_the_kind_field(command, na
     ("bicchi_3dof.toml", "joint__0__bending_stiffness_z", 1e-300, "joint[0].bending_stiffness_z"),
     ("bicchi_3dof.toml", "joint__0__compliance", 1e300, "joint[0].compliance"),
     ("bicchi_5dof.toml", "schedule__sample_period", 5e-324, "schedule.sample_period"),
+    # found by the deep property run: the observer's Riccati equation failed (LinAlgError)
+    ("default.toml", "loop__kalman_modal_noise", 474264.2911536267, "loop.kalman_modal_noise"),
 ])
 def test_values_that_broke_the_mathematics_are_refused_by_every_command(name, key, value, where, tmp_path):
     data = changed(name, **{key: value})
@@ -367,3 +369,13 @@ def test_what_is_not_a_config_file_is_one_line(tmp_path):
         rc, _, err, _ = run_in_process(["check", str(path)])
         assert_one_line_naming_a_field(rc, err)
         assert phrase in err
+
+
+def test_a_riccati_equation_without_solution_names_the_noise_fields():
+    """The ranges leave few such configs; the one the deep run found, with the ranges off."""
+    from flexarm.commands.tables import check_firmware_model
+    from default_config import limit_variant
+    cfg = limit_variant(loop__kalman_modal_noise=474264.2911536267)
+    with pytest.raises(config.ConfigError) as info:
+        check_firmware_model(cfg)
+    assert info.value.where == "loop.kalman_force_noise" and "Riccati" in info.value.problem

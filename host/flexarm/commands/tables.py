@@ -27,6 +27,7 @@ from pathlib import Path
 
 from .. import codegen, config, numenv, pipeline, statics
 from ..cli import EXIT_STUCK, UserError
+from ..inversion import UnstableZeroDynamics
 from ..outputs import check_target, staged
 from ..paths import FIRMWARE_CORE
 from ..progress import Progress
@@ -61,6 +62,25 @@ def add_parser(sub):
     )
     p.set_defaults(run=run, prepare=prepare)
     return p
+
+
+def check_firmware_model(cfg):
+    """The firmware's model first (50 ms): a lambda at or above lambda0 is refused as before,
+    and an observer whose Riccati equation has no reliable solution (the process noises against
+    the sensor noise; the ranges leave few such configs) names the noise fields, one line, exit
+    2, instead of a LinAlgError after minutes of work."""
+    import numpy as np
+
+    from ..inversion import firmware as fw
+    try:
+        return fw.firmware_model(cfg)
+    except fw.UnstableZeroDynamics:
+        raise
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise config.ConfigError("loop.kalman_force_noise", "the observer's Riccati equation has no reliable "
+                                 "solution with these process noises (loop.kalman_force_noise, "
+                                 "kalman_modal_noise) against the sensor noise (sensors.*, loop.strain_per_count): "
+                                 f"{exc}") from None
 
 
 def prepare(args):
@@ -151,11 +171,15 @@ def run(args) -> int:
     if not pinned:
         env["pinned"] = {}
     try:
+        if cfg.kind == "rack_arm":
+            check_firmware_model(cfg)
         encs, files = generate(cfg, args.format, env)
     except codegen.CodegenError as exc:
         raise UserError(f"tables: {exc}") from None
     except statics.StuckError as exc:
         raise UserError(f"tables: {exc}", EXIT_STUCK) from None
+    except UnstableZeroDynamics as exc:
+        raise UserError(f"tables: {exc}") from None
     out = Path(args.out)
     if args.hex is None and _ours(out) == {k: v.encode() for k, v in files.items()}:
         print(f"tables: {args.out} is up to date ({len(files)} files byte-identical, untouched)", file=sys.stderr)
