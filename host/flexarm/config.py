@@ -266,6 +266,17 @@ def firmware_constant(name: str, header: str) -> int:
 COMMAND_VOLTS_MAX = 32.767
 
 
+def _codegen_const(name: str):
+    """A bound of the firmware's boot check as flexarm.codegen mirrors it (a test compares the two)."""
+
+    def get():
+        from . import codegen
+
+        return getattr(codegen, name)
+
+    return get
+
+
 def min_supply_voltage() -> float:
     """1000 steps of the COMMAND frame's armature_voltage (the DBC's resolution, 1 mV)."""
     return 1000 * _dbc_resolution("COMMAND", "armature_voltage")
@@ -680,8 +691,8 @@ RACK_ARM = Schema(
                     "float",
                     "s",
                     "control step",
-                    W(1e-5, 1.0),
-                    why="10 us to 1 s; and the model's highest mode below the loop's Nyquist frequency",
+                    W(_codegen_const("PERIOD_MIN_S"), _codegen_const("PERIOD_MAX_S")),
+                    why="the periods the firmware's boot check accepts (FA_PERIOD_MIN_S, FA_PERIOD_MAX_S of tablecheck.h)",
                 ),
                 F("lambda", "float", "-", "output point as a fraction of the beam length (0 base, 1 tip)", fraction),
                 F("modes", "int", "-", "assumed modes in the firmware's model", between(1, 4)),

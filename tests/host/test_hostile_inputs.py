@@ -203,8 +203,26 @@ def test_grids_are_bounded_before_anything_is_allocated(key, value, where):
     assert "sample" in info.value.problem or "must be in" in info.value.problem
 
 
-def test_the_host_grid_bound_is_inside_the_firmware_table_bound():
-    assert config.MAX_SAMPLES <= config.firmware_constant("FA_TABLE_MAX_ROWS", "tablecheck.h")
+def test_the_host_grid_bound_is_inside_the_firmware_bounds():
+    # codegen mirrors tablecheck.h (test_command_range compares them)
+    assert config.MAX_SAMPLES <= codegen.RUN_STEPS_MAX
+    assert config.firmware_constant("FA_RUN_STEPS_MAX", "tablecheck.h") == codegen.RUN_STEPS_MAX
+    lo, hi, _, _ = config.RACK_ARM.sections[7].fields_by_name["sample_period"].check.bounds()
+    assert (lo, hi) == (codegen.PERIOD_MIN_S, codegen.PERIOD_MAX_S)
+
+
+def test_tables_refuses_a_y_ref_beyond_the_firmware_table_size_before_the_work(tmp_path):
+    # 400001 samples at 10 us: a valid config (the line contour's work is bounded, not exceeded)
+    d = changed("default.toml", task__end_time=4.0, task__move_start=0.05, task__move_duration=3.9,
+                inverse__sample_period=1e-5, loop__sample_period=1e-5, inverse__contour="line",
+                inverse__bandwidth=0.6)
+    del d["sil"]
+    cfg = write(tmp_path, d)
+    rc, _, err, _ = run_in_process(["check", str(cfg)])
+    assert rc == 0, err
+    rc, _, err, _ = run_in_process(["tables", str(cfg), "--out", str(tmp_path / "out")], prepare_only=True)
+    assert_one_line_naming_a_field(rc, err)
+    assert "loop.sample_period" in err and "bytes" in err
 
 
 def _table(data, name="u_ff", units=("V",)):

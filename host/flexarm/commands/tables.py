@@ -92,6 +92,16 @@ def prepare(args):
     why = refusal(cfg)
     if why is not None:
         raise UserError(f"tables: {why}")
+    if cfg.kind == "rack_arm":
+        rows = config.samples(cfg.task.end_time, cfg.loop.sample_period)
+        size = rows * 3 * 4  # y_ref: 3 float32 columns, the largest table
+        if size > codegen.TABLE_MAX_BYTES:
+            raise config.ConfigError(
+                "loop.sample_period",
+                f"{int(rows)} rows make a y_ref table of {int(size)} bytes, "
+                f"the firmware takes at most {codegen.TABLE_MAX_BYTES} "
+                "(FA_TABLE_MAX_BYTES): a longer period or a shorter horizon",
+            )
     check_target(args.out, "--out")
     return cfg
 
