@@ -269,7 +269,9 @@ _CHEAP_BASE = {
     "rack_arm": lambda d: (d.pop("sil", None), d["task"].update(end_time=0.4, move_start=0.05, move_duration=0.12,
                                                                 force_onset=0.05, moment_onset=0.05, force_rise=0.1,
                                                                 moment_rise=0.1),
-                           d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0),
+                           # hosono: 4x faster than the line contour that auto picks on this grid
+                           # (the mutations switch it back to auto or line in some examples)
+                           d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0, contour="hosono"),
                            d["loop"].update(sample_period=1e-2), d["plant"].update(elements=20, substeps=1)),
     "spring_link": lambda d: d["task"].update(end_time=0.4, start=0.0, duration=0.2),
     "dh_arm": lambda d: None,

@@ -151,11 +151,11 @@ def test_every_check_before_the_work_names_a_field_never_a_traceback(command, tm
 # Full runs in-process: valid configs, finite results or one line.
 
 FULL_RUNS = [            # (kind, arguments, examples in `make test`)
-    ("rack_arm", ["tables", "CONFIG", "--out", "OUT"], 3),
-    ("rack_arm", ["invert", "CONFIG", "--out", "OUT"], 2),
-    ("rack_arm", ["simulate", "CONFIG", "--out", "OUT"], 2),
-    ("rack_arm", ["simulate", "CONFIG", "--open-loop", "--out", "OUT"], 2),
-    ("rack_arm", ["lambda", "CONFIG", "--json"], 3),      # --plot: the spring link's (the rack's costs 20 s)
+    ("rack_arm", ["tables", "CONFIG", "--out", "OUT"], 10),
+    ("rack_arm", ["invert", "CONFIG", "--out", "OUT"], 8),
+    ("rack_arm", ["simulate", "CONFIG", "--out", "OUT"], 6),
+    ("rack_arm", ["simulate", "CONFIG", "--open-loop", "--out", "OUT"], 4),
+    ("rack_arm", ["lambda", "CONFIG", "--json"], 8),      # --plot: the spring link's (the rack's costs 20 s)
     ("rack_arm", ["correct", "CONFIG", "--json"], 25),
     ("spring_link", ["simulate", "CONFIG", "--out", "OUT"], 12),
     ("spring_link", ["simulate", "CONFIG", "--open-loop", "--generator", "full", "--out", "OUT"], 8),
