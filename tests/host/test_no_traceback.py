@@ -151,7 +151,7 @@ def test_every_check_before_the_work_names_a_field_never_a_traceback(command, tm
 # Full runs in-process: valid configs, finite results or one line.
 
 FULL_RUNS = [            # (kind, arguments, examples in `make test`)
-    ("rack_arm", ["tables", "CONFIG", "--out", "OUT"], 10),
+    ("rack_arm", ["tables", "CONFIG", "--out", "OUT"], 6),     # each one a pinned child process
     ("rack_arm", ["invert", "CONFIG", "--out", "OUT"], 8),
     ("rack_arm", ["simulate", "CONFIG", "--out", "OUT"], 6),
     ("rack_arm", ["simulate", "CONFIG", "--open-loop", "--out", "OUT"], 4),
