@@ -215,8 +215,11 @@ HOSONO_EULER_TERMS = 20  # beam.inverse_dynamics: m = min(20, terms // 2)
 #: Finite-element plant: control steps times sub-steps of one run (each sub-step one
 #: matrix-vector product of order 4 x elements).
 MAX_PLANT_SUBSTEPS = 2**24
-#: Samples of a dh_arm correction schedule: each is one Gauss-Newton solve, all in one batch.
+#: Samples of a dh_arm correction schedule: each is one Gauss-Newton solve, all in one batch;
+#: samples x solver.max_iterations bounds its steps (a sample's step took up to 1.4 ms on a
+#: 5-joint arm whose steps did not converge: about 3 min at the bound).
 MAX_SCHEDULE_SAMPLES = 2**16
+MAX_SCHEDULE_WORK = 2**17
 #: Linear (small-deflection) theory: static deflections below this fraction of the length.
 SMALL_DEFLECTION = 0.1
 #: Lockstep frames per step: SYNC and SENSORS from the plant, COMMAND and STATUS back.
@@ -1594,9 +1597,10 @@ DH_ARM = Schema(
                     "int",
                     "-",
                     "seed method: iteration limit",
-                    W(1, 10**6),
+                    W(1, 10**5),
                     default=100000,
-                    why="bounds the work: 10^6 steps of about 50 us",
+                    why="bounds the work at the seed's own 100000 steps (tens of seconds for 5 joints when they do not "
+                    "converge)",
                 ),
                 F(
                     "seed_max_step",
@@ -1620,7 +1624,8 @@ DH_ARM = Schema(
                     "time step of the table; waypoints are interpolated linearly; the serial-arm "
                     "firmware streams one row per step at this period",
                     W(1e-6, 1e4),
-                    why=f"and at most {MAX_SCHEDULE_SAMPLES} samples (each one solve, all in one batch)",
+                    why=f"and at most {MAX_SCHEDULE_SAMPLES} samples (each one solve, all in one batch), samples x "
+                    f"solver.max_iterations at most {MAX_SCHEDULE_WORK}",
                 ),
                 F(
                     "tracking_error_max_rad",
@@ -1689,7 +1694,7 @@ DH_ARM = Schema(
     rules=(
         "`load.wrench`, `task.wrench`, `waypoint.wrench` and `wrench_desired`: 6 values; one waypoint set-point "
         "per joint; waypoint times increasing; [schedule] and [[waypoint]] together, at most "
-        f"{MAX_SCHEDULE_SAMPLES} schedule samples.",
+        f"{MAX_SCHEDULE_SAMPLES} schedule samples and samples x `solver.max_iterations` at most {MAX_SCHEDULE_WORK}.",
         "Revolute set-points within two turns.",
         "Linear statics: with the largest force |f| and moment |m| of [load] and [[waypoint]] at the largest "
         "lever arm L the chain can have (the sum of every a_i, |d_i| and prismatic set-point), M = |m| + |f| L; "
@@ -2656,12 +2661,20 @@ def _dh_arm_rules(c: dict):
                 )
     if "schedule" in c:
         wps = c["waypoint"]
-        _grid(
+        n = _grid(
             "schedule.sample_period",
             wps[-1]["time"] - wps[0]["time"],
             c["schedule"]["sample_period"],
             MAX_SCHEDULE_SAMPLES,
         )
+        work = n * c["solver"]["max_iterations"]
+        if work > MAX_SCHEDULE_WORK:
+            raise ConfigError(
+                "schedule.sample_period",
+                f"{n} samples x solver.max_iterations = {work} Gauss-Newton "
+                f"steps, above the bound {MAX_SCHEDULE_WORK} (a longer period or "
+                "fewer iterations)",
+            )
     # Linear statics: under the largest end-effector wrench, at the largest lever arm the chain
     # can have (all its lengths and offsets in a line), every link and joint deflects little.
     wrenches = [c["load"]["wrench"]] + [wp["wrench"] for wp in c.get("waypoint", ())]
