@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     return _parser_of(COMMANDS)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _parser_of(commands: tuple[str, ...]) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="flexarm",
@@ -80,7 +80,7 @@ def _parser_of(commands: tuple[str, ...]) -> argparse.ArgumentParser:
     return parser
 
 
-def _one_line(text: str) -> str:
+def _one_line(text: object) -> str:
     """Messages are printed as one line whatever they hold (solver texts may span several)."""
     return " ".join(str(text).split())
 

@@ -75,45 +75,6 @@ class ConfigError(ValueError):
 # (or __doc__) is the constraint column of `flexarm config-doc`.
 
 
-def positive(v):
-    return None if v > 0 else "must be > 0"
-
-
-def nonnegative(v):
-    return None if v >= 0 else "must be >= 0"
-
-
-def fraction(v):
-    return None if 0.0 <= v <= 1.0 else "must be in [0, 1]"
-
-
-def between(lo, hi):
-    def check(v):
-        return None if lo <= v <= hi else f"must be in [{lo}, {hi}]"
-
-    check.__doc__ = f"in [{lo}, {hi}]"
-    check.bounds = lambda: (lo, hi, False, False)
-    return check
-
-
-def one_of(*choices):
-    def check(v):
-        return None if v in choices else "must be one of " + ", ".join(map(repr, choices))
-
-    check.__doc__ = "one of " + ", ".join(choices)
-    return check
-
-
-positive.__doc__ = "> 0"
-nonnegative.__doc__ = ">= 0"
-fraction.__doc__ = "in [0, 1]"
-# (lo, hi, lo_open, hi_open) of every range check, None for an open side: for the tests that
-# generate configs over the schema
-positive.bounds = lambda: (0.0, None, True, False)
-nonnegative.bounds = lambda: (0.0, None, False, False)
-fraction.bounds = lambda: (0.0, 1.0, False, False)
-
-
 def fmt(x) -> str:
     """A number as the docs and messages print it: 1e-05 -> 1e-5, 20000.0 -> 20000."""
     if isinstance(x, int) and not isinstance(x, bool):
@@ -126,29 +87,55 @@ def fmt(x) -> str:
     return text.replace("e-0", "e-").replace("e+0", "e").replace("e+", "e")
 
 
-def within(lo, hi, lo_open: bool = False, hi_open: bool = False):
+Bound = float | int | Callable[[], float | int] | None
+
+
+class Range:
     """lo <= v <= hi (an open end excludes the bound; None: unbounded on that side). A bound
     may be a function of nothing, evaluated when used (bounds taken from the DBC or the
     firmware's headers are read at check time, never copied)."""
 
-    def value(b):
+    def __init__(self, lo: Bound, hi: Bound, lo_open: bool = False, hi_open: bool = False):
+        self.lo, self.hi, self.lo_open, self.hi_open = lo, hi, lo_open, hi_open
+
+    @staticmethod
+    def _value(b: Bound):
         return b() if callable(b) else b
 
-    def doc():
-        a, b = value(lo), value(hi)
+    def bounds(self) -> tuple:
+        """(lo, hi, lo_open, hi_open), None for an open side: for the tests that generate
+        configs over the schema."""
+        return self._value(self.lo), self._value(self.hi), self.lo_open, self.hi_open
+
+    def doc(self) -> str:
+        a, b, lo_open, hi_open = self.bounds()
         if b is None:
             return ("> " if lo_open else ">= ") + fmt(a)
         if a is None:
             return ("< " if hi_open else "<= ") + fmt(b)
         return f"in {'(' if lo_open else '['}{fmt(a)}, {fmt(b)}{')' if hi_open else ']'}"
 
-    def check(v):
-        a, b = value(lo), value(hi)
+    def __call__(self, v) -> str | None:
+        a, b, lo_open, hi_open = self.bounds()
         ok = (a is None or (v > a if lo_open else v >= a)) and (b is None or (v < b if hi_open else v <= b))
-        return None if ok else "must be " + doc()
+        return None if ok else "must be " + self.doc()
 
-    check.doc = doc
-    check.bounds = lambda: (value(lo), value(hi), lo_open, hi_open)
+
+within = Range
+positive = Range(0.0, None, lo_open=True)
+nonnegative = Range(0.0, None)
+fraction = Range(0.0, 1.0)
+
+
+def between(lo, hi) -> Range:
+    return Range(lo, hi)
+
+
+def one_of(*choices):
+    def check(v):
+        return None if v in choices else "must be one of " + ", ".join(map(repr, choices))
+
+    check.__doc__ = "one of " + ", ".join(choices)
     return check
 
 

@@ -123,6 +123,15 @@ def standin():
 
 
 @pytest.fixture(scope="session")
+def hostile():
+    """Generators of hostile and careless configs over the schema, and the helpers that run a
+    command in-process and judge its output (tests/host/hostile.py)."""
+    import hostile
+
+    return hostile
+
+
+@pytest.fixture(scope="session")
 def reference_modes():
     """Our own clamped-free modes (tests/host/reference_modes.py), the cross-check of flexarm.modes."""
     from reference_modes import Modes

@@ -5,116 +5,86 @@ bounded grids, --out checked first, SIGTERM cleaning up like Ctrl-C, the [sil] b
 
 from __future__ import annotations
 
-import copy
 import os
 import signal
 import subprocess
 import sys
 import time
-import tomllib
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from flexarm import cli, codegen, config, protocol
+from flexarm import codegen, config, paths, protocol
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import config_strategies as cs  # noqa: E402
-from test_no_traceback import COMMANDS, argv_for, assert_one_line_naming_a_field, run_in_process  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[2]
-CONFIGS = ROOT / "host" / "configs"
+ROOT = paths.ROOT
+CONFIGS = paths.CONFIGS
 FLEXARM = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.exit(main(sys.argv[1:]))")
-
-
-def base(name="default.toml") -> dict:
-    return tomllib.loads((CONFIGS / name).read_text())
-
-
-def changed(name: str, **changes) -> dict:
-    """A committed config with 'section__field' (or 'section__i__field') changes."""
-    d = base(name)
-    for key, value in changes.items():
-        parts = key.split("__")
-        table = d[parts[0]][int(parts[1])] if len(parts) == 3 else d.setdefault(parts[0], {})
-        table[parts[-1]] = value
-    return d
-
-
-def write(tmp_path, data, name="c.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(cs.dump(data, verify=True))
-    return p
-
-
-def refused(tmp_path, data, command, where, *, process=False, extra=()):
-    """`command` on data: exit 2, one line naming `where`, nothing written."""
-    cfg, out = write(tmp_path, data), tmp_path / "out"
-    argv = argv_for(command, cfg, out, extra)
-    if process:
-        r = subprocess.run([*FLEXARM, *argv], capture_output=True, text=True, cwd=ROOT, timeout=300)
-        rc, err = r.returncode, r.stderr
-    else:
-        rc, _, err, _ = run_in_process(argv)
-    assert_one_line_naming_a_field(rc, err)
-    assert f"config error: {where}:" in err, err
-    assert not out.exists()
-    return err
 
 
 # ---------------------------------------------------------------------------------------------
 # Item 5: the review's examples.
 
-def test_kind_that_is_a_list_is_one_line_not_a_type_error(tmp_path):
-    d = base()
+
+def test_kind_that_is_a_list_is_one_line_not_a_type_error(tmp_path, hostile):
+    d = hostile.base()
     d["kind"] = ["rack_arm"]
-    refused(tmp_path, d, "check", "kind", process=True)
+    hostile.refused(tmp_path, d, "check", "kind", process=True)
 
 
 @pytest.mark.parametrize("command", ["tables", "sil", "invert", "lambda", "simulate"])
 @pytest.mark.parametrize("name", ["bicchi_3dof.toml", "deluca_uniform.toml"])
-def test_a_command_refuses_a_kind_it_does_not_take_by_the_kind_field(command, name, tmp_path):
-    if config.load(CONFIGS / name).kind in {"tables": (), "sil": (), "invert": (), "lambda": ("spring_link",),
-                                             "simulate": ("spring_link",)}[command]:
+def test_a_command_refuses_a_kind_it_does_not_take_by_the_kind_field(command, name, tmp_path, hostile):
+    if (
+        config.load(CONFIGS / name).kind
+        in {"tables": (), "sil": (), "invert": (), "lambda": ("spring_link",), "simulate": ("spring_link",)}[command]
+    ):
         pytest.skip("the command takes this kind")
-    err = refused(tmp_path, base(name), command, "kind")
+    err = hostile.refused(tmp_path, hostile.base(name), command, "kind")
     assert f"flexarm {command} takes a" in err
 
 
-@pytest.mark.parametrize("name, key, value, where", [
-    ("default.toml", "inverse__hosono_a", 1e4, "inverse.hosono_a"),
-    ("default.toml", "inverse__sample_period", 5e-324, "inverse.sample_period"),
-    ("default.toml", "loop__sample_period", 5e-324, "loop.sample_period"),
-    ("default.toml", "beam__youngs_modulus", 1e300, "beam.youngs_modulus"),
-    ("default.toml", "beam__thickness", 1e-12, "beam.thickness"),
-    ("default.toml", "drive__compliance", 1e300, "drive.compliance"),
-    ("default.toml", "inverse__terms", 10**12, "inverse.terms"),
-    ("default.toml", "inverse__bandwidth", 1e9, "inverse.bandwidth"),
-    ("deluca_uniform.toml", "loop__sample_period", 5e-324, "loop.sample_period"),
-    ("bicchi_3dof.toml", "joint__0__bending_stiffness_z", 1e-300, "joint[0].bending_stiffness_z"),
-    ("bicchi_3dof.toml", "joint__0__compliance", 1e300, "joint[0].compliance"),
-    ("bicchi_5dof.toml", "schedule__sample_period", 5e-324, "schedule.sample_period"),
-    # bounded work of correct: the seed method's steps, the schedule's samples and steps
-    ("bicchi_5dof.toml", "solver__seed_max_iterations", 10**6, "solver.seed_max_iterations"),
-    ("bicchi_5dof.toml", "schedule__sample_period", 1e-5, "schedule.sample_period"),     # 100001 samples
-    ("bicchi_5dof.toml", "schedule__sample_period", 1e-4, "schedule.sample_period"),     # x 20 iterations
-    # found by the deep property run: the observer's Riccati equation failed (LinAlgError)
-    ("default.toml", "loop__kalman_modal_noise", 474264.2911536267, "loop.kalman_modal_noise"),
-])
-def test_values_that_broke_the_mathematics_are_refused_by_every_command(name, key, value, where, tmp_path):
-    data = changed(name, **{key: value})
+@pytest.mark.parametrize(
+    "name, key, value, where",
+    [
+        ("default.toml", "inverse__hosono_a", 1e4, "inverse.hosono_a"),
+        ("default.toml", "inverse__sample_period", 5e-324, "inverse.sample_period"),
+        ("default.toml", "loop__sample_period", 5e-324, "loop.sample_period"),
+        ("default.toml", "beam__youngs_modulus", 1e300, "beam.youngs_modulus"),
+        ("default.toml", "beam__thickness", 1e-12, "beam.thickness"),
+        ("default.toml", "drive__compliance", 1e300, "drive.compliance"),
+        ("default.toml", "inverse__terms", 10**12, "inverse.terms"),
+        ("default.toml", "inverse__bandwidth", 1e9, "inverse.bandwidth"),
+        ("deluca_uniform.toml", "loop__sample_period", 5e-324, "loop.sample_period"),
+        ("bicchi_3dof.toml", "joint__0__bending_stiffness_z", 1e-300, "joint[0].bending_stiffness_z"),
+        ("bicchi_3dof.toml", "joint__0__compliance", 1e300, "joint[0].compliance"),
+        ("bicchi_5dof.toml", "schedule__sample_period", 5e-324, "schedule.sample_period"),
+        # bounded work of correct: the seed method's steps, the schedule's samples and steps
+        ("bicchi_5dof.toml", "solver__seed_max_iterations", 10**6, "solver.seed_max_iterations"),
+        ("bicchi_5dof.toml", "schedule__sample_period", 1e-5, "schedule.sample_period"),  # 100001 samples
+        ("bicchi_5dof.toml", "schedule__sample_period", 1e-4, "schedule.sample_period"),  # x 20 iterations
+        # found by the deep property run: the observer's Riccati equation failed (LinAlgError)
+        ("default.toml", "loop__kalman_modal_noise", 474264.2911536267, "loop.kalman_modal_noise"),
+    ],
+)
+def test_values_that_broke_the_mathematics_are_refused_by_every_command(name, key, value, where, tmp_path, hostile):
+    data = hostile.changed(name, **{key: value})
     kind = data["kind"]
-    for command, kinds in (("check", None), ("tables", ("rack_arm",)), ("invert", ("rack_arm",)),
-                           ("lambda", ("rack_arm", "spring_link")), ("simulate", ("rack_arm", "spring_link")),
-                           ("correct", ("rack_arm", "dh_arm")), ("sil", ("rack_arm",))):
+    for command, kinds in (
+        ("check", None),
+        ("tables", ("rack_arm",)),
+        ("invert", ("rack_arm",)),
+        ("lambda", ("rack_arm", "spring_link")),
+        ("simulate", ("rack_arm", "spring_link")),
+        ("correct", ("rack_arm", "dh_arm")),
+        ("sil", ("rack_arm",)),
+    ):
         if kinds is None or kind in kinds:
-            refused(tmp_path, data, command, where)
+            hostile.refused(tmp_path, data, command, where)
 
 
 @pytest.mark.parametrize("command", ["invert", "tables", "simulate", "lambda", "sil"])
-def test_out_naming_a_file_is_refused_before_any_work(command, tmp_path, monkeypatch):
+def test_out_naming_a_file_is_refused_before_any_work(command, tmp_path, monkeypatch, hostile):
     """Nothing is computed: the functions that do the work fail the test if they are reached."""
     from flexarm import beam, pipeline
     from flexarm.inversion import report
@@ -122,79 +92,97 @@ def test_out_naming_a_file_is_refused_before_any_work(command, tmp_path, monkeyp
 
     def never(*a, **k):
         raise AssertionError("the work started before --out was checked")
+
     for mod, name in ((beam, "inverse_dynamics"), (pipeline, "collect"), (report, "report"), (runner, "run")):
         monkeypatch.setattr(mod, name, never)
     out = tmp_path / "a_file"
     out.write_text("keep me")
-    argv = [a if a != str(tmp_path / "out") else str(out)
-            for a in argv_for(command, CONFIGS / "default.toml", tmp_path / "out")]
-    rc, _, err, _ = run_in_process(argv)
-    assert_one_line_naming_a_field(rc, err)
+    argv = [
+        a if a != str(tmp_path / "out") else str(out)
+        for a in hostile.argv_for(command, CONFIGS / "default.toml", tmp_path / "out")
+    ]
+    rc, _, err, _ = hostile.run_in_process(argv)
+    hostile.assert_one_line_naming_a_field(rc, err)
     assert "--out" in err and "is not a directory" in err
     assert out.read_text() == "keep me"
 
 
-def test_out_below_a_file_and_figures_dir_are_checked_too(tmp_path):
+def test_out_below_a_file_and_figures_dir_are_checked_too(tmp_path, hostile):
     f = tmp_path / "f"
     f.write_text("")
-    rc, _, err, _ = run_in_process(["tables", str(CONFIGS / "default.toml"), "--out", str(f / "sub")])
+    rc, _, err, _ = hostile.run_in_process(["tables", str(CONFIGS / "default.toml"), "--out", str(f / "sub")])
     assert rc == 2 and "--out" in err and "not a directory" in err
-    rc, _, err, _ = run_in_process(["invert", str(CONFIGS / "default.toml"), "--out", str(tmp_path / "o"),
-                                    "--figures", "--figures-dir", str(f)], prepare_only=True)
+    rc, _, err, _ = hostile.run_in_process(
+        ["invert", str(CONFIGS / "default.toml"), "--out", str(tmp_path / "o"), "--figures", "--figures-dir", str(f)],
+        prepare_only=True,
+    )
     assert rc == 2 and "--figures-dir" in err
 
 
 # ---------------------------------------------------------------------------------------------
 # Item 6: physically sane ranges, float32 tables, bounded work.
 
-@pytest.mark.parametrize("key, value, where, command", [
-    ("motor__supply_voltage", 1e-300, "motor.supply_voltage", "tables"),
-    ("task__stroke", 1e300, "task.stroke", "simulate"),
-    ("task__force_amplitude", 1e308, "task.force_amplitude", "correct"),
-    ("task__force_amplitude", 1e308, "task.force_amplitude", "invert"),
-])
-def test_values_the_tables_and_the_mathematics_cannot_carry(key, value, where, command, tmp_path):
-    refused(tmp_path, changed("default.toml", **{key: value}), command, where, process=command == "tables")
+
+@pytest.mark.parametrize(
+    "key, value, where, command",
+    [
+        ("motor__supply_voltage", 1e-300, "motor.supply_voltage", "tables"),
+        ("task__stroke", 1e300, "task.stroke", "simulate"),
+        ("task__force_amplitude", 1e308, "task.force_amplitude", "correct"),
+        ("task__force_amplitude", 1e308, "task.force_amplitude", "invert"),
+    ],
+)
+def test_values_the_tables_and_the_mathematics_cannot_carry(key, value, where, command, tmp_path, hostile):
+    hostile.refused(
+        tmp_path, hostile.changed("default.toml", **{key: value}), command, where, process=command == "tables"
+    )
 
 
-def test_supply_below_1000_command_steps_is_refused_at_the_dbc_resolution(tmp_path):
+def test_supply_below_1000_command_steps_is_refused_at_the_dbc_resolution(tmp_path, hostile):
     step = protocol.resolution("COMMAND", "armature_voltage")
     for supply, ok in ((1000 * step, True), (np.nextafter(1000 * step, 0), False)):
-        d = changed("default.toml", motor__supply_voltage=float(supply))
+        d = hostile.changed("default.toml", motor__supply_voltage=float(supply))
         if ok:
             config.validate(d)
         else:
-            with pytest.raises(config.ConfigError, match="motor.supply_voltage"):
+            with pytest.raises(config.ConfigError, match=r"motor.supply_voltage"):
                 config.validate(d)
 
 
-def test_stroke_and_tip_loads_follow_the_dbc_sensor_ranges():
+def test_stroke_and_tip_loads_follow_the_dbc_sensor_ranges(hostile):
     enc = protocol.signal_range("SENSORS", "encoder_counts")[1]
-    d = base()
+    d = hostile.base()
     travel = enc * 2 * np.pi * d["carriage"]["pinion_radius"] / d["sensors"]["encoder_cpr"]
     d["loop"]["position_max"] = 10.0
     d["loop"]["velocity_max"] = 100.0
-    config.validate(changed("default.toml", task__stroke=0.99 * travel, loop__position_max=10.0,
-                            loop__velocity_max=100.0))
-    with pytest.raises(config.ConfigError, match="task.stroke"):
-        config.validate(changed("default.toml", task__stroke=1.01 * travel, loop__position_max=10.0,
-                                loop__velocity_max=100.0))
+    config.validate(
+        hostile.changed("default.toml", task__stroke=0.99 * travel, loop__position_max=10.0, loop__velocity_max=100.0)
+    )
+    with pytest.raises(config.ConfigError, match=r"task.stroke"):
+        config.validate(
+            hostile.changed(
+                "default.toml", task__stroke=1.01 * travel, loop__position_max=10.0, loop__velocity_max=100.0
+            )
+        )
     f_max = protocol.signal_range("SENSORS", "tip_force")[1]
-    with pytest.raises(config.ConfigError, match="task.force_amplitude"):
-        config.validate(changed("default.toml", task__force_amplitude=f_max))     # plus the payload's inertia
+    with pytest.raises(config.ConfigError, match=r"task.force_amplitude"):
+        config.validate(hostile.changed("default.toml", task__force_amplitude=f_max))  # plus the payload's inertia
     m_max = protocol.signal_range("SENSORS", "tip_moment")[1]
-    with pytest.raises(config.ConfigError, match="task.moment_amplitude"):
-        config.validate(changed("default.toml", task__moment_amplitude=-1.01 * m_max))
+    with pytest.raises(config.ConfigError, match=r"task.moment_amplitude"):
+        config.validate(hostile.changed("default.toml", task__moment_amplitude=-1.01 * m_max))
 
 
-@pytest.mark.parametrize("key, value, where", [
-    ("task__end_time", 1e5, "inverse.sample_period"),      # 1e8 samples at 1 ms
-    ("inverse__sample_period", 1e-5, "inverse.sample_period"),  # 3e5 samples x 1400 Hosono terms
-    ("loop__sample_period", 1e-6, "loop.sample_period"),   # below the range
-    ("task__end_time", 1e6, "task.end_time"),              # beyond the range
-])
-def test_grids_are_bounded_before_anything_is_allocated(key, value, where):
-    d = changed("default.toml", **{key: value})
+@pytest.mark.parametrize(
+    "key, value, where",
+    [
+        ("task__end_time", 1e5, "inverse.sample_period"),  # 1e8 samples at 1 ms
+        ("inverse__sample_period", 1e-5, "inverse.sample_period"),  # 3e5 samples x 1400 Hosono terms
+        ("loop__sample_period", 1e-6, "loop.sample_period"),  # below the range
+        ("task__end_time", 1e6, "task.end_time"),  # beyond the range
+    ],
+)
+def test_grids_are_bounded_before_anything_is_allocated(key, value, where, hostile):
+    d = hostile.changed("default.toml", **{key: value})
     tracemalloc.start()
     try:
         with pytest.raises(config.ConfigError) as info:
@@ -203,7 +191,7 @@ def test_grids_are_bounded_before_anything_is_allocated(key, value, where):
     finally:
         tracemalloc.stop()
     assert info.value.where == where
-    assert peak < 64 * 2**20            # the refusal itself allocates at most one grid's worth
+    assert peak < 64 * 2**20  # the refusal itself allocates at most one grid's worth
     assert "sample" in info.value.problem or "must be in" in info.value.problem
 
 
@@ -215,17 +203,24 @@ def test_the_host_grid_bound_is_inside_the_firmware_bounds():
     assert (lo, hi) == (codegen.PERIOD_MIN_S, codegen.PERIOD_MAX_S)
 
 
-def test_tables_refuses_a_y_ref_beyond_the_firmware_table_size_before_the_work(tmp_path):
+def test_tables_refuses_a_y_ref_beyond_the_firmware_table_size_before_the_work(tmp_path, hostile):
     # 400001 samples at 10 us: a valid config (the line contour's work is bounded, not exceeded)
-    d = changed("default.toml", task__end_time=4.0, task__move_start=0.05, task__move_duration=3.9,
-                inverse__sample_period=1e-5, loop__sample_period=1e-5, inverse__contour="line",
-                inverse__bandwidth=0.6)
+    d = hostile.changed(
+        "default.toml",
+        task__end_time=4.0,
+        task__move_start=0.05,
+        task__move_duration=3.9,
+        inverse__sample_period=1e-5,
+        loop__sample_period=1e-5,
+        inverse__contour="line",
+        inverse__bandwidth=0.6,
+    )
     del d["sil"]
-    cfg = write(tmp_path, d)
-    rc, _, err, _ = run_in_process(["check", str(cfg)])
+    cfg = hostile.write(tmp_path, d)
+    rc, _, err, _ = hostile.run_in_process(["check", str(cfg)])
     assert rc == 0, err
-    rc, _, err, _ = run_in_process(["tables", str(cfg), "--out", str(tmp_path / "out")], prepare_only=True)
-    assert_one_line_naming_a_field(rc, err)
+    rc, _, err, _ = hostile.run_in_process(["tables", str(cfg), "--out", str(tmp_path / "out")], prepare_only=True)
+    hostile.assert_one_line_naming_a_field(rc, err)
     assert "loop.sample_period" in err and "bytes" in err
 
 
@@ -247,6 +242,7 @@ def test_float32_underflow_is_refused_unless_negligible_beside_the_column():
     assert enc.raw[2] == np.float32(1.2) and abs(float(enc.raw[1]) - 1e-40) < 1.5e-45
     # the MODEL table: each fa_model_t field stands alone (a supply of 1e-40 V is no supply)
     from flexarm import inversion
+
     cfg = config.load(CONFIGS / "default.toml")
     model = inversion.firmware_model(cfg)
     model["supply_V"] = 1e-40
@@ -268,8 +264,13 @@ def test_q15_full_scale_must_be_a_normal_float32():
 def test_sigterm_removes_the_staging_folder_like_ctrl_c(tmp_path):
     """simulate computes inside its staging folder: kill it there, mid-run."""
     out = tmp_path / "sim"
-    proc = subprocess.Popen([*FLEXARM, "simulate", str(CONFIGS / "default.toml"), "--out", str(out)],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [*FLEXARM, "simulate", str(CONFIGS / "default.toml"), "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while not list(tmp_path.glob(".sim.staging-*")):
         assert proc.poll() is None and time.monotonic() < deadline, "no staging folder appeared"
@@ -278,13 +279,18 @@ def test_sigterm_removes_the_staging_folder_like_ctrl_c(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert err.strip().splitlines()[-1] == "flexarm: terminated" and "Traceback" not in err
-    assert list(tmp_path.iterdir()) == []           # no staging folder, no half-written target
+    assert list(tmp_path.iterdir()) == []  # no staging folder, no half-written target
 
 
 def test_sigint_does_the_same(tmp_path):
     out = tmp_path / "sim"
-    proc = subprocess.Popen([*FLEXARM, "simulate", str(CONFIGS / "default.toml"), "--out", str(out)],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [*FLEXARM, "simulate", str(CONFIGS / "default.toml"), "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while not list(tmp_path.glob(".sim.staging-*")):
         assert proc.poll() is None and time.monotonic() < deadline, "no staging folder appeared"
@@ -296,87 +302,104 @@ def test_sigint_does_the_same(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_an_internal_error_is_one_line_and_the_traceback_on_request(tmp_path, monkeypatch):
+def test_an_internal_error_is_one_line_and_the_traceback_on_request(tmp_path, monkeypatch, hostile):
     from flexarm.commands import check
 
     def boom(args):
         raise ZeroDivisionError("a bug")
+
     monkeypatch.setattr(check, "prepare", boom)
-    rc, _, err, _ = run_in_process(["check", str(CONFIGS / "default.toml")])
+    rc, _, err, _ = hostile.run_in_process(["check", str(CONFIGS / "default.toml")])
     assert rc == 1 and err.strip().splitlines() == [
-        "flexarm: internal error: ZeroDivisionError: a bug (please report it; FLEXARM_TRACEBACK=1 shows where)"]
+        "flexarm: internal error: ZeroDivisionError: a bug (please report it; FLEXARM_TRACEBACK=1 shows where)"
+    ]
     monkeypatch.setenv("FLEXARM_TRACEBACK", "1")
-    rc, _, err, _ = run_in_process(["check", str(CONFIGS / "default.toml")])
+    rc, _, err, _ = hostile.run_in_process(["check", str(CONFIGS / "default.toml")])
     assert rc == 1 and "Traceback" in err
 
 
 # ---------------------------------------------------------------------------------------------
 # Item 7: the [sil] bounds.
 
-@pytest.mark.parametrize("key, value", [
-    ("tip_rms_bound", 1e9), ("fault_zero_steps", 2**62), ("unstable_lambda", 0.0), ("drop_fraction", 1.0),
-    ("garbage_per_step", 1e9), ("drop_error_factor", 1e9), ("realtime_miss_fraction", 1.0),
-    ("command_timeout", 1e9),
-])
-def test_sil_bounds_that_switch_a_check_off_are_refused_by_check_and_every_command(key, value, tmp_path):
-    data = changed("default.toml", **{f"sil__{key}": value})
-    refused(tmp_path, data, "check", f"sil.{key}", process=key == "tip_rms_bound")
-    for command in COMMANDS:
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("tip_rms_bound", 1e9),
+        ("fault_zero_steps", 2**62),
+        ("unstable_lambda", 0.0),
+        ("drop_fraction", 1.0),
+        ("garbage_per_step", 1e9),
+        ("drop_error_factor", 1e9),
+        ("realtime_miss_fraction", 1.0),
+        ("command_timeout", 1e9),
+    ],
+)
+def test_sil_bounds_that_switch_a_check_off_are_refused_by_check_and_every_command(key, value, tmp_path, hostile):
+    data = hostile.changed("default.toml", **{f"sil__{key}": value})
+    hostile.refused(tmp_path, data, "check", f"sil.{key}", process=key == "tip_rms_bound")
+    for command in hostile.COMMANDS:
         if command != "check":
-            cfg, out = write(tmp_path, data), tmp_path / "out"
-            rc, _, err, _ = run_in_process(argv_for(command, cfg, out), prepare_only=True)
-            assert_one_line_naming_a_field(rc, err)
+            cfg, out = hostile.write(tmp_path, data), tmp_path / "out"
+            rc, _, err, _ = hostile.run_in_process(hostile.argv_for(command, cfg, out), prepare_only=True)
+            hostile.assert_one_line_naming_a_field(rc, err)
             assert f"sil.{key}:" in err
 
 
-def test_fault_zero_steps_bound_is_half_the_harness_after_fault_steps():
+def test_fault_zero_steps_bound_is_half_the_harness_after_fault_steps(hostile):
     from flexarm.sil.harness import AFTER_FAULT_STEPS
-    config.validate(changed("default.toml", sil__fault_zero_steps=AFTER_FAULT_STEPS // 2))
-    with pytest.raises(config.ConfigError, match="sil.fault_zero_steps"):
-        config.validate(changed("default.toml", sil__fault_zero_steps=AFTER_FAULT_STEPS // 2 + 1))
+
+    config.validate(hostile.changed("default.toml", sil__fault_zero_steps=AFTER_FAULT_STEPS // 2))
+    with pytest.raises(config.ConfigError, match=r"sil.fault_zero_steps"):
+        config.validate(hostile.changed("default.toml", sil__fault_zero_steps=AFTER_FAULT_STEPS // 2 + 1))
 
 
-@pytest.mark.parametrize("changes, where", [
-    # a bound above half the error of a run that does not move (0.396 of the stroke here)
-    ({"sil__tip_rms_bound": 0.45}, "sil.tip_rms_bound"),
-    ({"sil__drop_error_factor": 25.0}, "sil.drop_error_factor"),
-    # below lambda0 = 0.476 of the 2-mode model: no divergence to check
-    ({"sil__unstable_lambda": 0.3}, "sil.unstable_lambda"),
-    # 3 drops expected in 3000 steps; 5 drops in a row likely at 0.09
-    ({"sil__drop_fraction": 0.001}, "sil.drop_fraction"),
-    ({"sil__drop_fraction": 0.09}, "sil.drop_fraction"),
-    ({"sil__garbage_per_step": 0.002}, "sil.garbage_per_step"),
-    ({"sil__stop_time": 2.8}, "sil.stop_fault_time"),
-    ({"sil__stop_fault_time": 0.005}, "sil.stop_fault_time"),
-    ({"task__stroke": 0.0}, "task.stroke"),
-])
-def test_sil_bounds_of_the_task_are_refused_by_check_and_sil(changes, where, tmp_path):
-    data = changed("default.toml", **changes)
-    refused(tmp_path, data, "check", where)
-    refused(tmp_path, data, "sil", where, extra=("--scenarios", "all"))
-    cfg, out = write(tmp_path, data), tmp_path / "out"
+@pytest.mark.parametrize(
+    "changes, where",
+    [
+        # a bound above half the error of a run that does not move (0.396 of the stroke here)
+        ({"sil__tip_rms_bound": 0.45}, "sil.tip_rms_bound"),
+        ({"sil__drop_error_factor": 25.0}, "sil.drop_error_factor"),
+        # below lambda0 = 0.476 of the 2-mode model: no divergence to check
+        ({"sil__unstable_lambda": 0.3}, "sil.unstable_lambda"),
+        # 3 drops expected in 3000 steps; 5 drops in a row likely at 0.09
+        ({"sil__drop_fraction": 0.001}, "sil.drop_fraction"),
+        ({"sil__drop_fraction": 0.09}, "sil.drop_fraction"),
+        ({"sil__garbage_per_step": 0.002}, "sil.garbage_per_step"),
+        ({"sil__stop_time": 2.8}, "sil.stop_fault_time"),
+        ({"sil__stop_fault_time": 0.005}, "sil.stop_fault_time"),
+        ({"task__stroke": 0.0}, "task.stroke"),
+    ],
+)
+def test_sil_bounds_of_the_task_are_refused_by_check_and_sil(changes, where, tmp_path, hostile):
+    data = hostile.changed("default.toml", **changes)
+    hostile.refused(tmp_path, data, "check", where)
+    hostile.refused(tmp_path, data, "sil", where, extra=("--scenarios", "all"))
+    cfg, out = hostile.write(tmp_path, data), tmp_path / "out"
     # the commands that do not run the scenarios take the config
-    assert run_in_process(argv_for("tables", cfg, out), prepare_only=True)[0] == 0
+    assert hostile.run_in_process(hostile.argv_for("tables", cfg, out), prepare_only=True)[0] == 0
 
 
-def test_sil_applies_the_bounds_to_the_defaults_of_a_missing_section(tmp_path):
+def test_sil_applies_the_bounds_to_the_defaults_of_a_missing_section(tmp_path, hostile):
     """Without [sil], the defaults (stop at 1 s, fault within 0.5 s) must fit the task too."""
-    data = changed("default.toml", task__move_start=0.2, task__end_time=1.55)
+    data = hostile.changed("default.toml", task__move_start=0.2, task__end_time=1.55)
     del data["sil"]
-    cfg, out = write(tmp_path, data), tmp_path / "out"
-    assert run_in_process(argv_for("sil", cfg, out), prepare_only=True)[0] == 0
+    cfg, out = hostile.write(tmp_path, data), tmp_path / "out"
+    assert hostile.run_in_process(hostile.argv_for("sil", cfg, out), prepare_only=True)[0] == 0
     data["task"]["end_time"] = 1.45
-    refused(tmp_path, data, "sil", "sil.stop_fault_time")
-    assert run_in_process(argv_for("check", write(tmp_path, data), out))[0] == 0   # no [sil] to check
+    hostile.refused(tmp_path, data, "sil", "sil.stop_fault_time")
+    assert (
+        hostile.run_in_process(hostile.argv_for("check", hostile.write(tmp_path, data), out))[0] == 0
+    )  # no [sil] to check
 
 
-def test_every_committed_config_passes_check():
+def test_every_committed_config_passes_check(hostile):
     for p in sorted(CONFIGS.glob("*.toml")):
-        rc, out, err, _ = run_in_process(["check", str(p)])
+        rc, _, err, _ = hostile.run_in_process(["check", str(p)])
         assert rc == 0, (p, err)
 
 
-def test_what_is_not_a_config_file_is_one_line(tmp_path):
+def test_what_is_not_a_config_file_is_one_line(tmp_path, hostile):
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)
     deep = tmp_path / "deep.toml"
@@ -385,18 +408,24 @@ def test_what_is_not_a_config_file_is_one_line(tmp_path):
     big.write_text("# " + "x" * (config.MAX_CONFIG_BYTES + 1) + "\n")
     binary = tmp_path / "bin.toml"
     binary.write_bytes(b"\xff\xfe\x00")
-    for path, phrase in ((fifo, "not a regular file"), ("/dev/zero", "not a regular file"),
-                         (tmp_path, "not a regular file"), (deep, "nested too deeply"),
-                         (big, "larger than"), (binary, "not valid TOML"), (tmp_path / "none", "cannot read")):
-        rc, _, err, _ = run_in_process(["check", str(path)])
-        assert_one_line_naming_a_field(rc, err)
+    for path, phrase in (
+        (fifo, "not a regular file"),
+        ("/dev/zero", "not a regular file"),
+        (tmp_path, "not a regular file"),
+        (deep, "nested too deeply"),
+        (big, "larger than"),
+        (binary, "not valid TOML"),
+        (tmp_path / "none", "cannot read"),
+    ):
+        rc, _, err, _ = hostile.run_in_process(["check", str(path)])
+        hostile.assert_one_line_naming_a_field(rc, err)
         assert phrase in err
 
 
-def test_a_riccati_equation_without_solution_names_the_noise_fields():
+def test_a_riccati_equation_without_solution_names_the_noise_fields(limit_variant):
     """The ranges leave few such configs; the one the deep run found, with the ranges off."""
     from flexarm.commands.tables import check_firmware_model
-    from default_config import limit_variant
+
     cfg = limit_variant(loop__kalman_modal_noise=474264.2911536267)
     with pytest.raises(config.ConfigError) as info:
         check_firmware_model(cfg)

@@ -148,11 +148,11 @@ def _rack(cfg, args, stage, truth):
     from ..cli import UserError
     from ..inversion import firmware as fw
     from ..inversion import plots
-
     from .tables import check_firmware_model
+
     try:
         fw.check_lambda(cfg)
-        check_firmware_model(cfg)          # before the slow references
+        check_firmware_model(cfg)  # before the slow references
     except fw.UnstableZeroDynamics as exc:
         raise UserError(str(exc)) from None
     refs = fw.firmware_references(cfg, source=args.reference)

@@ -72,15 +72,19 @@ def check_firmware_model(cfg):
     import numpy as np
 
     from ..inversion import firmware as fw
+
     try:
         return fw.firmware_model(cfg)
     except fw.UnstableZeroDynamics:
         raise
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise config.ConfigError("loop.kalman_force_noise", "the observer's Riccati equation has no reliable "
-                                 "solution with these process noises (loop.kalman_force_noise, "
-                                 "kalman_modal_noise) against the sensor noise (sensors.*, loop.strain_per_count): "
-                                 f"{exc}") from None
+        raise config.ConfigError(
+            "loop.kalman_force_noise",
+            "the observer's Riccati equation has no reliable "
+            "solution with these process noises (loop.kalman_force_noise, "
+            "kalman_modal_noise) against the sensor noise (sensors.*, loop.strain_per_count): "
+            f"{exc}",
+        ) from None
 
 
 def prepare(args):

@@ -1,5 +1,10 @@
-"""Test helper (not a test module): hypothesis strategies that generate configs over the schema
-of flexarm.config, hostile and careless ones, and a TOML writer for whatever they generate.
+"""Test helper (not a test module; the tests get it from the `hostile` fixture of conftest.py):
+hypothesis strategies that generate configs over the schema of flexarm.config, hostile and
+careless ones, a TOML writer for whatever they generate, and the helpers that run a command
+in-process and judge what it printed and wrote.
+
+FLEXARM_PROPERTY_SCALE=k multiplies every example count (k = 10 for a deep run);
+FLEXARM_PROPERTY_RANDOM=1 draws new examples instead of the fixed (derandomized) ones.
 
 `hostile_config(kinds)`: a committed config of one of `kinds`, with one to four mutations:
 any field set to a value from its range (log-uniform, its ends), just outside it, an extreme
@@ -16,18 +21,26 @@ use. Every value is inside its field's range; rules between fields may still ref
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import functools
+import io
+import json
 import math
+import os
+import re
 import tomllib
+import warnings
 from pathlib import Path
 
+from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-from flexarm import config
+from flexarm import cli, config
+from flexarm.paths import CONFIGS
 
-ROOT = Path(__file__).resolve().parents[2]
-CONFIGS = ROOT / "host" / "configs"
+SCALE = float(os.environ.get("FLEXARM_PROPERTY_SCALE", "1"))
+RANDOM = bool(os.environ.get("FLEXARM_PROPERTY_RANDOM"))
 
 BASES = {
     "rack_arm": ["default.toml", "sasaki_fig5_base_motion.toml", "sasaki_fig7_hold_tip.toml"],
@@ -37,14 +50,36 @@ BASES = {
 _BASE_DATA = {k: [tomllib.loads((CONFIGS / f).read_text()) for f in files] for k, files in BASES.items()}
 
 HUGE = 1.7976931348623157e308
-HOSTILE_FLOATS = [0.0, -0.0, 5e-324, -5e-324, 1e-300, 1e-30, 1e-12, 1e-6, 1.0, -1.0, 1e6, 1e9, 1e12, 1e30,
-                  1e300, HUGE, -HUGE, -1e300, math.inf, -math.inf, math.nan]
+HOSTILE_FLOATS = [
+    0.0,
+    -0.0,
+    5e-324,
+    -5e-324,
+    1e-300,
+    1e-30,
+    1e-12,
+    1e-6,
+    1.0,
+    -1.0,
+    1e6,
+    1e9,
+    1e12,
+    1e30,
+    1e300,
+    HUGE,
+    -HUGE,
+    -1e300,
+    math.inf,
+    -math.inf,
+    math.nan,
+]
 HOSTILE_INTS = [0, 1, -1, 2, 3, 2**31, 2**62, 2**63 - 1, -(2**63), 10**12]
 WRONG_TYPES = ["x", "", True, False, [], [1.0], {"a": 1}, [[1.0]], {"kind": "rack_arm"}]
 
 
 # ---------------------------------------------------------------------------------------------
 # TOML writer for anything the strategies make (inline tables for nested dicts, nan and inf).
+
 
 def _string(text: str) -> str:
     out = []
@@ -85,8 +120,11 @@ def _value(v) -> str:
 def dump(data: dict, verify: bool = False) -> str:
     """TOML text of a parsed-config-like dict (scalars first, then tables, then arrays of
     tables); verify=True parses it back and compares (the tests of the writer do)."""
-    lines = [f"{_key(k)} = {_value(v)}" for k, v in data.items()
-             if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v))]
+    lines = [
+        f"{_key(k)} = {_value(v)}"
+        for k, v in data.items()
+        if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v))
+    ]
     for k, v in data.items():
         if isinstance(v, dict):
             lines += ["", f"[{_key(k)}]"] + [f"{_key(a)} = {_value(b)}" for a, b in v.items()]
@@ -113,6 +151,7 @@ def _same(a, b) -> bool:
 # ---------------------------------------------------------------------------------------------
 # Values.
 
+
 def _bounds(f: config.Field):
     b = getattr(f.check, "bounds", None)
     return b() if b is not None else (None, None, False, False)
@@ -123,7 +162,7 @@ def _log_uniform(lo: float, hi: float):
     return st.floats(math.log(lo), math.log(hi)).map(lambda x: min(max(math.exp(x), lo), hi))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def in_range(f: config.Field):
     """Values inside the field's range: its ends, log-uniform magnitudes, uniform values."""
     lo, hi, lo_open, hi_open = _bounds(f)
@@ -147,7 +186,7 @@ def in_range(f: config.Field):
     return st.one_of(parts)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def out_of_range(f: config.Field):
     """Values just outside the field's range (where it has ends)."""
     lo, hi, _, _ = _bounds(f)
@@ -163,24 +202,45 @@ def out_of_range(f: config.Field):
     return st.sampled_from(outs) if outs else st.nothing()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def any_value(f: config.Field):
     """What a careless or hostile user may write for this field."""
     wrong = st.sampled_from(WRONG_TYPES)
     if f.type == "float":
-        return st.one_of(in_range(f), in_range(f), out_of_range(f), st.sampled_from(HOSTILE_FLOATS),
-                         st.floats(), st.sampled_from(HOSTILE_INTS), wrong)
+        return st.one_of(
+            in_range(f),
+            in_range(f),
+            out_of_range(f),
+            st.sampled_from(HOSTILE_FLOATS),
+            st.floats(),
+            st.sampled_from(HOSTILE_INTS),
+            wrong,
+        )
     if f.type == "int":
-        return st.one_of(in_range(f), in_range(f), out_of_range(f), st.sampled_from(HOSTILE_INTS),
-                         st.sampled_from(HOSTILE_FLOATS), wrong)
+        return st.one_of(
+            in_range(f),
+            in_range(f),
+            out_of_range(f),
+            st.sampled_from(HOSTILE_INTS),
+            st.sampled_from(HOSTILE_FLOATS),
+            wrong,
+        )
     if f.type == "floats":
         one = st.one_of(in_range(f), in_range(f), st.sampled_from(HOSTILE_FLOATS), st.sampled_from(HOSTILE_INTS))
-        return st.one_of(st.lists(one, min_size=6, max_size=6), st.lists(one, min_size=0, max_size=8),
-                         st.lists(st.sampled_from(WRONG_TYPES), min_size=1, max_size=3), wrong)
+        return st.one_of(
+            st.lists(one, min_size=6, max_size=6),
+            st.lists(one, min_size=0, max_size=8),
+            st.lists(st.sampled_from(WRONG_TYPES), min_size=1, max_size=3),
+            wrong,
+        )
     if f.type == "str":
         choices = _choices(f)
-        return st.one_of(st.sampled_from(choices) if choices else st.text(max_size=8),
-                         st.text(max_size=12), st.sampled_from(HOSTILE_INTS), wrong)
+        return st.one_of(
+            st.sampled_from(choices) if choices else st.text(max_size=8),
+            st.text(max_size=12),
+            st.sampled_from(HOSTILE_INTS),
+            wrong,
+        )
     if f.type == "bool":
         return st.one_of(st.booleans(), st.booleans(), st.sampled_from([0, 1, "true", 1.0]), wrong)
     raise AssertionError(f.type)
@@ -188,11 +248,12 @@ def any_value(f: config.Field):
 
 def _choices(f: config.Field) -> list[str]:
     doc = config.constraint_doc(f.check)
-    return [c.strip() for c in doc[len("one of "):].split(",")] if doc.startswith("one of ") else []
+    return [c.strip() for c in doc[len("one of ") :].split(",")] if doc.startswith("one of ") else []
 
 
 # ---------------------------------------------------------------------------------------------
 # Configs.
+
 
 def _tables_of(data: dict, section: config.Section) -> list[dict]:
     """The tables (one, or each of a repeated section) of `section` present in data."""
@@ -208,11 +269,18 @@ def _tables_of(data: dict, section: config.Section) -> list[dict]:
 def _mutation(draw, data: dict, schema: config.Schema):
     sections = list(schema.sections)
     sec = draw(st.sampled_from(sections))
-    what = draw(st.sampled_from(["value"] * 12 + ["delete_field", "unknown_field", "delete_section",
-                                                   "section_scalar", "unknown_section", "kind"]))
+    what = draw(
+        st.sampled_from(
+            ["value"] * 12
+            + ["delete_field", "unknown_field", "delete_section", "section_scalar", "unknown_section", "kind"]
+        )
+    )
     if what == "kind":
-        data["kind"] = draw(st.sampled_from(["rack_arm", "spring_link", "dh_arm", "submarine", "", ["rack_arm"],
-                                             1, 2.5, True, {"x": 1}]))
+        data["kind"] = draw(
+            st.sampled_from(
+                ["rack_arm", "spring_link", "dh_arm", "submarine", "", ["rack_arm"], 1, 2.5, True, {"x": 1}]
+            )
+        )
         return
     if what == "unknown_section":
         data[draw(st.sampled_from(["extra", "Beam", "loop2"]))] = {"x": 1.0}
@@ -251,9 +319,15 @@ def hostile_config(draw, kinds=tuple(config.SCHEMAS)):
 # whole ranges are the prepare-level properties' business).
 CHEAP = {
     "rack_arm": {
-        "task": {"end_time": (0.25, 0.6), "move_start": (0.02, 0.08), "move_duration": (0.1, 0.15),
-                 "force_onset": (0.0, 0.2), "moment_onset": (0.0, 0.2), "force_rise": (1e-6, 0.2),
-                 "moment_rise": (1e-6, 0.2)},
+        "task": {
+            "end_time": (0.25, 0.6),
+            "move_start": (0.02, 0.08),
+            "move_duration": (0.1, 0.15),
+            "force_onset": (0.0, 0.2),
+            "moment_onset": (0.0, 0.2),
+            "force_rise": (1e-6, 0.2),
+            "moment_rise": (1e-6, 0.2),
+        },
         "inverse": {"sample_period": (5e-3, 1e-2), "terms": (40, 200), "bandwidth": (25.0, 50.0)},
         "loop": {"sample_period": (5e-3, 1e-2), "plant_modes": (2, 12), "modes": (1, 4)},
         "plant": {"elements": (20, 24), "substeps": (1, 4)},
@@ -266,13 +340,23 @@ CHEAP = {
 }
 
 _CHEAP_BASE = {
-    "rack_arm": lambda d: (d.pop("sil", None), d["task"].update(end_time=0.4, move_start=0.05, move_duration=0.12,
-                                                                force_onset=0.05, moment_onset=0.05, force_rise=0.1,
-                                                                moment_rise=0.1),
-                           # hosono: 4x faster than the line contour that auto picks on this grid
-                           # (the mutations switch it back to auto or line in some examples)
-                           d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0, contour="hosono"),
-                           d["loop"].update(sample_period=1e-2), d["plant"].update(elements=20, substeps=1)),
+    "rack_arm": lambda d: (
+        d.pop("sil", None),
+        d["task"].update(
+            end_time=0.4,
+            move_start=0.05,
+            move_duration=0.12,
+            force_onset=0.05,
+            moment_onset=0.05,
+            force_rise=0.1,
+            moment_rise=0.1,
+        ),
+        # hosono: 4x faster than the line contour that auto picks on this grid
+        # (the mutations switch it back to auto or line in some examples)
+        d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0, contour="hosono"),
+        d["loop"].update(sample_period=1e-2),
+        d["plant"].update(elements=20, substeps=1),
+    ),
     "spring_link": lambda d: d["task"].update(end_time=0.4, start=0.0, duration=0.2),
     "dh_arm": lambda d: None,
 }
@@ -291,8 +375,12 @@ def valid_config(draw, kind: str, mutations: tuple[int, int] = (1, 6)):
     _CHEAP_BASE[kind](data)
     schema = config.SCHEMAS[kind]
     cheap = CHEAP[kind]
-    numeric = [(s, f) for s in schema.sections for f in s.fields if f.type in ("float", "int", "bool", "str")
-               and s.name in data]
+    numeric = [
+        (s, f)
+        for s in schema.sections
+        for f in s.fields
+        if f.type in ("float", "int", "bool", "str") and s.name in data
+    ]
     for _ in range(draw(st.integers(*mutations))):
         s, f = draw(st.sampled_from(numeric))
         tables = _tables_of(data, s)
@@ -334,3 +422,140 @@ def changes(data: dict) -> dict:
         if best is None or len(diff) < len(best):
             best = diff
     return best if best is not None else {"kind": kind}
+
+
+# ---------------------------------------------------------------------------------------------
+# Running commands and judging their output.
+
+
+def examples(n: int) -> settings:
+    return settings(
+        max_examples=max(1, int(n * SCALE)),
+        deadline=None,
+        derandomize=not RANDOM,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )
+
+
+# Commands and their arguments (CONFIG is replaced by the file, OUT by an output folder).
+COMMANDS = {
+    "check": ["check", "CONFIG"],
+    "invert": ["invert", "CONFIG", "--out", "OUT"],
+    "tables": ["tables", "CONFIG", "--out", "OUT"],
+    "lambda": ["lambda", "CONFIG", "--json", "--plot", "--out", "OUT"],
+    "simulate": ["simulate", "CONFIG", "--out", "OUT"],
+    "correct": ["correct", "CONFIG", "--json"],
+    "sil": ["sil", "CONFIG", "--out", "OUT"],
+}
+KINDS = {
+    "check": tuple(config.SCHEMAS),
+    "invert": ("rack_arm",),
+    "tables": ("rack_arm",),
+    "lambda": ("rack_arm", "spring_link"),
+    "simulate": ("rack_arm", "spring_link"),
+    "correct": ("rack_arm", "dh_arm"),
+    "sil": ("rack_arm",),
+}
+
+_NAME = r"[A-Za-z_][\w-]*(\[\d+\])?"
+WHERE = re.compile(rf"^(kind|{_NAME}(\.[^\s.:]+(\[\d+\])?)?|.*/.*|.+\.toml)$")  # a field, or the file
+NONFINITE = re.compile(r"(?<![A-Za-z_])[-+]?(nan|inf|infinity)f?(?![A-Za-z_])", re.I)
+
+
+def argv_for(command: str, cfg_path: Path, out: Path, extra=()) -> list[str]:
+    return [str(cfg_path) if a == "CONFIG" else str(out) if a == "OUT" else a for a in COMMANDS[command]] + list(extra)
+
+
+def run_in_process(argv, prepare_only=False):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        rc = cli.main(argv, prepare_only=prepare_only)
+    return rc, out.getvalue(), err.getvalue(), w
+
+
+def assert_one_line_naming_a_field(rc: int, err: str, allowed=(2,)):
+    """Exit 2 (or another allowed code) with exactly one `flexarm:` line, the last one, naming a
+    field of the config (config errors) or an option; never a traceback."""
+    assert "Traceback" not in err and "internal error" not in err, err
+    assert rc in allowed, (rc, err)
+    lines = [ln for ln in err.strip().splitlines() if ln.startswith("flexarm:")]
+    assert len(lines) == 1 and err.strip().splitlines()[-1] == lines[0], err
+    line = lines[0]
+    if rc == 3:  # a solver without a solution says so; no field is at fault
+        return
+    if line.startswith("flexarm: config error: "):
+        where = line[len("flexarm: config error: ") :].split(": ", 1)[0]
+        assert WHERE.match(where), line
+    else:
+        assert re.search(r"--[a-z-]+|kind|[a-z_]+\.[a-z_]+", line), line
+
+
+def no_nonfinite_text(text: str, what: str):
+    m = NONFINITE.search(text)
+    assert m is None, f"{what}: non-finite value {m.group(0)!r} in {text[max(0, m.start() - 80) : m.end() + 80]!r}"
+
+
+def strict_json(text: str):
+    def bad(name):
+        raise AssertionError(f"non-finite JSON constant {name}")
+
+    return json.loads(text, parse_constant=bad)
+
+
+def check_outputs(command: str, out: Path, stdout: str):
+    """Every file a successful run wrote, and its stdout, hold finite numbers only."""
+    no_nonfinite_text(stdout, f"{command} stdout")
+    if command in ("lambda", "correct") and stdout.strip().startswith("{"):
+        strict_json(stdout)
+    if out.exists():
+        for p in sorted(out.rglob("*")):
+            if p.suffix == ".json":
+                strict_json(p.read_text())
+            elif p.suffix in (".csv", ".c", ".h"):
+                no_nonfinite_text(p.read_text(), str(p.name))
+
+
+# ---------------------------------------------------------------------------------------------
+# The committed configs with changes, written out, refused.
+
+
+def base(name="default.toml") -> dict:
+    return tomllib.loads((CONFIGS / name).read_text())
+
+
+def changed(name: str, **changes) -> dict:
+    """A committed config with 'section__field' (or 'section__i__field') changes."""
+    d = base(name)
+    for key, value in changes.items():
+        parts = key.split("__")
+        table = d[parts[0]][int(parts[1])] if len(parts) == 3 else d.setdefault(parts[0], {})
+        table[parts[-1]] = value
+    return d
+
+
+def write(tmp_path, data, name="c.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(dump(data, verify=True))
+    return p
+
+
+def refused(tmp_path, data, command, where, *, process=False, extra=()):
+    """`command` on data: exit 2, one line naming `where`, nothing written (process=True: in a
+    real `flexarm` process)."""
+    import subprocess
+    import sys
+
+    cfg, out = write(tmp_path, data), tmp_path / "out"
+    argv = argv_for(command, cfg, out, extra)
+    if process:
+        flexarm = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.exit(main(sys.argv[1:]))")
+        r = subprocess.run([*flexarm, *argv], capture_output=True, text=True, timeout=300)
+        rc, err = r.returncode, r.stderr
+    else:
+        rc, _, err, _ = run_in_process(argv)
+    assert_one_line_naming_a_field(rc, err)
+    assert f"config error: {where}:" in err, err
+    assert not out.exists()
+    return err
