@@ -66,9 +66,9 @@ FULL_RUNS = [  # (kind, arguments, examples in `make test`)
     ("rack_arm", ["invert", "CONFIG", "--out", "OUT"], 8),
     ("rack_arm", ["simulate", "CONFIG", "--out", "OUT"], 6),
     ("rack_arm", ["simulate", "CONFIG", "--open-loop", "--out", "OUT"], 4),
-    ("rack_arm", ["lambda", "CONFIG", "--json"], 8),  # --plot: the spring link's (the rack's costs 20 s)
+    ("rack_arm", ["lambda", "CONFIG", "--json"], 5),  # --plot: the spring link's (the rack's costs 20 s)
     ("rack_arm", ["correct", "CONFIG", "--json"], 25),
-    ("spring_link", ["simulate", "CONFIG", "--out", "OUT"], 12),
+    ("spring_link", ["simulate", "CONFIG", "--out", "OUT"], 8),
     ("spring_link", ["simulate", "CONFIG", "--open-loop", "--generator", "full", "--out", "OUT"], 8),
     ("spring_link", ["lambda", "CONFIG", "--json", "--plot", "--out", "OUT"], 8),
     ("dh_arm", ["correct", "CONFIG", "--json"], 60),
