@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["OutputError", "check_target", "first_nonfinite", "staged", "write_atomic"]
+__all__ = ["OutputError", "check_target", "finite_or_none", "first_nonfinite", "staged", "write_atomic"]
 
 
 class OutputError(ValueError):
@@ -70,6 +70,18 @@ def first_nonfinite(obj, where: str = "") -> str | None:
     if isinstance(obj, (float, complex, np.floating, np.complexfloating)):
         return None if np.isfinite(obj) else (where or "value")
     return None
+
+
+def finite_or_none(obj):
+    """The same JSON-like object with every NaN or infinity replaced by None: for diagnostics
+    that may be unbounded (an error bound that overflowed), never for results."""
+    if isinstance(obj, dict):
+        return {k: finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_none(v) for v in obj]
+    if isinstance(obj, (float, np.floating)) and not np.isfinite(obj):
+        return None
+    return obj
 
 
 @contextlib.contextmanager

@@ -351,9 +351,8 @@ _CHEAP_BASE = {
             force_rise=0.1,
             moment_rise=0.1,
         ),
-        # hosono: 4x faster than the line contour that auto picks on this grid
-        # (the mutations switch it back to auto or line in some examples)
-        d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0, contour="hosono"),
+        # contour auto (the fft line) as committed; the mutations switch it to fft, hosono or line
+        d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0),
         d["loop"].update(sample_period=1e-2),
         d["plant"].update(elements=20, substeps=1),
     ),

@@ -176,13 +176,13 @@ def test_stroke_and_tip_loads_follow_the_dbc_sensor_ranges(hostile):
     "key, value, where",
     [
         ("task__end_time", 1e5, "inverse.sample_period"),  # 1e8 samples at 1 ms
-        ("inverse__sample_period", 1e-5, "inverse.sample_period"),  # 3e5 samples x 1400 Hosono terms
+        ("inverse__sample_period", 1e-5, "inverse.sample_period"),  # 3e5 samples x 1400 Hosono terms (contour hosono)
         ("loop__sample_period", 1e-6, "loop.sample_period"),  # below the range
         ("task__end_time", 1e6, "task.end_time"),  # beyond the range
     ],
 )
 def test_grids_are_bounded_before_anything_is_allocated(key, value, where, hostile):
-    d = hostile.changed("default.toml", **{key: value})
+    d = hostile.changed("default.toml", inverse__contour="hosono", **{key: value})
     tracemalloc.start()
     try:
         with pytest.raises(config.ConfigError) as info:
@@ -430,3 +430,15 @@ def test_a_riccati_equation_without_solution_names_the_noise_fields(limit_varian
     with pytest.raises(config.ConfigError) as info:
         check_firmware_model(cfg)
     assert info.value.where == "loop.kalman_force_noise" and "Riccati" in info.value.problem
+
+
+def test_an_unbounded_diagnostic_is_null_not_infinity(tmp_path, hostile):
+    """fft contour on a 10 us inverse grid (300001 samples): the Hosono pole-crossing bound of the
+    summary overflows; the result is finite and the bound is written as null."""
+    d = hostile.changed("default.toml", inverse__sample_period=1e-5)
+    del d["sil"]
+    cfg, out = hostile.write(tmp_path, d), tmp_path / "inv"
+    rc, stdout, err, _ = hostile.run_in_process(["invert", str(cfg), "--out", str(out)])
+    assert rc == 0, err
+    hostile.check_outputs("invert", out, stdout)
+    assert '"pole_crossing_bound_V": null' in (out / "summary.json").read_text()

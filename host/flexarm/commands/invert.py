@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import beam, config, fastest
-from ..outputs import check_target, first_nonfinite, staged
+from ..outputs import check_target, finite_or_none, first_nonfinite, staged
 from ..paths import CONFIGS
 from ..progress import Progress
 
@@ -104,7 +104,7 @@ def _solve(cfg, label: str):
             "w_b": res.w_b,
             "w_tip": res.w_tip,
             "outputs": list(res.outputs.values()),
-            "summary": res.summary(),
+            "peak_voltage_V": res.peak_voltage_V,
         }
     )
     if bad is not None:
@@ -133,7 +133,8 @@ def csv_text(res: beam.InverseDynamics, lam) -> str:
 
 
 def summary_dict(cfg, res, lam) -> dict:
-    out = res.summary()
+    # diagnostics may be unbounded (the Hosono pole-crossing bound of an fft run at 10 us): null
+    out = finite_or_none(res.summary())
     out["config"] = str(cfg.path) if cfg.path else None
     out["config_hash"] = cfg.hash
     out["lambda"] = lam
@@ -296,6 +297,11 @@ def _fastest(cfg, margin: float):
     return fast
 
 
+def _bound(x) -> str:
+    """An error bound for the report: 'unbounded' where it overflowed."""
+    return f"{x:.2g}" if x is not None and np.isfinite(x) else "unbounded"
+
+
 def _report(res, out):
     poles = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in res.poles) or "none"
     c = res.contour
@@ -326,7 +332,7 @@ def _report(res, out):
     else:
         print(
             f"error estimate: tip re-inversion {e['tip_inversion_max_m']:.2g} m, "
-            f"pole-crossing bound {e['pole_crossing_bound_V']:.2g} V"
+            f"pole-crossing bound {_bound(e['pole_crossing_bound_V'])} V"
         )
     first = res.error_estimate["u_at_first_sample_V"]
     if abs(first) >= res.error_estimate["preactuation_threshold_V"] > 0:

@@ -22,13 +22,14 @@ code that produces it changed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 from .. import codegen, config, numenv, pipeline, statics
 from ..cli import EXIT_STUCK, UserError
 from ..inversion import UnstableZeroDynamics
-from ..outputs import check_target, staged
+from ..outputs import check_target, finite_or_none, staged
 from ..paths import FIRMWARE_CORE
 from ..progress import Progress
 
@@ -151,7 +152,8 @@ def _ours(out: Path) -> dict[str, bytes]:
 def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None) -> tuple[list[codegen.Encoded], dict[str, str]]:
     """Tables of a loaded config, encoded, and the text of every output file.
     `numeric_env` is what the manifest records about the numeric environment."""
-    tables = pipeline.collect(cfg)
+    # the notes are diagnostics (contour, error estimates): an unbounded one is written as null
+    tables = [dataclasses.replace(t, notes=finite_or_none(t.notes)) for t in pipeline.collect(cfg)]
     with Progress("tables: encoding", len(tables)) as prog:
         encs = []
         for k, t in enumerate(tables):
