@@ -1174,8 +1174,8 @@ RACK_ARM = Schema(
         "`beam.thickness` at most `length` / 10: Euler-Bernoulli theory needs a slender beam.",
         "`payload.mass` at most 1000 beam masses, `payload.inertia` at most 1000 rho A l^3.",
         "`beam.kelvin_voigt`: the first bare mode's damping ratio c w_1 / 2 at most 10.",
-        "`inverse.bandwidth` at most the Nyquist frequency of `inverse.sample_period`; the smoothing std "
-        "sqrt(2) / (2 pi f_c) at most `move_duration` / 10; at most `loop.plant_modes` bare-beam modes below it "
+        "`inverse.bandwidth` at most the Nyquist frequency of `inverse.sample_period`; at most `loop.plant_modes` "
+        "bare-beam modes below it "
         "(the plants must hold every mode the inverse excites); with contour hosono, the Hosono terms "
         f"that cover it at t = end_time at most {HOSONO_TERMS_MAX} + the Euler terms, and at most "
         f"{MAX_HOSONO_NODES} Hosono nodes over the grid; with contour line, samples x "
@@ -1183,14 +1183,18 @@ RACK_ARM = Schema(
         "work): memory and time of the inverse.",
         "`task.stroke` within the carriage travel the encoder counts (the DBC's `encoder_counts` range x "
         "2 pi r_1 / `encoder_cpr`).",
-        "`task.force_amplitude` plus the payload's peak inertial force M_p 4 |stroke| / move_duration^2 within "
-        "the DBC's `tip_force` range, `task.moment_amplitude` within `tip_moment`; the static tip deflection "
+        "`task.force_amplitude` within the DBC's `tip_force` range, `task.moment_amplitude` within `tip_moment`; "
+        "the static tip deflection "
         "F l^3 / 3EI + M l^2 / 2EI and the drive's yield `compliance` |F| each at most 10 % of the length.",
         "`loop.kalman_force_noise` and `kalman_modal_noise` between 1e-6 and 1 times the drive's stall force "
         "K_tau supply / (R r_1) (the observer's Riccati equation is ill-conditioned outside, measured).",
         "`loop.slew_rate` x `loop.sample_period` at least one COMMAND step (the DBC's 1 mV); `y_err_max` at "
-        "least 10 encoder counts; `position_max` above |stroke|; `velocity_max` above 2 |stroke| / "
-        "move_duration; `pd_natural_frequency` x `sample_period` at most 0.5.",
+        "least 10 encoder counts; `pd_natural_frequency` x `sample_period` at most 0.5.",
+        "The move's duration against the rest, checked by the commands that run the task as configured (check, "
+        "invert, tables, simulate, sil; not on `invert --fastest`'s candidate durations): the band limit's "
+        "smoothing std sqrt(2) / (2 pi `inverse.bandwidth`) at most `move_duration` / 10; |`force_amplitude`| "
+        "plus the payload's peak inertial force M_p 4 |stroke| / move_duration^2 within the DBC's `tip_force` "
+        "range; `loop.position_max` above |stroke|; `loop.velocity_max` above 2 |stroke| / move_duration.",
         f"`plant.substeps` x control steps at most {MAX_PLANT_SUBSTEPS}; `sensors.strain_noise` at most the "
         "gauge's range (the DBC's `root_strain_raw` x `loop.strain_per_count`).",
         "[sil], checked by `flexarm check` and `flexarm sil` (which applies them to the section's defaults too): "
@@ -2368,13 +2372,6 @@ def _rack_arm_rules(c: dict):
             f"must be at most the Nyquist frequency {fmt(0.5 / inv['sample_period'])} Hz "
             f"of inverse.sample_period (got {fmt(fc)})",
         )
-    std = math.sqrt(2.0) / wc
-    if std > task["move_duration"] / 10:
-        raise ConfigError(
-            "inverse.bandwidth",
-            f"smooths the move with a std of {fmt(std)} s, more than a tenth of "
-            f"task.move_duration: at least {fmt(10 * math.sqrt(2) / (2 * math.pi * task['move_duration']))} Hz",
-        )
     in_band = max(0, math.floor(math.sqrt(wc * T0) / math.pi + 0.5))  # (k - 1/2) pi below sqrt(wc T0)
     if in_band > loop["plant_modes"]:
         raise ConfigError(
@@ -2422,15 +2419,12 @@ def _rack_arm_rules(c: dict):
             f"must be within the carriage travel the encoder counts, +/- {fmt(travel)} m "
             f"(the DBC's encoder_counts x 2 pi r_1 / encoder_cpr; got {fmt(stroke)})",
         )
-    a_peak = 4 * abs(stroke) / task["move_duration"] ** 2
     f_range = _dbc_range("SENSORS", "tip_force")
     F, M = task["force_amplitude"], task["moment_amplitude"]
-    if abs(F) + c["payload"]["mass"] * a_peak > f_range:
+    if abs(F) > f_range:
         raise ConfigError(
             "task.force_amplitude",
-            f"|F| plus the payload's peak inertial force "
-            f"{fmt(c['payload']['mass'] * a_peak)} N must be within the wrist "
-            f"sensor's range {fmt(f_range)} N (the DBC's tip_force; got {fmt(F)})",
+            f"must be within the wrist sensor's range +/- {fmt(f_range)} N (the DBC's tip_force; got {fmt(F)})",
         )
     m_range = _dbc_range("SENSORS", "tip_moment")
     if abs(M) > m_range:
@@ -2480,14 +2474,6 @@ def _rack_arm_rules(c: dict):
             f"must be at least 10 encoder counts ({fmt(10 * per_count)} m): the "
             "estimate's quantisation alone would fault",
         )
-    if loop["position_max"] <= abs(stroke):
-        raise ConfigError(
-            "loop.position_max",
-            f"must be above |task.stroke| = {fmt(abs(stroke))} m: the carriage travels it in every nominal run",
-        )
-    v_peak = 2 * abs(stroke) / task["move_duration"]
-    if loop["velocity_max"] <= v_peak:
-        raise ConfigError("loop.velocity_max", f"must be above the move's peak speed {fmt(v_peak)} m/s")
     if loop["pd_natural_frequency"] * dt > 0.5:
         raise ConfigError(
             "loop.pd_natural_frequency", f"times loop.sample_period must be at most 0.5: at most {fmt(0.5 / dt)} rad/s"
@@ -2503,6 +2489,38 @@ def _rack_arm_rules(c: dict):
             "sensors.strain_noise",
             f"must be at most the gauge's range {fmt(gauge)} (the DBC's root_strain_raw x loop.strain_per_count)",
         )
+
+
+def task_rules(c: Mapping) -> None:
+    """The rules between the task's move and the rest of the system that depend on the move's
+    duration: the commands that run the task as configured (check, invert, tables, simulate,
+    sil) apply them; `invert --fastest` searches durations within the drive's limits without
+    them (its candidates are validated as configs)."""
+    task, loop, inv = c["task"], c["loop"], c["inverse"]
+    T, stroke = task["move_duration"], abs(task["stroke"])
+    std = math.sqrt(2.0) / (2 * math.pi * inv["bandwidth"])
+    if std > T / 10:
+        raise ConfigError(
+            "inverse.bandwidth",
+            f"smooths the move with a std of {fmt(std)} s, more than a tenth of task.move_duration: at least "
+            f"{fmt(10 * math.sqrt(2) / (2 * math.pi * T))} Hz",
+        )
+    a_peak = 4 * stroke / T**2
+    f_range = _dbc_range("SENSORS", "tip_force")
+    if abs(task["force_amplitude"]) + c["payload"]["mass"] * a_peak > f_range:
+        raise ConfigError(
+            "task.force_amplitude",
+            f"|F| plus the payload's peak inertial force {fmt(c['payload']['mass'] * a_peak)} N must be within "
+            f"the wrist sensor's range {fmt(f_range)} N (the DBC's tip_force; got {fmt(task['force_amplitude'])})",
+        )
+    if loop["position_max"] <= stroke:
+        raise ConfigError(
+            "loop.position_max",
+            f"must be above |task.stroke| = {fmt(stroke)} m: the carriage travels it in every nominal run",
+        )
+    v_peak = 2 * stroke / T
+    if loop["velocity_max"] <= v_peak:
+        raise ConfigError("loop.velocity_max", f"must be above the move's peak speed {fmt(v_peak)} m/s")
 
 
 def sil_rules(c: Mapping, s: Mapping) -> None:

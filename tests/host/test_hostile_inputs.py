@@ -165,8 +165,15 @@ def test_stroke_and_tip_loads_follow_the_dbc_sensor_ranges(hostile):
             )
         )
     f_max = protocol.signal_range("SENSORS", "tip_force")[1]
-    with pytest.raises(config.ConfigError, match=r"task.force_amplitude"):
-        config.validate(hostile.changed("default.toml", task__force_amplitude=f_max))  # plus the payload's inertia
+    with pytest.raises(config.ConfigError, match=r"task.force_amplitude: must be within the wrist"):
+        config.validate(hostile.changed("default.toml", task__force_amplitude=1.01 * f_max))
+    # with the payload's inertia over a 0.4 s move: the rule of the task as configured (a stiffer
+    # beam keeps the static deflection small)
+    d = hostile.changed("default.toml", task__force_amplitude=0.97 * f_max, task__move_duration=0.4,
+                        beam__thickness=0.004)
+    cfg = config.validate(d)
+    with pytest.raises(config.ConfigError, match=r"task.force_amplitude: \|F\| plus the payload"):
+        config.task_rules(cfg.to_dict())
     m_max = protocol.signal_range("SENSORS", "tip_moment")[1]
     with pytest.raises(config.ConfigError, match=r"task.moment_amplitude"):
         config.validate(hostile.changed("default.toml", task__moment_amplitude=-1.01 * m_max))

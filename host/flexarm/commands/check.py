@@ -19,6 +19,8 @@ def add_parser(sub):
 
 def prepare(args):
     cfg = config.load(args.config)
+    if cfg.kind == "rack_arm":
+        config.task_rules(cfg.to_dict())
     if cfg.kind == "rack_arm" and "sil" in cfg:
         from ..sil.harness import sil_settings
         from .sil import check_sil_bounds

@@ -70,6 +70,7 @@ def prepare(args):
 
     cfg = config.load(args.config)
     config.require_kind(cfg, ("rack_arm",), "invert")
+    config.task_rules(cfg.to_dict())
     if args.margin is not None and not args.fastest:
         raise UserError("--margin applies to --fastest only")
     if args.margin is not None and not 0.0 < args.margin <= 1.0:  # also NaN

@@ -117,6 +117,7 @@ def prepare(args):
         return cfg, prepare_serial(cfg, args), None, {}
     if cfg.kind != "rack_arm":
         raise UserError(f"sil: needs a rack_arm or dh_arm config, got kind {cfg.kind!r}")
+    config.task_rules(cfg.to_dict())
     truth = config.load_truth(args.truth) if args.truth else {}
     arm = config.truth_config(cfg, truth)  # the arm the plant runs must be a valid arm
     from ..sil.arm import SilArm

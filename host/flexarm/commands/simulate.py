@@ -286,6 +286,7 @@ def prepare(args):
         truth = config.load_truth(args.truth)
     cfg = _with_lambda(cfg, args.lam)
     if cfg.kind == "rack_arm":
+        config.task_rules(cfg.to_dict())
         from ..inversion import firmware as fw
 
         try:  # the arm the plant runs must be one, and one the plant can run

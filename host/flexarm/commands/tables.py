@@ -98,6 +98,7 @@ def prepare(args):
     if why is not None:
         raise UserError(f"tables: {why}")
     if cfg.kind == "rack_arm":
+        config.task_rules(cfg.to_dict())
         rows = config.samples(cfg.task.end_time, cfg.loop.sample_period)
         size = rows * 3 * 4  # y_ref: 3 float32 columns, the largest table
         if size > codegen.TABLE_MAX_BYTES:
