@@ -500,7 +500,7 @@ def _check_joint_set(encs: list[Encoded]) -> None:
             if jump[k, j] > bound[j]:
                 raise CodegenError(
                     f"{e.table.name}: joint {j + 1} steps by {jump[k, j]:.3g} {e.table.units[j]} after row {k}, "
-                    f"more than its tracking bound {bound[j]:.3g}"
+                    f"more than its tracking bound {bound[j]:.3g} (schedule.tracking_error_max_{e.table.units[j]})"
                 )
 
 

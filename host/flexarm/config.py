@@ -202,11 +202,14 @@ HOSONO_EULER_TERMS = 20  # beam.inverse_dynamics: m = min(20, terms // 2)
 #: Finite-element plant: control steps times sub-steps of one run (each sub-step one
 #: matrix-vector product of order 4 x elements).
 MAX_PLANT_SUBSTEPS = 2**24
+MAX_SUBSTEPS = 1000  # plant.substeps per control step
 #: Samples of a dh_arm correction schedule: each is one Gauss-Newton solve, all in one batch;
 #: samples x solver.max_iterations bounds its steps (a sample's step took up to 1.4 ms on a
 #: 5-joint arm whose steps did not converge: about 3 min at the bound).
 MAX_SCHEDULE_SAMPLES = 2**16
 MAX_SCHEDULE_WORK = 2**17
+SERVO_TIME_CONSTANT_DEFAULT = 0.005  # the dh_arm [sil] servo_time_constant's default
+SERVO_PERIODS_MAX = 100  # schedule periods per servo time constant at most: exp(-100) = 3.7e-44 > 0
 #: Linear (small-deflection) theory: static deflections below this fraction of the length.
 SMALL_DEFLECTION = 0.1
 #: Lockstep frames per step: SYNC and SENSORS from the plant, COMMAND and STATUS back.
@@ -411,16 +414,20 @@ RACK_ARM = Schema(
                     "float",
                     "N s/m",
                     "viscous damping in the drive's spring (acts while the teeth are in contact)",
-                    between(0.0, 1e6),
+                    W(0.0, 1e6),
                     default=0.0,
+                    why="0 to a damper that stops a 1 kg carriage in 1 us (m / c); the plant's matrix exponential "
+                    "steps any damping exactly",
                 ),
                 F(
                     "backlash",
                     "float",
                     "m",
                     "total dead band of pinion and rack, as carriage travel (0: none); needs compliance > 0",
-                    between(0.0, 0.01),
+                    W(0.0, 0.01),
                     default=0.0,
+                    why="up to 10 mm of lost motion (rack drives have 0.01-0.5 mm); and the drive's contact mode "
+                    "within the plant's sub-steps",
                 ),
             ),
             optional=True,
@@ -684,8 +691,22 @@ RACK_ARM = Schema(
                     W(_codegen_const("PERIOD_MIN_S"), _codegen_const("PERIOD_MAX_S")),
                     why="the periods the firmware's boot check accepts (FA_PERIOD_MIN_S, FA_PERIOD_MAX_S of tablecheck.h)",
                 ),
-                F("lambda", "float", "-", "output point as a fraction of the beam length (0 base, 1 tip)", fraction),
-                F("modes", "int", "-", "assumed modes in the firmware's model", between(1, 4)),
+                F(
+                    "lambda",
+                    "float",
+                    "-",
+                    "output point as a fraction of the beam length (0 base, 1 tip)",
+                    fraction,
+                    why="a point of the beam",
+                ),
+                F(
+                    "modes",
+                    "int",
+                    "-",
+                    "assumed modes in the firmware's model",
+                    between(1, 4),
+                    why="the MODEL table holds at most 4 modes (FA_MODEL_MAX_N = 5 in firmware/core/fa_tables.h)",
+                ),
                 F(
                     "allow_unstable",
                     "bool",
@@ -781,6 +802,8 @@ RACK_ARM = Schema(
                     "modes of the many-mode plant of the host's closed-loop pre-check",
                     between(2, 40),
                     default=12,
+                    why="a many-mode plant of 2 to 40 modes; the bare-beam modes below inverse.bandwidth must be "
+                    "among them",
                 ),
             ),
         ),
@@ -794,6 +817,7 @@ RACK_ARM = Schema(
                     "-",
                     "Hermite cubic beam elements (above 100 the stiff top modes cost double-precision accuracy)",
                     between(20, 100),
+                    why="a mesh of at least 20 elements; above 100 its stiff top modes cost double-precision accuracy",
                 ),
                 F(
                     "substeps",
@@ -801,7 +825,7 @@ RACK_ARM = Schema(
                     "-",
                     "exact (matrix-exponential) sub-steps per control step; friction, current limit and "
                     "backlash are decided at the start of each (docs/rig.md)",
-                    between(1, 1000),
+                    between(1, MAX_SUBSTEPS),
                     why=f"and control steps x substeps at most {MAX_PLANT_SUBSTEPS}",
                 ),
             ),
@@ -864,16 +888,19 @@ RACK_ARM = Schema(
                     "N",
                     "Coulomb (kinetic) friction F_c between carriage and rack, beside carriage.rack_damping; "
                     "the u_ff table carries it (docs/identify.md#friction-in-the-tables)",
-                    between(0.0, 1e6),
+                    W(0.0, 1e6),
                     default=0.0,
+                    why="and the breakaway friction F_s at most the drive's stall force K_tau supply / (R r_1): "
+                    "above it the carriage never moves and no run means anything",
                 ),
                 F(
                     "static_friction_ratio",
                     "float",
                     "-",
                     "static (breakaway) friction as a multiple of coulomb_friction: F_s = ratio F_c",
-                    between(1.0, 10.0),
+                    W(1.0, 10.0),
                     default=1.0,
+                    why="breakaway friction is at least the kinetic one; dry metal contacts stay below 2",
                 ),
                 F(
                     "current_limited",
@@ -888,48 +915,56 @@ RACK_ARM = Schema(
                     "float",
                     "-",
                     "relative scale error of the encoder: it counts (1 + this) times the motor's travel",
-                    between(-0.5, 0.5),
+                    W(-0.5, 0.5),
                     default=0.0,
+                    why="up to half the travel either way: the reading keeps the motion's sign (1 + error > 0)",
                 ),
                 F(
                     "strain_gain_error",
                     "float",
                     "-",
                     "relative gain error of the strain gauge: it reads (1 + this) times the strain, plus its offset",
-                    between(-0.5, 0.5),
+                    W(-0.5, 0.5),
                     default=0.0,
+                    why="up to half the strain either way: the reading keeps the strain's sign (1 + error > 0)",
                 ),
                 F(
                     "strain_offset",
                     "float",
                     "-",
                     "offset of the strain gauge reading (an unbalanced bridge)",
-                    between(-1e-3, 1e-3),
+                    W(-1e-3, 1e-3),
                     default=0.0,
+                    why="1000 microstrain, about the elastic limit of spring steel: a larger offset is a broken bridge",
                 ),
                 F(
                     "force_offset",
                     "float",
                     "N",
                     "offset of the wrist sensor's force reading",
-                    between(-1e3, 1e3),
+                    W(lambda: -_dbc_range("SENSORS", "tip_force"), _dbc_range_of("SENSORS", "tip_force")),
                     default=0.0,
+                    why="within the wrist sensor's range (SENSORS tip_force in the DBC): a larger offset only "
+                    "saturates every reading",
                 ),
                 F(
                     "moment_offset",
                     "float",
                     "N m",
                     "offset of the wrist sensor's moment reading",
-                    between(-1e3, 1e3),
+                    W(lambda: -_dbc_range("SENSORS", "tip_moment"), _dbc_range_of("SENSORS", "tip_moment")),
                     default=0.0,
+                    why="within the wrist sensor's range (SENSORS tip_moment in the DBC): a larger offset only "
+                    "saturates every reading",
                 ),
                 F(
                     "latency_steps",
                     "int",
                     "-",
                     "the firmware gets the SENSORS reading of this many control steps ago",
-                    between(0, 64),
+                    W(0, 64),
                     default=0,
+                    why="what the C plant buffers (SIL_LATENCY_MAX in firmware/sil/plant_step.h)",
                 ),
                 F(
                     "jitter",
@@ -937,8 +972,9 @@ RACK_ARM = Schema(
                     "s",
                     "real-time runs: each SENSORS frame leaves up to this late (uniform, seeded from sensors.seed); "
                     "less than loop.sample_period",
-                    between(0.0, 1.0),
+                    W(0.0, 1.0),
                     default=0.0,
+                    why="and less than loop.sample_period: a frame later than a period is a dropped one",
                 ),
             ),
             optional=True,
@@ -1077,8 +1113,17 @@ RACK_ARM = Schema(
                     "CPUs of the throwaway VM (TCG) when the host kernel has no CAN",
                     between(1, 4),
                     default=1,
+                    why="a VM of at most 4 emulated CPUs (the run itself uses one)",
                 ),
-                F("vm_memory", "int", "MiB", "memory of the throwaway VM", between(256, 2048), default=1024),
+                F(
+                    "vm_memory",
+                    "int",
+                    "MiB",
+                    "memory of the throwaway VM",
+                    between(256, 2048),
+                    default=1024,
+                    why="enough for the guest kernel and Python, at most 2 GiB of the host's memory",
+                ),
                 F(
                     "vm_clock",
                     "str",
@@ -1187,7 +1232,8 @@ RACK_ARM = Schema(
         "the static tip deflection "
         "F l^3 / 3EI + M l^2 / 2EI and the drive's yield `compliance` |F| each at most 10 % of the length.",
         "`loop.kalman_force_noise` and `kalman_modal_noise` between 1e-6 and 1 times the drive's stall force "
-        "K_tau supply / (R r_1) (the observer's Riccati equation is ill-conditioned outside, measured).",
+        "K_tau supply / (R r_1) (the observer's Riccati equation is ill-conditioned outside, measured); "
+        "the rig's breakaway friction `rig.coulomb_friction` x `static_friction_ratio` at most that stall force.",
         "`loop.slew_rate` x `loop.sample_period` at least one COMMAND step (the DBC's 1 mV); `y_err_max` at "
         "least 10 encoder counts; `pd_natural_frequency` x `sample_period` at most 0.5.",
         "The move's duration against the rest, checked by the commands that run the task as configured (check, "
@@ -1325,7 +1371,14 @@ SPRING_LINK = Schema(
             "loop",
             "Output choice, integration and the closed loop.",
             (
-                F("lambda", "float", "-", "output point as a fraction of part 2 (0 the spring, 1 the tip)", fraction),
+                F(
+                    "lambda",
+                    "float",
+                    "-",
+                    "output point as a fraction of part 2 (0 the spring, 1 the tip)",
+                    fraction,
+                    why="a point of part 2",
+                ),
                 F(
                     "sample_period",
                     "float",
@@ -1624,16 +1677,19 @@ DH_ARM = Schema(
                     "rad",
                     "serial-arm firmware: a revolute joint's encoder farther than this from its "
                     "set-point faults the run (divergence); no table row may step by more",
-                    positive,
+                    W(1e-6, math.pi),
                     default=0.01,
+                    why="from about the float32 resolution of a set-point of two turns (9.5e-7 rad) to half a turn: "
+                    "a wider bound checks nothing",
                 ),
                 F(
                     "tracking_error_max_m",
                     "float",
                     "m",
                     "the same for a prismatic joint",
-                    positive,
+                    W(1e-5, 1.0),
                     default=0.001,
+                    why="from about the float32 resolution of a set-point of 100 m (7.6e-6 m) to 1 m",
                 ),
             ),
             optional=True,
@@ -1675,8 +1731,10 @@ DH_ARM = Schema(
                     "s",
                     "each joint servo of the SIL plant follows its set-point as a first-order lag "
                     "with this time constant",
-                    positive,
-                    default=0.005,
+                    W(1e-6, 10.0),
+                    default=SERVO_TIME_CONSTANT_DEFAULT,
+                    why="and at least schedule.sample_period / 100: the lag's exact discretisation exp(-T / tau) "
+                    "stays above zero (a faster servo follows within a period anyway)",
                 ),
             ),
             optional=True,
@@ -1687,6 +1745,8 @@ DH_ARM = Schema(
         "per joint; waypoint times increasing; [schedule] and [[waypoint]] together, at most "
         f"{MAX_SCHEDULE_SAMPLES} schedule samples and samples x `solver.max_iterations` at most {MAX_SCHEDULE_WORK}.",
         "Revolute set-points within two turns.",
+        f"`sil.servo_time_constant` at least `schedule.sample_period` / {SERVO_PERIODS_MAX} (with its default when "
+        "the [sil] section is left out).",
         "Linear statics: with the largest force |f| and moment |m| of [load] and [[waypoint]] at the largest "
         "lever arm L the chain can have (the sum of every a_i, |d_i| and prismatic set-point), M = |m| + |f| L; "
         "every link's bending M a^2 / 2EJ + |f| a^3 / 3EJ at most 10 % of a (each EJ), its twist M a / GJ "
@@ -1846,12 +1906,14 @@ def check_table(where: str, section: Section, table: Any, ranges: bool = True) -
     return out
 
 
-def validate(data: Mapping[str, Any], path: Path | None = None, *, ranges: bool = True) -> Config:
+def validate(data: Mapping[str, Any], path: Path | None = None, *, ranges: bool = True, design: bool = True) -> Config:
     """Validate parsed TOML `data` against the schema of its `kind`; return a `Config`.
 
     ranges=False checks structure and types only, leaving out every range and rule between
     fields: for tests of the mathematics in limits the CLI does not accept (a carriage of
-    infinite mass, a rigid beam). Every command validates with the ranges."""
+    infinite mass, a rigid beam). Every command validates with the ranges. design=False: the
+    arm of a [truth] (its loop is the design's, so the rules of the firmware's observer, which
+    is designed on the design's arm, are left out)."""
     where = str(path) if path is not None else "config"
     if not isinstance(data, Mapping):
         raise ConfigError(where, f"expected a table of sections, got {_show(data)}")
@@ -1887,8 +1949,10 @@ def validate(data: Mapping[str, Any], path: Path | None = None, *, ranges: bool 
             out[s.name] = check_table(s.name, s, data[s.name], ranges)
     structure, rules = CROSS_CHECKS[kind]
     structure(out)
-    if ranges:
+    if ranges and design:
         rules(out)
+    elif ranges:
+        _rack_arm_rules(out, design=False)  # only rack_arm configs have truths
     if "truth" in data and kind in TRUTH_KINDS:
         overrides = check_truth(data["truth"], schema, ranges=ranges)
         _truth_arm(out, overrides, path, ranges)  # the truth arm must be a valid arm too
@@ -1954,7 +2018,7 @@ def _truth_arm(
         sec, _, fname = name.partition(".")
         d.setdefault(sec, {})[fname] = value
     try:
-        return Config(validate(d, path, ranges=ranges).to_dict(), path, overrides)
+        return Config(validate(d, path, ranges=ranges, design=False).to_dict(), path, overrides)
     except ConfigError as exc:
         raise ConfigError(f"truth: {exc.where}", exc.problem) from None
 
@@ -2250,7 +2314,15 @@ def _rack_arm_structure(c: dict):
             omega = math.sqrt((1.0 / mm + 1.0 / c["carriage"]["mass"]) / drive["compliance"])
             h = c["loop"]["sample_period"] / c["plant"]["substeps"]
             if omega * h > BACKLASH_CONTACT_STEP:
-                need = math.ceil(omega * c["loop"]["sample_period"] / BACKLASH_CONTACT_STEP)
+                need = omega * c["loop"]["sample_period"] / BACKLASH_CONTACT_STEP
+                if not need <= MAX_SUBSTEPS:  # also inf (a carriage or motor of almost no mass)
+                    raise ConfigError(
+                        "drive.backlash",
+                        f"the drive's contact mode ({fmt(omega / (2 * math.pi))} Hz) would need more than "
+                        f"{MAX_SUBSTEPS} plant sub-steps per control step (omega h <= {BACKLASH_CONTACT_STEP}): "
+                        "leave the backlash out or soften the drive (drive.compliance)",
+                    )
+                need = math.ceil(need)
                 raise ConfigError(
                     "plant.substeps",
                     f"with drive.backlash the drive's mode ({omega / (2 * math.pi):.0f} Hz) needs at least {need} "
@@ -2326,7 +2398,7 @@ def no_move_rms_fraction(task: Mapping) -> float:
     return math.sqrt((23.0 / 60.0 * T + max(end - t0 - T, 0.0)) / end)
 
 
-def _rack_arm_rules(c: dict):
+def _rack_arm_rules(c: dict, design: bool = True):
     task, b, inv, loop = c["task"], c["beam"], c["inverse"], c["loop"]
     end = task["end_time"]
     n_inv = _grid("inverse.sample_period", end, inv["sample_period"])
@@ -2452,7 +2524,8 @@ def _rack_arm_rules(c: dict):
     # the loop's constants
     m = c["motor"]
     stall = m["torque_constant"] * m["supply_voltage"] / (m["resistance"] * c["carriage"]["pinion_radius"])
-    for key in ("kalman_force_noise", "kalman_modal_noise"):
+    for key in ("kalman_force_noise", "kalman_modal_noise") if design else ():
+        # the observer is the firmware's, designed on the design's drive: not a truth arm's rule
         if not KALMAN_NOISE_MIN * stall <= loop[key] <= stall:
             raise ConfigError(
                 f"loop.{key}",
@@ -2460,6 +2533,14 @@ def _rack_arm_rules(c: dict):
                 f"force K_tau supply / (R r_1) = {fmt(stall)} N (got {fmt(loop[key])}): "
                 "beyond, the observer's Riccati equation is ill-conditioned",
             )
+    rig = c.get("rig")
+    if rig is not None and rig["coulomb_friction"] * rig["static_friction_ratio"] > stall:
+        raise ConfigError(
+            "rig.coulomb_friction",
+            f"the breakaway friction coulomb_friction x static_friction_ratio = "
+            f"{fmt(rig['coulomb_friction'] * rig['static_friction_ratio'])} N is above the drive's stall force "
+            f"K_tau supply / (R r_1) = {fmt(stall)} N: the carriage could never move",
+        )
     dt = loop["sample_period"]
     res_v = _dbc_resolution("COMMAND", "armature_voltage")
     if loop["slew_rate"] * dt < res_v:
@@ -2665,6 +2746,14 @@ def _dh_arm_rules(c: dict):
                     f"a revolute set-point must be within two turns, +/- {fmt(ANGLE_MAX)} rad (got {fmt(q)})",
                 )
     if "schedule" in c:
+        tau = c["sil"]["servo_time_constant"] if "sil" in c else SERVO_TIME_CONSTANT_DEFAULT
+        period = c["schedule"]["sample_period"]
+        if tau < period / SERVO_PERIODS_MAX:
+            raise ConfigError(
+                "sil.servo_time_constant",
+                f"must be at least schedule.sample_period / {SERVO_PERIODS_MAX} = {fmt(period / SERVO_PERIODS_MAX)} s "
+                f"(got {fmt(tau)}): the servo lag's factor exp(-T / tau) must stay above zero",
+            )
         wps = c["waypoint"]
         n = _grid(
             "schedule.sample_period",

@@ -87,8 +87,9 @@ def collect(cfg) -> list[Table]:
 
 
 def joint_refusal(cfg) -> str | None:
-    """Why a dh_arm config cannot give a joint table set (None when it can): no schedule, or
-    more joints than the firmware streams. Cheap: checked before any computation."""
+    """Why a dh_arm config cannot give a joint table set (None when it can): no schedule, more
+    joints than the firmware streams, or a schedule period outside the firmware's bounds (its
+    boot check would refuse the tables). Cheap: checked before any computation."""
     n = len(cfg.joint)
     if "schedule" not in cfg:
         return (
@@ -97,6 +98,13 @@ def joint_refusal(cfg) -> str | None:
         )
     if n > codegen.JOINT_MAX:
         return f"{cfg.path}: {n} joints, the serial-arm firmware streams at most {codegen.JOINT_MAX} (JOINT_SETPOINT)"
+    period = float(np.float32(cfg.schedule.sample_period))  # as the table header stores it
+    lo, hi = float(np.float32(codegen.PERIOD_MIN_S)), float(np.float32(codegen.PERIOD_MAX_S))
+    if not lo <= period <= hi:
+        return (
+            f"schedule.sample_period: {cfg.schedule.sample_period:g} s, the serial-arm firmware streams one row per "
+            f"step at a period in [{codegen.PERIOD_MIN_S:g}, {codegen.PERIOD_MAX_S:g}] s (FA_PERIOD_MIN_S, FA_PERIOD_MAX_S)"
+        )
     return None
 
 

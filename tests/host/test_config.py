@@ -1,6 +1,7 @@
 """Config validation: every kind of bad input names its field, exits 2 and writes nothing."""
 
 import copy
+import math
 import subprocess
 import sys
 import tomllib
@@ -84,3 +85,19 @@ def test_cli_unreadable_and_not_toml(tmp_path):
     r = subprocess.run([sys.executable, "-m", "flexarm.cli", "check", str(junk)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "not valid TOML" in r.stderr
+
+
+def test_every_number_of_every_kind_has_a_finite_range_and_its_reason():
+    """Issue 11 item 6: no numeric field is unbounded on either side, and each says why its
+    range is what it is (config-doc prints it)."""
+    missing = []
+    for schema in config.SCHEMAS.values():
+        for s in schema.sections:
+            for f in s.fields:
+                if f.type not in ("float", "int", "floats"):
+                    continue
+                bounds = f.check.bounds() if hasattr(f.check, "bounds") else (None, None, False, False)
+                lo, hi = bounds[0], bounds[1]
+                if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)) or not f.why:
+                    missing.append(f"{schema.kind} {s.name}.{f.name}")
+    assert not missing, missing

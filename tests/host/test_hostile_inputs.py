@@ -37,7 +37,13 @@ def test_kind_that_is_a_list_is_one_line_not_a_type_error(tmp_path, hostile):
 def test_a_command_refuses_a_kind_it_does_not_take_by_the_kind_field(command, name, tmp_path, hostile):
     if (
         config.load(CONFIGS / name).kind
-        in {"tables": (), "sil": (), "invert": (), "lambda": ("spring_link",), "simulate": ("spring_link",)}[command]
+        in {
+            "tables": ("dh_arm",),  # a dh_arm with a schedule: the joint set (test_tables_joint)
+            "sil": ("dh_arm",),  # the serial arm (test_sil_serial)
+            "invert": (),
+            "lambda": ("spring_link",),
+            "simulate": ("spring_link",),
+        }[command]
     ):
         pytest.skip("the command takes this kind")
     err = hostile.refused(tmp_path, hostile.base(name), command, "kind")
@@ -70,16 +76,8 @@ def test_a_command_refuses_a_kind_it_does_not_take_by_the_kind_field(command, na
 def test_values_that_broke_the_mathematics_are_refused_by_every_command(name, key, value, where, tmp_path, hostile):
     data = hostile.changed(name, **{key: value})
     kind = data["kind"]
-    for command, kinds in (
-        ("check", None),
-        ("tables", ("rack_arm",)),
-        ("invert", ("rack_arm",)),
-        ("lambda", ("rack_arm", "spring_link")),
-        ("simulate", ("rack_arm", "spring_link")),
-        ("correct", ("rack_arm", "dh_arm")),
-        ("sil", ("rack_arm",)),
-    ):
-        if kinds is None or kind in kinds:
+    for command, kinds in hostile.KINDS.items():
+        if kind in kinds and "TRUTH" not in hostile.COMMANDS[command]:
             hostile.refused(tmp_path, data, command, where)
 
 
@@ -117,6 +115,108 @@ def test_out_below_a_file_and_figures_dir_are_checked_too(tmp_path, hostile):
         prepare_only=True,
     )
     assert rc == 2 and "--figures-dir" in err
+
+
+# ---------------------------------------------------------------------------------------------
+# The rig, the truth and the serial arm (main's issues 12 and 14) under the same rules.
+
+
+def _rig(hostile, **rig):
+    d = hostile.base()
+    d["rig"] = rig
+    return d
+
+
+def test_friction_the_drive_cannot_break_away_is_refused_in_the_config_and_in_a_truth(tmp_path, hostile):
+    """Breakaway friction above the stall force K_tau supply / (R r_1) (60 N on the default
+    arm): the carriage could never move. Refused in [rig] by every command, and in a --truth."""
+    d = hostile.base()
+    d["rig"] = {"coulomb_friction": 50.0, "static_friction_ratio": 1.25}  # 62.5 N
+    for command in ("check", "tables", "invert", "simulate", "sil", "lambda"):
+        hostile.refused(tmp_path, d, command, "rig.coulomb_friction")
+    d["rig"]["static_friction_ratio"] = 1.15  # 57.5 N: below the stall force, accepted
+    config.validate(d)
+    truth = tmp_path / "truth.toml"
+    truth.write_text('[truth]\n"rig.coulomb_friction" = 50.0\n"rig.static_friction_ratio" = 1.25\n')
+    for command in ("simulate --truth", "sil --truth"):
+        cfg, out = hostile.write(tmp_path, hostile.base()), tmp_path / "out"
+        rc, _, err, _ = hostile.run_in_process(hostile.argv_for(command, cfg, out, truth=truth))
+        hostile.assert_one_line_naming_a_field(rc, err)
+        assert "truth: rig.coulomb_friction" in err and not out.exists()
+
+
+def test_a_truth_arm_is_not_held_to_the_firmware_observers_rules(tmp_path, hostile):
+    """The observer is designed on the design's drive: a truth with a weaker motor (stall force
+    below the design's Kalman process noise) is a valid arm to run, not a config error."""
+    d = hostile.base()
+    stall = 1e-6 * d["motor"]["supply_voltage"] / (d["motor"]["resistance"] * d["carriage"]["pinion_radius"])
+    assert stall < d["loop"]["kalman_force_noise"] and stall < d["loop"]["kalman_modal_noise"]
+    d["truth"] = {"motor.torque_constant": 1e-6}
+    arm = config.truth_config(config.validate(d))
+    assert arm.motor.torque_constant == 1e-6
+    d["motor"]["torque_constant"] = 1e-6  # as the design it is refused: its observer is ill-conditioned
+    hostile.refused(tmp_path, {k: v for k, v in d.items() if k != "truth"}, "check", "loop.kalman_force_noise")
+
+
+def test_backlash_on_an_almost_massless_carriage_is_one_line_not_an_overflow(tmp_path, hostile):
+    """Found by the property test: ceil(inf) in the backlash's sub-step rule (OverflowError)."""
+    d = hostile.base()
+    d["carriage"]["mass"] = 5e-324
+    d["drive"] = {"compliance": 2e-6, "backlash": 1e-4}
+    hostile.refused(tmp_path, d, "check", "drive.backlash")
+
+
+def test_rig_offsets_beyond_the_sensor_ranges_are_refused(tmp_path, hostile):
+    for key, value in (("force_offset", 2.1), ("moment_offset", -0.21), ("latency_steps", 65), ("jitter", 2.0)):
+        hostile.refused(tmp_path, _rig(hostile, **{key: value}), "check", f"rig.{key}")
+
+
+def _serial(hostile, **changes):
+    d = hostile.base("bicchi_3dof.toml")
+    for key, value in changes.items():
+        sec, _, f = key.partition("__")
+        d.setdefault(sec, {})[f] = value
+    return d
+
+
+def test_a_servo_faster_than_a_hundredth_of_the_period_is_refused(tmp_path, hostile):
+    """exp(-T / tau) of the SIL's servo lag reaches 0.0 (a math domain error in its settle
+    count) below T / 700; the rule stops at T / 100 = 1e-4 s for the 10 ms schedule."""
+    for command in ("check", "tables", "sil", "correct"):
+        hostile.refused(tmp_path, _serial(hostile, sil__servo_time_constant=9e-5), command, "sil.servo_time_constant")
+    config.validate(_serial(hostile, sil__servo_time_constant=1e-4))
+    hostile.refused(tmp_path, _serial(hostile, sil__servo_time_constant=1e300), "check", "sil.servo_time_constant")
+
+
+@pytest.mark.parametrize("command", ["tables", "sil"])
+def test_a_schedule_period_the_serial_firmware_refuses_is_refused_before_any_work(
+    command, tmp_path, monkeypatch, hostile
+):
+    """The serial-arm firmware's boot check takes periods in [1e-5, 0.1] s: tables and sil refuse
+    others before computing anything; correct --schedule (no firmware) takes them."""
+    from flexarm import pipeline, statics
+
+    def never(*a, **k):
+        raise AssertionError("the work started before the period was checked")
+
+    d = _serial(hostile, schedule__sample_period=0.2)
+    cfg, out = hostile.write(tmp_path, d), tmp_path / "out"
+    rc, stdout, _, _ = hostile.run_in_process(["correct", str(cfg), "--schedule", "--json"])
+    assert rc == 0, stdout
+    monkeypatch.setattr(statics, "dh_joint_corrections", never)
+    monkeypatch.setattr(pipeline, "collect_joint", never)
+    rc, _, err, _ = hostile.run_in_process(hostile.argv_for(command, cfg, out))
+    hostile.assert_one_line_naming_a_field(rc, err)
+    assert "schedule.sample_period" in err and "[1e-05, 0.1]" in err and not out.exists()
+
+
+def test_a_tracking_bound_finer_than_float32_is_refused(tmp_path, hostile):
+    hostile.refused(
+        tmp_path, _serial(hostile, schedule__tracking_error_max_rad=1e-7), "tables", "schedule.tracking_error_max_rad"
+    )
+    hostile.refused(
+        tmp_path, _serial(hostile, schedule__tracking_error_max_rad=4.0), "tables", "schedule.tracking_error_max_rad"
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -169,8 +269,9 @@ def test_stroke_and_tip_loads_follow_the_dbc_sensor_ranges(hostile):
         config.validate(hostile.changed("default.toml", task__force_amplitude=1.01 * f_max))
     # with the payload's inertia over a 0.4 s move: the rule of the task as configured (a stiffer
     # beam keeps the static deflection small)
-    d = hostile.changed("default.toml", task__force_amplitude=0.97 * f_max, task__move_duration=0.4,
-                        beam__thickness=0.004)
+    d = hostile.changed(
+        "default.toml", task__force_amplitude=0.97 * f_max, task__move_duration=0.4, beam__thickness=0.004
+    )
     cfg = config.validate(d)
     with pytest.raises(config.ConfigError, match=r"task.force_amplitude: \|F\| plus the payload"):
         config.task_rules(cfg.to_dict())

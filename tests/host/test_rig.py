@@ -23,13 +23,14 @@ def cfg():
     return config.load(DEFAULT)
 
 
-def variant(cfg, **fields):
-    """The config with fields replaced: variant(cfg, **{"rig.coulomb_friction": 0.2})."""
+def variant(cfg, ranges=True, **fields):
+    """The config with fields replaced: variant(cfg, **{"rig.coulomb_friction": 0.2});
+    ranges=False for a limit no config may ask for (config.validate)."""
     d = cfg.to_dict()
     for name, value in fields.items():
         sec, _, f = name.partition(".")
         d.setdefault(sec, {})[f] = value
-    return config.validate(d)
+    return config.validate(d, ranges=ranges)
 
 
 def breakaway_volts(cfg, static):
@@ -198,7 +199,8 @@ def test_two_mass_frequency_matches_its_closed_form(cfg):
     """Stiff beam: the drive's mode is the two-mass one, omega^2 = k (1/m_m + 1/m_c), m_c the
     carriage with beam and payload; its error is the beam's coupling, of order (omega /
     omega_beam)^2 times the beam's share of m_c."""
-    c = variant(cfg, **{"drive.compliance": 2e-5, "beam.youngs_modulus": 70e9 * 1e4})
+    # E x 1e4 is beyond beam.youngs_modulus' range (a limit, not a beam)
+    c = variant(cfg, ranges=False, **{"drive.compliance": 2e-5, "beam.youngs_modulus": 70e9 * 1e4})
     k = 1 / 2e-5
     m, r1 = c.motor, c.carriage.pinion_radius
     mm = m.rotor_inertia / r1**2 + m.shaft_inertia / m.shaft_radius**2

@@ -60,7 +60,7 @@ def test_scenario_names_pick_the_plant_node(tmp_path):
 
 @pytest.mark.parametrize("text, phrase", [
     ('[truth]\n"task.stroke" = 0.2\n', "truth.task.stroke: not a physical field"),
-    ('[truth]\n"payload.mass" = -1.0\n', "truth.payload.mass: must be >= 0"),
+    ('[truth]\n"payload.mass" = -1.0\n', "truth.payload.mass: must be in [0, "),
     ('[truth]\n"payload.mas" = 0.1\n', "truth.payload.mas: unknown field"),
     ('[truth]\n"drive.backlash" = 1e-4\n', "truth: drive.compliance: missing field"),
     ('[beam]\nlength = 0.6\n', "a truth file holds one [truth] table"),

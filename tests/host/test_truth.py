@@ -76,12 +76,13 @@ def test_extra_truth_overrides_the_configs_own():
         ({"plant.substeps": 8}, "truth.plant.substeps", "not a physical field"),
         ({"sil.mode": "ff"}, "truth.sil.mode", "not a physical field"),
         ({"payload": 0.1}, "truth.payload", "SECTION.FIELD"),
-        ({"payload.mass": -0.1}, "truth.payload.mass", "must be >= 0"),
+        ({"payload.mass": -0.1}, "truth.payload.mass", "must be in [0, "),
         ({"payload.mass": "heavy"}, "truth.payload.mass", "expected a number"),
         ({"rig.latency_steps": 1.5}, "truth.rig.latency_steps", "expected an integer"),
-        ({"rig.static_friction_ratio": 0.5}, "truth.rig.static_friction_ratio", "must be in [1.0, 10.0]"),
+        ({"rig.static_friction_ratio": 0.5}, "truth.rig.static_friction_ratio", "must be in [1, 10]"),
+        ({"motor.supply_voltage": 40.0}, "truth.motor.supply_voltage", "32.767"),  # above the COMMAND range
         # the arm the truth makes is checked by every rule of the kind
-        ({"motor.supply_voltage": 40.0}, "truth: motor.supply_voltage", "COMMAND"),
+        ({"payload.mass": 500.0}, "truth: payload.mass", "times the beam's mass"),
         ({"drive.backlash": 1e-4}, "truth: drive.compliance", "missing field"),
         ({"drive.compliance": 0.0, "drive.backlash": 1e-4}, "truth: drive.backlash", "compliance > 0"),
         ({"rig.jitter": 0.002}, "truth: rig.jitter", "less than loop.sample_period"),

@@ -113,16 +113,20 @@ def prepare(args):
     from ..sil import harness, runner
 
     cfg = config.load(args.config)
+    config.require_kind(cfg, ("rack_arm", "dh_arm"), "sil")
     if cfg.kind == "dh_arm":
         return cfg, prepare_serial(cfg, args), None, {}
-    if cfg.kind != "rack_arm":
-        raise UserError(f"sil: needs a rack_arm or dh_arm config, got kind {cfg.kind!r}")
     config.task_rules(cfg.to_dict())
     truth = config.load_truth(args.truth) if args.truth else {}
     arm = config.truth_config(cfg, truth)  # the arm the plant runs must be a valid arm
-    from ..sil.arm import SilArm
+    from .. import rig
 
-    SilArm(arm)  # ... and one the plant can step (before a VM boots)
+    if rig.effects(arm).friction:  # ... and one the plant can step (before a VM boots): the one
+        # refusal of the plant's set-up is the friction scheme's (plant.substeps); building the
+        # plant costs about a second, so it is built here only when that refusal can happen
+        from ..sil.arm import SilArm
+
+        SilArm(arm)
     s = harness.sil_settings(cfg)
     check_target(args.out, "--out")
     known = list(harness.scenarios(cfg))

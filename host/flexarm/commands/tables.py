@@ -94,6 +94,7 @@ def prepare(args):
     from ..cli import UserError
 
     cfg = config.load(args.config)
+    config.require_kind(cfg, ("rack_arm", "dh_arm"), "tables")
     why = refusal(cfg)
     if why is not None:
         raise UserError(f"tables: {why}")
