@@ -48,6 +48,27 @@ BASES = {
     "dh_arm": ["bicchi_3dof.toml", "bicchi_5dof.toml"],
 }
 _BASE_DATA = {k: [tomllib.loads((CONFIGS / f).read_text()) for f in files] for k, files in BASES.items()}
+# The rig's sections (no committed config has them): the default arm with a compliant drive with
+# backlash, every effect of [rig] on but friction, and a [truth] that is not the design. (With
+# friction `flexarm sil` builds the plant in its checks, about a second each: the mutations and
+# the generated truths switch it on in some examples.)
+_RIG = copy.deepcopy(_BASE_DATA["rack_arm"][0])
+_RIG["drive"] = {"compliance": 2e-6, "damping": 5.0, "backlash": 1e-4}
+_RIG["rig"] = {
+    "coulomb_friction": 0.0,
+    "static_friction_ratio": 1.4,
+    "current_limited": True,
+    "encoder_scale_error": 0.01,
+    "strain_gain_error": -0.02,
+    "strain_offset": 2e-6,
+    "force_offset": 0.02,
+    "moment_offset": -1e-3,
+    "latency_steps": 1,
+    "jitter": 1e-4,
+}
+_RIG["plant"]["substeps"] = 4  # the backlash needs 4 at 1 ms
+_RIG["truth"] = {"payload.mass": 0.06, "motor.torque_constant": 0.046}
+_BASE_DATA["rack_arm"].append(_RIG)
 
 HUGE = 1.7976931348623157e308
 HOSTILE_FLOATS = [
@@ -273,8 +294,12 @@ def _mutation(draw, data: dict, schema: config.Schema):
         st.sampled_from(
             ["value"] * 12
             + ["delete_field", "unknown_field", "delete_section", "section_scalar", "unknown_section", "kind"]
+            + ["truth"]
         )
     )
+    if what == "truth":  # a [truth] table (rack_arm takes one; other kinds must refuse it)
+        data["truth"] = draw(hostile_truth())
+        return
     if what == "kind":
         data["kind"] = draw(
             st.sampled_from(
@@ -303,6 +328,65 @@ def _mutation(draw, data: dict, schema: config.Schema):
         table[draw(st.sampled_from(["lenght", "x", "Mass", "sample_rate"]))] = 1.0
     else:
         table[f.name] = draw(any_value(f))
+
+
+TRUTH_FIELDS = [(s.name, f) for s in config.RACK_ARM.sections if s.name in config.TRUTH_SECTIONS for f in s.fields]
+
+
+@st.composite
+def hostile_truth(draw):
+    """A [truth] table: physical fields with in-range or hostile values, and names that are no
+    such field (unknown, not physical, malformed), as a dotted key or a nested table; or no
+    table at all."""
+    shape = draw(st.sampled_from(["table"] * 8 + ["scalar", "list", "empty"]))
+    if shape == "scalar":
+        return draw(st.sampled_from([1.0, "payload.mass", True]))
+    if shape == "list":
+        return [{"payload.mass": 0.1}]
+    out: dict = {}
+    if shape == "empty":
+        return out
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(
+            st.sampled_from(["in_range"] * 8 + ["field"] * 3 + ["nested", "unknown", "not_physical", "malformed"])
+        )
+        sec, f = draw(st.sampled_from(TRUTH_FIELDS))
+        if kind == "in_range":  # most truths are plausible arms: the checks after the values are reached
+            out[f"{sec}.{f.name}"] = draw(in_range(f)) if f.type in ("float", "int") else draw(any_value(f))
+        elif kind == "field":
+            out[f"{sec}.{f.name}"] = draw(any_value(f))
+        elif kind == "nested":
+            if not isinstance(out.get(sec), dict):
+                out[sec] = {}
+            out[sec][f.name] = draw(in_range(f)) if f.type in ("float", "int") else draw(any_value(f))
+        elif kind == "unknown":
+            out[draw(st.sampled_from(["payload.masss", "payloads.mass", "rig.x"]))] = 1.0
+        elif kind == "not_physical":
+            out[draw(st.sampled_from(["task.stroke", "loop.lambda", "plant.substeps", "sil.mode"]))] = 0.2
+        else:
+            out[draw(st.sampled_from(["payload", "a.b.c", ""]))] = 0.1
+    return out
+
+
+@st.composite
+def hostile_truth_file(draw):
+    """The text of a `--truth FILE`: one [truth] table as above, or what a careless user writes
+    instead (other tables beside it, none, not TOML)."""
+    shape = draw(st.sampled_from(["truth"] * 8 + ["other", "none", "garbage"]))
+    if shape == "garbage":
+        return draw(st.sampled_from(["[truth\n", "truth = \n", "\x00\xff"]))
+    if shape == "none":
+        return dump({"payload": {"mass": 0.1}})
+    data = {"truth": draw(hostile_truth())}
+    if shape == "other":
+        data["beam"] = {"length": 0.5}
+    return dump(data)
+
+
+def base_config(kinds=tuple(config.SCHEMAS)):
+    """A committed config (or the rig's base) unchanged: for the runs whose hostile part is
+    elsewhere (a --truth file)."""
+    return st.sampled_from([d for k in kinds for d in _BASE_DATA[k]]).map(copy.deepcopy)
 
 
 @st.composite
@@ -354,7 +438,8 @@ _CHEAP_BASE = {
         # contour auto (the fft line) as committed; the mutations switch it to fft, hosono or line
         d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0),
         d["loop"].update(sample_period=1e-2),
-        d["plant"].update(elements=20, substeps=1),
+        # the rig's base keeps its drive: its backlash needs about 31 sub-steps at 10 ms
+        d["plant"].update(elements=20, substeps=32 if d.get("drive", {}).get("backlash", 0.0) > 0 else 1),
     ),
     "spring_link": lambda d: d["task"].update(end_time=0.4, start=0.0, duration=0.2),
     "dh_arm": lambda d: None,
@@ -399,6 +484,20 @@ def valid_config(draw, kind: str, mutations: tuple[int, int] = (1, 6)):
     return data
 
 
+@st.composite
+def valid_truth_file(draw):
+    """The text of a `--truth FILE` of one to three physical fields, each inside its range (the
+    arm they make may still break a rule between fields)."""
+    out = {}
+    for _ in range(draw(st.integers(1, 3))):
+        sec, f = draw(st.sampled_from(TRUTH_FIELDS))
+        if f.type in ("float", "int"):
+            out[f"{sec}.{f.name}"] = draw(in_range(f))
+        elif f.type == "bool":
+            out[f"{sec}.{f.name}"] = draw(st.booleans())
+    return dump({"truth": out})
+
+
 def changes(data: dict) -> dict:
     """What a generated config changed against the committed config of its kind it came from
     (the closest one), 'section.field' -> value: for the verbose output of the tests."""
@@ -438,32 +537,42 @@ def examples(n: int) -> settings:
 
 
 # Commands and their arguments (CONFIG is replaced by the file, OUT by an output folder).
+# TRUTH by a generated --truth file (hostile_truth_file).
 COMMANDS = {
     "check": ["check", "CONFIG"],
     "invert": ["invert", "CONFIG", "--out", "OUT"],
+    "invert --fastest": ["invert", "CONFIG", "--fastest", "--out", "OUT"],
     "tables": ["tables", "CONFIG", "--out", "OUT"],
     "lambda": ["lambda", "CONFIG", "--json", "--plot", "--out", "OUT"],
     "simulate": ["simulate", "CONFIG", "--out", "OUT"],
+    "simulate --truth": ["simulate", "CONFIG", "--plant", "fe", "--truth", "TRUTH", "--out", "OUT"],
     "correct": ["correct", "CONFIG", "--json"],
     "sil": ["sil", "CONFIG", "--out", "OUT"],
+    "sil --truth": ["sil", "CONFIG", "--truth", "TRUTH", "--out", "OUT"],
 }
+# the kinds each command takes (test_cli_kinds has the same table)
 KINDS = {
     "check": tuple(config.SCHEMAS),
     "invert": ("rack_arm",),
-    "tables": ("rack_arm",),
+    "invert --fastest": ("rack_arm",),
+    "tables": ("rack_arm", "dh_arm"),
     "lambda": ("rack_arm", "spring_link"),
     "simulate": ("rack_arm", "spring_link"),
+    "simulate --truth": ("rack_arm",),
     "correct": ("rack_arm", "dh_arm"),
-    "sil": ("rack_arm",),
+    "sil": ("rack_arm", "dh_arm"),
+    "sil --truth": ("rack_arm",),
 }
 
 _NAME = r"[A-Za-z_][\w-]*(\[\d+\])?"
-WHERE = re.compile(rf"^(kind|{_NAME}(\.[^\s.:]+(\[\d+\])?)?|.*/.*|.+\.toml)$")  # a field, or the file
+# a field, a [truth] entry (truth.SECTION.FIELD), or the file
+WHERE = re.compile(rf"^(kind|{_NAME}(\.[^\s.:]+(\[\d+\])?)?|truth\.[^\s:]*|.*/.*|.+\.toml)$")
 NONFINITE = re.compile(r"(?<![A-Za-z_])[-+]?(nan|inf|infinity)f?(?![A-Za-z_])", re.I)
 
 
-def argv_for(command: str, cfg_path: Path, out: Path, extra=()) -> list[str]:
-    return [str(cfg_path) if a == "CONFIG" else str(out) if a == "OUT" else a for a in COMMANDS[command]] + list(extra)
+def argv_for(command: str, cfg_path: Path, out: Path, extra=(), truth: Path | None = None) -> list[str]:
+    names = {"CONFIG": str(cfg_path), "OUT": str(out), "TRUTH": str(truth)}
+    return [names.get(a, a) for a in COMMANDS[command]] + list(extra)
 
 
 def run_in_process(argv, prepare_only=False):

@@ -27,7 +27,18 @@ from hypothesis import assume, given
 from flexarm import config
 
 # the commands of hostile.COMMANDS (their arguments are there)
-COMMAND_NAMES = ["check", "correct", "invert", "lambda", "sil", "simulate", "tables"]
+COMMAND_NAMES = [
+    "check",
+    "correct",
+    "invert",
+    "invert --fastest",
+    "lambda",
+    "sil",
+    "sil --truth",
+    "simulate",
+    "simulate --truth",
+    "tables",
+]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -38,13 +49,20 @@ COMMAND_NAMES = ["check", "correct", "invert", "lambda", "sil", "simulate", "tab
 def test_every_check_before_the_work_names_a_field_never_a_traceback(command, tmp_path, hostile):
     assert sorted(hostile.COMMANDS) == COMMAND_NAMES
     seen: collections.Counter = collections.Counter()
-    cfg_path, out = tmp_path / "c.toml", tmp_path / "out"
+    cfg_path, out, truth_path = tmp_path / "c.toml", tmp_path / "out", tmp_path / "truth.toml"
+    with_truth = "TRUTH" in hostile.COMMANDS[command]
+    configs = hostile.hostile_config(tuple(config.SCHEMAS)) | hostile.hostile_config(hostile.KINDS[command])
+    if with_truth:  # the truth file is the hostile input here: a third of the configs are committed ones
+        configs = configs | hostile.base_config(hostile.KINDS[command])
 
     @hostile.examples(1000)
-    @given(hostile.hostile_config(tuple(config.SCHEMAS)) | hostile.hostile_config(hostile.KINDS[command]))
-    def prop(data):
+    @given(configs, hostile.hostile_truth_file())
+    def prop(data, truth):
         cfg_path.write_text(hostile.dump(data))
-        rc, _, err, _ = hostile.run_in_process(hostile.argv_for(command, cfg_path, out), prepare_only=True)
+        if with_truth:
+            truth_path.write_text(truth)
+        argv = hostile.argv_for(command, cfg_path, out, truth=truth_path)
+        rc, _, err, _ = hostile.run_in_process(argv, prepare_only=True)
         seen[rc] += 1
         if rc != 0:
             hostile.assert_one_line_naming_a_field(rc, err)
@@ -64,13 +82,16 @@ def test_every_check_before_the_work_names_a_field_never_a_traceback(command, tm
 FULL_RUNS = [  # (kind, arguments, examples in `make test`)
     ("rack_arm", ["tables", "CONFIG", "--out", "OUT"], 6),  # each one a pinned child process
     ("rack_arm", ["invert", "CONFIG", "--out", "OUT"], 8),
+    ("rack_arm", ["invert", "CONFIG", "--fastest", "--out", "OUT"], 6),
     ("rack_arm", ["simulate", "CONFIG", "--out", "OUT"], 6),
     ("rack_arm", ["simulate", "CONFIG", "--open-loop", "--out", "OUT"], 4),
+    ("rack_arm", ["simulate", "CONFIG", "--plant", "fe", "--truth", "TRUTH", "--out", "OUT"], 8),
     ("rack_arm", ["lambda", "CONFIG", "--json"], 5),  # --plot: the spring link's (the rack's costs 20 s)
     ("rack_arm", ["correct", "CONFIG", "--json"], 25),
     ("spring_link", ["simulate", "CONFIG", "--out", "OUT"], 8),
     ("spring_link", ["simulate", "CONFIG", "--open-loop", "--generator", "full", "--out", "OUT"], 8),
     ("spring_link", ["lambda", "CONFIG", "--json", "--plot", "--out", "OUT"], 8),
+    ("dh_arm", ["tables", "CONFIG", "--out", "OUT"], 6),  # the joint set; each a pinned child process
     ("dh_arm", ["correct", "CONFIG", "--json"], 60),
     ("dh_arm", ["correct", "CONFIG", "--schedule", "--json"], 15),
 ]
@@ -84,9 +105,12 @@ def test_valid_configs_run_to_finite_results_or_one_line(kind, template, n, tmp_
     counter = iter(range(10**9))
     command = template[0]
 
+    # few runs: many changes each; with a --truth file the truth is what changes
+    mutations = (0, 2) if "TRUTH" in template else (1, 6) if n >= 10 else (4, 10)
+
     @hostile.examples(n)
-    @given(hostile.valid_config(kind, mutations=(1, 6) if n >= 10 else (4, 10)))  # few runs: many changes each
-    def prop(data):
+    @given(hostile.valid_config(kind, mutations=mutations), hostile.valid_truth_file())
+    def prop(data, truth):
         try:  # the configs that pass validation: the claim is about them
             config.validate(data)
         except config.ConfigError:
@@ -94,7 +118,10 @@ def test_valid_configs_run_to_finite_results_or_one_line(kind, template, n, tmp_
         k = next(counter)
         cfg_path, out = tmp_path / f"c{k}.toml", tmp_path / f"out{k}"
         cfg_path.write_text(hostile.dump(data))
-        argv = [str(cfg_path) if a == "CONFIG" else str(out) if a == "OUT" else a for a in template]
+        truth_path = tmp_path / f"truth{k}.toml"
+        truth_path.write_text(truth)
+        names = {"CONFIG": str(cfg_path), "OUT": str(out), "TRUTH": str(truth_path)}
+        argv = [names.get(a, a) for a in template]
         rc, stdout, err, caught = hostile.run_in_process(argv)
         seen[rc] += 1
         if os.environ.get("FLEXARM_PROPERTY_VERBOSE"):
