@@ -1141,73 +1141,116 @@ RACK_ARM = Schema(
             "(one period is the IDENT table), then a slow voltage ramp for the friction, while a weak hold on the "
             "encoder keeps the carriage near its start.",
             (
-                F("f_min", "float", "Hz", "lowest excited frequency", between(0.01, 100.0), default=0.5),
-                F("f_max", "float", "Hz", "highest excited frequency", between(0.1, 1000.0), default=60.0),
+                F(
+                    "f_min",
+                    "float",
+                    "Hz",
+                    "lowest excited frequency",
+                    W(0.01, 100.0),
+                    default=0.5,
+                    why="and below f_max and at least 1/period, the multisine's first harmonic",
+                ),
+                F(
+                    "f_max",
+                    "float",
+                    "Hz",
+                    "highest excited frequency",
+                    W(0.1, 1000.0),
+                    default=60.0,
+                    why="and at most a quarter of the loop rate: the fit models the hold's droop and its first images, "
+                    "which is enough only there",
+                ),
                 F(
                     "lines",
                     "int",
                     "-",
                     "excited lines, log-spaced from f_min to f_max (harmonics of 1/period; repeats merge)",
-                    between(2, 2000),
+                    W(2, 2000),
                     default=100,
+                    why="two lines at least for a fit; beyond period x f_max harmonics the lines merge",
                 ),
                 F(
                     "period",
                     "float",
                     "s",
                     "period of the multisine: its frequency resolution is 1/period",
-                    between(0.5, 20.0),
+                    W(0.5, 20.0),
                     default=10.0,
+                    why="and a whole number of loop periods: the IDENT table holds one period (at most 2e6 rows at the "
+                    "shortest loop period, within the firmware's table size)",
                 ),
-                F("amplitude", "float", "V", "peak armature voltage of the multisine", positive, default=1.5),
+                F(
+                    "amplitude",
+                    "float",
+                    "V",
+                    "peak armature voltage of the multisine",
+                    W(0.01, COMMAND_VOLTS_MAX),
+                    default=1.5,
+                    why="at least 10 COMMAND steps (the DBC's 1 mV) and at most motor.supply_voltage",
+                ),
                 F(
                     "periods",
                     "int",
                     "-",
                     "multisine periods played (the first settle_periods are the transient)",
-                    between(2, 100),
+                    W(2, 100),
                     default=5,
+                    why="and at least settle_periods + 2 (two measured periods); the whole run at most an hour and "
+                    "2^24 loop periods",
                 ),
                 F(
                     "settle_periods",
                     "int",
                     "-",
                     "leading periods flexarm identify leaves out (the response settles into its period)",
-                    between(0, 10),
+                    W(0, 10),
                     default=1,
+                    why="and at most periods - 2",
                 ),
                 F(
                     "hold_bandwidth",
                     "float",
                     "Hz",
                     "bandwidth of the hold on the encoder (its closed-loop pole on the design's rigid carriage)",
-                    between(1e-3, 10.0),
+                    W(1e-3, 10.0),
                     default=0.1,
+                    why="1 mHz to 10 Hz: a weak hold, below the excited band it would otherwise shape",
                 ),
                 F(
                     "travel_max",
                     "float",
                     "m",
                     "divergence fault when the carriage moves farther than this from its start",
-                    positive,
+                    W(1e-6, 100.0),
                     default=0.15,
+                    why="and at most loop.position_max and the encoder's range (the DBC's encoder_counts)",
                 ),
                 F(
                     "ramp_peak",
                     "float",
                     "V",
                     "peak of the friction ramp after the multisine (0 V, up, down through 0, back; 0: no ramp)",
-                    nonnegative,
+                    W(0.0, COMMAND_VOLTS_MAX),
                     default=0.3,
+                    why="and at most motor.supply_voltage",
                 ),
-                F("ramp_rate", "float", "V/s", "slope of the friction ramp", positive, default=0.1),
+                F(
+                    "ramp_rate",
+                    "float",
+                    "V/s",
+                    "slope of the friction ramp",
+                    W(1e-4, 100.0),
+                    default=0.1,
+                    why="and the ramp's 4 ramp_peak / ramp_rate within the run's hour",
+                ),
                 F(
                     "ramp_pause",
                     "float",
                     "s",
                     "0 V (the hold alone) between the multisine and the ramp, while the beam's vibration decays",
-                    between(0.0, 60.0),
+                    W(0.0, 60.0),
                     default=8.0,
+                    why="up to a minute, within the run's hour",
                 ),
             ),
             optional=True,
@@ -1234,6 +1277,10 @@ RACK_ARM = Schema(
         "`loop.kalman_force_noise` and `kalman_modal_noise` between 1e-6 and 1 times the drive's stall force "
         "K_tau supply / (R r_1) (the observer's Riccati equation is ill-conditioned outside, measured); "
         "the rig's breakaway friction `rig.coulomb_friction` x `static_friction_ratio` at most that stall force.",
+        "[ident] (its defaults when the section is left out): `f_min` < `f_max` <= a quarter of the loop rate, "
+        "`f_min` >= 1/`period`, `period` a whole number of loop periods, `amplitude` and `ramp_peak` <= "
+        "`motor.supply_voltage`, `periods` >= `settle_periods` + 2, `travel_max` within `loop.position_max` and the "
+        "encoder's range, the whole run at most an hour and 2^24 loop periods.",
         "`loop.slew_rate` x `loop.sample_period` at least one COMMAND step (the DBC's 1 mV); `y_err_max` at "
         "least 10 encoder counts; `pd_natural_frequency` x `sample_period` at most 0.5.",
         "The move's duration against the rest, checked by the commands that run the task as configured (check, "
@@ -2331,7 +2378,6 @@ def _rack_arm_structure(c: dict):
     rig = c.get("rig")
     if rig is not None and rig["jitter"] >= c["loop"]["sample_period"]:
         raise ConfigError("rig.jitter", f"must be less than loop.sample_period ({c['loop']['sample_period']} s)")
-    _ident_rules(c)
 
 
 # The IDENT run's work: at most 2^24 steps (the firmware's FA_RUN_STEPS_MAX) and an hour.
@@ -2524,6 +2570,8 @@ def _rack_arm_rules(c: dict, design: bool = True):
     # the loop's constants
     m = c["motor"]
     stall = m["torque_constant"] * m["supply_voltage"] / (m["resistance"] * c["carriage"]["pinion_radius"])
+    if design:  # the IDENT run is the firmware's, on the design's tables
+        _ident_rules(c)
     for key in ("kalman_force_noise", "kalman_modal_noise") if design else ():
         # the observer is the firmware's, designed on the design's drive: not a truth arm's rule
         if not KALMAN_NOISE_MIN * stall <= loop[key] <= stall:

@@ -537,7 +537,8 @@ def examples(n: int) -> settings:
 
 
 # Commands and their arguments (CONFIG is replaced by the file, OUT by an output folder).
-# TRUTH by a generated --truth file (hostile_truth_file).
+# TRUTH by a generated --truth file (hostile_truth_file); LOG by an IDENT log next to the config
+# (ident.log: the checks before the work only need it to be a file); OUT.toml by OUT + ".toml".
 COMMANDS = {
     "check": ["check", "CONFIG"],
     "invert": ["invert", "CONFIG", "--out", "OUT"],
@@ -549,6 +550,7 @@ COMMANDS = {
     "correct": ["correct", "CONFIG", "--json"],
     "sil": ["sil", "CONFIG", "--out", "OUT"],
     "sil --truth": ["sil", "CONFIG", "--truth", "TRUTH", "--out", "OUT"],
+    "identify": ["identify", "LOG", "--config", "CONFIG", "--out", "OUT.toml"],
 }
 # the kinds each command takes (test_cli_kinds has the same table)
 KINDS = {
@@ -562,6 +564,7 @@ KINDS = {
     "correct": ("rack_arm", "dh_arm"),
     "sil": ("rack_arm", "dh_arm"),
     "sil --truth": ("rack_arm",),
+    "identify": ("rack_arm",),
 }
 
 _NAME = r"[A-Za-z_][\w-]*(\[\d+\])?"
@@ -571,7 +574,10 @@ NONFINITE = re.compile(r"(?<![A-Za-z_])[-+]?(nan|inf|infinity)f?(?![A-Za-z_])", 
 
 
 def argv_for(command: str, cfg_path: Path, out: Path, extra=(), truth: Path | None = None) -> list[str]:
-    names = {"CONFIG": str(cfg_path), "OUT": str(out), "TRUTH": str(truth)}
+    log = Path(cfg_path).parent / "ident.log"
+    if "LOG" in COMMANDS[command] and not log.exists():
+        log.write_text("")
+    names = {"CONFIG": str(cfg_path), "OUT": str(out), "TRUTH": str(truth), "LOG": str(log), "OUT.toml": f"{out}.toml"}
     return [names.get(a, a) for a in COMMANDS[command]] + list(extra)
 
 

@@ -152,12 +152,13 @@ def test_low_coherence_is_reported_per_band_and_left_out(tmp_path, capsys, locks
 # --- bad logs ---------------------------------------------------------------------------------
 
 
-def _bad(tmp_path, capsys, log_path, phrase, *extra):
+def _bad(tmp_path, capsys, log_path, phrase, *extra, before_work=False):
     out = tmp_path / "out" / "id.toml"
     code, _, err = _run_cli([log_path, "--out", out, *extra], capsys)
     lines = err.strip().splitlines()
     assert code == 2, err
-    assert len(lines) == 2 and phrase in lines[-1], lines  # the progress line, then the one error
+    # the progress line, then the one error (refused before the log is read: the error alone)
+    assert len(lines) == (1 if before_work else 2) and phrase in lines[-1], lines
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
@@ -222,7 +223,7 @@ def test_another_configs_log_and_other_junk_are_refused(tmp_path, capsys, ident_
     junk = tmp_path / "junk.log"
     junk.write_text("hello\n")
     _bad(tmp_path, capsys, junk, "not a candump frame line")
-    _bad(tmp_path, capsys, tmp_path / "missing.log", "no such file")
+    _bad(tmp_path, capsys, tmp_path / "missing.log", "no such file", before_work=True)
 
 
 def test_bad_arguments_exit_2_before_any_work(tmp_path, capsys, ident_run_design):

@@ -30,6 +30,7 @@ from flexarm import config
 COMMAND_NAMES = [
     "check",
     "correct",
+    "identify",
     "invert",
     "invert --fastest",
     "lambda",

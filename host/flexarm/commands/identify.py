@@ -21,7 +21,7 @@ from .. import config
 from ..cli import EXIT_STUCK, UserError
 from ..ident import excitation, fit, frf, log, output
 from ..ident.identify import MIN_COHERENCE, identify
-from ..outputs import staged
+from ..outputs import check_target, staged
 from ..paths import DEFAULT_CONFIG
 
 
@@ -36,7 +36,7 @@ def add_parser(sub):
         default=MIN_COHERENCE,
         help=f"lines below this coherence are left out of the fit (default {MIN_COHERENCE})",
     )
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
 
 
@@ -93,15 +93,27 @@ def print_table(res) -> None:
         print(f"note: {note}")
 
 
-def run(args) -> int:
+def prepare(args):
+    """Every check before the log is read: the design config, its kind, the log is a regular
+    file, --out (a .toml file name in a folder we can write in, none of the three files a
+    folder)."""
     cfg = config.load(args.config)
     if cfg.kind != "rack_arm":
         raise UserError(f"identify: {args.config} is a {cfg.kind} config; the IDENT run is the rack arm's")
+    if not Path(args.log).is_file():
+        raise UserError(f"identify: {args.log}: no such file (the IDENT run's log)")
     out = Path(args.out)
     if out.suffix != ".toml":
         raise UserError(f"identify: --out {out}: the identified config is a .toml file")
-    if out.is_dir():
-        raise UserError(f"identify: --out {out} is a directory")
+    for path in (out, out.with_suffix(".json"), out.with_suffix(".png")):
+        if path.is_dir():
+            raise UserError(f"identify: --out {out}: {path} is a directory")
+    check_target(out.resolve().parent, "--out")
+    return cfg, out
+
+
+def run(args) -> int:
+    cfg, out = prepare(args)
     print(f"identify: {args.log} against {args.config}", file=sys.stderr)
     try:
         res = identify(args.log, cfg, args.min_coherence, source_name=Path(args.log).name)
