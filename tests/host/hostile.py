@@ -438,6 +438,7 @@ _CHEAP_BASE = {
         # contour auto (the fft line) as committed; the mutations switch it to fft, hosono or line
         d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0),
         d["loop"].update(sample_period=1e-2),
+        d.setdefault("ident", {}).update(f_max=20.0),  # below a quarter of the coarse loop's rate
         # the rig's base keeps its drive: its backlash needs about 31 sub-steps at 10 ms
         d["plant"].update(elements=20, substeps=32 if d.get("drive", {}).get("backlash", 0.0) > 0 else 1),
     ),

@@ -241,7 +241,8 @@ def test_values_the_tables_and_the_mathematics_cannot_carry(key, value, where, c
 def test_supply_below_1000_command_steps_is_refused_at_the_dbc_resolution(tmp_path, hostile):
     step = protocol.resolution("COMMAND", "armature_voltage")
     for supply, ok in ((1000 * step, True), (np.nextafter(1000 * step, 0), False)):
-        d = hostile.changed("default.toml", motor__supply_voltage=float(supply))
+        # the IDENT run's voltages within the supply (their own rule)
+        d = hostile.changed("default.toml", motor__supply_voltage=float(supply), ident__amplitude=0.5)
         if ok:
             config.validate(d)
         else:

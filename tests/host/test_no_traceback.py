@@ -144,6 +144,9 @@ def test_valid_configs_run_to_finite_results_or_one_line(kind, template, n, tmp_
 
     prop()
     print(f"{kind} {' '.join(template)}: exit statuses {dict(seen)}")
+    # the cheap base passes validation: at least half the examples run (a rule that refuses it
+    # would silently leave the command untested otherwise)
+    assert sum(seen.values()) >= max(1, int(n * hostile.SCALE) // 2), seen
     # many of them run to the end (refusals after validation: lambda above lambda0, --schedule
     # on a config without one, ...)
     assert seen[0] >= max(1, sum(seen.values()) // 3), seen
