@@ -131,9 +131,16 @@ def between(lo, hi) -> Range:
     return Range(lo, hi)
 
 
-def one_of(*choices):
+def one_of(*choices, renamed: Mapping[str, str] | None = None):
+    """One of `choices`; a value of `renamed` (an old name) is refused naming its new one."""
+    old = dict(renamed or {})
+
     def check(v):
-        return None if v in choices else "must be one of " + ", ".join(map(repr, choices))
+        if v in choices:
+            return None
+        if isinstance(v, str) and v in old:
+            return f"{v!r} is now {old[v]!r} (renamed after the method's authors)"
+        return "must be one of " + ", ".join(map(repr, choices))
 
     check.__doc__ = "one of " + ", ".join(choices)
     return check
@@ -1430,7 +1437,7 @@ SPRING_LINK = Schema(
                     "sample_period",
                     "float",
                     "s",
-                    "integration step (the seed's RK2 at 1 ms)",
+                    "integration step (De Luca, Lucibello & Ulivi's RK2 at 1 ms)",
                     W(1e-6, 1.0),
                     why="1 us to 1 s",
                 ),
@@ -1454,7 +1461,7 @@ SPRING_LINK = Schema(
                     "allow_unstable",
                     "bool",
                     "",
-                    "allow lambda >= lambda0 (the run then diverges; for the seed's instability figure)",
+                    "allow lambda >= lambda0 (the run then diverges; for De Luca, Lucibello & Ulivi's instability figure)",
                 ),
                 F(
                     "divergence_bound",
@@ -1615,8 +1622,8 @@ DH_ARM = Schema(
                     "method",
                     "str",
                     "",
-                    "default (Gauss-Newton) or seed (steepest descent with adaptive gain)",
-                    one_of("default", "seed"),
+                    "default (Gauss-Newton) or bicchi (Bicchi & Melchiorri's steepest descent with adaptive gain)",
+                    one_of("default", "bicchi", renamed={"seed": "bicchi"}),
                     default="default",
                 ),
                 F(
@@ -1670,34 +1677,34 @@ DH_ARM = Schema(
                     "",
                     "default method: which solution of a redundant task: none (end of "
                     "minimum-norm steps) or nearest (nearest to the encoder set-points; SQP after the "
-                    "minimum-norm steps, 10-20 iterations in all on the seed examples)",
+                    "minimum-norm steps, 10-20 iterations in all on Bicchi & Melchiorri's examples)",
                     one_of("none", "nearest"),
                     default="none",
                 ),
                 F(
-                    "seed_tolerance",
+                    "bicchi_tolerance",
                     "float",
                     "-",
-                    "seed method: stop when V < this (the seed's 1e-6)",
+                    "bicchi method: stop when V < this (Bicchi & Melchiorri's 1e-6)",
                     W(1e-30, 1.0),
                     default=1e-6,
                     why="below 1e-30 the error is rounding (V of unit scales in double)",
                 ),
                 F(
-                    "seed_max_iterations",
+                    "bicchi_max_iterations",
                     "int",
                     "-",
-                    "seed method: iteration limit",
+                    "bicchi method: iteration limit",
                     W(1, 10**5),
                     default=100000,
-                    why="bounds the work at the seed's own 100000 steps (tens of seconds for 5 joints when they do not "
+                    why="bounds the work at Bicchi & Melchiorri's own 100000 steps (tens of seconds for 5 joints when they do not "
                     "converge)",
                 ),
                 F(
-                    "seed_max_step",
+                    "bicchi_max_step",
                     "float",
                     "rad",
-                    "seed method: S_n limits every joint step to this",
+                    "bicchi method: S_n limits every joint step to this",
                     W(1e-9, math.pi),
                     default=0.017453292519943295,
                     why="at most half a turn",
@@ -1933,6 +1940,17 @@ def _check_value(where: str, f: Field, value: Any, ranges: bool = True):
     return value
 
 
+#: Fields renamed (section -> old name -> new name): a config with an old name is refused naming
+#: the new one, never silently ignored. Bicchi & Melchiorri's method was called "seed" before.
+RENAMED_FIELDS = {
+    "solver": {
+        "seed_tolerance": "bicchi_tolerance",
+        "seed_max_iterations": "bicchi_max_iterations",
+        "seed_max_step": "bicchi_max_step",
+    }
+}
+
+
 def check_table(where: str, section: Section, table: Any, ranges: bool = True) -> dict:
     """One TOML table checked against `section` (ConfigError naming `where`), defaults filled in
     (ranges=False: types only, see validate)."""
@@ -1940,6 +1958,9 @@ def check_table(where: str, section: Section, table: Any, ranges: bool = True) -
         raise ConfigError(where, f"expected a table, got {_show(table)}")
     for key in table:
         if key not in section.fields_by_name:
+            new = RENAMED_FIELDS.get(section.name, {}).get(key)
+            if new is not None:
+                raise ConfigError(f"{where}.{key}", f"renamed to {where}.{new} (after the method's authors)")
             raise ConfigError(f"{where}.{key}", "unknown field")
     out = {}
     for f in section.fields:

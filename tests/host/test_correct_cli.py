@@ -3,12 +3,14 @@
 import json
 import subprocess
 import sys
+import tomllib
 
 import numpy as np
 import pytest
 
 from flexarm import cli
 from flexarm import paths
+from flexarm.sil.runner import dump_toml
 
 ROOT = paths.ROOT
 CONFIGS = ROOT / "host" / "configs"
@@ -53,11 +55,11 @@ def test_at_deg_evaluates_the_papers_final_setpoints(capsys, n, q):
     assert d["tip_pose_final"] == d["tip_pose_initial"]
 
 
-def test_seed_method_from_the_cli(capsys):
-    code, out, err = run(capsys, CONFIGS / "bicchi_3dof.toml", "--json", "--method", "seed")
+def test_bicchi_method_from_the_cli(capsys):
+    code, out, err = run(capsys, CONFIGS / "bicchi_3dof.toml", "--json", "--method", "bicchi")
     assert code == 0, err
     d = json.loads(out)
-    assert d["method"] == "seed" and d["V_final"] < 1e-6 and d["iterations"] >= 1
+    assert d["method"] == "bicchi" and d["V_final"] < 1e-6 and d["iterations"] >= 1
 
 
 def test_human_summary(capsys):
@@ -80,7 +82,7 @@ def test_stuck_case_exits_3(capsys, tmp_path):
     text = text.replace("wrench = [0.0, 10.0, 0.0, 0.0, 0.0, 30.0]", "wrench = [0.0, 10.0, 1.0, 0.0, 0.0, 30.0]")
     p = tmp_path / "stuck.toml"
     p.write_text(text)
-    for method in ("default", "seed"):
+    for method in ("default", "bicchi"):
         code, out, err = run(capsys, p, "--json", "--method", method)
         assert code == cli.EXIT_STUCK == 3
         assert out == "" and "stuck" in err and len(err.strip().splitlines()) == 1
@@ -132,3 +134,35 @@ def test_schedule_needs_a_schedule(capsys, tmp_path):
     path.write_text(dump_toml(config.validate(data).to_dict()))
     code, out, err = run(capsys, path, "--schedule")
     assert code == 2 and "no [schedule]" in err
+
+
+@pytest.mark.parametrize(
+    "change, where, new",
+    [
+        (("solver", "seed_tolerance", 1e-6), "solver.seed_tolerance", "solver.bicchi_tolerance"),
+        (("solver", "seed_max_iterations", 1000), "solver.seed_max_iterations", "solver.bicchi_max_iterations"),
+        (("solver", "seed_max_step", 0.01), "solver.seed_max_step", "solver.bicchi_max_step"),
+        (("solver", "method", "seed"), "solver.method", "'bicchi'"),
+    ],
+)
+def test_the_old_names_of_bicchis_method_are_one_line_naming_the_new_one(change, where, new, tmp_path, capsys):
+    """Bicchi & Melchiorri's method was "seed": a config that still says so is refused, exit 2,
+    one line naming the new name (never silently ignored)."""
+    data = tomllib.loads((CONFIGS / "bicchi_3dof.toml").read_text())
+    sec, key, value = change
+    data[sec][key] = value
+    path = tmp_path / "old.toml"
+    path.write_text(dump_toml(data))
+    code, out, err = run(capsys, path, "--json")
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and not out, err
+    assert f"{where}:" in lines[0] and new in lines[0], err
+
+
+def test_method_seed_on_the_command_line_names_bicchi(capsys):
+    code, out, err = run(capsys, CONFIGS / "bicchi_3dof.toml", "--json", "--method", "seed")
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and not out, err
+    assert "--method bicchi" in lines[0]
+    code, _, err = run(capsys, CONFIGS / "bicchi_3dof.toml", "--method", "newton")
+    assert code == 2 and "one of default, bicchi" in err

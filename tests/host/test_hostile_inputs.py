@@ -65,8 +65,8 @@ def test_a_command_refuses_a_kind_it_does_not_take_by_the_kind_field(command, na
         ("bicchi_3dof.toml", "joint__0__bending_stiffness_z", 1e-300, "joint[0].bending_stiffness_z"),
         ("bicchi_3dof.toml", "joint__0__compliance", 1e300, "joint[0].compliance"),
         ("bicchi_5dof.toml", "schedule__sample_period", 5e-324, "schedule.sample_period"),
-        # bounded work of correct: the seed method's steps, the schedule's samples and steps
-        ("bicchi_5dof.toml", "solver__seed_max_iterations", 10**6, "solver.seed_max_iterations"),
+        # bounded work of correct: the Bicchi method's steps, the schedule's samples and steps
+        ("bicchi_5dof.toml", "solver__bicchi_max_iterations", 10**6, "solver.bicchi_max_iterations"),
         ("bicchi_5dof.toml", "schedule__sample_period", 1e-5, "schedule.sample_period"),  # 100001 samples
         ("bicchi_5dof.toml", "schedule__sample_period", 1e-4, "schedule.sample_period"),  # x 20 iterations
         # found by the deep property run: the observer's Riccati equation failed (LinAlgError)

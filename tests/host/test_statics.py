@@ -287,9 +287,9 @@ def test_default_solver_reaches_the_task_in_few_iterations(bicchi, n):
 @pytest.mark.parametrize("n", [3, 5])
 def test_bicchi_solver_converges_and_is_slower(bicchi, n):
     cfg, arm = bicchi(n)
-    descent = S.correct_config(cfg, "seed")
+    descent = S.correct_config(cfg, "bicchi")
     default = S.correct_config(cfg)
-    assert descent.V_final < cfg.solver.seed_tolerance
+    assert descent.V_final < cfg.solver.bicchi_tolerance
     assert descent.iterations >= default.iterations - 2
     assert abs(descent.final.pose[0, 3] - n) < 1e-2
     if n == 5:
@@ -367,7 +367,7 @@ def test_stuck_case_is_detected_not_returned(bicchi):
     q0 = np.zeros(3)
     # a planar arm cannot change the out-of-plane force: P e in Null(G^T), e != 0
     w_d = S.base_wrench(arm, q0, w_E) + [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
-    for method in ("default", "seed"):
+    for method in ("default", "bicchi"):
         with pytest.raises(S.StuckError, match="Null") as info:
             S.correct(arm, q0, w_E, w_d, P, method)
         assert info.value.V == pytest.approx(0.5)

@@ -5,8 +5,8 @@ the default and Bicchi & Melchiorri's solver side by side on both of their examp
 A correction is a full solve from the encoder set-points to V < tolerance (without the report
 that `flexarm correct` adds; solve_default with it is shown too). One at a time runs
 solve_default_one, the scalar single-problem path; the batched solver on one problem is shown
-for comparison. The loads are the seed's, scaled by a random factor in [0.2, 1] per problem so
-no two problems are the same. Rates are medians of several runs (the machine is shared).
+for comparison. The loads are Bicchi & Melchiorri's, scaled by a random factor in [0.2, 1] per
+problem so no two problems are the same. Rates are medians of several runs (the machine is shared).
 Goal: >= 500 corrections/s on one core, one at a time and batched: met by both.
 """
 
@@ -105,7 +105,7 @@ def main() -> int:
         f"batched best {best:.0f} per wall s)"
     )
     print("\niterations to the stopping rule, from the encoder set-points")
-    print(f"{'example':<8} {'default':>8} {'nearest':>8} {'seed':>8} {'paper':>13} {'seed time s':>12}")
+    print(f"{'example':<8} {'default':>8} {'nearest':>8} {'bicchi':>8} {'paper':>13} {'bicchi time s':>13}")
     for n in (3, 5):
         cfg = config.load(CONFIGS / f"bicchi_{n}dof.toml")
         d = statics.correct_config(cfg)
@@ -122,15 +122,15 @@ def main() -> int:
             secondary="nearest",
         )
         t0 = time.perf_counter()
-        s = statics.correct_config(cfg, "seed")
+        s = statics.correct_config(cfg, "bicchi")
         ts = time.perf_counter() - t0
         print(
             f"{f'{n}-DOF':<8} {d.iterations:>8d} {near.iterations:>8d} {s.iterations:>8d} "
-            f"{PAPER_ITERATIONS[n]:>13d} {ts:>12.2f}"
+            f"{PAPER_ITERATIONS[n]:>13d} {ts:>13.2f}"
         )
     print(
-        f"(default and nearest stop at V < {cfg5.solver.tolerance:g}, the seed method at "
-        f"V < {cfg5.solver.seed_tolerance:g} with steps of at most "
-        f"{np.degrees(cfg5.solver.seed_max_step):g} deg)"
+        f"(default and nearest stop at V < {cfg5.solver.tolerance:g}, the bicchi method at "
+        f"V < {cfg5.solver.bicchi_tolerance:g} with steps of at most "
+        f"{np.degrees(cfg5.solver.bicchi_max_step):g} deg)"
     )
     return 0

@@ -20,6 +20,9 @@ from ..cli import EXIT_STUCK, EXIT_USAGE, UserError
 from ..outputs import first_nonfinite
 from ..section import beam_section
 
+METHODS = ("default", "bicchi")
+RENAMED_METHODS = {"seed": "bicchi"}  # old name -> new one (refused naming the new one)
+
 
 def add_parser(sub):
     p = sub.add_parser("correct", help="correct joint set-points for force errors (Bicchi-Melchiorri)")
@@ -31,7 +34,11 @@ def add_parser(sub):
         help="evaluate the model at these set-points (deg; m for prismatic joints), no solve; "
         "write --at-deg=-1,2,3 when the first value is negative",
     )
-    p.add_argument("--method", choices=("default", "seed"), help="override [solver] method")
+    p.add_argument(
+        "--method",
+        metavar="{default,bicchi}",
+        help="override [solver] method: default (Gauss-Newton) or bicchi (Bicchi & Melchiorri's steepest descent)",
+    )
     p.add_argument(
         "--schedule",
         action="store_true",
@@ -199,10 +206,18 @@ def prepare(args):
         if args.at_deg is not None or args.method is not None or args.schedule:
             raise UserError("--at-deg, --method and --schedule apply to dh_arm configs only", EXIT_USAGE)
         return cfg, None
+    if args.method is not None and args.method not in METHODS:
+        if args.method in RENAMED_METHODS:
+            raise UserError(
+                f"--method {args.method} is now --method {RENAMED_METHODS[args.method]} (renamed after the "
+                "method's authors, Bicchi & Melchiorri)",
+                EXIT_USAGE,
+            )
+        raise UserError(f"--method: one of {', '.join(METHODS)}, got {args.method!r}", EXIT_USAGE)
     if args.schedule:
         if "schedule" not in cfg:
             raise UserError(f"--schedule: {cfg.path} has no [schedule] section", EXIT_USAGE)
-        if args.at_deg is not None or args.method == "seed":
+        if args.at_deg is not None or args.method == "bicchi":
             raise UserError("--schedule uses the default method and no --at-deg", EXIT_USAGE)
     q = parse_setpoints(args.at_deg, statics.Arm.from_config(cfg)) if args.at_deg is not None else None
     return cfg, q

@@ -30,11 +30,11 @@ def solver_options(cfg, method: str | None = None) -> tuple[str, dict]:
     """(method, keyword arguments of correct()) from a dh_arm config's [solver] section."""
     s = cfg.solver
     method = method or s.method
-    if method == "seed":
+    if method == "bicchi":
         return method, dict(
-            tolerance=s.seed_tolerance,
-            max_iterations=s.seed_max_iterations,
-            max_step=s.seed_max_step,
+            tolerance=s.bicchi_tolerance,
+            max_iterations=s.bicchi_max_iterations,
+            max_step=s.bicchi_max_step,
             length_scale=s.length_scale,
         )
     return method, dict(

@@ -406,7 +406,7 @@ def solve_bicchi(
         V = float(lyapunov_V(e, P))
         if tolerance > V:
             return _finish(
-                "seed",
+                "bicchi",
                 arm,
                 q0,
                 q,
@@ -418,12 +418,12 @@ def solve_bicchi(
                 "where Bicchi & Melchiorri's steepest descent from the encoder set-points ends",
             )
         if it == max_iterations:
-            raise StuckError(f"seed method {STATUS_TEXT[NOT_CONVERGED]}; V = {V:.3g} after {it} iterations", q, V, it)
+            raise StuckError(f"Bicchi method {STATUS_TEXT[NOT_CONVERGED]}; V = {V:.3g} after {it} iterations", q, V, it)
         assert st.G is not None
         if _null_gradient(st.G[None], P, e[None])[0]:
-            raise StuckError(f"seed method {STATUS_TEXT[STUCK_NULL]}; V = {V:.3g}", q, V, it)
+            raise StuckError(f"Bicchi method {STATUS_TEXT[STUCK_NULL]}; V = {V:.3g}", q, V, it)
         if it > 0 and V_prev - V <= 1e-9 * V_prev:
-            raise StuckError(f"seed method {STATUS_TEXT[STUCK_DESCENT]}; V = {V:.3g} after {it} iterations", q, V, it)
+            raise StuckError(f"Bicchi method {STATUS_TEXT[STUCK_DESCENT]}; V = {V:.3g} after {it} iterations", q, V, it)
         V_prev = V
         g = st.G.T @ (P @ e)
         Sg = g * scale**2
@@ -458,9 +458,9 @@ def _finish(method, arm, q0, q, w_E, w_d, P, iterations, length_scale, choice) -
 
 
 def correct(arm: Arm, q0, w_E, w_d, P, method="default", **kw) -> Correction:
-    """Corrected set-points for ^B w_d under ^E w, by `method` ("default" or "seed")."""
+    """Corrected set-points for ^B w_d under ^E w, by `method` ("default" or "bicchi")."""
     if method == "default":
         return solve_default(arm, q0, w_E, w_d, P, **kw)
-    if method == "seed":
+    if method == "bicchi":
         return solve_bicchi(arm, q0, w_E, w_d, P, **kw)
     raise ValueError(f"unknown method {method!r}")
