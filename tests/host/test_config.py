@@ -88,8 +88,8 @@ def test_cli_unreadable_and_not_toml(tmp_path):
 
 
 def test_every_number_of_every_kind_has_a_finite_range_and_its_reason():
-    """Issue 11 item 6: no numeric field is unbounded on either side, and each says why its
-    range is what it is (config-doc prints it)."""
+    """No numeric field is unbounded on either side, and each says why its range is what it is
+    (config-doc prints it)."""
     missing = []
     for schema in config.SCHEMAS.values():
         for s in schema.sections:

@@ -23,7 +23,7 @@ FLEXARM = (sys.executable, "-c", "import sys; from flexarm.cli import main; sys.
 
 
 # ---------------------------------------------------------------------------------------------
-# Item 5: the review's examples.
+# No traceback: the review's examples.
 
 
 def test_kind_that_is_a_list_is_one_line_not_a_type_error(tmp_path, hostile):
@@ -118,7 +118,7 @@ def test_out_below_a_file_and_figures_dir_are_checked_too(tmp_path, hostile):
 
 
 # ---------------------------------------------------------------------------------------------
-# The rig, the truth and the serial arm (main's issues 12 and 14) under the same rules.
+# The rig, the truth and the serial arm under the same rules.
 
 
 def _rig(hostile, **rig):
@@ -220,7 +220,7 @@ def test_a_tracking_bound_finer_than_float32_is_refused(tmp_path, hostile):
 
 
 # ---------------------------------------------------------------------------------------------
-# Item 6: physically sane ranges, float32 tables, bounded work.
+# Physically sane ranges, float32 tables, bounded work.
 
 
 @pytest.mark.parametrize(
@@ -428,7 +428,7 @@ def test_an_internal_error_is_one_line_and_the_traceback_on_request(tmp_path, mo
 
 
 # ---------------------------------------------------------------------------------------------
-# Item 7: the [sil] bounds.
+# Acceptance checks no config can switch off: the [sil] bounds.
 
 
 @pytest.mark.parametrize(
