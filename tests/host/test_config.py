@@ -1,6 +1,7 @@
 """Config validation: every kind of bad input names its field, exits 2 and writes nothing."""
 
 import copy
+import math
 import subprocess
 import sys
 import tomllib
@@ -45,8 +46,8 @@ def test_hash_is_stable_and_content_sensitive():
     (lambda d: d["beam"].update(length="half a metre"), "beam.length", "expected a number"),
     (lambda d: d["beam"].update(length=float("nan")), "beam.length", "must be finite"),
     (lambda d: d["beam"].update(length=float("inf")), "beam.length", "must be finite"),
-    (lambda d: d["beam"].update(length=-0.5), "beam.length", "must be > 0"),
-    (lambda d: d["payload"].update(mass=-1.0), "payload.mass", "must be >= 0"),
+    (lambda d: d["beam"].update(length=-0.5), "beam.length", "must be in [0.01, 100]"),
+    (lambda d: d["payload"].update(mass=-1.0), "payload.mass", "must be in [0, 1e5]"),
     (lambda d: d["loop"].update(modes=2.5), "loop.modes", "expected an integer"),
     (lambda d: d["loop"].update(modes=7), "loop.modes", "must be in [1, 4]"),
     (lambda d: d["loop"].update(allow_unstable=1), "loop.allow_unstable", "expected true or false"),
@@ -71,7 +72,7 @@ def test_cli_bad_config_is_one_line_exit_2(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "beam.length" in lines[0] and "> 0" in lines[0]
+    assert len(lines) == 1 and "beam.length" in lines[0] and "must be in [0.01, 100]" in lines[0]
     assert r.stdout == ""
 
 
@@ -84,3 +85,19 @@ def test_cli_unreadable_and_not_toml(tmp_path):
     r = subprocess.run([sys.executable, "-m", "flexarm.cli", "check", str(junk)],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "not valid TOML" in r.stderr
+
+
+def test_every_number_of_every_kind_has_a_finite_range_and_its_reason():
+    """No numeric field is unbounded on either side, and each says why its range is what it is
+    (config-doc prints it)."""
+    missing = []
+    for schema in config.SCHEMAS.values():
+        for s in schema.sections:
+            for f in s.fields:
+                if f.type not in ("float", "int", "floats"):
+                    continue
+                bounds = f.check.bounds() if hasattr(f.check, "bounds") else (None, None, False, False)
+                lo, hi = bounds[0], bounds[1]
+                if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)) or not f.why:
+                    missing.append(f"{schema.kind} {s.name}.{f.name}")
+    assert not missing, missing

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import beam, config, fastest
-from ..outputs import staged
+from ..outputs import check_target, finite_or_none, first_nonfinite, staged
 from ..paths import CONFIGS
 from ..progress import Progress
 
@@ -60,8 +60,28 @@ def add_parser(sub):
         help="with --fastest: fraction M in (0, 1] of motor.supply_voltage that u may use "
         f"(default {FASTEST_MARGIN:g}: the rest is the feedback loop's headroom)",
     )
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
+
+
+def prepare(args):
+    """Every check before the work: the config (and each figure config), its kind, the outputs."""
+    from ..cli import UserError
+
+    cfg = config.load(args.config)
+    config.require_kind(cfg, ("rack_arm",), "invert")
+    config.task_rules(cfg.to_dict())
+    if args.margin is not None and not args.fastest:
+        raise UserError("--margin applies to --fastest only")
+    if args.margin is not None and not 0.0 < args.margin <= 1.0:  # also NaN
+        raise UserError(f"--margin must be in (0, 1], got {args.margin:g}")
+    check_target(args.out, "--out")
+    figure_cfgs = {}
+    if args.figures:  # validate every figure config before any work or output
+        check_target(args.figures_dir, "--figures-dir")
+        for number, (name, _, _) in FIGURES.items():
+            figure_cfgs[number] = config.load(CONFIGS / name)
+    return cfg, figure_cfgs
 
 
 def _solve(cfg, label: str):
@@ -73,7 +93,25 @@ def _solve(cfg, label: str):
             prog.total = max(int(total), 1)
             prog.step(done)
 
-        res = beam.inverse_dynamics(cfg, lambdas=lambdas, progress=step)
+        try:
+            res = beam.inverse_dynamics(cfg, lambdas=lambdas, progress=step)
+        except ValueError as exc:  # the transform was not finite on the contour's nodes
+            from ..cli import EXIT_STUCK, UserError
+
+            raise UserError(f"{label}: {exc}", EXIT_STUCK) from None
+    bad = first_nonfinite(
+        {
+            "u": res.u,
+            "w_b": res.w_b,
+            "w_tip": res.w_tip,
+            "outputs": list(res.outputs.values()),
+            "peak_voltage_V": res.peak_voltage_V,
+        }
+    )
+    if bad is not None:
+        from ..cli import EXIT_STUCK, UserError
+
+        raise UserError(f"{label}: the inverse is not finite at {bad} (contour {res.contour['kind']})", EXIT_STUCK)
     return res, lam
 
 
@@ -96,7 +134,8 @@ def csv_text(res: beam.InverseDynamics, lam) -> str:
 
 
 def summary_dict(cfg, res, lam) -> dict:
-    out = res.summary()
+    # diagnostics may be unbounded (the Hosono pole-crossing bound of an fft run at 10 us): null
+    out = finite_or_none(res.summary())
     out["config"] = str(cfg.path) if cfg.path else None
     out["config_hash"] = cfg.hash
     out["lambda"] = lam
@@ -196,26 +235,17 @@ def _plot_overview(path: Path, rows):
 def run(args) -> int:
     from ..cli import EXIT_STUCK, UserError
 
-    cfg = config.load(args.config)
-    if cfg.kind != "rack_arm":
-        raise UserError(f"invert needs a rack_arm config, got kind {cfg.kind!r}")
-    if args.margin is not None and not args.fastest:
-        raise UserError("--margin applies to --fastest only")
-    figure_cfgs = {}
-    if args.figures:  # validate every figure config before any work or output
-        for number, (name, _, _) in FIGURES.items():
-            figure_cfgs[number] = config.load(CONFIGS / name)
-
+    cfg, figure_cfgs = prepare(args)
     fast = None
-    try:
-        if args.fastest:
+    if args.fastest:
+        try:
             fast = _fastest(cfg, FASTEST_MARGIN if args.margin is None else args.margin)
-            cfg = fast.cfg
-        res, lam = _solve(cfg, "invert")
-    except fastest.Infeasible as exc:
-        raise UserError(str(exc)) from exc
-    except ValueError as exc:  # the transform was not finite on the contour's nodes
-        raise UserError(str(exc), EXIT_STUCK) from exc
+        except fastest.Infeasible as exc:
+            raise UserError(str(exc)) from None
+        except ValueError as exc:  # the transform was not finite on the contour's nodes
+            raise UserError(f"invert --fastest: {exc}", EXIT_STUCK) from None
+        cfg = fast.cfg
+    res, lam = _solve(cfg, "invert")
     summary = summary_dict(cfg, res, lam)
     if fast is not None:
         summary["fastest"] = {**fast.summary(), "config": args.config}
@@ -268,6 +298,11 @@ def _fastest(cfg, margin: float):
     return fast
 
 
+def _bound(x) -> str:
+    """An error bound for the report: 'unbounded' where it overflowed."""
+    return f"{x:.2g}" if x is not None and np.isfinite(x) else "unbounded"
+
+
 def _report(res, out):
     poles = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in res.poles) or "none"
     c = res.contour
@@ -298,7 +333,7 @@ def _report(res, out):
     else:
         print(
             f"error estimate: tip re-inversion {e['tip_inversion_max_m']:.2g} m, "
-            f"pole-crossing bound {e['pole_crossing_bound_V']:.2g} V"
+            f"pole-crossing bound {_bound(e['pole_crossing_bound_V'])} V"
         )
     first = res.error_estimate["u_at_first_sample_V"]
     if abs(first) >= res.error_estimate["preactuation_threshold_V"] > 0:

@@ -22,12 +22,14 @@ code that produces it changed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 from .. import codegen, config, numenv, pipeline, statics
 from ..cli import EXIT_STUCK, UserError
-from ..outputs import staged
+from ..inversion import UnstableZeroDynamics
+from ..outputs import check_target, finite_or_none, staged
 from ..paths import FIRMWARE_CORE
 from ..progress import Progress
 
@@ -59,8 +61,56 @@ def add_parser(sub):
         "libm's baseline code paths, for tables that are byte-identical on any "
         "x86-64 CPU; native: in this process, with whatever the CPU selects",
     )
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
     return p
+
+
+def check_firmware_model(cfg):
+    """The firmware's model first (50 ms): a lambda at or above lambda0 is refused as before,
+    and an observer whose Riccati equation has no reliable solution (the process noises against
+    the sensor noise; the ranges leave few such configs) names the noise fields, one line, exit
+    2, instead of a LinAlgError after minutes of work."""
+    import numpy as np
+
+    from ..inversion import firmware as fw
+
+    try:
+        return fw.firmware_model(cfg)
+    except fw.UnstableZeroDynamics:
+        raise
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise config.ConfigError(
+            "loop.kalman_force_noise",
+            "the observer's Riccati equation has no reliable "
+            "solution with these process noises (loop.kalman_force_noise, "
+            "kalman_modal_noise) against the sensor noise (sensors.*, loop.strain_per_count): "
+            f"{exc}",
+        ) from None
+
+
+def prepare(args):
+    """Every check before the work: the config, its kind (a dh_arm needs a schedule and at most
+    8 joints), the output folder."""
+    from ..cli import UserError
+
+    cfg = config.load(args.config)
+    config.require_kind(cfg, ("rack_arm", "dh_arm"), "tables")
+    why = refusal(cfg)
+    if why is not None:
+        raise UserError(f"tables: {why}")
+    if cfg.kind == "rack_arm":
+        config.task_rules(cfg.to_dict())
+        rows = config.samples(cfg.task.end_time, cfg.loop.sample_period)
+        size = rows * 3 * 4  # y_ref: 3 float32 columns, the largest table
+        if size > codegen.TABLE_MAX_BYTES:
+            raise config.ConfigError(
+                "loop.sample_period",
+                f"{int(rows)} rows make a y_ref table of {int(size)} bytes, "
+                f"the firmware takes at most {codegen.TABLE_MAX_BYTES} "
+                "(FA_TABLE_MAX_BYTES): a longer period or a shorter horizon",
+            )
+    check_target(args.out, "--out")
+    return cfg
 
 
 def _address(text: str) -> int:
@@ -104,7 +154,8 @@ def _ours(out: Path) -> dict[str, bytes]:
 def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None) -> tuple[list[codegen.Encoded], dict[str, str]]:
     """Tables of a loaded config, encoded, and the text of every output file.
     `numeric_env` is what the manifest records about the numeric environment."""
-    tables = pipeline.collect(cfg)
+    # the notes are diagnostics (contour, error estimates): an unbounded one is written as null
+    tables = [dataclasses.replace(t, notes=finite_or_none(t.notes)) for t in pipeline.collect(cfg)]
     with Progress("tables: encoding", len(tables)) as prog:
         encs = []
         for k, t in enumerate(tables):
@@ -126,10 +177,7 @@ def refusal(cfg) -> str | None:
 
 def run(args) -> int:
     pinned = args.numeric_env == "pinned"
-    cfg = config.load(args.config)  # refusals first, before a child process or any work
-    why = refusal(cfg)
-    if why is not None:
-        raise UserError(f"tables: {why}")
+    cfg = prepare(args)  # every refusal here, before a child process or any work
     if pinned and not numenv.is_active():
         return numenv.run_pinned(args.argv)
     if pinned:
@@ -141,11 +189,15 @@ def run(args) -> int:
     if not pinned:
         env["pinned"] = {}
     try:
+        if cfg.kind == "rack_arm":
+            check_firmware_model(cfg)
         encs, files = generate(cfg, args.format, env)
     except codegen.CodegenError as exc:
         raise UserError(f"tables: {exc}") from None
     except statics.StuckError as exc:
         raise UserError(f"tables: {exc}", EXIT_STUCK) from None
+    except UnstableZeroDynamics as exc:
+        raise UserError(f"tables: {exc}") from None
     out = Path(args.out)
     if args.hex is None and _ours(out) == {k: v.encode() for k, v in files.items()}:
         print(f"tables: {args.out} is up to date ({len(files)} files byte-identical, untouched)", file=sys.stderr)
