@@ -99,7 +99,13 @@ def test_bounds_must_be_values_of_the_field(default_cfg):
     cfg = _robust('[robust]\n[robust.vary]\n"payload.mass" = { dist = "uniform", lo = -1.0, hi = 1.3, relative = true }\n')
     with pytest.raises(config.ConfigError) as exc:
         config.robust_vary(cfg)
-    assert exc.value.where == "robust.vary.payload.mass.lo" and ">= 0" in exc.value.problem
+    assert exc.value.where == "robust.vary.payload.mass.lo"
+    # the field's own range rule, as validation of payload.mass = -0.05 words it
+    data = config.load(DEFAULT).to_dict()
+    data["payload"]["mass"] = -0.05
+    with pytest.raises(config.ConfigError) as own:
+        config.validate(data)
+    assert own.value.where == "payload.mass" and exc.value.problem == own.value.problem
 
 
 def test_robust_leaves_the_hash_and_the_tables_alone(default_cfg):

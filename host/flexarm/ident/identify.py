@@ -21,7 +21,7 @@ from ..config import RACK_ARM
 from ..inversion.firmware import encoder_m_per_count
 from . import excitation, fit, frf, friction, log, output
 
-__all__ = ["COULOMB_FIELDS", "MIN_COHERENCE", "Result", "identify", "coulomb_field", "config_of"]
+__all__ = ["COULOMB_FIELDS", "MIN_COHERENCE", "Identification", "identify", "coulomb_field", "config_of"]
 
 MIN_COHERENCE = 0.9  # lines below it are left out of the fit (and reported per band)
 #: Candidate config fields of the carriage's Coulomb friction (the first the schema has).
@@ -35,7 +35,7 @@ def coulomb_field() -> str | None:
 
 
 @dataclass
-class Result:
+class Identification:
     cfg: Any
     log_path: Path
     samples: log.Samples
@@ -82,7 +82,7 @@ def _arm_values(cfg, result: fit.Fit) -> dict[str, float]:
 
 def identify(
     log_path: str | Path, cfg, min_coherence: float = MIN_COHERENCE, progress=None, source_name: str | None = None
-) -> Result:
+) -> Identification:
     """Identify the arm of `cfg` (its design) from the IDENT log at `log_path`.
     Raises log.LogError on a log that cannot serve."""
     t0 = time.monotonic()
@@ -146,7 +146,7 @@ def identify(
     ids = fit.identifiability(cfg, measured, sched.dt, result)
     summary = _summary(cfg, values, changes, fr)
     summary["notes"] = notes
-    return Result(cfg, path, samples, measured, result, fr, ids, changes, text, summary, time.monotonic() - t0)
+    return Identification(cfg, path, samples, measured, result, fr, ids, changes, text, summary, time.monotonic() - t0)
 
 
 def _field(cfg, name: str) -> float:

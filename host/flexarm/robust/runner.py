@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import codegen
 from ..paths import FIRMWARE_BUILD
-from ..sil import fast_node
+from ..sil import fast_node, lockstep
 from ..sil import report as rep
 from ..sil.arm import SilArm, desired_tip
 from ..sil.run import AFTER_FAULT_STEPS, FAULT_NAMES, MODE_IDS
@@ -52,24 +52,8 @@ class RunnerUnavailable(RuntimeError):
     """The shared library is not built."""
 
 
-class FaTable(ctypes.Structure):
-    """fa_table_t of firmware/core/fa_tables.h (natural alignment, as the C compiler lays it out)."""
-
-    _fields_ = [
-        ("magic", ctypes.c_uint32),
-        ("schema", ctypes.c_uint16),
-        ("format", ctypes.c_uint16),
-        ("id", ctypes.c_uint32),
-        ("rows", ctypes.c_uint32),
-        ("cols", ctypes.c_uint32),
-        ("period_s", ctypes.c_float),
-        ("t0_s", ctypes.c_float),
-        ("scale", ctypes.c_float),
-        ("units", ctypes.c_char * codegen.UNITS_LEN),
-        ("crc32", ctypes.c_uint32),
-        ("config_hash", ctypes.c_uint8 * 8),
-        ("data", ctypes.c_void_p),
-    ]
+# fa_table_t of firmware/core/fa_tables.h: one ctypes layout for both in-process paths.
+FaTable = lockstep.FaTable
 
 
 _LIBS: dict[str, ctypes.CDLL] = {}
