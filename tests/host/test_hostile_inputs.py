@@ -391,6 +391,12 @@ def test_sigterm_removes_the_staging_folder_like_ctrl_c(tmp_path):
     assert list(tmp_path.iterdir()) == []  # no staging folder, no half-written target
 
 
+def _interruptible():
+    """The child's SIGINT as a terminal gives it: a shell without job control starts background
+    commands (a CI job, `make test &`) with SIGINT ignored, which Python and so flexarm inherit."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_does_the_same(tmp_path):
     out = tmp_path / "sim"
     proc = subprocess.Popen(
@@ -399,6 +405,7 @@ def test_sigint_does_the_same(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_interruptible,
     )
     deadline = time.monotonic() + 120
     while not list(tmp_path.glob(".sim.staging-*")):
