@@ -14,6 +14,7 @@ from scipy.optimize import brentq
 from flexarm import config, modes, paths, rig
 from flexarm import plant as fe
 from flexarm.sil.arm import SilArm
+from flexarm.bench.bench_rig import exact_stop
 
 DEFAULT = paths.ROOT / "host" / "configs" / "default.toml"
 
@@ -153,22 +154,12 @@ def test_sliding_carriage_stops_where_the_exact_event_puts_it(cfg, substeps):
             stop = (k, st.y[1])
         if stop is not None:
             assert st.stuck
-    p = st.model
-    nx = p._nx
-    aug = np.zeros((nx + 5, nx + 5))
-    aug[:nx, :nx], aug[:nx, nx:] = p.A, p.B
-    w = np.array([0.0, 0.0, 0.0, -Fc, 0.0]) * p.input_scale()
-
-    def state(t):
-        E = sla.expm(aug * t / p.scales.T0)
-        return E[:nx, :nx] @ x1 + E[:nx, nx:] @ w
-
-    t_stop = brentq(lambda t: st._rows["base_velocity"] @ state(t), 0.01, 0.3, xtol=1e-14)
+    t_stop, x_stop = exact_stop(st, x1, Fc)
     T = c.loop.sample_period
     h = T / substeps
     assert stop[0] == int(t_stop / T)  # the control step of the event
     g = st.modes[(False, False)].g
-    assert abs(stop[1] - st._C[1] @ state(t_stop)) <= Fc * g * h / 2
+    assert abs(stop[1] - st._C[1] @ x_stop) <= Fc * g * h / 2
 
 
 def two_mass_frequencies(cfg, k, count):

@@ -57,6 +57,14 @@ def stop_error(cfg, sub: int) -> tuple[float, float]:
         st.step(0.0)
         if st.stuck and stop is None:
             stop = st.y[1]
+    _, x_stop = exact_stop(st, x1, Fc)
+    h = c.loop.sample_period / sub
+    return float(stop - st._C[1] @ x_stop), Fc * st.modes[(False, False)].g * h / 2
+
+
+def exact_stop(st: rig.RigStepper, x1: np.ndarray, Fc: float) -> tuple[float, np.ndarray]:
+    """The reference of a sliding carriage's stop at 0 V from state x1: the same linear plant
+    with -F_c held, its velocity's zero found exactly (matrix exponentials, Brent); (t, state)."""
     p = st.model
     nx = p._nx
     aug = np.zeros((nx + 5, nx + 5))
@@ -68,8 +76,7 @@ def stop_error(cfg, sub: int) -> tuple[float, float]:
         return E[:nx, :nx] @ x1 + E[:nx, nx:] @ w
 
     t_stop = brentq(lambda t: st._rows["base_velocity"] @ state(t), 0.01, 0.3, xtol=1e-14)
-    h = c.loop.sample_period / sub
-    return float(stop - st._C[1] @ state(t_stop)), Fc * st.modes[(False, False)].g * h / 2
+    return t_stop, state(t_stop)
 
 
 def stuck_excursion(cfg, sub: int) -> float:
