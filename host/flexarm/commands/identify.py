@@ -36,6 +36,7 @@ def add_parser(sub):
         default=MIN_COHERENCE,
         help=f"lines below this coherence are left out of the fit (default {MIN_COHERENCE})",
     )
+    p.add_argument("--no-plot", action="store_true", help="leave the Bode plot (OUT.png) out")
     p.set_defaults(run=run, prepare=prepare)
     return p
 
@@ -112,6 +113,17 @@ def prepare(args):
     return cfg, out
 
 
+def _plot(path: Path, cfg, res, log_name: str) -> None:
+    """The Bode plot: the measured FRFs, the fitted model on a fine grid, the residuals."""
+    sched = excitation.schedule(cfg)
+    fine = np.geomspace(res.frf.freq[0], res.frf.freq[-1], 600)
+    values = fit.design_values(cfg)
+    values.update(res.fit.values)
+    fine_h = fit.model_frf(fit.arm_of(values), fine, sched.dt, res.fit.delay_s)
+    title = f"flexarm identify {log_name}: measured and fitted per volt"
+    output.plot(path, res.frf, fine, fine_h, res.fit.model, title)
+
+
 def run(args) -> int:
     cfg, out = prepare(args)
     print(f"identify: {args.log} against {args.config}", file=sys.stderr)
@@ -121,25 +133,14 @@ def run(args) -> int:
         raise UserError(f"identify: {exc}") from None
     if res.fit.status <= 0:
         raise UserError(f"identify: the fit stopped without converging ({res.fit.message})", code=EXIT_STUCK)
-    sched = excitation.schedule(cfg)
-    fine = np.geomspace(res.frf.freq[0], res.frf.freq[-1], 600)
-    values = fit.design_values(cfg)
-    values.update(res.fit.values)
-    arm = fit.arm_of(values)
-    fine_h = fit.model_frf(arm, fine, sched.dt, res.fit.delay_s)
     with staged(out.resolve().parent) as stage:
         (stage / out.name).write_text(res.text)
         from ..sil.report import write_json
 
         write_json(stage / (out.stem + ".json"), res.report())
-        output.plot(
-            stage / (out.stem + ".png"),
-            res.frf,
-            fine,
-            fine_h,
-            res.fit.model,
-            f"flexarm identify {Path(args.log).name}: measured and fitted per volt",
-        )
+        if not args.no_plot:
+            _plot(stage / (out.stem + ".png"), cfg, res, Path(args.log).name)
     print_table(res)
-    print(f"identify: wrote {out}, {out.with_suffix('.json').name}, {out.with_suffix('.png').name}")
+    png = "" if args.no_plot else f", {out.with_suffix('.png').name}"
+    print(f"identify: wrote {out}, {out.with_suffix('.json').name}{png}")
     return 0

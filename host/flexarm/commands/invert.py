@@ -48,6 +48,9 @@ def add_parser(sub):
     )
     p.add_argument("--figures-dir", default="build/figures", help="default build/figures")
     p.add_argument(
+        "--no-plot", action="store_true", help="leave inverse.png out (batch runs: the plot is most of the time)"
+    )
+    p.add_argument(
         "--fastest",
         action="store_true",
         help="shortest move duration (same stroke and profile) within the drive's voltage and current "
@@ -252,8 +255,9 @@ def run(args) -> int:
     with staged(args.out) as stage:
         (stage / "inverse.csv").write_text(csv_text(res, lam))
         (stage / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        _plot_main(stage / "inverse.png", cfg, res, lam)
-    _report(res, args.out)
+        if not args.no_plot:
+            _plot_main(stage / "inverse.png", cfg, res, lam)
+    _report(res, args.out, plotted=not args.no_plot)
 
     if args.figures:
         rows = []
@@ -303,7 +307,7 @@ def _bound(x) -> str:
     return f"{x:.2g}" if x is not None and np.isfinite(x) else "unbounded"
 
 
-def _report(res, out):
+def _report(res, out, plotted=True):
     poles = ", ".join(f"{p.real:.4g}{p.imag:+.2g}j" for p in res.poles) or "none"
     c = res.contour
     if c["kind"] == "fft":
@@ -341,4 +345,4 @@ def _report(res, out):
             f"warning: u = {first:.3g} V at the first sample: the bounded inverse pre-actuates "
             "before t = 0 and the table misses that part (start the task later)"
         )
-    print(f"wrote {out}/inverse.csv, summary.json, inverse.png", file=sys.stdout)
+    print(f"wrote {out}/inverse.csv, summary.json" + (", inverse.png" if plotted else ""), file=sys.stdout)

@@ -77,6 +77,9 @@ def add_parser(sub):
         "[truth]; the firmware's model and references stay the design's; docs/rig.md)",
     )
     p.add_argument("--out", default="build/simulate", help="output directory (default build/simulate)")
+    p.add_argument(
+        "--no-plot", action="store_true", help="leave the .png files out (batch runs: the plots are most of the time)"
+    )
     p.set_defaults(run=run, prepare=prepare)
     return p
 
@@ -135,9 +138,11 @@ def _spring_link(cfg, args, stage):
             "q2_rad": run.q[:, 1],
         },
     )
-    plots.deluca_figure(
-        arm, run, stage / "simulate.png", f"{mode}, {args.method}: lambda = {arm.lam:g}, lambda0 = {lam0:.3g}"
-    )
+    if not args.no_plot:
+        plots.deluca_figure(
+            arm, run, stage / "simulate.png", f"{mode}, {args.method}: lambda = {arm.lam:g}, lambda0 = {lam0:.3g}"
+        )
+
     summary = deluca.key_numbers(cfg, arm, run)
     summary.update(model="spring_link", mode=mode, method=args.method)
     return summary
@@ -180,8 +185,9 @@ def _rack(cfg, args, stage, truth):
             "volts_V": res["volts"],
         },
     )
-    plots.closed_loop_figure(res, stage / "simulate.png")
-    plots.references_figure(refs, stage / "references.png")
+    if not args.no_plot:
+        plots.closed_loop_figure(res, stage / "simulate.png")
+        plots.references_figure(refs, stage / "references.png")
     keys = (
         "tip_rms",
         "tip_rms_fraction",
@@ -314,5 +320,5 @@ def run(args) -> int:
         (stage / "simulate.json").write_text(json.dumps(summary, indent=1) + "\n")
     for k, v in summary.items():
         print(f"{k}: {v}")
-    print(f"written: {args.out}/simulate.csv, simulate.json, simulate.png")
+    print(f"written: {args.out}/simulate.csv, simulate.json" + ("" if args.no_plot else ", simulate.png"))
     return 0

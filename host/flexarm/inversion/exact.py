@@ -82,11 +82,12 @@ def _zero_function(zeta, lam, mu, j):
     return val.real, val.imag
 
 
-def point_zeros(cfg, lam, kind="real", beta_max=40.0, step=0.01):
+def point_zeros(cfg, lam, kind="real", beta_max=40.0, step=0.01, first_only=False):
     """Zeros of y_lam(s)/u(s) of the undamped distributed beam with |beta| <= beta_max.
 
     kind "real": s > 0 (the non-minimum-phase zeros; -s is a zero too); kind "imaginary":
-    s = i omega, omega > 0. Returns the zeros in rad/s (real s, or omega).
+    s = i omega, omega > 0. Returns the zeros in rad/s (real s, or omega), ascending;
+    first_only: just the smallest (the same number, one root solve instead of all of them).
     """
     sec = beam_section(cfg.beam)
     EI, rhoA, l = sec.EI, sec.rhoA, sec.length
@@ -99,11 +100,8 @@ def point_zeros(cfg, lam, kind="real", beta_max=40.0, step=0.01):
 
     xs = np.arange(step, beta_max, step)
     vals = _zero_function(sign * xs**4, lam, mu, j)[0]
-    roots = [
-        brentq(f, a, b, xtol=1e-13)
-        for a, b, fa, fb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:])
-        if np.sign(fa) != np.sign(fb)
-    ]
+    (change,) = np.nonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))
+    roots = [brentq(f, xs[i], xs[i + 1], xtol=1e-13) for i in change[: 1 if first_only else None]]
     T0 = np.sqrt(rhoA * l**4 / EI)
     return np.array(roots) ** 2 / T0
 
@@ -112,8 +110,8 @@ def zero_locus(cfg, lams, beta_max=40.0):
     """For each lam: (smallest real zero s > 0 or nan, smallest imaginary zero omega or nan)."""
     out = []
     for lam in lams:
-        r = point_zeros(cfg, lam, "real", beta_max)
-        i = point_zeros(cfg, lam, "imaginary", beta_max)
+        r = point_zeros(cfg, lam, "real", beta_max, first_only=True)
+        i = point_zeros(cfg, lam, "imaginary", beta_max, first_only=True)
         out.append((r[0] if r.size else np.nan, i[0] if i.size else np.nan))
     return np.array(out)
 
