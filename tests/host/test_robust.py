@@ -456,3 +456,37 @@ def test_lawsearch_scores_each_setting_on_the_same_points(lib, monkeypatch, tmp_
         arm = SilArm(config.truth_config(default_cfg, values))
         rms.append(runner.run_arm(default_cfg, tables, arm, "both").rms_tip_error_m)
     assert rows[0]["both"]["median_m"] == pytest.approx(float(np.median(rms)), rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "change, says",
+    [
+        (("stroke = 0.1", "stroke = 0.0"), "robust: task.stroke = 0"),  # the bound is a fraction of it
+        (("lambda = 0.15 ", "lambda = 0.9 "), "is not below lambda0"),  # as `flexarm tables` refuses it
+    ],
+)
+def test_a_design_without_tables_or_bound_is_refused_before_the_cluster(lib, tmp_path, change, says):
+    """Found by the full runs of test_full_runs_robust.py (they were tracebacks)."""
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(DEFAULT.read_text().replace(*change, 1))
+    out = tmp_path / "out"
+    r = _cli(cfg, "--samples", "2", "--out", out)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and says in lines[0], r.stderr
+    assert not out.exists()
+
+
+def test_a_config_without_a_sil_section_takes_its_defaults(default_cfg):
+    """[sil] is optional: the campaign's bound and search mode are then its defaults (this was an
+    AttributeError, found by test_no_traceback.py)."""
+    from flexarm.robust.campaign import Settings
+    from flexarm.sil.harness import sil_settings
+
+    data = default_cfg.to_dict()
+    data.pop("sil")
+    cfg = config.validate(data)
+    s = Settings.of(cfg, 4, ["ff", "both"])
+    d = sil_settings(cfg)
+    assert s.tip_rms_bound == d["tip_rms_bound"] and s.bound_m == d["tip_rms_bound"] * 0.1
+    assert s.search_mode == (d["mode"] if d["mode"] in ("ff", "both") else "ff")

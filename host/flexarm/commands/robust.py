@@ -30,7 +30,7 @@ def add_parser(sub):
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: the CPUs)")
     p.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (tcp://HOST:PORT)")
     p.add_argument("--out", default=str(BUILD / "robust"), help="output folder (default build/robust)")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, prepare=prepare)
 
 
 def _modes(text: str) -> list[str]:
@@ -71,17 +71,23 @@ def _client(args, workers: int):
     return Client(cluster, set_as_default=False), cluster
 
 
-def run(args) -> int:
+def prepare(args):
+    """Every check before the work (no cluster started, nothing written): the config, its
+    kind and [robust] table with every value rule of [robust.vary], --samples, --modes,
+    --workers, --out against a campaign already there, the runner library."""
     from ..cli import UserError
-    from ..commands.tables import generate
-    from ..robust import report, runner
-    from ..robust.campaign import Campaign, Context, Settings, Store, evaluate
+    from ..robust import runner
+    from ..robust.campaign import Settings, Store
 
     cfg = config.load(args.config)
     if cfg.kind != "rack_arm":
         raise UserError(f"robust: {cfg.path}: kind {cfg.kind!r}: a campaign runs a rack_arm config")
     if "robust" not in cfg:
         raise UserError(f"robust: {cfg.path}: no [robust] table (the uncertainty to sample)")
+    if float(cfg.task.stroke) == 0.0:  # as for `flexarm sil`: the bound is a fraction of it
+        raise UserError(
+            "robust: task.stroke = 0: the campaign's bound is sil.tip_rms_bound x |stroke| (a task that moves)"
+        )
     if args.samples is not None and args.samples <= 0:
         raise UserError(f"robust: --samples: must be > 0 (got {args.samples})")
     if args.samples is not None and args.samples > config.ROBUST_SAMPLES_MAX:
@@ -102,9 +108,18 @@ def run(args) -> int:
         runner.load_library()
     except runner.RunnerUnavailable as exc:
         raise UserError(f"robust: {exc}") from None
+    return cfg, modes, workers, settings, out, store
+
+
+def run(args) -> int:
+    from ..commands.tables import generate_or_refuse
+    from ..robust import report, runner
+    from ..robust.campaign import Campaign, Context, evaluate
+
+    cfg, modes, workers, settings, out, store = prepare(args)
+    encs, _ = generate_or_refuse(cfg)  # the design's tables: refused as `flexarm tables` would
     client, cluster = _client(args, workers)
     try:
-        encs, _ = generate(cfg)
         ctx = Context(cfg.to_dict(), str(cfg.path), runner.TableSet(encs), modes, settings.vary)
         if args.scheduler:
             workers = max(len(client.scheduler_info().get("workers", {})), 1)

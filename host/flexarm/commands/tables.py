@@ -166,6 +166,21 @@ def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None) -> tuple[li
     return encs, codegen.render(encs, cfg.hash, name, numeric_env)
 
 
+def generate_or_refuse(cfg, fmt: str = "f32", numeric_env: dict | None = None):
+    """`generate` with the refusals of `flexarm tables` (a lambda above lambda0, a table the
+    firmware cannot hold, a joint solve without a solution): one UserError line each."""
+    try:
+        if cfg.kind == "rack_arm":
+            check_firmware_model(cfg)
+        return generate(cfg, fmt, numeric_env)
+    except codegen.CodegenError as exc:
+        raise UserError(f"tables: {exc}") from None
+    except statics.StuckError as exc:
+        raise UserError(f"tables: {exc}", EXIT_STUCK) from None
+    except UnstableZeroDynamics as exc:
+        raise UserError(f"tables: {exc}") from None
+
+
 def refusal(cfg) -> str | None:
     """Why `flexarm tables` cannot make tables of this config (None when it can); no work."""
     if cfg.kind == "dh_arm":
@@ -188,16 +203,7 @@ def run(args) -> int:
     env = numenv.describe()
     if not pinned:
         env["pinned"] = {}
-    try:
-        if cfg.kind == "rack_arm":
-            check_firmware_model(cfg)
-        encs, files = generate(cfg, args.format, env)
-    except codegen.CodegenError as exc:
-        raise UserError(f"tables: {exc}") from None
-    except statics.StuckError as exc:
-        raise UserError(f"tables: {exc}", EXIT_STUCK) from None
-    except UnstableZeroDynamics as exc:
-        raise UserError(f"tables: {exc}") from None
+    encs, files = generate_or_refuse(cfg, args.format, env)
     out = Path(args.out)
     if args.hex is None and _ours(out) == {k: v.encode() for k, v in files.items()}:
         print(f"tables: {args.out} is up to date ({len(files)} files byte-identical, untouched)", file=sys.stderr)

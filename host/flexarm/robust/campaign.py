@@ -71,8 +71,11 @@ class Settings:
 
     @classmethod
     def of(cls, cfg, samples: int | None, modes: list[str]) -> Settings:
+        from ..sil.harness import sil_settings
+
         r = cfg.robust
-        search = cfg.sil.mode if cfg.sil.mode in modes else modes[0]
+        sil = sil_settings(cfg)  # [sil] is optional: its defaults then
+        search = sil["mode"] if sil["mode"] in modes else modes[0]
         stroke = abs(float(cfg.task.stroke))
         return cls(
             config=str(cfg.path),
@@ -86,8 +89,8 @@ class Settings:
             refine=int(r.refine),
             refine_rounds=int(r.refine_rounds),
             search_mode=search,
-            bound_m=float(cfg.sil.tip_rms_bound) * stroke,
-            tip_rms_bound=float(cfg.sil.tip_rms_bound),
+            bound_m=float(sil["tip_rms_bound"]) * stroke,
+            tip_rms_bound=float(sil["tip_rms_bound"]),
             stroke_m=stroke,
         )
 
