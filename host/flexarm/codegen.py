@@ -301,9 +301,10 @@ F32_TINY = float(np.finfo(np.float32).tiny)  # smallest normal float32, 1.18e-38
 F32_HALF_ULP = 2.0**-24  # float32's relative rounding
 
 
-def _column_names(table: Table) -> list[tuple[str, np.ndarray]]:
-    """(name, flat indices) of each group of values judged together: each column of a time
-    series, each fa_model_t field of the MODEL table (its values are unrelated quantities)."""
+def _column_names(table: Table) -> list[tuple]:
+    """(name, flat indices[, scale indices]) of each group of values judged together: each
+    column of a time series, each fa_model_t field of the MODEL table (its values are unrelated
+    quantities); a joint vector table's columns with the whole table as their scale."""
     rows, cols = np.shape(table.data)
     if table.name == "model" and rows == MODEL_FLOATS and cols == 1:
         out, k = [], 0
@@ -313,16 +314,28 @@ def _column_names(table: Table) -> list[tuple[str, np.ndarray]]:
             k += size
         return out
     units = table.units if len(table.units) == cols else table.units * cols
-    return [(f"{table.name} column {c} ({units[c]})", np.arange(c, rows * cols, cols)) for c in range(cols)]
+    groups = [(f"{table.name} column {c} ({units[c]})", np.arange(c, rows * cols, cols)) for c in range(cols)]
+    if table.name in JOINT_VECTOR_TABLES:  # rows of joint vectors: their round-off scale is the table's
+        everything = np.arange(rows * cols)
+        return [(what, idx, everything) for what, idx in groups]
+    return groups
+
+
+# The joint tables whose rows are the joint vector of one solve (flexarm.statics): the
+# round-off of each element is relative to the vector's largest element, whatever its joint's
+# unit (a prismatic joint at 0 m beside revolute ones at ~1 rad comes out at ~1e-32 m); the
+# check takes the table's largest element as that scale.
+JOINT_VECTOR_TABLES = ("joint_setpoint", "joint_nominal")
 
 
 def check_f32_range(name: str, data: np.ndarray, groups) -> None:
     """Refuse values that float32 cannot carry: beyond its range (overflow), and nonzero values
     below its normal range (underflow: they lose their precision or become 0) unless they are
     below float32's rounding of the largest value of their column or field anyway (the
-    pre-actuation tail of a time series decays through the subnormals to 0 harmlessly)."""
+    pre-actuation tail of a time series decays through the subnormals to 0 harmlessly), or of
+    the group's scale indices where a group has them (JOINT_VECTOR_TABLES: the whole table)."""
     flat = np.asarray(data, dtype=float).ravel()
-    for what, idx in groups:
+    for what, idx, *scale in groups:
         v = np.abs(flat[idx])
         if v.size == 0:
             continue
@@ -332,7 +345,7 @@ def check_f32_range(name: str, data: np.ndarray, groups) -> None:
             raise CodegenError(
                 f"{name}: {what}: {flat[idx][k]:.6g} (row {k}) is beyond the float32 range +/- {F32_MAX:.6g}"
             )
-        peak = float(v.max())
+        peak = float(np.abs(flat[scale[0]]).max()) if scale else float(v.max())
         under = (v > 0) & (v < F32_TINY) & (v >= F32_HALF_ULP * peak)
         if under.any():
             k = int(np.argmax(under))

@@ -558,3 +558,16 @@ def test_an_unbounded_diagnostic_is_null_not_infinity(tmp_path, hostile):
     assert rc == 0, err
     hostile.check_outputs("invert", out, stdout)
     assert '"pole_crossing_bound_V": null' in (out / "summary.json").read_text()
+
+
+def test_a_joint_vectors_round_off_below_float32_beside_its_other_joints_is_stored():
+    """A prismatic joint at 0 m beside revolute joints at ~1 rad: its set-point column is the
+    solve's round-off, ~1e-32 m with subnormal entries (found by test_full_runs_tables on a
+    dh_arm: the table was refused). Judged against the vector's scale it is negligible; the same
+    column in a time-series table is not."""
+    rows = [[0.9, 5.9e-32, -1.2], [0.8, 1.1e-38, -1.1], [0.7, 0.0, -1.0]]
+    for name in ("joint_setpoint", "joint_nominal"):
+        enc = codegen.encode(_table(rows, name, ("rad", "m", "rad")))
+        assert enc.raw[1] == np.float32(5.9e-32) and enc.raw[3 * 2 + 2] == np.float32(-1.0)
+    with pytest.raises(codegen.CodegenError, match=r"joint_limits column 1 \(m\).*below the normal float32 range"):
+        codegen.encode(_table(rows, "joint_limits", ("rad", "m", "rad")))
