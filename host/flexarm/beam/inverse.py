@@ -245,7 +245,7 @@ def inverse_dynamics(
                 if progress is not None:
                     progress(done, total)
     except ValueError as exc:  # flexarm.laplace: transform not finite on the nodes
-        raise ValueError(f"inverse_dynamics ({contour['kind']} contour): {exc}") from exc
+        raise ValueError(f"inverse.contour = {contour['kind']}: {exc}") from exc
 
     u, w_b, tip_inv = results[:3]
     current = results[-1]
