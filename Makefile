@@ -97,6 +97,14 @@ test-host-fast: $(STAMP)
 test-vm: $(STAMP)
 	cd $(ROOT) && $(PY) -m pytest tests/host -m vm
 
+# The no-traceback property at full depth (docs/testing.md): at least 1000 full runs of every
+# command on every config kind it takes (`make test` runs a fifth of them), then the checks
+# before the work on 1000 hostile configs per command. About 90 min of CPU.
+.PHONY: test-deep
+test-deep: $(STAMP)
+	cd $(ROOT) && OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 FLEXARM_FULL_RUNS_DEPTH=1 $(PY) -m pytest \
+	    tests/host/test_full_runs*.py tests/host/test_no_traceback.py -n $(JOBS) --dist loadfile
+
 test-firmware: $(STAMP)
 	$(MAKE) --no-print-directory -C firmware test UNITY_DIR=$(UNITY_DIR) BUILD=$(BUILD)/firmware
 

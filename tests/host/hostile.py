@@ -4,7 +4,9 @@ careless ones, a TOML writer for whatever they generate, and the helpers that ru
 in-process and judge what it printed and wrote.
 
 FLEXARM_PROPERTY_SCALE=k multiplies every example count (k = 10 for a deep run);
-FLEXARM_PROPERTY_RANDOM=1 draws new examples instead of the fixed (derandomized) ones.
+FLEXARM_PROPERTY_RANDOM=1 draws new examples instead of the fixed (derandomized) ones;
+FLEXARM_PROPERTY_NO_SHRINK=1 reports the first failing example as found (no shrinking: quicker
+when each example runs a whole command).
 
 `hostile_config(kinds)`: a committed config of one of `kinds`, with one to four mutations:
 any field set to a value from its range (log-uniform, its ends), just outside it, an extreme
@@ -33,7 +35,7 @@ import tomllib
 import warnings
 from pathlib import Path
 
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, Phase, settings
 from hypothesis import strategies as st
 
 from flexarm import cli, config
@@ -41,6 +43,7 @@ from flexarm.paths import CONFIGS
 
 SCALE = float(os.environ.get("FLEXARM_PROPERTY_SCALE", "1"))
 RANDOM = bool(os.environ.get("FLEXARM_PROPERTY_RANDOM"))
+NO_SHRINK = bool(os.environ.get("FLEXARM_PROPERTY_NO_SHRINK"))  # report the first failing example as found
 
 BASES = {
     "rack_arm": ["default.toml", "sasaki_fig5_base_motion.toml", "sasaki_fig7_hold_tip.toml"],
@@ -294,11 +297,14 @@ def _mutation(draw, data: dict, schema: config.Schema):
         st.sampled_from(
             ["value"] * 12
             + ["delete_field", "unknown_field", "delete_section", "section_scalar", "unknown_section", "kind"]
-            + ["truth"]
+            + ["truth", "robust"]
         )
     )
     if what == "truth":  # a [truth] table (rack_arm takes one; other kinds must refuse it)
         data["truth"] = draw(hostile_truth())
+        return
+    if what == "robust":  # a [robust] table (rack_arm takes one; other kinds must refuse it)
+        data["robust"] = draw(hostile_robust())
         return
     if what == "kind":
         data["kind"] = draw(
@@ -368,6 +374,54 @@ def hostile_truth(draw):
     return out
 
 
+_ROBUST = _BASE_DATA["rack_arm"][0]["robust"]
+
+
+@st.composite
+def hostile_robust(draw):
+    """A [robust] table: the default config's with one to three changes (a setting or a
+    distribution field set to any value, a distribution added for a physical field with any
+    bounds, for an unknown, non-physical or bool field, or deleted, an unknown setting), or
+    what is no table (a scalar, [robust.vary] a scalar or a list)."""
+    shape = draw(st.sampled_from(["table"] * 8 + ["scalar", "vary_scalar", "vary_empty"]))
+    if shape == "scalar":
+        return draw(st.sampled_from([1.0, "robust", [], True]))
+    out = copy.deepcopy(_ROBUST)
+    if shape == "vary_scalar":
+        out["vary"] = draw(st.sampled_from([1.0, "payload.mass", [{"dist": "uniform"}]]))
+        return out
+    if shape == "vary_empty":
+        out["vary"] = {}
+        return out
+    for _ in range(draw(st.integers(1, 3))):
+        what = draw(st.sampled_from(["setting"] * 3 + ["dist"] * 4 + ["add"] * 2 + ["name", "delete", "unknown"]))
+        vary = out["vary"]
+        if what == "setting":
+            f = draw(st.sampled_from(list(config.ROBUST_SETTINGS.fields)))
+            out[f.name] = draw(any_value(f))
+        elif what == "dist" and vary:
+            name = draw(st.sampled_from(sorted(vary)))
+            f = draw(st.sampled_from(list(config.ROBUST_DIST.fields)))
+            vary[name][f.name] = draw(any_value(f))
+        elif what == "add":
+            sec, f = draw(st.sampled_from(TRUTH_FIELDS))
+            lo, hi = draw(any_value(f)), draw(any_value(f))  # also a bool field's values: refused
+            dist = {"dist": draw(st.sampled_from(["uniform", "normal", "loguniform", "gamma"])), "lo": lo, "hi": hi}
+            if draw(st.booleans()):
+                dist["relative"] = draw(st.booleans())
+            if dist["dist"] == "normal" and draw(st.booleans()):
+                dist["sd"] = draw(st.sampled_from([-1.0, 0.0, 1e-9, 0.1, math.nan, math.inf]))
+            vary[f"{sec}.{f.name}"] = dist
+        elif what == "name":
+            bad = draw(st.sampled_from(["payload.masss", "task.stroke", "loop.lambda", "rig.current_limited", "a.b.c", ""]))
+            vary[bad] = {"dist": "uniform", "lo": 0.9, "hi": 1.1, "relative": True}
+        elif what == "delete" and vary:
+            vary.pop(draw(st.sampled_from(sorted(vary))))
+        else:
+            out[draw(st.sampled_from(["sample", "Seed", "workers"]))] = 1
+    return out
+
+
 @st.composite
 def hostile_truth_file(draw):
     """The text of a `--truth FILE`: one [truth] table as above, or what a careless user writes
@@ -415,6 +469,17 @@ CHEAP = {
         "inverse": {"sample_period": (5e-3, 1e-2), "terms": (40, 200), "bandwidth": (25.0, 50.0)},
         "loop": {"sample_period": (5e-3, 1e-2), "plant_modes": (2, 12), "modes": (1, 4)},
         "plant": {"elements": (20, 24), "substeps": (1, 4)},
+        "ident": {
+            "period": (0.5, 1.5),
+            "periods": (2, 4),
+            "settle_periods": (0, 1),
+            "lines": (2, 12),
+            "f_min": (0.5, 4.0),
+            "f_max": (2.0, 25.0),
+            "ramp_pause": (0.0, 1.0),
+            "ramp_rate": (0.5, 5.0),
+            "ramp_peak": (0.0, 0.5),
+        },
     },
     "spring_link": {
         "task": {"end_time": (0.3, 0.6), "start": (0.0, 0.05), "duration": (0.1, 0.25)},
@@ -438,7 +503,11 @@ _CHEAP_BASE = {
         # contour auto (the fft line) as committed; the mutations switch it to fft, hosono or line
         d["inverse"].update(sample_period=1e-2, terms=100, bandwidth=40.0),
         d["loop"].update(sample_period=1e-2),
-        d.setdefault("ident", {}).update(f_max=20.0),  # below a quarter of the coarse loop's rate
+        # a short IDENT run (370 steps): f_max below a quarter of the coarse loop's rate, five lines
+        d.setdefault("ident", {}).update(
+            period=1.0, periods=3, settle_periods=1, lines=5, f_min=1.0, f_max=20.0,
+            ramp_peak=0.3, ramp_rate=1.0, ramp_pause=0.5,
+        ),
         # the rig's base keeps its drive: its backlash needs about 31 sub-steps at 10 ms
         d["plant"].update(elements=20, substeps=32 if d.get("drive", {}).get("backlash", 0.0) > 0 else 1),
     ),
@@ -483,6 +552,30 @@ def valid_config(draw, kind: str, mutations: tuple[int, int] = (1, 6)):
             if choices:
                 table[f.name] = draw(st.sampled_from(choices))
     return data
+
+
+@st.composite
+def valid_robust(draw):
+    """A cheap [robust] table for full runs: one to three of the default config's distributions
+    (relative bounds redrawn between 0.5 and 1.5 of the design, a uniform one made normal), few
+    search points (corners of at most 2^3, a Latin hypercube of at most 4, at most one round of
+    refinement)."""
+    names = draw(st.lists(st.sampled_from(sorted(_ROBUST["vary"])), min_size=1, max_size=3, unique=True))
+    vary = {n: copy.deepcopy(_ROBUST["vary"][n]) for n in names}
+    for d in vary.values():
+        if d.get("relative") and draw(st.booleans()):
+            d["lo"], d["hi"] = sorted([draw(st.floats(0.5, 1.5)), draw(st.floats(0.5, 1.5))])
+        if d["dist"] == "uniform" and d.get("relative") and draw(st.booleans()):
+            d.update(dist="normal", sd=draw(st.floats(0.01, 0.5)))
+    return {
+        "samples": 4,
+        "seed": draw(st.integers(0, 2**63 - 1)),
+        "corners": draw(st.booleans()),
+        "lhs": draw(st.integers(0, 4)),
+        "refine": draw(st.integers(0, 1)),
+        "refine_rounds": draw(st.integers(0, 1)),
+        "vary": vary,
+    }
 
 
 @st.composite
@@ -534,6 +627,7 @@ def examples(n: int) -> settings:
         derandomize=not RANDOM,
         database=None,
         suppress_health_check=list(HealthCheck),
+        phases=[Phase.explicit, Phase.reuse, Phase.generate] if NO_SHRINK else list(Phase),
     )
 
 
@@ -552,6 +646,7 @@ COMMANDS = {
     "sil": ["sil", "CONFIG", "--out", "OUT"],
     "sil --truth": ["sil", "CONFIG", "--truth", "TRUTH", "--out", "OUT"],
     "identify": ["identify", "LOG", "--config", "CONFIG", "--out", "OUT.toml"],
+    "robust": ["robust", "CONFIG", "--samples", "4", "--workers", "1", "--out", "OUT"],
 }
 # the kinds each command takes (test_cli_kinds has the same table)
 KINDS = {
@@ -566,11 +661,13 @@ KINDS = {
     "sil": ("rack_arm", "dh_arm"),
     "sil --truth": ("rack_arm",),
     "identify": ("rack_arm",),
+    "robust": ("rack_arm",),
 }
 
 _NAME = r"[A-Za-z_][\w-]*(\[\d+\])?"
-# a field, a [truth] entry (truth.SECTION.FIELD), or the file
-WHERE = re.compile(rf"^(kind|{_NAME}(\.[^\s.:]+(\[\d+\])?)?|truth\.[^\s:]*|.*/.*|.+\.toml)$")
+# a field, a [truth] entry (truth.SECTION.FIELD), a [robust.vary] one (robust.vary.SECTION.FIELD),
+# or the file
+WHERE = re.compile(rf"^(kind|{_NAME}(\.[^\s.:]+(\[\d+\])?)?|(truth|robust\.vary)\.[^\s:]*|.*/.*|.+\.toml)$")
 NONFINITE = re.compile(r"(?<![A-Za-z_])[-+]?(nan|inf|infinity)f?(?![A-Za-z_])", re.I)
 
 

@@ -34,6 +34,7 @@ COMMAND_NAMES = [
     "invert",
     "invert --fastest",
     "lambda",
+    "robust",
     "sil",
     "sil --truth",
     "simulate",
