@@ -23,7 +23,12 @@ from ..paths import DEFAULT_CONFIG
 def add_parser(sub):
     p = sub.add_parser("sil", help="software in the loop: firmware + plant on vcan, report and checks")
     p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="TOML config (default: the default arm)")
-    p.add_argument("--bus", metavar="IFACE", help="CAN interface to use (default: vcan0/can0 if up, else a VM)")
+    p.add_argument(
+        "--bus",
+        metavar="IFACE",
+        help="CAN interface to use (default: vcan0/can0 if up, else a VM); lockstep: no bus, the scenarios "
+        "in this process (the firmware core's shared library, no firmware build; docs/sil.md)",
+    )
     p.add_argument(
         "--mode", choices=("ff", "loop", "both", "ident"), help="law mode, or the IDENT run (default: [sil] mode)"
     )
@@ -59,6 +64,11 @@ def add_parser(sub):
         "(the tables and the firmware stay the design's; docs/rig.md)",
     )
     p.add_argument("--out", default="build/sil", help="output directory (default: build/sil)")
+    p.add_argument(
+        "--no-plot",
+        action="store_true",
+        help="leave the plot.png files out (batch runs: the plots are most of the time)",
+    )
     p.set_defaults(run=run, prepare=prepare)
     return p
 
@@ -110,11 +120,15 @@ def prepare(args):
     """Every check before any build or run: the config, its kind, the truth, the [sil] bounds
     (on the section's defaults too), the scenario list and options, the output folder.
     Returns (config, run names, custom run or None, the truth's overrides)."""
-    from ..sil import harness, runner
+    from ..sil import harness, inprocess, runner
 
     cfg = config.load(args.config)
     config.require_kind(cfg, ("rack_arm", "dh_arm"), "sil")
     if cfg.kind == "dh_arm":
+        if args.bus == inprocess.BUS:
+            raise UserError(
+                f"--bus {inprocess.BUS}: runs rack_arm configs only (the serial arm's firmware has no in-process build)"
+            )
         return cfg, prepare_serial(cfg, args), None, {}
     config.task_rules(cfg.to_dict())
     truth = config.load_truth(args.truth) if args.truth else {}
@@ -164,12 +178,33 @@ def prepare(args):
             names = [n for n in names if n.partition("@")[0] != "mismatch-ff"]
             at = next(i for i, n in enumerate(names) if n.partition("@")[0] == "mismatch")
             names.insert(at, "mismatch-ff")
+        if args.bus == inprocess.BUS:  # the runs that need a bus are refused by name, left out of all
+            asked = [n.strip() for n in args.scenarios.split(",")]
+            for n in names:
+                why = inprocess.refusal(n)
+                if why is not None and n in asked:
+                    raise UserError(why)
+            left = [n for n in names if inprocess.refusal(n) is not None]
+            names = [n for n in names if n not in left]
+            if left:
+                print(f"sil: --bus {inprocess.BUS}: left out {', '.join(left)} (they need a CAN bus)")
     else:
         if args.lam is not None and not 0.0 <= args.lam <= 1.0:
             raise UserError(f"--lambda: must be in [0, 1], got {args.lam}")
         custom = {"mode": args.mode or s["mode"], "timing": args.timing or s["timing"], "lam": args.lam}
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration: must be > 0, got {args.duration}")
+    if args.bus == inprocess.BUS:
+        if custom is not None and custom["timing"] == "realtime":
+            raise UserError(f"--bus {inprocess.BUS}: runs in lockstep only (--realtime, or sil.timing = realtime)")
+        if args.firmware:
+            raise UserError(f"--bus {inprocess.BUS}: runs the core's shared library (leave out --firmware)")
+        if args.plant_node == "c":
+            raise UserError(f"--bus {inprocess.BUS}: runs the Python reference plant (leave out --plant-node c)")
+        from ..sil import lockstep
+
+        if not lockstep.LOCKSTEP_LIB.is_file():
+            raise UserError(f"--bus {inprocess.BUS}: {lockstep.LOCKSTEP_LIB} not built (make -C firmware lib)")
     if args.firmware and not Path(args.firmware).is_file():
         raise UserError(f"--firmware: no such file {args.firmware}")
     check_sil_bounds(cfg, s, unstable=custom is None and any(n.partition("@")[0] == "unstable" for n in names))
@@ -180,6 +215,8 @@ def run(args) -> int:
     from ..sil import runner
 
     cfg, names, custom, truth = prepare(args)
+    if args.bus == "lockstep":
+        return _run_lockstep(cfg, names, custom, truth, args)
     if cfg.kind == "dh_arm":
         from ..sil import serial
 
@@ -198,8 +235,25 @@ def run(args) -> int:
             duration=args.duration,
             plant_node=args.plant_node,
             truth=truth,
+            plot=not args.no_plot,
         )
     except config.ConfigError:
         raise
     except (ValueError, RuntimeError, FileNotFoundError) as exc:
         raise UserError(str(exc), code=1) from None
+
+
+def _run_lockstep(cfg, names, custom, truth, args) -> int:
+    """--bus lockstep: every run in this process, staged (nothing written unless all of it is)."""
+    from ..outputs import staged
+    from ..sil import inprocess, runner
+
+    try:
+        with staged(args.out) as stage:
+            rc = inprocess.execute(cfg, names, stage, custom=custom, duration=args.duration, truth=truth)
+            runner.finish(stage, plot=not args.no_plot)
+    except config.ConfigError:
+        raise
+    except (ValueError, RuntimeError) as exc:
+        raise UserError(str(exc), code=1) from None
+    return rc

@@ -46,6 +46,7 @@ __all__ = [
     "execute",
     "run",
     "finish",
+    "consistency",
 ]
 
 DEFAULT_TABLES = TABLES
@@ -219,11 +220,16 @@ def prepare(
 
 
 def _consistency(cfg, build: dict, model: dict, heartbeat: dict | None) -> dict:
-    """Facts that must hold for the run to mean anything: name -> (value, bound, pass). The
-    firmware must carry the design's scales (`cfg`); a truth's plant may differ on purpose."""
+    """`consistency` of a build (its tables' manifest gives their config hash)."""
+    return consistency(cfg, tbl.manifest(build["tables"])["config_hash"], model, heartbeat)
+
+
+def consistency(cfg, h: str, model: dict, heartbeat: dict | None) -> dict:
+    """Facts that must hold for the run to mean anything: name -> (value, bound, pass). `h`:
+    the config hash the tables were made with (hex). The firmware must carry the design's
+    scales (`cfg`); a truth's plant may differ on purpose."""
     from ..inversion.firmware import encoder_m_per_count
 
-    h = tbl.manifest(build["tables"])["config_hash"]
     hb_want = bytes.fromhex(h)[0] | bytes.fromhex(h)[1] << 8
     hb = int(heartbeat["hb_config_hash"]) if heartbeat else None
 
@@ -415,8 +421,10 @@ def run(
     echo=print,
     plant_node: str = "auto",
     truth: dict | None = None,
+    plot: bool = True,
 ) -> int:
-    """Prepare on the host, then execute natively or in a throwaway VM. Exit status."""
+    """Prepare on the host, then execute natively or in a throwaway VM. Exit status. `plot`:
+    write each run's plot.png."""
     cfg = config.load(cfg_path)
     s = sil_settings(cfg)
     out = Path(out).resolve()
@@ -430,7 +438,7 @@ def run(
     plan = prepare(Path(cfg_path), names, out, custom, firmware, duration, plant_node, truth)
     if iface is not None:
         rc = execute(plan, iface, out, in_vm=False, echo=echo)
-        finish(out)
+        finish(out, plot=plot)
         return rc
     echo(
         f"sil: no CAN on this kernel: booting a throwaway VM (virtme-ng, TCG, {s['vm_cpus']} CPU, "
@@ -461,14 +469,14 @@ def run(
     if not (out / "report.json").exists():
         raise RuntimeError(f"the VM run wrote no report (exit {res.returncode}); see {out / 'vm-console.log'}")
     echo(f"sil: VM boot and run {res.boot_and_run_s:.0f} s (host wall clock)")
-    finish(out, marks)
+    finish(out, marks, plot=plot)
     echo((out / "summary.txt").read_text().rstrip())
     return res.returncode
 
 
-def finish(out: Path, marks: dict | None = None) -> None:
-    """Host side after the runs: PNG plots from signals.csv, and for a VM run the host's wall
-    time per scenario beside the guest's (instruction-counted) time."""
+def finish(out: Path, marks: dict | None = None, plot: bool = True) -> None:
+    """Host side after the runs: PNG plots from signals.csv (unless not `plot`), and for a VM
+    run the host's wall time per scenario beside the guest's (instruction-counted) time."""
     top = json.loads((out / "report.json").read_text())
     for name, rel in top.get("scenario_reports", {}).items():
         path = out / rel
@@ -483,9 +491,12 @@ def finish(out: Path, marks: dict | None = None) -> None:
                 r["host_loop_wall_s"] = loop
                 r["host_loop_real_time_factor"] = r["steps"] * r["sample_period_s"] / loop if loop > 0 else None
             rep.write_json(path, r)
+        if not plot and "plot" in r.get("files", {}):  # the report lists only what is there
+            del r["files"]["plot"]
+            rep.write_json(path, r)
         csv_path = path.parent / "signals.csv"
-        sig = rep.Signals.from_csv(csv_path.read_text())
-        if len(sig):
+        sig = rep.Signals.from_csv(csv_path.read_text()) if plot else None
+        if sig is not None and len(sig):
             rep.plot(
                 path.parent / "plot.png",
                 sig,
