@@ -554,6 +554,55 @@ def valid_config(draw, kind: str, mutations: tuple[int, int] = (1, 6)):
     return data
 
 
+# `flexarm sil`'s cheap variant (valid_sil_config): the [sil] rules need about 100 steps at
+# least (drop_fraction <= 0.1 must drop >= 10 SENSORS frames in expectation, and 5 drops in a row
+# must stay rare), so the horizon and the loop period get sub-ranges of their own, and a [sil]
+# section that passes its rules over all of them (N = 133 to 300 steps).
+_CHEAP_SIL_WORK = {"task": {"end_time": (0.8, 1.2)}, "loop": {"sample_period": (4e-3, 6e-3)}}
+_CHEAP_SIL = {
+    "mode": "both",
+    "timing": "lockstep",
+    "command_timeout": 0.5,
+    "tip_rms_bound": 0.05,  # the cheap grids track worse than the design (2.6e-3 m RMS of 0.1 m in both)
+    "unstable_lambda": 0.55,
+    "divergence_steps_max": 2000,
+    "fault_zero_steps": 3,
+    "drop_fraction": 0.08,  # >= 10 / 133 drops, 300 x 0.08^5 < 0.01 runs of 5
+    "drop_error_factor": 2.0,
+    "stop_time": 0.5,
+    "stop_fault_time": 0.1,  # >= (5 + 1) x 6 ms, and 0.5 + 0.1 within 0.8 s
+    "garbage_per_step": 0.5,
+    "realtime_miss_fraction": 0.0,
+    "vm_cpus": 1,
+    "vm_memory": 1024,
+    "vm_clock": "icount",
+}
+SIL_SECTION = next(s for s in config.RACK_ARM.sections if s.name == "sil")
+
+
+@st.composite
+def valid_sil_config(draw, mutations: tuple[int, int] = (1, 6), sil_mutations: tuple[int, int] = (0, 2)):
+    """A cheap rack_arm config for `flexarm sil` (valid_config's, with _CHEAP_SIL_WORK's horizon
+    and loop period, the inverse's period equal to the loop's, and the [sil] section _CHEAP_SIL)
+    with `sil_mutations` of its [sil] fields,
+    each inside its range (the rules between them and the task may still refuse it)."""
+    data = draw(valid_config("rack_arm", mutations))
+    for sec, fields in _CHEAP_SIL_WORK.items():
+        for name, (lo, hi) in fields.items():
+            f = next(f for s in config.RACK_ARM.sections if s.name == sec for f in s.fields if f.name == name)
+            data[sec][name] = draw(_cheap(f, lo, hi))
+    # `flexarm sil` refuses tables on two periods (the firmware streams them on the loop's)
+    data["inverse"]["sample_period"] = data["loop"]["sample_period"]
+    data["sil"] = dict(_CHEAP_SIL)
+    for _ in range(draw(st.integers(*sil_mutations))):
+        f = draw(st.sampled_from(list(SIL_SECTION.fields)))
+        if f.type in ("float", "int"):
+            data["sil"][f.name] = draw(in_range(f))
+        else:
+            data["sil"][f.name] = draw(st.sampled_from(_choices(f)))
+    return data
+
+
 @st.composite
 def valid_robust(draw):
     """A cheap [robust] table for full runs: one to three of the default config's distributions

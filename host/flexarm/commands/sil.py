@@ -131,6 +131,14 @@ def prepare(args):
             )
         return cfg, prepare_serial(cfg, args), None, {}
     config.task_rules(cfg.to_dict())
+    import numpy as np
+
+    if np.float32(cfg.inverse.sample_period) != np.float32(cfg.loop.sample_period):  # as `flexarm tables`
+        raise config.ConfigError(
+            "inverse.sample_period",
+            f"must equal loop.sample_period = {config.fmt(cfg.loop.sample_period)} s (the firmware streams "
+            f"every table on the loop period), got {config.fmt(cfg.inverse.sample_period)}",
+        )
     truth = config.load_truth(args.truth) if args.truth else {}
     arm = config.truth_config(cfg, truth)  # the arm the plant runs must be a valid arm
     from .. import rig
@@ -245,6 +253,8 @@ def run(args) -> int:
 
 def _run_lockstep(cfg, names, custom, truth, args) -> int:
     """--bus lockstep: every run in this process, staged (nothing written unless all of it is)."""
+    from .. import codegen
+    from ..inversion import UnstableZeroDynamics
     from ..outputs import staged
     from ..sil import inprocess, runner
 
@@ -254,6 +264,8 @@ def _run_lockstep(cfg, names, custom, truth, args) -> int:
             runner.finish(stage, plot=not args.no_plot)
     except config.ConfigError:
         raise
+    except (codegen.CodegenError, UnstableZeroDynamics) as exc:  # the config's tables: as `flexarm tables`
+        raise UserError(f"sil: tables: {exc}") from None
     except (ValueError, RuntimeError) as exc:
         raise UserError(str(exc), code=1) from None
     return rc

@@ -166,7 +166,8 @@ def read_signals(path: Path, cfg) -> Samples:
         raise LogError(f"{path}: not a flexarm signals.csv (no column {', '.join(missing)})")
     col = {n: head.index(n) for n in need}
     try:
-        data = np.array([[float(r[col[n]]) for n in need] for r in rows[1:] if r], dtype=float)
+        # an empty cell: no value at that step (report.Signals.to_csv)
+        data = np.array([[float(r[col[n]] or "nan") for n in need] for r in rows[1:] if r], dtype=float)
     except (ValueError, IndexError):
         raise LogError(f"{path}: a row is not numeric or is short") from None
     if data.size == 0:

@@ -76,7 +76,7 @@ class Signals:
     @classmethod
     def from_csv(cls, text: str) -> Signals:
         lines = text.strip().splitlines()[1:]
-        rows = [tuple(float(v) for v in line.split(",")) for line in lines]
+        rows = [tuple(float(v) if v else math.nan for v in line.split(",")) for line in lines]
         return cls.from_rows(rows)
 
     def __getitem__(self, name):
@@ -86,12 +86,14 @@ class Signals:
         return len(self.columns["t"]) if self.columns else 0
 
     def to_csv(self) -> str:
+        """The CSV text: 9 significant digits; an empty cell where a step has no value (no
+        reading, no reference, the firmware's estimate that is not on the bus), never nan."""
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow([f"{n} [{u}]" for n, u in SIGNALS])
         data = np.column_stack([self.columns[n] for n, _ in SIGNALS]) if len(self) else np.zeros((0, len(SIGNALS)))
         for row in data:
-            w.writerow([f"{v:.9g}" for v in row])
+            w.writerow([f"{v:.9g}" if math.isfinite(v) else "" for v in row])
         return buf.getvalue()
 
 
