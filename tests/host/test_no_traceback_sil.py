@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import collections
 import os
+import statistics
+import time
 
 from hypothesis import assume, given
 
@@ -29,6 +31,7 @@ def test_sil_lockstep_runs_to_finite_reports_or_one_line(
 ):
     seen: collections.Counter = collections.Counter()
     counter = iter(range(10**9))
+    cpu: list[float] = []  # CPU seconds per example's command (reported, not judged)
 
     @hostile.examples(EXAMPLES)
     @given(hostile.valid_sil_config())
@@ -90,7 +93,10 @@ def test_sil_lockstep_runs_to_finite_reports_or_one_line(
         assert not bad, bad
 
     prop()
-    print(f"sil --bus lockstep --scenarios main: exit statuses {dict(seen)}")
+    print(
+        f"sil --bus lockstep --scenarios main: exit statuses {dict(seen)}; CPU per example median "
+        f"{statistics.median(cpu):.3f} s, total {sum(cpu):.1f} s over {len(cpu)}"
+    )
     n = max(1, int(EXAMPLES * hostile.SCALE))
     assert sum(seen.values()) >= n // 2, seen
     # most of them run to the end (refusals after validation: the [sil] rules, lambda0, ...)
