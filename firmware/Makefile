@@ -144,13 +144,16 @@ $(PLANT_NODE): sil/plant_node.c sil/plant_step.c sil/plant_step.h $(CODEC_C) $(C
 	$(CC) $(CSTD) $(CFLAGS) -I$(GEN_DIR) -Isil -o $@ sil/plant_node.c sil/plant_step.c $(CODEC_C) -lm
 
 # The core as a shared library with the in-process lockstep port (port/lib): host tools load it
-# with ctypes (flexarm.sil.lockstep, the fast lockstep path of `flexarm identify`'s acceptance).
+# with ctypes (flexarm.sil.lockstep, the fast lockstep path of `flexarm identify`'s acceptance and
+# `flexarm sil --bus lockstep`); the serial-arm controller's in-process port is in it too.
 LOCKSTEP_LIB := $(BUILD)/libflexarm-lockstep.so
 .PHONY: lib
 lib: $(LOCKSTEP_LIB)
 
-$(LOCKSTEP_LIB): port/lib/lockstep.c port/lib/lockstep.h $(CORE_SRC) $(CORE_HDR) $(CODEC_C)
-	$(CC) $(CSTD) $(CFLAGS) -fPIC -shared $(CORE_INC) -Iport/lib -o $@ port/lib/lockstep.c $(CORE_SRC) $(CODEC_C)
+$(LOCKSTEP_LIB): port/lib/lockstep.c port/lib/lockstep.h port/lib/sarm_lockstep.c port/lib/sarm_lockstep.h \
+                 $(CORE_SRC) $(CORE_HDR) $(CODEC_C)
+	$(CC) $(CSTD) $(CFLAGS) -fPIC -shared $(CORE_INC) -Iport/lib -o $@ port/lib/lockstep.c port/lib/sarm_lockstep.c \
+	    $(CORE_SRC) $(CODEC_C)
 
 # The firmware core and the plant stepper in one shared library with one call per run
 # (sil/lockstep_run.c): host/flexarm/robust runs the Monte Carlo campaign's samples through it

@@ -150,12 +150,51 @@ def test_bad_combinations_are_refused(hostile, tmp_path, lockstep_lib, args, phr
     _refused(hostile, tmp_path, args, phrase)
 
 
-def test_a_dh_arm_is_refused(hostile, tmp_path):
+@pytest.mark.parametrize("name", ["bicchi_3dof.toml", "bicchi_5dof.toml"])
+def test_the_serial_arm_runs_in_process_and_passes(
+    hostile, tmp_path, lockstep_lib, name
+):
+    """The serial arm's four scenarios on its controller in process: the checks are its
+    acceptance (set-points = the stored rows, the base-wrench error against `flexarm correct`
+    and the paper's Tables 1.a / 2.a, stop and drop held), as on the bus."""
+    from flexarm import protocol
+    from flexarm.sil import serial
+
+    out = tmp_path / "out"
+    rc, _, err, _ = hostile.run_in_process(
+        ["sil", str(CONFIGS / name), "--bus", "lockstep", "--out", str(out)]
+    )
+    assert rc == 0, err
+    top = json.loads((out / "report.json").read_text())
+    assert top["all_pass"] and [r["scenario"] for r in top["runs"]] == list(
+        serial.SCENARIOS
+    )
+    cfg = config.load(CONFIGS / name)
+    sp = f" {protocol.frame_id('JOINT_SETPOINT'):03X}#"
+    for r in top["runs"]:
+        assert r["bus"].startswith("lockstep") and all(
+            c["pass"] for c in r["checks"]
+        ), r["scenario"]
+        records = json.loads((out / r["scenario"] / "records.json").read_text())
+        assert len(records) == r["steps"]
+        # one set-point per joint per step on the bus (and the armed steps' before the run)
+        frames = (out / r["scenario"] / "frames.log").read_text()
+        assert frames.count(sp) >= len(cfg.joint) * len(records)
+
+
+def test_the_serial_arm_refuses_what_it_cannot_run(hostile, tmp_path, lockstep_lib):
     _refused(
         hostile,
         tmp_path,
-        ["--scenarios", "all"],
-        "rack_arm configs only",
+        ["--mode", "ff"],
+        "leave out --mode",
+        CONFIGS / "bicchi_3dof.toml",
+    )
+    _refused(
+        hostile,
+        tmp_path,
+        ["--scenarios", "warp"],
+        "unknown serial-arm scenario",
         CONFIGS / "bicchi_3dof.toml",
     )
 

@@ -92,7 +92,9 @@ def prepare_serial(cfg, args) -> list[str]:
         names = [n.strip() for n in args.scenarios.split(",")]
         bad = [n for n in names if n not in serial.SCENARIOS]
         if bad:
-            raise UserError(f"sil: unknown serial-arm scenario {bad[0]!r} (have: {', '.join(serial.SCENARIOS)})")
+            raise UserError(
+                f"--scenarios: unknown serial-arm scenario {bad[0]!r} (have: {', '.join(serial.SCENARIOS)})"
+            )
     check_target(args.out, "--out")
     return names
 
@@ -126,9 +128,10 @@ def prepare(args):
     config.require_kind(cfg, ("rack_arm", "dh_arm"), "sil")
     if cfg.kind == "dh_arm":
         if args.bus == inprocess.BUS:
-            raise UserError(
-                f"--bus {inprocess.BUS}: runs rack_arm configs only (the serial arm's firmware has no in-process build)"
-            )
+            from ..sil import lockstep
+
+            if not lockstep.LOCKSTEP_LIB.is_file():
+                raise UserError(f"--bus {inprocess.BUS}: {lockstep.LOCKSTEP_LIB} not built (make -C firmware lib)")
         return cfg, prepare_serial(cfg, args), None, {}
     config.task_rules(cfg.to_dict())
     import numpy as np
@@ -260,8 +263,13 @@ def _run_lockstep(cfg, names, custom, truth, args) -> int:
 
     try:
         with staged(args.out) as stage:
-            rc = inprocess.execute(cfg, names, stage, custom=custom, duration=args.duration, truth=truth)
-            runner.finish(stage, plot=not args.no_plot)
+            if cfg.kind == "dh_arm":  # the serial arm's runs have no plots
+                from ..sil import serial
+
+                rc = serial.execute_in_process(cfg, names, stage)
+            else:
+                rc = inprocess.execute(cfg, names, stage, custom=custom, duration=args.duration, truth=truth)
+                runner.finish(stage, plot=not args.no_plot)
     except config.ConfigError:
         raise
     except (codegen.CodegenError, UnstableZeroDynamics) as exc:  # the config's tables: as `flexarm tables`

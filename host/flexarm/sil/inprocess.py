@@ -32,7 +32,7 @@ from .arm import SilArm
 from .plant_node import PlantNode
 from .run import STATE_NAMES, Run, Scenario, state_code
 
-__all__ = ["BUS", "REFUSED", "IN_PROCESS", "CoreBus", "refusal", "run_one", "execute"]
+__all__ = ["BUS", "REFUSED", "IN_PROCESS", "CoreBus", "refusal", "stored", "run_one", "execute"]
 
 BUS = "lockstep"  # the --bus value
 
@@ -92,7 +92,7 @@ class CoreBus:
         pass
 
 
-def _stored(e: codegen.Encoded) -> np.ndarray:
+def stored(e: codegen.Encoded) -> np.ndarray:
     """A table as the firmware stores it, (rows, cols) in SI units."""
     if e.format == codegen.FORMATS["f32"]:
         vals = np.asarray(e.raw, np.float32).astype(float)
@@ -180,8 +180,8 @@ def execute(cfg, names: list[str], out: Path, custom=None, duration=None, truth=
             builds[lam] = tables_for(cfg, lam)
         cfg_s, encs = builds[lam]
         by_name = {e.table.name: e for e in encs}
-        model = codegen.unpack_model(_stored(by_name["model"])[:, 0])
-        y_ref, correction = _stored(by_name["y_ref"]), _stored(by_name["correction"])
+        model = codegen.unpack_model(stored(by_name["model"])[:, 0])
+        y_ref, correction = stored(by_name["y_ref"]), stored(by_name["correction"])
         plant = SilArm(config.truth_config(cfg_s, {**(truth or {}), **dict(sc.truth)}), lam)
         if custom is not None and lam > model["lambda0"] > 0:
             sc = replace(sc, expect="divergence")

@@ -33,6 +33,7 @@ from .run import AFTER_FAULT_STEPS, FAULT_NAMES, MODE_IDS, MODE_NAMES, STATE_NAM
 __all__ = [
     "LockstepUnavailable",
     "FaTable",
+    "SarmCore",
     "load_library",
     "Core",
     "LockstepRun",
@@ -150,6 +151,92 @@ class Core:
         """(state, mode, fault, run step) of the core."""
         self._lib.fa_lib_status(self._mem, self._st)
         return self._st[0], self._st[1], self._st[2], self._st[3]
+
+
+def _fa_tables(encs: list[codegen.Encoded], keep: list):
+    """The fa_table_t list of `encs` (their C arrays appended to `keep`)."""
+    tables = (FaTable * len(encs))()
+    for t, e in zip(tables, encs):
+        raw = np.ascontiguousarray(e.raw)
+        ctype = ctypes.c_float if e.format == codegen.FORMAT_F32 else ctypes.c_int16
+        buf = (ctype * raw.size).from_buffer_copy(raw.tobytes())
+        keep.append(buf)
+        t.magic, t.schema, t.format, t.id = codegen.MAGIC, codegen.SCHEMA, e.format, e.id
+        t.rows, t.cols = e.rows, e.cols
+        t.period_s, t.t0_s, t.scale = e.table.period_s, e.table.t0_s, e.scale
+        t.units = codegen.units_field(e.table).encode()  # as the CRC took it
+        t.crc32 = e.crc32
+        t.config_hash[:] = list(bytes.fromhex(e.config_hash[:16]))
+        t.data = ctypes.cast(buf, ctypes.c_void_p)
+    keep.append(tables)
+    return (ctypes.c_void_p * len(encs))(*[ctypes.addressof(t) for t in tables])
+
+
+class SarmCore:
+    """The serial-arm controller (core/sarm.c, port/lib/sarm_lockstep.c) booted in lockstep on
+    `encs` (a joint set), streaming JOINT_NOMINAL when `nominal`. `reason`: the check's verdict
+    ("none" when the set passed)."""
+
+    def __init__(self, encs: list[codegen.Encoded], nominal: bool = False, lib: ctypes.CDLL | None = None):
+        lib = lib or load_library()
+        if not hasattr(lib, "fa_sarm_lib_size"):
+            raise LockstepUnavailable("the lockstep library has no serial-arm port: rebuild it (make -C firmware lib)")
+        lib.fa_sarm_lib_size.restype = ctypes.c_size_t
+        lib.fa_sarm_lib_init.restype = ctypes.c_int
+        lib.fa_sarm_lib_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint32, ctypes.c_int]
+        lib.fa_sarm_lib_reason_name.restype = ctypes.c_char_p
+        lib.fa_sarm_lib_reason_name.argtypes = [ctypes.c_int]
+        lib.fa_sarm_lib_frame.restype = ctypes.c_int
+        lib.fa_sarm_lib_frame.argtypes = [ctypes.c_void_p, ctypes.c_uint32, ctypes.c_uint32, ctypes.c_char_p]
+        lib.fa_sarm_lib_step.restype = ctypes.c_uint32
+        lib.fa_sarm_lib_step.argtypes = [ctypes.c_void_p]
+        lib.fa_sarm_lib_out.restype = ctypes.c_int
+        lib.fa_sarm_lib_out.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_uint32,
+            ctypes.POINTER(ctypes.c_uint32),
+            ctypes.POINTER(ctypes.c_uint8),
+            ctypes.c_char_p,
+        ]
+        lib.fa_sarm_lib_dropped.restype = ctypes.c_uint32
+        lib.fa_sarm_lib_dropped.argtypes = [ctypes.c_void_p]
+        self._lib = lib
+        self._keep: list = []
+        self._list = _fa_tables(encs, self._keep)
+        words = (int(lib.fa_sarm_lib_size()) + 7) // 8
+        self._mem = (ctypes.c_uint64 * words)()
+        code = lib.fa_sarm_lib_init(self._mem, self._list, len(encs), int(bool(nominal)))
+        self.reason = "none" if code == 0 else lib.fa_sarm_lib_reason_name(code).decode()
+        self._id = ctypes.c_uint32()
+        self._dlc = ctypes.c_uint8()
+        self._data = ctypes.create_string_buffer(8)
+
+    def _outputs(self, n: int) -> list[tuple[int, bytes]]:
+        out = []
+        for i in range(n):
+            self._lib.fa_sarm_lib_out(self._mem, i, ctypes.byref(self._id), ctypes.byref(self._dlc), self._data)
+            out.append((self._id.value, self._data.raw[: self._dlc.value]))
+        return out
+
+    def frame(self, can_id: int, data: bytes) -> tuple[bool, list[tuple[int, bytes]]]:
+        """One received frame: (a fresh SYNC, the frames the controller sent in answer)."""
+        payload = bytes(data).ljust(8, b"\0")[:8]
+        fresh = bool(self._lib.fa_sarm_lib_frame(self._mem, can_id, len(data), payload))
+        return fresh, self._outputs(self._nout())
+
+    def _nout(self) -> int:
+        """Frames the last call sent (fa_sarm_lib_out answers 0 for each of them)."""
+        n = 0
+        while self._lib.fa_sarm_lib_out(self._mem, n, ctypes.byref(self._id), ctypes.byref(self._dlc), self._data) == 0:
+            n += 1
+        return n
+
+    def step(self) -> list[tuple[int, bytes]]:
+        """One step; the frames it sent as (id, data)."""
+        return self._outputs(int(self._lib.fa_sarm_lib_step(self._mem)))
+
+    def dropped(self) -> int:
+        return int(self._lib.fa_sarm_lib_dropped(self._mem))
 
 
 def candump_line(t: float, can_id: int, data: bytes, iface: str = IFACE) -> str:

@@ -174,8 +174,8 @@ class SerialRun:
 class _Node:
     """The plant on the bus: frames out, the firmware's answer in."""
 
-    def __init__(self, iface: str, plant: SerialPlant):
-        self.bus = sbus.open_bus(iface)
+    def __init__(self, iface: str, plant: SerialPlant, bus=None):
+        self.bus = bus if bus is not None else sbus.open_bus(iface)  # bus: one of this process
         self.plant = plant
         self.n = plant.arm.n
         self.sync = 0
@@ -537,16 +537,28 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
     cfg = config.load(plan["config"])
     tables = _read_tables(Path(plan["tables"]), cfg)
     prefix = ("chrt", "-f", "50") if in_vm else ()
+
+    def one(name: str) -> SerialRun:
+        return run_scenario(name, cfg, (plan["firmware"],), iface, out / name, prefix)
+
+    return _judge(
+        cfg, plan["config"], plan["scenarios"], tables, one, f"{iface} ({'VM' if in_vm else 'native'})", out, echo
+    )
+
+
+def _judge(cfg, cfg_name: str, names, tables: dict, one, bus: str, out: Path, echo) -> int:
+    """Run each scenario (`one(name)`), judge it, write its report and records, then the top
+    report and summary.txt; 0 when every check holds."""
     reports = []
-    for name in plan["scenarios"]:
+    for name in names:
         echo(f"sil: start {name}")
-        run = run_scenario(name, cfg, (plan["firmware"],), iface, out / name, prefix)
+        run = one(name)
         checks = serial_checks(run, cfg, tables)
         r = {
             "scenario": name,
-            "config": plan["config"],
+            "config": cfg_name,
             "config_hash": cfg.hash,
-            "bus": f"{iface} ({'VM' if in_vm else 'native'})",
+            "bus": bus,
             "steps": len(run.records),
             "wall_s": run.wall_s,
             "final_state": run.final_state,
@@ -564,7 +576,7 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
             f"sil: {name}: {'pass' if r['pass'] else 'FAIL'} ({r['steps']} steps, {run.wall_s:.1f} s)"
             + ("" if r["pass"] else "; failed: " + ", ".join(c["name"] for c in checks if not c["pass"]))
         )
-    top = {"config": plan["config"], "runs": reports, "all_pass": all(r["pass"] for r in reports)}
+    top = {"config": cfg_name, "runs": reports, "all_pass": all(r["pass"] for r in reports)}
     (out / "report.json").write_text(json.dumps(top, indent=2, default=float) + "\n")
     lines = [f"{'scenario':<10} {'steps':>5}  {'state':<8} {'fault':<15} pass"]
     for r in reports:
@@ -582,6 +594,100 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
     (out / "summary.txt").write_text(table + "\n")
     echo(table)
     return 0 if top["all_pass"] else 1
+
+
+# ---------------------------------------------------------------------------------------------
+# In process (`flexarm sil --bus lockstep`): the controller's shared library, no bus, no build.
+
+
+class _CoreBus:
+    """The bus as the node uses it (send, recv, shutdown), with the serial controller behind it:
+    every frame to the controller, its step on a fresh SYNC, its frames back to the node; every
+    frame logged in candump's format on the bus clock (one period per SYNC)."""
+
+    def __init__(self, core, period_s: float):
+        import collections
+
+        self.core, self.period = core, float(period_s)
+        self.queue: collections.deque = collections.deque()
+        self.log: list[str] = []
+        self.syncs = 0
+
+    def _answer(self, frames) -> None:
+        import can
+
+        from .lockstep import candump_line
+
+        for can_id, data in frames:
+            self.log.append(candump_line(self.syncs * self.period, can_id, data))
+            self.queue.append(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
+
+    def send(self, msg, timeout=None) -> None:
+        from .lockstep import candump_line
+
+        data = bytes(msg.data)
+        self.log.append(candump_line(self.syncs * self.period, msg.arbitration_id, data))
+        fresh, answer = self.core.frame(msg.arbitration_id, data)
+        self._answer(answer)
+        if fresh:
+            self._answer(self.core.step())
+            self.syncs += 1
+
+    def recv(self, timeout=None):
+        return self.queue.popleft() if self.queue else None
+
+    def shutdown(self) -> None:
+        pass
+
+
+class _InProcess:
+    """The controller's stand-in for `_handshake`'s process checks: it never ends."""
+
+    def alive(self) -> bool:
+        return True
+
+
+def run_in_process(name: str, cfg, encs, out: Path) -> SerialRun:
+    """One scenario as run_scenario runs it, with the controller booted in this process on the
+    joint set `encs`; frames.log into `out`."""
+    from .lockstep import SarmCore
+
+    out.mkdir(parents=True, exist_ok=True)
+    plant = SerialPlant(cfg)
+    rows = int(round((plant.tw[-1] - plant.tw[0]) / plant.period)) + 1
+    t0_steps = int(round(plant.tw[0] / plant.period))
+    run = SerialRun(name)
+    core = SarmCore(encs, nominal=name == "nominal")
+    if core.reason != "none":
+        raise RuntimeError(f"the serial firmware refused the joint tables: {core.reason}")
+    bus = _CoreBus(core, plant.period)
+    node = _Node("", plant, bus=bus)
+    w0 = time.monotonic()
+    run.error = _handshake(node, _InProcess())
+    if run.error is None:
+        _schedule(node, run, rows + t0_steps, name)
+    if core.dropped():
+        run.error = f"the controller sent more frames in one call than its port keeps ({core.dropped()} lost)"
+    run.wall_s = time.monotonic() - w0
+    (out / "frames.log").write_text("".join(line + "\n" for line in bus.log))
+    if run.records:
+        last = run.records[-1]
+        run.final_state, run.final_fault = STATE.get(last.state), FAULT.get(last.fault)
+    return run
+
+
+def execute_in_process(cfg, names: list[str], out: Path, echo=print) -> int:
+    """The scenarios on the controller in this process, its joint set made here as `flexarm
+    tables` makes it; the reports of `execute`. 0 when every check holds."""
+    from ..commands.tables import generate
+    from .inprocess import BUS, stored
+
+    encs, _ = generate(cfg)
+    tables = {e.table.name: stored(e) for e in encs}
+    bus = f"{BUS} (in-process: the serial controller's shared library, no CAN)"
+    echo(f"sil: bus {bus}")
+    name = Path(cfg.path).name if cfg.path is not None else "<memory>"
+    return _judge(cfg, name, names, tables, lambda n: run_in_process(n, cfg, encs, out / n), bus, out, echo)
 
 
 def run(cfg_path: Path, names: list[str], out: Path, bus: str | None = None, echo=print) -> int:
