@@ -228,3 +228,16 @@ def test_all_runs_the_in_process_ones_and_says_which_it_left_out(
         f"left out {', '.join(left)} (they need a CAN bus)" in capsys.readouterr().out
     )
     assert not out.exists()
+
+
+def test_the_serial_controller_checks_its_joint_set(lockstep_lib):
+    """The in-process port boots through the controller's own check: a flipped CRC is refused."""
+    import dataclasses
+
+    from flexarm.commands.tables import generate
+    from flexarm.sil import lockstep
+
+    encs, _ = generate(config.load(CONFIGS / "bicchi_3dof.toml"))
+    assert lockstep.SarmCore(encs).reason == "none"
+    bad = [dataclasses.replace(encs[0], crc32=encs[0].crc32 ^ 1), *encs[1:]]
+    assert lockstep.SarmCore(bad).reason == "crc"
