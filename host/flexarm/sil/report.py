@@ -192,7 +192,7 @@ def summary_table(reports: list[dict]) -> str:
         v = r.get(key)
         if key == "pass":
             v = "yes" if all(c["pass"] for c in r.get("checks", [])) else "NO"
-        if v is None:
+        if v is None or (isinstance(v, float) and not math.isfinite(v)):  # no value (ident: no path)
             return "-"
         try:
             return fmt.format(v)
