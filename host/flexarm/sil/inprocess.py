@@ -103,10 +103,13 @@ def stored(e: codegen.Encoded) -> np.ndarray:
 
 def tables_for(cfg, lam: float) -> tuple:
     """(config at `lam`, its encoded tables) as `flexarm tables` makes them, in this process."""
-    from ..commands.tables import generate
+    from ..commands.tables import check_firmware_model, generate
     from .runner import config_for_lambda
 
-    cfg_l = cfg if abs(lam - cfg.loop["lambda"]) == 0 else config.validate(config_for_lambda(cfg, lam), cfg.path)
+    cfg_l = cfg
+    if abs(lam - cfg.loop["lambda"]) > 0:  # (the config's own model is checked before any run)
+        cfg_l = config.validate(config_for_lambda(cfg, lam), cfg.path)
+        check_firmware_model(cfg_l)
     encs, _ = generate(cfg_l)
     return cfg_l, encs
 
