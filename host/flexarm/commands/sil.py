@@ -6,8 +6,10 @@ arm, scenarios corrected, nominal, stop and drop (--scenarios picks some).
 
 Without --scenarios: one run of the task as the options say (mode, lambda, timing). With
 --scenarios: named runs of the acceptance list (`main` = both, ff, loop; `all` = every one) on
-one bus; in a VM all of them share one boot. Writes OUT/report.json (and one folder per run)
-and exits 0 only when every check of every run holds.
+one bus; in a VM all of them share one boot. `--bus lockstep`: in this process instead, the
+firmware core's shared library on the config's tables (flexarm.sil.inprocess; the serial arm's
+controller for a dh_arm), what needs a bus refused by name. Writes OUT/report.json (and one
+folder per run) and exits 0 only when every check of every run holds.
 """
 
 from __future__ import annotations

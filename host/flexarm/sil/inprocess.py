@@ -11,7 +11,8 @@ runs the core's step on a fresh SYNC, queues the core's answer for the node and 
 in candump's format, stamped with the bus clock (one period per SYNC).
 
 What cannot run here is refused (`REFUSED`): the scenarios whose checks are about the bus, the
-processes or the wall clock.
+processes or the wall clock. A dh_arm config's runs are serial.execute_in_process (the serial
+controller's port in the same library).
 """
 
 from __future__ import annotations
@@ -53,10 +54,6 @@ def refusal(name: str) -> str | None:
     if node:
         return f"--bus {BUS}: {name!r}: the in-process runs use the Python reference plant (no @node)"
     return None
-
-
-def in_process(names) -> list[str]:
-    return [n for n in names if refusal(n) is None]
 
 
 # The acceptance runs that do run here (harness.scenarios: every one but REFUSED's).
