@@ -230,9 +230,13 @@ def run(args) -> int:
     cfg, names, custom, truth = prepare(args)
     if cfg.kind == "rack_arm":  # the firmware's model first (50 ms), as `flexarm tables`: its
         # refusals name the field (exit 2) before any build, VM or run
+        from ..inversion import UnstableZeroDynamics
         from .tables import check_firmware_model
 
-        check_firmware_model(cfg)
+        try:
+            check_firmware_model(cfg)
+        except UnstableZeroDynamics as exc:
+            raise UserError(f"sil: tables: {exc}") from None
     if args.bus == "lockstep":
         return _run_lockstep(cfg, names, custom, truth, args)
     if cfg.kind == "dh_arm":
