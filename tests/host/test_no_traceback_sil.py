@@ -26,9 +26,7 @@ RUNS = harness.MAIN_SCENARIOS
 FILES = ("report.json", "signals.csv", "frames.log")
 
 
-def test_sil_lockstep_runs_to_finite_reports_or_one_line(
-    tmp_path, hostile, lockstep_lib
-):
+def test_sil_lockstep_runs_to_finite_reports_or_one_line(tmp_path, hostile, lockstep_lib):
     seen: collections.Counter = collections.Counter()
     counter = iter(range(10**9))
     cpu: list[float] = []  # CPU seconds per example's command (reported, not judged)
@@ -44,19 +42,10 @@ def test_sil_lockstep_runs_to_finite_reports_or_one_line(
         cfg_path, out = tmp_path / f"c{k}.toml", tmp_path / f"out{k}"
         cfg_path.write_text(hostile.dump(data))
         plots = k % 10 == 0
-        argv = [
-            "sil",
-            str(cfg_path),
-            "--bus",
-            "lockstep",
-            "--scenarios",
-            "main",
-            "--out",
-            str(out),
-        ]
-        rc, stdout, err, caught = hostile.run_in_process(
-            argv + ([] if plots else ["--no-plot"])
-        )
+        argv = ["sil", str(cfg_path), "--bus", "lockstep", "--scenarios", "main", "--out", str(out)]
+        t0 = time.process_time()
+        rc, stdout, err, caught = hostile.run_in_process(argv + ([] if plots else ["--no-plot"]))
+        cpu.append(time.process_time() - t0)
         seen[rc] += 1
         if os.environ.get("FLEXARM_PROPERTY_VERBOSE"):
             print(

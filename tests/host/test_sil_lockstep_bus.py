@@ -48,10 +48,7 @@ def robust_main(build_firmware, default_cfg, default_tables):
     from flexarm.sil.arm import SilArm
 
     ts = runner.TableSet(default_tables)
-    return {
-        m: runner.run_arm(default_cfg, ts, SilArm(default_cfg), m, traces=True)
-        for m in MAIN
-    }
+    return {m: runner.run_arm(default_cfg, ts, SilArm(default_cfg), m, traces=True) for m in MAIN}
 
 
 def test_main_runs_pass_with_every_file(lockstep_main):
@@ -67,9 +64,7 @@ def test_main_runs_pass_with_every_file(lockstep_main):
         assert r["bus"].startswith("lockstep") and r["plant_node"] == "python"
         assert all(c["pass"] for c in r["checks"])
         # the consistency checks ran: the firmware's heartbeat carries the tables' hash
-        assert any(
-            c["name"].startswith("firmware runs these tables") for c in r["checks"]
-        )
+        assert any(c["name"].startswith("firmware runs these tables") for c in r["checks"])
 
 
 @pytest.mark.parametrize("mode", MAIN)
@@ -92,9 +87,7 @@ def test_figures_equal_the_robust_runners(lockstep_main, robust_main, mode):
         )
     sig = rep.Signals.from_csv((out / mode / "signals.csv").read_text())
     # signals.csv keeps 9 significant digits: a COMMAND code (1 mV) apart would show as 1e-3
-    assert np.max(np.abs(sig["volts"] - a.volts)) <= 1e-9 * max(
-        1.0, float(np.max(np.abs(a.volts)))
-    )
+    assert np.max(np.abs(sig["volts"] - a.volts)) <= 1e-9 * max(1.0, float(np.max(np.abs(a.volts))))
     assert np.max(np.abs(sig["tip"] - a.tip)) <= 1e-8 * float(np.max(np.abs(a.tip)))
 
 
@@ -107,27 +100,20 @@ def test_frames_log_is_the_bus_traffic(lockstep_main):
     from flexarm.sil.codec import Codec
 
     db = Codec(1.0).db
-    sync, command, status = (
-        f"{db.get_message_by_name(n).frame_id:03X}"
-        for n in ("SYNC", "COMMAND", "STATUS")
-    )
+    sync, command, status = (f"{db.get_message_by_name(n).frame_id:03X}" for n in ("SYNC", "COMMAND", "STATUS"))
     assert ids.count(sync) == ids.count(command) == ids.count(status) > 3000
 
 
 def _refused(hostile, tmp_path, args, phrase, cfg=DEFAULT_CONFIG):
     out = tmp_path / "out"
-    rc, _, err, _ = hostile.run_in_process(
-        ["sil", str(cfg), "--bus", "lockstep", *args, "--out", str(out)]
-    )
+    rc, _, err, _ = hostile.run_in_process(["sil", str(cfg), "--bus", "lockstep", *args, "--out", str(out)])
     hostile.assert_one_line_naming_a_field(rc, err)
     assert phrase in err, err
     assert not out.exists()
 
 
 @pytest.mark.parametrize("name", sorted(inprocess.REFUSED))
-def test_scenarios_that_need_a_bus_are_refused_by_name(
-    hostile, tmp_path, lockstep_lib, name
-):
+def test_scenarios_that_need_a_bus_are_refused_by_name(hostile, tmp_path, lockstep_lib, name):
     _refused(
         hostile,
         tmp_path,
@@ -151,9 +137,7 @@ def test_bad_combinations_are_refused(hostile, tmp_path, lockstep_lib, args, phr
 
 
 @pytest.mark.parametrize("name", ["bicchi_3dof.toml", "bicchi_5dof.toml"])
-def test_the_serial_arm_runs_in_process_and_passes(
-    hostile, tmp_path, lockstep_lib, name
-):
+def test_the_serial_arm_runs_in_process_and_passes(hostile, tmp_path, lockstep_lib, name):
     """The serial arm's four scenarios on its controller in process: the checks are its
     acceptance (set-points = the stored rows, the base-wrench error against `flexarm correct`
     and the paper's Tables 1.a / 2.a, stop and drop held), as on the bus."""
@@ -161,20 +145,14 @@ def test_the_serial_arm_runs_in_process_and_passes(
     from flexarm.sil import serial
 
     out = tmp_path / "out"
-    rc, _, err, _ = hostile.run_in_process(
-        ["sil", str(CONFIGS / name), "--bus", "lockstep", "--out", str(out)]
-    )
+    rc, _, err, _ = hostile.run_in_process(["sil", str(CONFIGS / name), "--bus", "lockstep", "--out", str(out)])
     assert rc == 0, err
     top = json.loads((out / "report.json").read_text())
-    assert top["all_pass"] and [r["scenario"] for r in top["runs"]] == list(
-        serial.SCENARIOS
-    )
+    assert top["all_pass"] and [r["scenario"] for r in top["runs"]] == list(serial.SCENARIOS)
     cfg = config.load(CONFIGS / name)
     sp = f" {protocol.frame_id('JOINT_SETPOINT'):03X}#"
     for r in top["runs"]:
-        assert r["bus"].startswith("lockstep") and all(
-            c["pass"] for c in r["checks"]
-        ), r["scenario"]
+        assert r["bus"].startswith("lockstep") and all(c["pass"] for c in r["checks"]), r["scenario"]
         records = json.loads((out / r["scenario"] / "records.json").read_text())
         assert len(records) == r["steps"]
         # one set-point per joint per step on the bus (and the armed steps' before the run)
@@ -199,9 +177,7 @@ def test_the_serial_arm_refuses_what_it_cannot_run(hostile, tmp_path, lockstep_l
     )
 
 
-def test_all_runs_the_in_process_ones_and_says_which_it_left_out(
-    tmp_path, lockstep_lib, capsys
-):
+def test_all_runs_the_in_process_ones_and_says_which_it_left_out(tmp_path, lockstep_lib, capsys):
     from flexarm import cli
     from flexarm.sil import harness
 
@@ -220,13 +196,9 @@ def test_all_runs_the_in_process_ones_and_says_which_it_left_out(
     _, names, custom, _ = args.prepare(args)
     known = list(harness.scenarios(config.load(DEFAULT_CONFIG)))
     left = [n for n in known if n in inprocess.REFUSED]
-    assert custom is None and names == [n for n in known if n not in left] == list(
-        inprocess.IN_PROCESS
-    )
+    assert custom is None and names == [n for n in known if n not in left] == list(inprocess.IN_PROCESS)
     assert sorted(left) == sorted(inprocess.REFUSED)
-    assert (
-        f"left out {', '.join(left)} (they need a CAN bus)" in capsys.readouterr().out
-    )
+    assert f"left out {', '.join(left)} (they need a CAN bus)" in capsys.readouterr().out
     assert not out.exists()
 
 
