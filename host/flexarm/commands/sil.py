@@ -6,8 +6,10 @@ arm, scenarios corrected, nominal, stop and drop (--scenarios picks some).
 
 Without --scenarios: one run of the task as the options say (mode, lambda, timing). With
 --scenarios: named runs of the acceptance list (`main` = both, ff, loop; `all` = every one) on
-one bus; in a VM all of them share one boot. Writes OUT/report.json (and one folder per run)
-and exits 0 only when every check of every run holds.
+one bus; in a VM all of them share one boot. `--bus lockstep`: in this process instead, the
+firmware core's shared library on the config's tables (flexarm.sil.inprocess; the serial arm's
+controller for a dh_arm), what needs a bus refused by name. Writes OUT/report.json (and one
+folder per run) and exits 0 only when every check of every run holds.
 """
 
 from __future__ import annotations
@@ -23,7 +25,12 @@ from ..paths import DEFAULT_CONFIG
 def add_parser(sub):
     p = sub.add_parser("sil", help="software in the loop: firmware + plant on vcan, report and checks")
     p.add_argument("config", nargs="?", default=str(DEFAULT_CONFIG), help="TOML config (default: the default arm)")
-    p.add_argument("--bus", metavar="IFACE", help="CAN interface to use (default: vcan0/can0 if up, else a VM)")
+    p.add_argument(
+        "--bus",
+        metavar="IFACE",
+        help="CAN interface to use (default: vcan0/can0 if up, else a VM); lockstep: no bus, the scenarios "
+        "in this process (the firmware core's shared library, no firmware build; docs/sil.md)",
+    )
     p.add_argument(
         "--mode", choices=("ff", "loop", "both", "ident"), help="law mode, or the IDENT run (default: [sil] mode)"
     )
@@ -59,6 +66,11 @@ def add_parser(sub):
         "(the tables and the firmware stay the design's; docs/rig.md)",
     )
     p.add_argument("--out", default="build/sil", help="output directory (default: build/sil)")
+    p.add_argument(
+        "--no-plot",
+        action="store_true",
+        help="leave the plot.png files out (batch runs: the plots are most of the time)",
+    )
     p.set_defaults(run=run, prepare=prepare)
     return p
 
@@ -82,7 +94,9 @@ def prepare_serial(cfg, args) -> list[str]:
         names = [n.strip() for n in args.scenarios.split(",")]
         bad = [n for n in names if n not in serial.SCENARIOS]
         if bad:
-            raise UserError(f"sil: unknown serial-arm scenario {bad[0]!r} (have: {', '.join(serial.SCENARIOS)})")
+            raise UserError(
+                f"--scenarios: unknown serial-arm scenario {bad[0]!r} (have: {', '.join(serial.SCENARIOS)})"
+            )
     check_target(args.out, "--out")
     return names
 
@@ -110,13 +124,26 @@ def prepare(args):
     """Every check before any build or run: the config, its kind, the truth, the [sil] bounds
     (on the section's defaults too), the scenario list and options, the output folder.
     Returns (config, run names, custom run or None, the truth's overrides)."""
-    from ..sil import harness, runner
+    from ..sil import harness, inprocess, runner
 
     cfg = config.load(args.config)
     config.require_kind(cfg, ("rack_arm", "dh_arm"), "sil")
     if cfg.kind == "dh_arm":
+        if args.bus == inprocess.BUS:
+            from ..sil import lockstep
+
+            if not lockstep.LOCKSTEP_LIB.is_file():
+                raise UserError(f"--bus {inprocess.BUS}: {lockstep.LOCKSTEP_LIB} not built (make -C firmware lib)")
         return cfg, prepare_serial(cfg, args), None, {}
     config.task_rules(cfg.to_dict())
+    import numpy as np
+
+    if np.float32(cfg.inverse.sample_period) != np.float32(cfg.loop.sample_period):  # as `flexarm tables`
+        raise config.ConfigError(
+            "inverse.sample_period",
+            f"must equal loop.sample_period = {config.fmt(cfg.loop.sample_period)} s (the firmware streams "
+            f"every table on the loop period), got {config.fmt(cfg.inverse.sample_period)}",
+        )
     truth = config.load_truth(args.truth) if args.truth else {}
     arm = config.truth_config(cfg, truth)  # the arm the plant runs must be a valid arm
     from .. import rig
@@ -164,12 +191,33 @@ def prepare(args):
             names = [n for n in names if n.partition("@")[0] != "mismatch-ff"]
             at = next(i for i, n in enumerate(names) if n.partition("@")[0] == "mismatch")
             names.insert(at, "mismatch-ff")
+        if args.bus == inprocess.BUS:  # the runs that need a bus are refused by name, left out of all
+            asked = [n.strip() for n in args.scenarios.split(",")]
+            for n in names:
+                why = inprocess.refusal(n)
+                if why is not None and n in asked:
+                    raise UserError(why)
+            left = [n for n in names if inprocess.refusal(n) is not None]
+            names = [n for n in names if n not in left]
+            if left:
+                print(f"sil: --bus {inprocess.BUS}: left out {', '.join(left)} (they need a CAN bus)")
     else:
         if args.lam is not None and not 0.0 <= args.lam <= 1.0:
             raise UserError(f"--lambda: must be in [0, 1], got {args.lam}")
         custom = {"mode": args.mode or s["mode"], "timing": args.timing or s["timing"], "lam": args.lam}
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration: must be > 0, got {args.duration}")
+    if args.bus == inprocess.BUS:
+        if custom is not None and custom["timing"] == "realtime":
+            raise UserError(f"--bus {inprocess.BUS}: runs in lockstep only (--realtime, or sil.timing = realtime)")
+        if args.firmware:
+            raise UserError(f"--bus {inprocess.BUS}: runs the core's shared library (leave out --firmware)")
+        if args.plant_node == "c":
+            raise UserError(f"--bus {inprocess.BUS}: runs the Python reference plant (leave out --plant-node c)")
+        from ..sil import lockstep
+
+        if not lockstep.LOCKSTEP_LIB.is_file():
+            raise UserError(f"--bus {inprocess.BUS}: {lockstep.LOCKSTEP_LIB} not built (make -C firmware lib)")
     if args.firmware and not Path(args.firmware).is_file():
         raise UserError(f"--firmware: no such file {args.firmware}")
     check_sil_bounds(cfg, s, unstable=custom is None and any(n.partition("@")[0] == "unstable" for n in names))
@@ -180,6 +228,17 @@ def run(args) -> int:
     from ..sil import runner
 
     cfg, names, custom, truth = prepare(args)
+    if cfg.kind == "rack_arm":  # the firmware's model first (50 ms), as `flexarm tables`: its
+        # refusals name the field (exit 2) before any build, VM or run
+        from ..inversion import UnstableZeroDynamics
+        from .tables import check_firmware_model
+
+        try:
+            check_firmware_model(cfg)
+        except UnstableZeroDynamics as exc:
+            raise UserError(f"sil: tables: {exc}") from None
+    if args.bus == "lockstep":
+        return _run_lockstep(cfg, names, custom, truth, args)
     if cfg.kind == "dh_arm":
         from ..sil import serial
 
@@ -198,8 +257,34 @@ def run(args) -> int:
             duration=args.duration,
             plant_node=args.plant_node,
             truth=truth,
+            plot=not args.no_plot,
         )
     except config.ConfigError:
         raise
     except (ValueError, RuntimeError, FileNotFoundError) as exc:
         raise UserError(str(exc), code=1) from None
+
+
+def _run_lockstep(cfg, names, custom, truth, args) -> int:
+    """--bus lockstep: every run in this process, staged (nothing written unless all of it is)."""
+    from .. import codegen
+    from ..inversion import UnstableZeroDynamics
+    from ..outputs import staged
+    from ..sil import inprocess, runner
+
+    try:
+        with staged(args.out) as stage:
+            if cfg.kind == "dh_arm":  # the serial arm's runs have no plots
+                from ..sil import serial
+
+                rc = serial.execute_in_process(cfg, names, stage)
+            else:
+                rc = inprocess.execute(cfg, names, stage, custom=custom, duration=args.duration, truth=truth)
+                runner.finish(stage, plot=not args.no_plot)
+    except config.ConfigError:
+        raise
+    except (codegen.CodegenError, UnstableZeroDynamics) as exc:  # the config's tables: as `flexarm tables`
+        raise UserError(f"sil: tables: {exc}") from None
+    except (ValueError, RuntimeError) as exc:
+        raise UserError(str(exc), code=1) from None
+    return rc
