@@ -182,6 +182,10 @@ class CodegenError(ValueError):
     """Arrays that cannot become a valid table (shape, NaN, units too long, ...)."""
 
 
+class F32RangeError(CodegenError):
+    """A table value float32 cannot carry (check_f32_range)."""
+
+
 @dataclass(frozen=True)
 class Table:
     """One table in SI units before encoding. `data` is (rows, cols); `source` names the
@@ -342,14 +346,14 @@ def check_f32_range(name: str, data: np.ndarray, groups) -> None:
         over = v > F32_MAX
         if over.any():
             k = int(np.argmax(over))
-            raise CodegenError(
+            raise F32RangeError(
                 f"{name}: {what}: {flat[idx][k]:.6g} (row {k}) is beyond the float32 range +/- {F32_MAX:.6g}"
             )
         peak = float(np.abs(flat[scale[0]]).max()) if scale else float(v.max())
         under = (v > 0) & (v < F32_TINY) & (v >= F32_HALF_ULP * peak)
         if under.any():
             k = int(np.argmax(under))
-            raise CodegenError(
+            raise F32RangeError(
                 f"{name}: {what}: {flat[idx][k]:.6g} (row {k}) is below the normal float32 "
                 f"range ({F32_TINY:.6g}) and not negligible beside its largest value {peak:.6g}"
             )

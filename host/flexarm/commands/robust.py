@@ -112,15 +112,22 @@ def prepare(args):
 
 
 def run(args) -> int:
+    from ..cli import UserError
     from ..commands.tables import generate_or_refuse
     from ..robust import report, runner
     from ..robust.campaign import Campaign, Context, evaluate
 
     cfg, modes, workers, settings, out, store = prepare(args)
     encs, _ = generate_or_refuse(cfg)  # the design's tables: refused as `flexarm tables` would
+    ctx = Context(cfg.to_dict(), str(cfg.path), runner.TableSet(encs), modes, settings.vary)
+    try:  # the firmware must start on the design arm itself, in every mode, before any campaign
+        evaluate(ctx, "nominal", "nominal", [])
+    except runner.NotStarted as exc:
+        raise UserError(
+            f"robust: the design arm itself: {exc} (`flexarm sil CONFIG --bus lockstep` shows its fault)"
+        ) from None
     client, cluster = _client(args, workers)
     try:
-        ctx = Context(cfg.to_dict(), str(cfg.path), runner.TableSet(encs), modes, settings.vary)
         if args.scheduler:
             workers = max(len(client.scheduler_info().get("workers", {})), 1)
         store.open()

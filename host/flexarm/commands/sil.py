@@ -283,6 +283,10 @@ def _run_lockstep(cfg, names, custom, truth, args) -> int:
                 runner.finish(stage, plot=not args.no_plot)
     except config.ConfigError:
         raise
+    except codegen.F32RangeError as exc:  # the config's tables: as `flexarm tables`
+        from .tables import f32_refusal
+
+        raise UserError(f"sil: tables: {f32_refusal(cfg, exc)}") from None
     except (codegen.CodegenError, UnstableZeroDynamics) as exc:  # the config's tables: as `flexarm tables`
         raise UserError(f"sil: tables: {exc}") from None
     except (ValueError, RuntimeError) as exc:

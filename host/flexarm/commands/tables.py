@@ -166,6 +166,14 @@ def generate(cfg, fmt: str = "f32", numeric_env: dict | None = None) -> tuple[li
     return encs, codegen.render(encs, cfg.hash, name, numeric_env)
 
 
+def f32_refusal(cfg, exc: Exception) -> str:
+    """A table value beyond float32: for the rack arm's tables (the inverse's) the line names the
+    setting that made them."""
+    if cfg.kind == "rack_arm":
+        return f"{exc} (from the inverse on inverse.contour = {cfg.inverse.contour})"
+    return str(exc)
+
+
 def generate_or_refuse(cfg, fmt: str = "f32", numeric_env: dict | None = None):
     """`generate` with the refusals of `flexarm tables` (a lambda above lambda0, a table the
     firmware cannot hold, a joint solve without a solution): one UserError line each."""
@@ -173,6 +181,8 @@ def generate_or_refuse(cfg, fmt: str = "f32", numeric_env: dict | None = None):
         if cfg.kind == "rack_arm":
             check_firmware_model(cfg)
         return generate(cfg, fmt, numeric_env)
+    except codegen.F32RangeError as exc:
+        raise UserError(f"tables: {f32_refusal(cfg, exc)}") from None
     except codegen.CodegenError as exc:
         raise UserError(f"tables: {exc}") from None
     except statics.StuckError as exc:

@@ -128,6 +128,11 @@ class TableSet:
         return self._c[0], len(self.encs)
 
 
+class NotStarted(RuntimeError):
+    """The firmware would not take the mode, arm or start on this arm (it faulted while the
+    plant stood still: a reading out of range, ...)."""
+
+
 @dataclass
 class ArmRun:
     """One run: the measures (SIL checks' error_metrics), the fault, and the traces when kept."""
@@ -200,7 +205,8 @@ def run_arm(
         ctypes.byref(why),
     )
     if code != 0:
-        raise RuntimeError(f"lockstep run ({mode}): {(why.value or b'').decode() or CODES.get(code, code)}")
+        text = f"lockstep run ({mode}): {(why.value or b'').decode() or CODES.get(code, code)}"
+        raise (NotStarted if code in (3, 4, 5) else RuntimeError)(text)
     rows = int(info[0])
     t = np.arange(rows) * T
     cols = {

@@ -5,8 +5,9 @@ sub-ranges, the [sil] fields inside theirs) run the main scenarios in process
 (a check failed) with finite files and stdout, or end in one line naming the field (exit 2) with
 nothing written. Every 10th example writes its plots, the others run with --no-plot.
 
-FLEXARM_PROPERTY_SCALE=k multiplies the example count; FLEXARM_PROPERTY_RANDOM=1 draws new
-examples; FLEXARM_PROPERTY_VERBOSE=1 prints each one.
+EXAMPLES in `make test-deep`, full_runs.DEPTH of them in `make test` (tests/host/full_runs.py,
+docs/testing.md); FLEXARM_PROPERTY_SCALE=k multiplies the count; FLEXARM_PROPERTY_RANDOM=1
+draws new examples; FLEXARM_PROPERTY_VERBOSE=1 prints each one.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from hypothesis import assume, given
 from flexarm import config
 from flexarm.sil import harness
 
+import full_runs
+
 EXAMPLES = 1000
 RUNS = harness.MAIN_SCENARIOS
 FILES = ("report.json", "signals.csv", "frames.log")
@@ -31,7 +34,7 @@ def test_sil_lockstep_runs_to_finite_reports_or_one_line(tmp_path, hostile, lock
     counter = iter(range(10**9))
     cpu: list[float] = []  # CPU seconds per example's command (reported, not judged)
 
-    @hostile.examples(EXAMPLES)
+    @hostile.examples(full_runs.depth(EXAMPLES))
     @given(hostile.valid_sil_config())
     def prop(data):
         try:  # the configs that pass validation: the claim is about them
@@ -86,7 +89,7 @@ def test_sil_lockstep_runs_to_finite_reports_or_one_line(tmp_path, hostile, lock
         f"sil --bus lockstep --scenarios main: exit statuses {dict(seen)}; CPU per example median "
         f"{statistics.median(cpu):.3f} s, total {sum(cpu):.1f} s over {len(cpu)}"
     )
-    n = max(1, int(EXAMPLES * hostile.SCALE))
-    assert sum(seen.values()) >= n // 2, seen
+    # every example ran the command (hypothesis counts only the ones that pass validation)
+    assert sum(seen.values()) >= max(1, int(full_runs.depth(EXAMPLES) * hostile.SCALE)), seen
     # most of them run to the end (refusals after validation: the [sil] rules, lambda0, ...)
     assert seen[0] + seen[1] >= max(1, sum(seen.values()) // 3), seen
