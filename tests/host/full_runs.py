@@ -17,9 +17,8 @@ import collections
 import os
 import shutil
 
-from hypothesis import assume, given
+from hypothesis import given
 
-from flexarm import config
 
 # (kind, arguments, examples in `make test`). At least 1000 full runs per command and config kind
 # (test_every_command_and_kind_gets_1000_full_runs); the variants of a command share them.
@@ -93,10 +92,7 @@ def check_full_runs(kind, template, n, tmp_path, hostile):
     @hostile.examples(depth(n))
     @given(hostile.valid_config(kind, mutations=mutations), hostile.valid_truth_file())
     def prop(data, truth):
-        try:  # the configs that pass validation: the claim is about them
-            config.validate(data)
-        except config.ConfigError:
-            assume(False)
+        hostile.assume_valid(data)
         k = next(counter)
         cfg_path, out = tmp_path / f"c{k}.toml", tmp_path / f"out{k}"
         cfg_path.write_text(hostile.dump(data))
@@ -127,13 +123,7 @@ def check_full_runs(kind, template, n, tmp_path, hostile):
             assert bool(list(out.glob("*.png"))) == ("--no-plot" not in argv)
         if "PLOT" in template:
             assert bool(list(out.glob("*.png"))) == ("--plot" in argv)
-        bad = [
-            str(w.message)
-            for w in caught
-            if issubclass(w.category, RuntimeWarning)
-            and ("overflow" in str(w.message) or "invalid value" in str(w.message))
-        ]
-        assert not bad, bad
+        hostile.assert_no_numeric_warnings(caught)
 
     prop()
     print(f"{kind} {' '.join(template)}: exit statuses {dict(seen)}")

@@ -736,6 +736,27 @@ def run_in_process(argv, prepare_only=False):
     return rc, out.getvalue(), err.getvalue(), w
 
 
+def assume_valid(data: dict) -> None:
+    """Discard (hypothesis.assume) a generated config that does not pass validation: the full
+    runs' claim is about the ones that do."""
+    from hypothesis import assume
+
+    try:
+        config.validate(data)
+    except config.ConfigError:
+        assume(False)
+
+
+def assert_no_numeric_warnings(caught) -> None:
+    """No overflow or invalid-value RuntimeWarning among the warnings a run recorded."""
+    bad = [
+        str(w.message)
+        for w in caught
+        if issubclass(w.category, RuntimeWarning) and ("overflow" in str(w.message) or "invalid value" in str(w.message))
+    ]
+    assert not bad, bad
+
+
 def assert_one_line_naming_a_field(rc: int, err: str, allowed=(2,)):
     """Exit 2 (or another allowed code) with exactly one `flexarm:` line, the last one, naming a
     field of the config (config errors) or an option; never a traceback."""

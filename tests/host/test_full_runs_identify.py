@@ -52,10 +52,7 @@ def test_identify_on_generated_arms_writes_a_finite_config_or_one_line(tmp_path,
     @hostile.examples(full_runs.depth(RUNS))
     @given(hostile.valid_config("rack_arm", mutations=(1, 6)), hostile.valid_truth_file())
     def prop(data, truth_text):
-        try:  # the configs that pass validation: the claim is about them
-            config.validate(data)
-        except config.ConfigError:
-            assume(False)
+        hostile.assume_valid(data)
         k = next(counter)
         here = tmp_path / f"x{k}"
         here.mkdir()

@@ -14,9 +14,8 @@ import logging
 import shutil
 
 import pytest
-from hypothesis import assume, given
+from hypothesis import given
 
-from flexarm import config
 
 import full_runs
 
@@ -44,10 +43,7 @@ def test_robust_on_generated_arms_writes_finite_results_or_one_line(tmp_path, ho
            st.sampled_from(["ff,loop,both", "both", "ff,loop"]))
     def prop(data, robust, modes):
         data["robust"] = robust
-        try:  # the configs that pass validation: the claim is about them
-            config.validate(data)
-        except config.ConfigError:
-            assume(False)
+        hostile.assume_valid(data)
         k = next(counter)
         cfg_path, out = tmp_path / f"c{k}.toml", tmp_path / f"out{k}"
         cfg_path.write_text(hostile.dump(data))

@@ -17,9 +17,8 @@ import os
 import statistics
 import time
 
-from hypothesis import assume, given
+from hypothesis import given
 
-from flexarm import config
 from flexarm.sil import harness
 
 import full_runs
@@ -37,10 +36,7 @@ def test_sil_lockstep_runs_to_finite_reports_or_one_line(tmp_path, hostile, lock
     @hostile.examples(full_runs.depth(EXAMPLES))
     @given(hostile.valid_sil_config())
     def prop(data):
-        try:  # the configs that pass validation: the claim is about them
-            config.validate(data)
-        except config.ConfigError:
-            assume(False)
+        hostile.assume_valid(data)
         k = next(counter)
         cfg_path, out = tmp_path / f"c{k}.toml", tmp_path / f"out{k}"
         cfg_path.write_text(hostile.dump(data))
@@ -76,13 +72,7 @@ def test_sil_lockstep_runs_to_finite_reports_or_one_line(tmp_path, hostile, lock
             assert r["checks"] and all(isinstance(c["pass"], bool) for c in r["checks"])
             if rc == 0:
                 assert all(c["pass"] for c in r["checks"]), name
-        bad = [
-            str(w.message)
-            for w in caught
-            if issubclass(w.category, RuntimeWarning)
-            and ("overflow" in str(w.message) or "invalid value" in str(w.message))
-        ]
-        assert not bad, bad
+        hostile.assert_no_numeric_warnings(caught)
 
     prop()
     print(

@@ -223,19 +223,6 @@ def execute(cfg, names: list[str], out: Path, custom=None, duration=None, truth=
             f"{time.monotonic() - t0:.1f} s)"
             + ("" if ok else "; failed: " + ", ".join(c["name"] for c in r["checks"] if not c["pass"]))
         )
-    primary = next((r for r in reports if r["scenario"] == main_mode), reports[0])
-    top = {
-        **primary,
-        "runs": [
-            {k: r.get(k) for k, _ in rep.TABLE_COLUMNS if k != "pass"} | {"pass": checks.passed(r)} for r in reports
-        ],
-        "all_pass": all(checks.passed(r) for r in reports),
-    }
-    top["scenario_reports"] = {r["scenario"]: f"{r['scenario']}/report.json" for r in reports}
-    rep.write_json(out / "report.json", top)
-    table = rep.summary_table(reports)
-    if truth:
-        table = "truth: " + ", ".join(f"{k} = {v!r}" for k, v in truth.items()) + "\n" + table
-    (out / "summary.txt").write_text(table + "\n")
-    echo(table)
-    return 0 if top["all_pass"] else 1
+    from .runner import write_top
+
+    return write_top(out, reports, main_mode, truth, echo)

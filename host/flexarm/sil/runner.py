@@ -387,6 +387,12 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
             f"{time.monotonic() - t0:.1f} s)"
             + ("" if ok else "; failed: " + ", ".join(c["name"] for c in r["checks"] if not c["pass"]))
         )
+    return write_top(out, reports, main_mode, plan.get("truth"), echo, {"bus_roundtrip": probe})
+
+
+def write_top(out: Path, reports: list[dict], main_mode: str, truth: dict | None, echo, extra=None) -> int:
+    """OUT/report.json (the main run's report, a row per run, all_pass) and summary.txt, on a
+    bus or in process; 0 when every check of every run holds, else 1."""
     primary = next((r for r in reports if r["scenario"] == main_mode), reports[0])
     top = {
         **primary,
@@ -396,11 +402,11 @@ def execute(plan_path: Path, iface: str, out: Path, in_vm: bool, echo=print) -> 
         "all_pass": all(checks.passed(r) for r in reports),
     }
     top["scenario_reports"] = {r["scenario"]: f"{r['scenario']}/report.json" for r in reports}
-    top["bus_roundtrip"] = probe
+    top.update(extra or {})
     rep.write_json(out / "report.json", top)
     table = rep.summary_table(reports)
-    if plan.get("truth"):  # the runs were against another arm than the tables'
-        table = "truth: " + ", ".join(f"{k} = {v!r}" for k, v in plan["truth"].items()) + "\n" + table
+    if truth:  # the runs were against another arm than the tables'
+        table = "truth: " + ", ".join(f"{k} = {v!r}" for k, v in truth.items()) + "\n" + table
     (out / "summary.txt").write_text(table + "\n")
     echo(table)
     return 0 if top["all_pass"] else 1
