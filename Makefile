@@ -99,7 +99,7 @@ test-vm: $(STAMP)
 
 # The no-traceback property at full depth (docs/testing.md): at least 1000 full runs of every
 # command on every config kind it takes (`make test` runs a fifth of them), then the checks
-# before the work on 1000 hostile configs per command. About 90 min of CPU.
+# before the work on 1000 hostile configs per command. About an hour on 2 cores.
 .PHONY: test-deep
 test-deep: $(STAMP)
 	cd $(ROOT) && OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 FLEXARM_FULL_RUNS_DEPTH=1 $(PY) -m pytest \

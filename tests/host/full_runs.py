@@ -25,8 +25,8 @@ from hypothesis import given
 # NOPLOT: `--no-plot` but on every 10th example (where a plot is the run's only cost beyond the
 # numbers, 80-95 % of a short run); PLOT: `--plot` on every 10th example, nothing otherwise.
 # The fraction of FULL_RUNS that `make test` runs (and a plain pytest run): 0.2, 200 per command
-# and kind, about 15 min of CPU; `make test-deep` sets FLEXARM_FULL_RUNS_DEPTH=1 (all of them,
-# about 90 min of CPU, docs/testing.md). FLEXARM_PROPERTY_SCALE multiplies on top.
+# and kind; `make test-deep` sets FLEXARM_FULL_RUNS_DEPTH=1 (all of them, about an hour on 2
+# cores, docs/testing.md). FLEXARM_PROPERTY_SCALE multiplies on top.
 DEPTH = float(os.environ.get("FLEXARM_FULL_RUNS_DEPTH", "0.2"))
 
 
