@@ -571,3 +571,21 @@ def test_a_joint_vectors_round_off_below_float32_beside_its_other_joints_is_stor
         assert enc.raw[1] == np.float32(5.9e-32) and enc.raw[3 * 2 + 2] == np.float32(-1.0)
     with pytest.raises(codegen.CodegenError, match=r"joint_limits column 1 \(m\).*below the normal float32 range"):
         codegen.encode(_table(rows, "joint_limits", ("rad", "m", "rad")))
+
+
+def test_an_inverse_beyond_float32_is_refused_naming_the_contour(tmp_path, hostile):
+    """The Hosono contour at a 4 ms grid with the moment from t = 0: u_ff reaches ~1e43 V, beyond
+    float32; `tables` refuses it in one line that names inverse.contour (it named no field before;
+    found by test_full_runs_sil)."""
+    data = hostile.changed(
+        "default.toml",
+        inverse__contour="hosono",
+        inverse__sample_period=0.004,
+        loop__sample_period=0.004,
+        task__moment_onset=0.0,
+    )
+    cfg, out = hostile.write(tmp_path, data), tmp_path / "out"
+    rc, _, err, _ = hostile.run_in_process(["tables", str(cfg), "--numeric-env", "native", "--out", str(out)])
+    hostile.assert_one_line_naming_a_field(rc, err)
+    assert "beyond the float32 range" in err and "inverse.contour = hosono" in err, err
+    assert not out.exists()
