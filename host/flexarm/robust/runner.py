@@ -109,22 +109,8 @@ class TableSet:
 
     def c_list(self):
         if self._c is None:
-            keep = []
-            tables = (FaTable * len(self.encs))()
-            for t, e in zip(tables, self.encs):
-                raw = np.ascontiguousarray(e.raw)
-                ctype = ctypes.c_float if e.format == codegen.FORMAT_F32 else ctypes.c_int16
-                buf = (ctype * raw.size).from_buffer_copy(raw.tobytes())
-                keep.append(buf)
-                t.magic, t.schema, t.format, t.id = codegen.MAGIC, codegen.SCHEMA, e.format, e.id
-                t.rows, t.cols = e.rows, e.cols
-                t.period_s, t.t0_s, t.scale = e.table.period_s, e.table.t0_s, e.scale
-                t.units = ",".join(e.table.units).encode()
-                t.crc32 = e.crc32
-                t.config_hash[:] = list(bytes.fromhex(e.config_hash[:16]))
-                t.data = ctypes.cast(buf, ctypes.c_void_p)
-            ptrs = (ctypes.c_void_p * len(self.encs))(*[ctypes.addressof(t) for t in tables])
-            self._c = (ptrs, tables, keep)
+            keep: list = []
+            self._c = (lockstep.fa_tables(self.encs, keep), keep)
         return self._c[0], len(self.encs)
 
 

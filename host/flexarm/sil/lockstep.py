@@ -110,21 +110,7 @@ class Core:
     def __init__(self, encs: list[codegen.Encoded], lib: ctypes.CDLL | None = None):
         self._lib = lib or load_library()
         self._keep: list = []
-        tables = (FaTable * len(encs))()
-        for t, e in zip(tables, encs):
-            raw = np.ascontiguousarray(e.raw)
-            ctype = ctypes.c_float if e.format == codegen.FORMAT_F32 else ctypes.c_int16
-            buf = (ctype * raw.size).from_buffer_copy(raw.tobytes())
-            self._keep.append(buf)
-            t.magic, t.schema, t.format, t.id = codegen.MAGIC, codegen.SCHEMA, e.format, e.id
-            t.rows, t.cols = e.rows, e.cols
-            t.period_s, t.t0_s, t.scale = e.table.period_s, e.table.t0_s, e.scale
-            t.units = ",".join(e.table.units).encode()
-            t.crc32 = e.crc32
-            t.config_hash[:] = list(bytes.fromhex(e.config_hash[:16]))
-            t.data = ctypes.cast(buf, ctypes.c_void_p)
-        self._tables = tables
-        self._list = (ctypes.c_void_p * len(encs))(*[ctypes.addressof(t) for t in tables])
+        self._list = fa_tables(encs, self._keep)
         words = (int(self._lib.fa_lib_size()) + 7) // 8
         self._mem = (ctypes.c_uint64 * words)()  # 8-byte aligned, as fa_lib_t needs
         code = self._lib.fa_lib_init(self._mem, self._list, len(encs))
@@ -153,7 +139,7 @@ class Core:
         return self._st[0], self._st[1], self._st[2], self._st[3]
 
 
-def _fa_tables(encs: list[codegen.Encoded], keep: list):
+def fa_tables(encs: list[codegen.Encoded], keep: list):
     """The fa_table_t list of `encs` (their C arrays appended to `keep`)."""
     tables = (FaTable * len(encs))()
     for t, e in zip(tables, encs):
@@ -202,7 +188,7 @@ class SarmCore:
         lib.fa_sarm_lib_dropped.argtypes = [ctypes.c_void_p]
         self._lib = lib
         self._keep: list = []
-        self._list = _fa_tables(encs, self._keep)
+        self._list = fa_tables(encs, self._keep)
         words = (int(lib.fa_sarm_lib_size()) + 7) // 8
         self._mem = (ctypes.c_uint64 * words)()
         code = lib.fa_sarm_lib_init(self._mem, self._list, len(encs), int(bool(nominal)))
